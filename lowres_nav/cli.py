@@ -1,0 +1,111 @@
+"""The ``lowres-nav`` command line: replay, sim, run, map, profile.
+
+Each feature module contributes its subcommand through ``register(subparsers)``.
+Known errors print one line and exit 2; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import LowresNavError
+
+#: modules that add subcommands, in the order they appear in --help
+SUBCOMMAND_MODULES = (
+    "lowres_nav.cli",  # replay (below)
+    "lowres_nav.sim.cli",
+    "lowres_nav.live",
+    "lowres_nav.mapping.cli",
+    "lowres_nav.profile",
+)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "replay", help="run the navigator over a recorded image folder or video",
+        description="Replay a folder of images (png, jpg, pgm, bmp; natural order) or a video file "
+                    "through the navigator. Writes DIR/frames.csv and DIR/summary.json.")
+    p.add_argument("path", help="folder of images or a video file")
+    p.add_argument("--config", metavar="FILE", help="navigator config (TOML)")
+    p.add_argument("--out", metavar="DIR", default="out/replay", help="output folder (default %(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fps", type=float, metavar="N",
+                   help="frame rate for timestamps (default: times.txt in the folder, else the "
+                        "video's rate, else 30)")
+    g.add_argument("--times", metavar="FILE", help="timestamps in seconds, one per frame")
+    p.add_argument("--plot", action="store_true",
+                   help="also write replay.png and contact_sheet.png (needs matplotlib)")
+    p.set_defaults(func=_cmd_replay)
+
+
+def _load_config(path):
+    if path is None:
+        return None
+    from .config import load_config
+
+    return load_config(path)
+
+
+def _cmd_replay(args) -> int:
+    from .replay import replay
+
+    summary = replay(args.path, args.out, config=_load_config(args.config), fps=args.fps,
+                     times_file=args.times, plot=args.plot)
+    modes = ", ".join(f"{k} {v:.1f}s" for k, v in summary["time_in_mode_s"].items() if v > 0)
+    print(f"replayed {summary['frames_processed']} frames ({summary['frames_skipped']} skipped) "
+          f"-> {Path(args.out) / 'frames.csv'}; {modes}; "
+          f"{len(summary['end_of_corridor_events'])} end-of-corridor events; "
+          f"step median {summary['compute_us']['median']} us")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lowres-nav", description="Low-resolution (32x24) vision navigator for corridor robots.")
+    parser.add_argument("--version", action="version", version=f"lowres-nav {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        module = sys.modules[__name__] if name == __name__ else _import_optional(name)
+        if module is not None:
+            module.register(sub)
+    return parser
+
+
+def _import_optional(name: str):
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:  # the feature module itself is not there (yet)
+            return None
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 2 usage/input error, others per command)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except LowresNavError as exc:
+        if args.debug:
+            raise
+        print(f"lowres-nav: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("lowres-nav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

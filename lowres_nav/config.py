@@ -1,0 +1,173 @@
+"""All thresholds, gains and limits of the navigator, in one frozen dataclass.
+
+Load from TOML with :func:`load_config`; keys may stand at the top level or in
+a ``[navigator]`` table. An unknown key or a bad value raises
+:class:`~lowres_nav.errors.ConfigError` naming the key. The README's
+configuration reference explains how each default was chosen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+try:  # Python 3.11+
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True, slots=True)
+class NavigatorConfig:
+    """Navigator parameters. Units are in each field's comment."""
+
+    # camera
+    frame_rate_hz: float = 30.0  # nominal camera rate, Hz (used until t gives real intervals)
+    # ceiling lights
+    light_threshold: int = 230  # grey level (0-255) a ceiling-light pixel reaches
+    light_min_pixels: int = 2  # bright top-triangle pixels needed to say "lights visible"
+    lights_lost_frames: int = 4  # frames without lights before centering -> homing
+    lights_found_frames: int = 3  # frames with lights before homing -> centering
+    light_smoothing: float = 0.5  # EMA weight of the newest light column (1 = no smoothing)
+    # driving
+    v_cruise: float = 0.4  # m/s while centering
+    v_homing: float = 0.3  # m/s while homing
+    k_center: float = 0.05  # rad/s per pixel of light-column offset (omega = -k (l - 15.5))
+    k_homing: float = 0.15  # rad/s per pixel of homing shift (omega = k d)
+    omega_max: float = 0.8  # |omega| limit while driving, rad/s
+    # corridor end and walls
+    ttc_window: int = 15  # frames in the TTC median filter
+    jeffrey_end: float = 0.8  # nats: divergence to home that marks a changed view
+    end_ttc_s: float = 4.0  # s: filtered TTC at or below this (with jeffrey_end) = end of corridor
+    collision_ttc_s: float = 1.5  # s: filtered TTC at or below this alone = obstacle ahead
+    min_corridor_s: float = 2.0  # s of driving in a corridor before an end can be declared
+    entropy_window: int = 30  # frames of entropy history for the drop test
+    entropy_drop_bits: float = 1.5  # bits below the recent median = sharp drop = wall ahead
+    entropy_wall_bits: float = 1.0  # bits: entropy this low means a blank view, stop
+    stop_frames: int = 8  # frames standing still after an end/wall before turning
+    # turning
+    turn_omega: float = 0.7  # rad/s while searching
+    turn_first: str = "left"  # "left" or "right": first search direction at a corridor end
+    turn_search_rad: float = 2.1  # rad searched on each side before giving up (~120 deg)
+    turn_min_rad: float = 0.9  # rad turned before a new corridor may be accepted (~52 deg)
+    entropy_high: float = 4.5  # bits a new corridor view must reach
+    turn_accept_col_px: float = 5.0  # |light column - centre| to accept lights while turning, px
+    turn_accept_frames: int = 2  # consecutive frames satisfying the acceptance test
+    # landmark saliency (left and right strips)
+    strip_fraction: float = 1.0 / 6.0  # width of each side strip as a fraction of the image
+    grad_bins: int = 32  # bins of the gradient-magnitude histogram
+    grad_bin_width: int = 4  # grey levels per pixel per bin
+    saliency_sigma_x: float = 0.35  # width of the joint density along normalised X
+    saliency_sigma_y: float = 0.35  # width of the joint density along normalised Y
+    saliency_y_scale: float = 1.0  # nats of strip divergence mapped to Y = 1
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            _check_field(f.name, value)
+
+    @property
+    def frame_dt(self) -> float:
+        """Nominal frame interval, s."""
+        return 1.0 / self.frame_rate_hz
+
+    def replace(self, **changes: Any) -> "NavigatorConfig":
+        """A copy with some fields changed (validated)."""
+        unknown = set(changes) - set(config_keys())
+        if unknown:
+            raise ConfigError(_unknown_msg(sorted(unknown)[0]))
+        return replace(self, **changes)
+
+
+_INT_FIELDS = {"light_threshold", "light_min_pixels", "lights_lost_frames", "lights_found_frames",
+               "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
+               "grad_bin_width"}
+_FRACTION_FIELDS = {"light_smoothing", "strip_fraction"}
+_NONNEG_FIELDS = {"k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+                  "v_homing", "collision_ttc_s"}
+
+
+def _check_field(name: str, value: Any) -> None:
+    if name == "turn_first":
+        if value not in ("left", "right"):
+            raise ConfigError(f"config key 'turn_first' must be \"left\" or \"right\", got {value!r}")
+        return
+    if name in _INT_FIELDS:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"config key {name!r} must be an integer, got {value!r}")
+    elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"config key {name!r} must be a finite number, got {value!r}")
+    if name in _FRACTION_FIELDS:
+        if not 0.0 < value <= 1.0:
+            raise ConfigError(f"config key {name!r} must be in (0, 1], got {value!r}")
+    elif name in _NONNEG_FIELDS:
+        if value < 0:
+            raise ConfigError(f"config key {name!r} must be >= 0, got {value!r}")
+    elif value <= 0:
+        raise ConfigError(f"config key {name!r} must be > 0, got {value!r}")
+    if name == "light_threshold" and value > 255:
+        raise ConfigError(f"config key 'light_threshold' must be a grey level 1-255, got {value!r}")
+    if name == "ttc_window" and value > 255:
+        raise ConfigError(f"config key 'ttc_window' must be <= 255 frames, got {value!r}")
+
+
+def config_keys() -> tuple[str, ...]:
+    return tuple(f.name for f in fields(NavigatorConfig))
+
+
+def _unknown_msg(key: str) -> str:
+    return f"unknown config key {key!r}; valid keys: {', '.join(config_keys())}"
+
+
+def config_from_mapping(data: dict[str, Any], source: str = "config") -> NavigatorConfig:
+    """Build a config from a dict (e.g. parsed TOML), rejecting unknown keys."""
+    if "navigator" in data and isinstance(data["navigator"], dict):
+        extra = [k for k in data if k != "navigator"]
+        if extra:
+            raise ConfigError(f"{source}: unknown config key {extra[0]!r} beside [navigator]")
+        data = data["navigator"]
+    for key in data:
+        if key not in config_keys():
+            raise ConfigError(f"{source}: {_unknown_msg(key)}")
+    values = dict(data)
+    for key, value in values.items():
+        # TOML writes 30 for 30.0: accept ints where floats are expected
+        default = getattr(NavigatorConfig(), key)
+        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            values[key] = float(value)
+    try:
+        return NavigatorConfig(**values)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_config(path: str | Path) -> NavigatorConfig:
+    """Read a TOML file into a :class:`NavigatorConfig` (missing keys keep defaults)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return config_from_mapping(data, str(path))
+
+
+def dump_config(config: NavigatorConfig) -> str:
+    """The config as TOML text (round-trips through :func:`load_config`)."""
+    lines = ["[navigator]"]
+    for f in fields(config):
+        value = getattr(config, f.name)
+        if isinstance(value, str):
+            lines.append(f'{f.name} = "{value}"')
+        else:
+            lines.append(f"{f.name} = {value!r}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""Landmarks, heading-corrected odometry and the topo-geometric map."""

@@ -1,0 +1,252 @@
+"""The cheap percepts of the low-resolution navigator, one pure function each.
+
+Every function takes the 24x32 (rows x columns) uint8 frame made by
+:func:`downsample` unless its docstring says otherwise, allocates little and
+does no I/O. Image coordinates: column 0 is the left edge, row 0 the top.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+#: Size of the working image (width, height) in pixels.
+WIDTH, HEIGHT = 32, 24
+#: Column of the image centre, pixels (0 = left edge).
+CENTER_COL = (WIDTH - 1) / 2.0
+
+_LOG2 = math.log(2.0)
+
+
+# ---------------------------------------------------------------------------
+# downsampling
+# ---------------------------------------------------------------------------
+def downsample(frame: np.ndarray) -> np.ndarray:
+    """Grayscale or BGR uint8 frame of any size >= 32x24 -> (24, 32) uint8.
+
+    Uses area averaging (``cv2.INTER_AREA``). BGR frames are reduced first and
+    converted to gray on the small image: both steps are linear averages, so
+    the result equals gray-then-reduce up to rounding (at most 1 grey level),
+    at a fraction of the cost. Raises ``ValueError`` naming what is wrong for
+    non-arrays, a wrong dtype, a wrong number of channels, or an empty or
+    too-small frame.
+    """
+    if not isinstance(frame, np.ndarray):
+        raise ValueError(f"frame must be a numpy array, got {type(frame).__name__}")
+    if frame.dtype != np.uint8:
+        raise ValueError(f"frame must be uint8, got dtype {frame.dtype}")
+    if frame.size == 0:
+        raise ValueError(f"frame is empty (shape {frame.shape})")
+    if frame.ndim == 3:
+        channels = frame.shape[2]
+        if channels == 1:
+            frame = frame[:, :, 0]
+        elif channels not in (3, 4):
+            raise ValueError(f"frame must be grayscale or BGR, got {channels} channels")
+    elif frame.ndim != 2:
+        raise ValueError(f"frame must be 2-D (gray) or 3-D (BGR), got {frame.ndim} dimensions")
+    h, w = frame.shape[:2]
+    if h < HEIGHT or w < WIDTH:
+        raise ValueError(f"frame is {w}x{h} pixels, smaller than {WIDTH}x{HEIGHT}")
+    if h == HEIGHT and w == WIDTH:
+        small = frame
+    else:
+        small = cv2.resize(frame, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
+    if small.ndim == 3:
+        code = cv2.COLOR_BGR2GRAY if small.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        small = cv2.cvtColor(small, code)
+    return np.ascontiguousarray(small)
+
+
+# ---------------------------------------------------------------------------
+# histogram, entropy, Jeffrey divergence
+# ---------------------------------------------------------------------------
+def histogram(img: np.ndarray) -> np.ndarray:
+    """Grey-level histogram with exactly 256 bins (counts of pixels, int64)."""
+    return np.bincount(img.ravel(), minlength=256)
+
+
+def entropy(hist: np.ndarray) -> float:
+    """Shannon entropy, in bits, of the normalised histogram.
+
+    ``H = -sum p_i log2 p_i`` with ``0 log 0 = 0``; an all-zero histogram has
+    entropy 0. Range 0..log2(len(hist)) (0..8 bits for 256 bins).
+    """
+    total = float(hist.sum())
+    if total <= 0.0:
+        return 0.0
+    nz = hist[hist > 0]
+    # H = log2(N) - sum n log2 n / N, with counts n: one log per occupied bin
+    h = math.log2(total) - float(np.dot(nz, np.log2(nz))) / total
+    return h if h > 0.0 else 0.0
+
+
+def jeffrey_divergence(hist_p: np.ndarray, hist_q: np.ndarray) -> float:
+    """Jeffrey divergence ``J = sum (p_i - q_i) ln(p_i / q_i)`` in nats.
+
+    ``p`` and ``q`` are the normalised histograms. J is symmetric, 0 for equal
+    histograms and always finite. Smoothing of empty bins: a bin that is empty
+    in one histogram but not in the other is given half a count (``0.5 / N``
+    for a histogram of ``N`` samples) in the empty one; bins empty in both
+    contribute nothing. When no bin is empty this is exactly
+    ``KL(p||q) + KL(q||p)``. Two empty histograms give 0.
+    """
+    p = np.asarray(hist_p, dtype=np.float64)
+    q = np.asarray(hist_q, dtype=np.float64)
+    sp = p.sum()
+    sq = q.sum()
+    if sp <= 0.0 or sq <= 0.0:
+        return 0.0
+    p = p / sp
+    q = q / sq
+    used = (p > 0.0) | (q > 0.0)
+    p = p[used]
+    q = q[used]
+    p[p == 0.0] = 0.5 / sp
+    q[q == 0.0] = 0.5 / sq
+    return float(np.dot(p - q, np.log(p / q)))
+
+
+# ---------------------------------------------------------------------------
+# ceiling lights
+# ---------------------------------------------------------------------------
+@lru_cache(maxsize=8)
+def top_triangle_mask(height: int = HEIGHT, width: int = WIDTH) -> np.ndarray:
+    """Boolean mask of the pixels whose centres lie above both image diagonals.
+
+    The diagonals run corner to corner; the region above both is the triangle
+    whose base is the top edge and whose apex is the image centre, where the
+    ceiling of a corridor appears.
+    """
+    rows = np.arange(height, dtype=np.float64)[:, None] + 0.5
+    cols = np.arange(width, dtype=np.float64)[None, :] + 0.5
+    slope = height / width
+    mask = (rows < cols * slope) & (rows < (width - cols) * slope)
+    mask.setflags(write=False)
+    return mask
+
+
+@lru_cache(maxsize=8)
+def _triangle_index(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    mask = top_triangle_mask(height, width)
+    flat = np.flatnonzero(mask.ravel())
+    cols = (flat % width).astype(np.float64)
+    flat.setflags(write=False)
+    cols.setflags(write=False)
+    return flat, cols
+
+
+def light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
+    """Columns (pixels) of the top-triangle pixels whose grey level >= threshold."""
+    flat, cols = _triangle_index(*img.shape[:2])
+    return cols[img.ravel()[flat] >= threshold]
+
+
+def light_centroid(img: np.ndarray, threshold: int) -> float | None:
+    """Mean column, in pixels, of the bright pixels in the image's top triangle.
+
+    Pixels with grey level ``>= threshold`` whose centres lie above both
+    diagonals count. Column 0 is the left edge; 15.5 is the centre of a
+    32-column image. Returns ``None`` when no pixel qualifies.
+    """
+    cols = light_pixels(img, threshold)
+    if cols.size == 0:
+        return None
+    return float(cols.mean())
+
+
+# ---------------------------------------------------------------------------
+# homing
+# ---------------------------------------------------------------------------
+def homing_sad(cur: np.ndarray, home: np.ndarray) -> np.ndarray:
+    """Mean absolute difference (grey levels) for the shifts d = -1, 0, +1.
+
+    Entry ``k`` compares ``cur[:, x]`` with ``home[:, x + d]`` (``d = k - 1``)
+    over the columns where both exist. Returns a float64 array of 3 values.
+    """
+    c = cur.astype(np.int16)
+    h = home.astype(np.int16)
+    out = np.empty(3)
+    out[0] = np.abs(c[:, 1:] - h[:, :-1]).mean()
+    out[1] = np.abs(c - h).mean()
+    out[2] = np.abs(c[:, :-1] - h[:, 1:]).mean()
+    return out
+
+
+def shift_from_sad(sad: np.ndarray) -> int:
+    """The shift d in {-1, 0, +1} with the lowest SAD; ties go to 0, then -1."""
+    best = float(sad.min())
+    if sad[1] <= best:
+        return 0
+    return -1 if sad[0] <= best else 1
+
+
+def homing_shift(cur: np.ndarray, home: np.ndarray) -> int:
+    """Shift d in {-1, 0, +1} (pixels) minimising the mean |cur[:, x] - home[:, x+d]|.
+
+    d = +1 means the scene now appears one column left of where it was in the
+    home frame, i.e. the robot has yawed right of its home heading: steer left
+    (omega > 0) to come back. Ties prefer 0.
+    """
+    return shift_from_sad(homing_sad(cur, home))
+
+
+# ---------------------------------------------------------------------------
+# time to contact
+# ---------------------------------------------------------------------------
+@lru_cache(maxsize=8)
+def _centred_coords(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """x, y (pixels from the image centre) of the pixels 2 or more from the border, float32."""
+    y = (np.arange(2, height - 2, dtype=np.float32) - (height - 1) / 2.0)[:, None]
+    x = (np.arange(2, width - 2, dtype=np.float32) - (width - 1) / 2.0)[None, :]
+    x = np.broadcast_to(x, (height - 4, width - 4)).copy()
+    y = np.broadcast_to(y, (height - 4, width - 4)).copy()
+    x.setflags(write=False)
+    y.setflags(write=False)
+    return x, y
+
+
+def time_to_contact(prev: np.ndarray, cur: np.ndarray) -> float:
+    """Horn-Fang-Masaki time to contact with a fronto-parallel plane, in frames.
+
+    ``tau = -sum(G^2) / sum(G * E_t)`` with ``G = x E_x + y E_y``, where x and y
+    are pixel coordinates from the image centre and ``E_t = cur - prev`` (grey
+    levels per frame). ``E_x`` and ``E_y`` are taken on the mean of the two
+    frames with the five-point derivative ``(-1, 8, 0, -8, 1) / 12``: on a
+    32x24 image the plain central difference under-reads gradients enough to
+    bias tau low by 10-20 %. Sums run over pixels at least 2 from the border.
+    Positive when approaching, negative when receding, ``inf`` when
+    ``sum(G E_t) == 0`` (e.g. constant frames). Divide by the frame rate for
+    seconds.
+    """
+    a = prev.astype(np.float32)
+    b = cur.astype(np.float32)
+    m = a + b  # twice the mean; the factor cancels below
+    ex = 8.0 * (m[2:-2, 3:-1] - m[2:-2, 1:-3]) - (m[2:-2, 4:] - m[2:-2, :-4])  # 24 E_x
+    ey = 8.0 * (m[3:-1, 2:-2] - m[1:-3, 2:-2]) - (m[4:, 2:-2] - m[:-4, 2:-2])  # 24 E_y
+    x, y = _centred_coords(*cur.shape[:2])
+    g = (x * ex + y * ey).ravel()  # 24 G
+    et = (b[2:-2, 2:-2] - a[2:-2, 2:-2]).ravel()
+    den = float(np.dot(g, et))  # 24 sum G E_t
+    if den == 0.0 or not math.isfinite(den):
+        return math.inf
+    return -float(np.dot(g, g)) / (24.0 * den)
+
+
+# ---------------------------------------------------------------------------
+# side strips for landmark saliency
+# ---------------------------------------------------------------------------
+def gradient_histogram(strip: np.ndarray, bins: int = 32, bin_width: int = 4) -> np.ndarray:
+    """Histogram (counts) of gradient magnitude ``|E_x| + |E_y|`` over a strip.
+
+    Forward differences on the interior; magnitudes in grey levels per pixel,
+    binned in ``bins`` fixed bins of ``bin_width`` levels, the last bin
+    collecting everything above.
+    """
+    s = strip.astype(np.int16)
+    mag = np.abs(s[:-1, 1:] - s[:-1, :-1]) + np.abs(s[1:, :-1] - s[:-1, :-1])
+    idx = np.minimum(mag // bin_width, bins - 1)
+    return np.bincount(idx.ravel(), minlength=bins)

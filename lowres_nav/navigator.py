@@ -1,0 +1,371 @@
+"""The navigator: percepts in, one (v, omega) command out, once per frame.
+
+Read :meth:`Navigator.step` top to bottom: it computes every percept, then
+hands them to the mode logic in :meth:`Navigator.decide`. Modes:
+
+``centering``       lights visible: steer to put their centroid at the centre;
+``homing``          no lights: hold the heading of the stored home frame;
+``end_of_corridor`` the frame on which the end was detected, then standing still;
+``wall_stop``       a wall ahead (sharp entropy drop or very short TTC): stand still;
+``turning``         rotate in place searching for a new corridor.
+
+Signs follow ROS REP 103: ``omega > 0`` turns left.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+from . import metrics
+from .config import NavigatorConfig
+from .mapping.saliency import saliency
+
+CENTERING = "centering"
+HOMING = "homing"
+TURNING = "turning"
+END_OF_CORRIDOR = "end_of_corridor"
+WALL_STOP = "wall_stop"
+MODES = (CENTERING, HOMING, TURNING, END_OF_CORRIDOR, WALL_STOP)
+
+
+@dataclass(frozen=True, slots=True)
+class FrameRecord:
+    """What the navigator saw and did on one frame."""
+
+    index: int  # frame number since start/reset
+    t: float  # s, the time passed to step()
+    mode: str  # mode after this frame's decision (one of MODES)
+    event: str  # what changed on this frame ("" when nothing), e.g. "lights_lost"
+    light_col: float | None  # px, mean column of bright top-triangle pixels; None if none
+    light_pixels: int  # count of bright pixels in the top triangle
+    entropy: float  # bits, grey-level histogram entropy
+    jeffrey: float  # nats, Jeffrey divergence of this histogram to the home frame's
+    ttc: float  # frames, raw time to contact from the previous frame (inf: none)
+    ttc_median: float  # frames, median of the last ttc_window raw values
+    homing_shift: int  # px, best shift of this frame against home (-1, 0, +1)
+    sad_minus: float  # grey levels, mean |cur - home| at shift -1
+    sad_zero: float  # ... at shift 0
+    sad_plus: float  # ... at shift +1
+    grad_entropy_left: float  # bits, X of the left strip
+    grad_jeffrey_left: float  # nats, Y of the left strip
+    saliency_left: float  # joint density P of the left strip
+    grad_entropy_right: float
+    grad_jeffrey_right: float
+    saliency_right: float
+    end_of_corridor: bool  # True on the frame the end of a corridor is detected
+    turn_rad: float  # rad, commanded rotation accumulated in the current turn
+    v: float  # m/s, commanded forward speed
+    omega: float  # rad/s, commanded yaw rate (> 0 turns left)
+    step_us: float  # µs spent in step() for this frame
+
+    @classmethod
+    def fields(cls) -> tuple[str, ...]:
+        """Column names, in CSV order."""
+        return _FIELD_NAMES
+
+    def as_row(self) -> tuple:
+        """Field values in CSV order."""
+        return astuple(self)
+
+
+_FIELD_NAMES = tuple(f.name for f in fields(FrameRecord))
+
+
+class _Ring:
+    """Fixed-size float history (no per-frame allocation beyond Python floats)."""
+
+    __slots__ = ("values", "size", "pos", "count")
+
+    def __init__(self, size: int) -> None:
+        self.values = [0.0] * size
+        self.size = size
+        self.pos = 0
+        self.count = 0
+
+    def push(self, value: float) -> None:
+        self.values[self.pos] = value
+        self.pos = (self.pos + 1) % self.size
+        if self.count < self.size:
+            self.count += 1
+
+    def median(self) -> float:
+        if self.count == 0:
+            return math.nan
+        data = sorted(self.values[: self.count] if self.count < self.size else self.values)
+        mid = self.count // 2
+        if self.count % 2:
+            return data[mid]
+        lo, hi = data[mid - 1], data[mid]
+        if math.isinf(lo) or math.isinf(hi):
+            return hi if lo == hi else (lo if math.isinf(hi) else hi)
+        return 0.5 * (lo + hi)
+
+    def clear(self) -> None:
+        self.pos = 0
+        self.count = 0
+
+
+class Navigator:
+    """Low-resolution corridor navigator. ``step(frame, t)`` once per camera frame."""
+
+    def __init__(self, config: NavigatorConfig | None = None) -> None:
+        self.config = config if config is not None else NavigatorConfig()
+        cfg = self.config
+        strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
+        self._left = slice(0, strip)
+        self._right = slice(metrics.WIDTH - strip, metrics.WIDTH)
+        self._ttc = _Ring(cfg.ttc_window)
+        self._entropy = _Ring(cfg.entropy_window)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget everything: the next frame starts a new run."""
+        self.index = 0
+        self.mode = CENTERING
+        self._prev_img: np.ndarray | None = None
+        self._prev_t: float | None = None
+        self._dt = self.config.frame_dt
+        self._home_img: np.ndarray | None = None
+        self._home_hist: np.ndarray | None = None
+        self._prev_grad = [None, None]
+        self._ttc.clear()
+        self._entropy.clear()
+        self._light_col_smooth: float | None = None
+        self._lights_lost = 0
+        self._lights_found = 0
+        self._corridor_s = 0.0
+        self._stop_count = 0
+        self._last_omega = 0.0
+        # turning search state
+        self._turn_dir = 1.0
+        self._turn_phase = "first"
+        self._turn_rad = 0.0
+        self._turn_target = 0.0
+        self._turn_ok = 0
+        self._best_entropy = -1.0
+        self._best_angle = 0.0
+
+    def set_home(self, img: np.ndarray) -> None:
+        """Store a 24x32 frame as home (reference for homing and the divergence)."""
+        self._home_img = img.copy()
+        self._home_hist = metrics.histogram(img)
+
+    # ------------------------------------------------------------------- step
+    def step(self, frame: np.ndarray, t: float) -> FrameRecord:
+        """Process one camera frame taken at time ``t`` (s); return the record."""
+        t_start = time.perf_counter_ns()
+        cfg = self.config
+        img = metrics.downsample(frame)
+
+        # frame interval, robust to repeated or missing timestamps
+        if self._prev_t is not None:
+            dt = t - self._prev_t
+            if 0.0 < dt < 1.0:
+                self._dt = 0.8 * self._dt + 0.2 * dt
+        self._prev_t = t
+
+        # percepts --------------------------------------------------------
+        hist = metrics.histogram(img)
+        h = metrics.entropy(hist)
+        cols = metrics.light_pixels(img, cfg.light_threshold)
+        n_light = int(cols.size)
+        light_col = float(cols.mean()) if n_light else None
+        if self._home_img is None:
+            self.set_home(img)
+        jeffrey = metrics.jeffrey_divergence(hist, self._home_hist)
+        sad = metrics.homing_sad(img, self._home_img)
+        shift = metrics.shift_from_sad(sad)
+        if self._prev_img is not None:
+            ttc = metrics.time_to_contact(self._prev_img, img)
+        else:
+            ttc = math.inf
+        self._ttc.push(ttc)
+        ttc_median = self._ttc.median()
+        side = []
+        for k, cols_slice in enumerate((self._left, self._right)):
+            grad = metrics.gradient_histogram(img[:, cols_slice], cfg.grad_bins, cfg.grad_bin_width)
+            x = metrics.entropy(grad)
+            prev = self._prev_grad[k]
+            y = metrics.jeffrey_divergence(grad, prev) if prev is not None else 0.0
+            self._prev_grad[k] = grad
+            side.append((x, y, saliency(x, y, cfg.grad_bins, cfg.saliency_y_scale,
+                                        cfg.saliency_sigma_x, cfg.saliency_sigma_y)))
+        entropy_median = self._entropy.median() if self._entropy.count >= 5 else math.nan
+        self._entropy.push(h)
+
+        # decision ----------------------------------------------------------
+        p = Percepts(img, self._dt, h, entropy_median, n_light, light_col, jeffrey, ttc_median,
+                     self._ttc.count, shift)
+        mode, event, v, omega, end = self.decide(p)
+        self._prev_img = img
+
+        record = FrameRecord(
+            self.index, float(t), mode, event, light_col, n_light, h, jeffrey, ttc, ttc_median,
+            shift, float(sad[0]), float(sad[1]), float(sad[2]),
+            side[0][0], side[0][1], side[0][2], side[1][0], side[1][1], side[1][2],
+            end, self._turn_rad if mode == TURNING else 0.0, v, omega,
+            (time.perf_counter_ns() - t_start) / 1000.0)
+        self.index += 1
+        return record
+
+    # ---------------------------------------------------------------- decide
+    def decide(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
+        """Mode logic for one frame's percepts.
+
+        Returns (mode, event, v m/s, omega rad/s, end_of_corridor). ``step``
+        calls this; tests may drive it directly from tables of percepts.
+        """
+        self._dt = p.dt
+        if self.mode in (CENTERING, HOMING):
+            out = self._drive(p)
+        elif self.mode in (END_OF_CORRIDOR, WALL_STOP):
+            self._stop_count += 1
+            if self._stop_count >= self.config.stop_frames:
+                self._start_turn()
+                out = TURNING, "turn_start", 0.0, 0.0, False
+            else:
+                out = self.mode, "", 0.0, 0.0, False
+        else:
+            out = self._turn(p)
+        self.mode = out[0]
+        self._last_omega = out[3]
+        return out
+
+    def _drive(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
+        cfg = self.config
+        self._corridor_s += self._dt
+        ttc_s = p.ttc_median * self._dt
+        lights = p.n_light >= cfg.light_min_pixels
+
+        # 1. end of corridor, wall, obstacle: stop ---------------------------
+        if (self._corridor_s >= cfg.min_corridor_s and p.jeffrey >= cfg.jeffrey_end
+                and 0.0 < ttc_s <= cfg.end_ttc_s):
+            self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
+            return END_OF_CORRIDOR, "end_of_corridor", 0.0, 0.0, True
+        drop = p.entropy_median - p.entropy if math.isfinite(p.entropy_median) else 0.0
+        if p.entropy <= cfg.entropy_wall_bits or drop >= cfg.entropy_drop_bits:
+            self._enter_stop(WALL_STOP, self._open_side(p.img))
+            return WALL_STOP, "wall_entropy", 0.0, 0.0, False
+        if p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s:
+            self._enter_stop(WALL_STOP, self._open_side(p.img))
+            return WALL_STOP, "wall_ttc", 0.0, 0.0, False
+
+        # 2. centering <-> homing --------------------------------------------
+        event = ""
+        if self.mode == CENTERING:
+            self._lights_lost = 0 if lights else self._lights_lost + 1
+            if self._lights_lost >= cfg.lights_lost_frames:
+                self.mode = HOMING
+                self.set_home(p.img)
+                self._lights_found = 0
+                event = "lights_lost"
+        else:
+            self._lights_found = self._lights_found + 1 if lights else 0
+            if self._lights_found >= cfg.lights_found_frames:
+                self.mode = CENTERING
+                self._lights_lost = 0
+                self._light_col_smooth = None
+                event = "lights_found"
+
+        # 3. command ------------------------------------------------------------
+        if self.mode == CENTERING:
+            v = cfg.v_cruise
+            if lights and p.light_col is not None:
+                a = cfg.light_smoothing
+                s = self._light_col_smooth
+                s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
+                self._light_col_smooth = s
+                omega = -cfg.k_center * (s - metrics.CENTER_COL)
+            else:
+                omega = 0.0  # lights blinked out for a frame or two: hold course
+        else:
+            v = cfg.v_homing
+            omega = cfg.k_homing * p.shift
+        omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
+        return self.mode, event, v, omega, False
+
+    def _turn(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
+        cfg = self.config
+        self._turn_rad += self._last_omega * self._dt
+        angle = self._turn_rad
+        lights = p.n_light >= cfg.light_min_pixels
+        past_min = abs(angle) >= cfg.turn_min_rad
+
+        # a new corridor: lights ahead near the centre and a rich view
+        centred = lights and p.light_col is not None and \
+            abs(p.light_col - metrics.CENTER_COL) <= cfg.turn_accept_col_px
+        if past_min and centred and p.entropy >= cfg.entropy_high:
+            self._turn_ok += 1
+            if self._turn_ok >= cfg.turn_accept_frames:
+                return self._finish_turn(p, CENTERING, "corridor_found")
+        else:
+            self._turn_ok = 0
+        if past_min and p.entropy > self._best_entropy:
+            self._best_entropy, self._best_angle = p.entropy, angle
+
+        d = self._turn_dir
+        if self._turn_phase == "first" and d * angle >= cfg.turn_search_rad:
+            self._turn_phase = "second"
+        elif self._turn_phase == "second" and -d * angle >= cfg.turn_search_rad:
+            if self._best_entropy >= cfg.entropy_high:
+                self._turn_phase, self._turn_target = "back", self._best_angle
+            else:  # nothing on either side: turn around and go back
+                self._turn_phase, self._turn_target = "back", -d * math.pi
+        if self._turn_phase == "back":
+            err = self._turn_target - angle
+            if abs(err) <= cfg.turn_omega * self._dt:
+                return self._finish_turn(p, HOMING, "corridor_guess")
+            return TURNING, "", 0.0, math.copysign(cfg.turn_omega, err), False
+        sign = d if self._turn_phase == "first" else -d
+        return TURNING, "", 0.0, sign * cfg.turn_omega, False
+
+    # --------------------------------------------------------------- helpers
+    def _enter_stop(self, mode: str, turn_dir: float) -> None:
+        self._stop_count = 0
+        self._turn_dir = turn_dir
+
+    def _start_turn(self) -> None:
+        self._turn_phase = "first"
+        self._turn_rad = 0.0
+        self._turn_ok = 0
+        self._best_entropy = -1.0
+        self._best_angle = 0.0
+
+    def _finish_turn(self, p: "Percepts", mode: str, event: str):
+        self.set_home(p.img)
+        self._corridor_s = 0.0
+        self._lights_lost = 0
+        self._lights_found = 0
+        self._light_col_smooth = None
+        self._ttc.clear()
+        self._entropy.clear()
+        return mode, event, 0.0, 0.0, False
+
+    @staticmethod
+    def _open_side(img: np.ndarray) -> float:
+        """+1 (left) if the left half has the richer histogram, else -1 (right)."""
+        half = img.shape[1] // 2
+        left = metrics.entropy(metrics.histogram(img[:, :half]))
+        right = metrics.entropy(metrics.histogram(img[:, half:]))
+        return 1.0 if left >= right else -1.0
+
+
+@dataclass(slots=True)
+class Percepts:
+    """One frame's percepts as the mode logic sees them."""
+
+    img: np.ndarray  # the 24x32 frame (stored as home when a corridor or homing starts)
+    dt: float  # s, current estimate of the frame interval
+    entropy: float  # bits
+    entropy_median: float  # bits, median of recent frames before this one (NaN: too few)
+    n_light: int  # bright pixels in the top triangle
+    light_col: float | None  # px
+    jeffrey: float  # nats, to home
+    ttc_median: float  # frames
+    ttc_frames: int  # how many raw TTC values the median is over
+    shift: int  # homing shift, px

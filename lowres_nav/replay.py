@@ -1,0 +1,156 @@
+"""Offline replay: run the navigator over a recorded folder or video.
+
+Writes ``frames.csv`` and ``summary.json`` (see :mod:`lowres_nav.runlog`), and
+with ``plot=True`` ``replay.png`` (percepts and mode against time) and
+``contact_sheet.png`` (the 32x24 frames with light column and mode).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+import numpy as np
+
+from . import plot as plotting
+from .config import NavigatorConfig
+from .errors import InputError
+from .navigator import FrameRecord, Navigator
+from .runlog import RunLog
+from .sources import ODOMETRY_NAME, TIMES_NAME, open_source, read_times
+
+DEFAULT_FPS = 30.0
+
+
+class Progress:
+    """A one-line progress report on stderr, at most a few times a second."""
+
+    def __init__(self, label: str, total: int | None, stream: TextIO | None = None,
+                 min_frames: int = 200, interval_s: float = 0.5) -> None:
+        self.label = label
+        self.total = total
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = total is None or total >= min_frames
+        self.interval = interval_s
+        self._next = time.monotonic() + interval_s
+        self._shown = False
+
+    def __call__(self, done: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.interval
+        of = f"/{self.total}" if self.total else ""
+        self.stream.write(f"\r{self.label}: {done}{of} frames")
+        self.stream.flush()
+        self._shown = True
+
+    def finish(self, done: int) -> None:
+        if self.enabled:
+            of = f"/{self.total}" if self.total else ""
+            self.stream.write(f"\r{self.label}: {done}{of} frames, done\n")
+            self.stream.flush()
+
+
+class ContactSheetSampler:
+    """Keeps at most ``limit`` evenly spaced (index, 32x24 frame, record) samples."""
+
+    def __init__(self, limit: int = 48) -> None:
+        self.limit = limit
+        self.stride = 1
+        self.samples: list[tuple[np.ndarray, FrameRecord]] = []
+
+    def offer(self, img: np.ndarray, rec: FrameRecord) -> None:
+        if rec.index % self.stride:
+            return
+        self.samples.append((img.copy(), rec))
+        if len(self.samples) >= 2 * self.limit:
+            self.samples = self.samples[::2]
+            self.stride *= 2
+
+
+def frame_times(n_files: int | None, *, fps: float | None, times_file: str | Path | None,
+                folder: Path | None, nominal_fps: float | None) -> tuple[list[float] | None, float, str]:
+    """Decide the timestamps: explicit times file, folder's times.txt, --fps, video rate, 30 Hz.
+
+    Returns (times or None, fps used when no times, description of the choice).
+    """
+    if times_file is not None:
+        times = read_times(times_file)
+        if n_files is not None and len(times) < n_files:
+            raise InputError(f"times file {times_file} has {len(times)} entries for {n_files} frames")
+        return times, 0.0, f"times file {times_file}"
+    if fps is not None:
+        if not fps > 0:
+            raise InputError(f"--fps must be > 0, got {fps}")
+        return None, float(fps), f"--fps {fps:g}"
+    if folder is not None and (folder / TIMES_NAME).is_file():
+        times = read_times(folder / TIMES_NAME)
+        if n_files is not None and len(times) < n_files:
+            raise InputError(f"{folder / TIMES_NAME} has {len(times)} entries for {n_files} frames")
+        return times, 0.0, f"{TIMES_NAME} in the folder"
+    if nominal_fps:
+        return None, nominal_fps, f"the video's own rate ({nominal_fps:g} Hz)"
+    return None, DEFAULT_FPS, f"default {DEFAULT_FPS:g} Hz (no timestamps given)"
+
+
+def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | None = None,
+           fps: float | None = None, times_file: str | Path | None = None, plot: bool = False,
+           progress_stream: TextIO | None = None,
+           on_record: Callable[[FrameRecord], None] | None = None) -> dict[str, Any]:
+    """Replay ``path`` (folder or video) into ``out_dir``; returns the summary dict."""
+    if plot:
+        plotting.require_matplotlib()
+    source = open_source(path)
+    folder = source.path if source.kind == "folder" else None
+    times, rate, time_basis = frame_times(source.count if source.kind == "folder" else None,
+                                          fps=fps, times_file=times_file, folder=folder,
+                                          nominal_fps=source.nominal_fps)
+    nav = Navigator(config)
+    out_dir = Path(out_dir)
+    progress = Progress("replay", source.count, progress_stream)
+    sampler = ContactSheetSampler() if plot else None
+    n = 0
+    log = RunLog(out_dir, progress=progress)
+    try:
+        for i, (name, frame, reason) in enumerate(source):
+            if times is not None:
+                if i >= len(times):
+                    raise InputError(f"more frames than timestamps ({len(times)}) in {time_basis}")
+                t = times[i]
+            else:
+                t = i / rate
+            if frame is None:
+                log.skip(name, reason)
+                continue
+            rec = nav.step(frame, t)
+            log.write(rec)
+            n += 1
+            if sampler is not None:
+                sampler.offer(nav._prev_img, rec)
+            if on_record is not None:
+                on_record(rec)
+    finally:
+        progress.finish(n)
+        extra = {"source": str(source.path), "source_kind": source.kind,
+                 "time_basis": time_basis, "config": _config_dict(nav.config)}
+        if folder is not None and (folder / ODOMETRY_NAME).is_file():
+            shutil.copyfile(folder / ODOMETRY_NAME, out_dir / ODOMETRY_NAME)
+            extra["odometry"] = ODOMETRY_NAME
+        summary = log.close(extra)
+    if n == 0:
+        raise InputError(f"none of the {log.skipped_count} images in {path} could be decoded "
+                         f"(first: {log.skipped[0]['name']}: {log.skipped[0]['reason']})")
+    if plot:
+        plotting.plot_run(out_dir / "frames.csv", out_dir / "replay.png")
+        plotting.contact_sheet(sampler.samples, out_dir / "contact_sheet.png")
+    return summary
+
+
+def _config_dict(cfg: NavigatorConfig) -> dict[str, Any]:
+    return {name: getattr(cfg, name) for name in cfg.__dataclass_fields__}

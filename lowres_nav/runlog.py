@@ -1,0 +1,212 @@
+"""Run logs: ``frames.csv`` (one row per FrameRecord, flushed as it goes) and
+``summary.json``. Used by replay, the simulator and the live loop alike.
+
+Memory stays flat however long the run: step times go into a fixed
+log-spaced histogram (about 1 % resolution) rather than a growing list.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .navigator import MODES, FrameRecord
+
+# step-time histogram: 0.1 µs .. 10 s, 1 % per bin
+_US_EDGES = np.geomspace(0.1, 1e7, 1853)
+
+
+class StepTimeStats:
+    """Streaming median/p99 of step times (µs) in constant memory."""
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(_US_EDGES.size + 1, dtype=np.int64)
+        self.n = 0
+        self.total = 0.0
+        self.max = 0.0
+
+    def add(self, us: float) -> None:
+        self.counts[int(np.searchsorted(_US_EDGES, us))] += 1
+        self.n += 1
+        self.total += us
+        if us > self.max:
+            self.max = us
+
+    def quantile(self, q: float) -> float:
+        """Approximate q-quantile in µs (geometric centre of its 1 % bin)."""
+        if self.n == 0:
+            return math.nan
+        k = int(np.searchsorted(np.cumsum(self.counts), q * self.n, side="left"))
+        if k == 0:
+            return float(_US_EDGES[0])
+        if k >= _US_EDGES.size:
+            return float(self.max)
+        return float(math.sqrt(_US_EDGES[k - 1] * _US_EDGES[k]))
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {"frames": self.n,
+                "median": _round(self.quantile(0.5)),
+                "p99": _round(self.quantile(0.99)),
+                "mean": _round(self.total / self.n) if self.n else None,
+                "max": _round(self.max)}
+
+
+def _round(x: float, nd: int = 2):
+    return None if x is None or not math.isfinite(x) else round(x, nd)
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        if math.isnan(value):
+            return "nan"
+        return repr(value)
+    return value
+
+
+class RunLog:
+    """Writes ``out_dir/frames.csv`` row by row and ``out_dir/summary.json`` at close.
+
+    ``progress`` (optional) is called as ``progress(n_frames)`` after each row.
+    """
+
+    def __init__(self, out_dir: str | Path, *, progress: Callable[[int], None] | None = None,
+                 frames_name: str = "frames.csv") -> None:
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.frames_path = self.out_dir / frames_name
+        self.summary_path = self.out_dir / "summary.json"
+        self._file = open(self.frames_path, "w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(FrameRecord.fields())
+        self._file.flush()
+        self.progress = progress
+        self.frames = 0
+        self.skipped: list[dict[str, str]] = []
+        self.skipped_count = 0
+        self.time_in_mode = {m: 0.0 for m in MODES}
+        self.frames_in_mode = {m: 0 for m in MODES}
+        self.end_events: list[dict[str, Any]] = []
+        self.step_us = StepTimeStats()
+        self._last: FrameRecord | None = None
+        self._closed = False
+        self.summary_written: dict[str, Any] | None = None
+
+    # ------------------------------------------------------------------
+    def write(self, record: FrameRecord) -> None:
+        """Append one record (flushed, so an interrupted run keeps every row)."""
+        self._csv.writerow([_cell(v) for v in record.as_row()])
+        self._file.flush()
+        last = self._last
+        if last is not None:
+            dt = record.t - last.t
+            if dt > 0:
+                self.time_in_mode[last.mode] += dt
+        self.frames_in_mode[record.mode] += 1
+        if record.end_of_corridor:
+            self.end_events.append({"index": record.index, "t": record.t})
+        self.step_us.add(record.step_us)
+        self._last = record
+        self.frames += 1
+        if self.progress is not None:
+            self.progress(self.frames)
+
+    def skip(self, name: str, reason: str) -> None:
+        """Count a frame that could not be used, naming it and why.
+
+        The first 1000 are listed by name; all are counted.
+        """
+        self.skipped_count += 1
+        if len(self.skipped) < 1000:
+            self.skipped.append({"name": str(name), "reason": reason})
+
+    # ------------------------------------------------------------------
+    def summary(self, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The summary dict (without writing it)."""
+        time_in_mode = dict(self.time_in_mode)
+        if self._last is not None and self.frames > 1:
+            # the last frame holds its mode for one typical interval
+            total = sum(time_in_mode.values())
+            time_in_mode[self._last.mode] += total / (self.frames - 1)
+        out: dict[str, Any] = {
+            "frames_read": self.frames + self.skipped_count,
+            "frames_processed": self.frames,
+            "frames_skipped": self.skipped_count,
+            "skipped": self.skipped,
+            "time_in_mode_s": {k: round(v, 4) for k, v in time_in_mode.items()},
+            "frames_in_mode": dict(self.frames_in_mode),
+            "end_of_corridor_events": self.end_events,
+            "compute_us": self.step_us.as_dict(),
+        }
+        if extra:
+            out.update(extra)
+        return out
+
+    def close(self, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Close frames.csv and write summary.json (atomically). Idempotent."""
+        if self._closed:
+            return self.summary_written or {}
+        self._closed = True
+        self._file.close()
+        summary = self.summary(extra)
+        write_json(self.summary_path, summary)
+        self.summary_written = summary
+        return summary
+
+    def __enter__(self) -> "RunLog":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (temp file + rename); non-finite floats become null."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(_json_safe(data), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def read_frames_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a frames.csv into columns (numeric columns as float arrays)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ValueError(f"{path}: empty frames.csv")
+    header, body = rows[0], rows[1:]
+    cols: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        values = [r[j] if j < len(r) else "" for r in body]
+        if name in ("mode", "event"):
+            cols[name] = np.array(values, dtype=object)
+        else:
+            cols[name] = np.array([float(v) if v != "" else math.nan for v in values])
+    return cols

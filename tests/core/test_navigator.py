@@ -1,0 +1,223 @@
+"""The state machine driven from tables of percepts, and Navigator.step invariants."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from lowres_nav import FrameRecord, Navigator, NavigatorConfig
+from lowres_nav.navigator import (CENTERING, END_OF_CORRIDOR, HOMING, MODES, TURNING, WALL_STOP,
+                                  Percepts)
+
+IMG = np.full((24, 32), 100, np.uint8)
+DT = 1 / 30
+
+
+def P(entropy=6.0, light_col=15.5, n_light=6, jeffrey=0.1, ttc=math.inf, ttc_frames=15,
+      entropy_median=6.0, shift=0):
+    if light_col is None:
+        n_light = 0
+    return Percepts(IMG, DT, entropy, entropy_median, n_light, light_col, jeffrey, ttc,
+                    ttc_frames, shift)
+
+
+def run(nav, rows):
+    return [nav.decide(p) for p in rows]
+
+
+def test_centering_steers_toward_lights_rep103():
+    nav = Navigator(NavigatorConfig(light_smoothing=1.0))
+    mode, _, v, omega, _ = nav.decide(P(light_col=25.0))  # lights right of centre
+    assert mode == CENTERING and v > 0 and omega < 0  # turn right
+    mode, _, v, omega, _ = nav.decide(P(light_col=5.0))
+    assert omega > 0  # lights left: turn left
+    assert nav.decide(P(light_col=15.5))[3] == pytest.approx(0.0)
+    cfg = nav.config
+    assert nav.decide(P(light_col=31.0))[3] == pytest.approx(
+        max(-cfg.omega_max, -cfg.k_center * (31 - 15.5)))
+
+
+def test_lights_lost_switches_to_homing_and_back():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    out = run(nav, [P()] * 3 + [P(light_col=None)] * cfg.lights_lost_frames)
+    assert [o[0] for o in out[:-1]] == [CENTERING] * (len(out) - 1)
+    assert out[-1][0] == HOMING and out[-1][1] == "lights_lost"
+    # homing steers by the shift: +1 -> turn left
+    assert nav.decide(P(light_col=None, shift=1))[3] == pytest.approx(cfg.k_homing)
+    assert nav.decide(P(light_col=None, shift=-1))[3] == pytest.approx(-cfg.k_homing)
+    back = run(nav, [P()] * cfg.lights_found_frames)
+    assert back[-1][0] == CENTERING and back[-1][1] == "lights_found"
+
+
+def test_end_of_corridor_needs_divergence_and_short_ttc():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    warm = int(cfg.min_corridor_s / DT) + 1
+    run(nav, [P()] * warm)
+    short_ttc = 0.5 * cfg.end_ttc_s / DT  # frames
+    # short TTC but the view has not changed: keep driving (collision TTC not reached)
+    assert nav.decide(P(ttc=short_ttc + 0.6 * cfg.end_ttc_s / DT, jeffrey=0.1))[0] == CENTERING
+    # changed view but far: keep driving
+    assert nav.decide(P(ttc=3 * cfg.end_ttc_s / DT, jeffrey=2 * cfg.jeffrey_end))[0] == CENTERING
+    mode, event, v, omega, end = nav.decide(P(ttc=0.9 * cfg.end_ttc_s / DT,
+                                              jeffrey=2 * cfg.jeffrey_end))
+    assert (mode, event, end, v, omega) == (END_OF_CORRIDOR, "end_of_corridor", True, 0.0, 0.0)
+    # stands still, then turns left first (default)
+    out = run(nav, [P()] * cfg.stop_frames)
+    assert out[-1][0] == TURNING and all(o[2] == 0.0 for o in out)
+    mode, _, v, omega, _ = nav.decide(P(light_col=None, entropy=3.0))
+    assert mode == TURNING and v == 0.0 and omega == pytest.approx(cfg.turn_omega)
+
+
+def test_end_not_declared_right_after_corridor_start():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    mode, *_ = nav.decide(P(ttc=0.5 * cfg.end_ttc_s / DT, jeffrey=5.0))
+    assert mode == CENTERING
+
+
+def test_receding_ttc_never_ends_corridor():
+    nav = Navigator()
+    run(nav, [P()] * 100)
+    assert nav.decide(P(ttc=-10.0, jeffrey=5.0))[0] == CENTERING
+
+
+def test_sharp_entropy_drop_means_wall_stop():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    run(nav, [P()] * 10)
+    mode, event, v, omega, end = nav.decide(P(entropy=6.0 - cfg.entropy_drop_bits - 0.1))
+    assert mode == WALL_STOP and event == "wall_entropy" and v == 0.0 and not end
+    nav2 = Navigator(cfg)
+    assert nav2.decide(P(entropy=6.0 - 0.5 * cfg.entropy_drop_bits))[0] == CENTERING
+    nav3 = Navigator(cfg)  # a blank view is a wall even without history
+    assert nav3.decide(P(entropy=0.2, entropy_median=math.nan))[0] == WALL_STOP
+
+
+def test_very_short_ttc_alone_stops():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    mode, event, *_ = nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, jeffrey=0.0))
+    assert mode == WALL_STOP and event == "wall_ttc"
+    # not before the filter is full
+    nav = Navigator(cfg)
+    assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, ttc_frames=3))[0] == CENTERING
+
+
+def _turning_nav(cfg):
+    nav = Navigator(cfg)
+    run(nav, [P()] * 10)
+    nav.decide(P(entropy=0.5))  # wall stop
+    out = run(nav, [P(light_col=None, entropy=3.0)] * cfg.stop_frames)
+    assert out[-1][0] == TURNING
+    return nav
+
+
+def test_turn_accepts_new_corridor_only_after_min_angle():
+    cfg = NavigatorConfig()
+    nav = _turning_nav(cfg)
+    # lights centred immediately: too early (the corridor we are leaving)
+    for _ in range(3):
+        assert nav.decide(P())[0] == TURNING
+    frames_needed = int(cfg.turn_min_rad / (cfg.turn_omega * DT)) + 2
+    for _ in range(frames_needed):
+        assert nav.decide(P(light_col=None, entropy=3.0))[0] == TURNING
+    out = run(nav, [P(entropy=cfg.entropy_high + 0.5)] * cfg.turn_accept_frames)
+    assert out[-1][0] == CENTERING and out[-1][1] == "corridor_found"
+
+
+def test_turn_rejects_low_entropy_or_off_centre_lights():
+    cfg = NavigatorConfig()
+    nav = _turning_nav(cfg)
+    n = int(cfg.turn_min_rad / (cfg.turn_omega * DT)) + 2
+    run(nav, [P(light_col=None, entropy=3.0)] * n)
+    for _ in range(5):
+        assert nav.decide(P(entropy=cfg.entropy_high - 0.5))[0] == TURNING
+        assert nav.decide(P(light_col=15.5 + cfg.turn_accept_col_px + 2,
+                            entropy=cfg.entropy_high + 1))[0] == TURNING
+
+
+@pytest.mark.parametrize("first", ["left", "right"])
+def test_turn_search_order_and_fallback(first):
+    cfg = NavigatorConfig(turn_first=first, stop_frames=1)
+    nav = Navigator(cfg)
+    run(nav, [P()] * int(cfg.min_corridor_s / DT + 2))
+    assert nav.decide(P(ttc=1.0, jeffrey=5.0))[0] == END_OF_CORRIDOR
+    nav.decide(P())
+    sign = 1.0 if first == "left" else -1.0
+    omegas, angle, modes = [], 0.0, []
+    for _ in range(2000):
+        mode, event, v, omega, _ = nav.decide(P(light_col=None, entropy=2.0))
+        modes.append(mode)
+        if mode != TURNING:
+            break
+        omegas.append(omega)
+        angle += omega * DT
+    assert omegas[1] == pytest.approx(sign * cfg.turn_omega)
+    # searched one side, then the other, then turned around (nothing found)
+    assert max(sign * np.cumsum(omegas) * DT) >= cfg.turn_search_rad - 0.05
+    assert min(sign * np.cumsum(omegas) * DT) <= -cfg.turn_search_rad + 0.05
+    assert modes[-1] == HOMING
+    assert abs(angle) == pytest.approx(math.pi, abs=0.1)
+
+
+def test_wall_stop_turns_toward_open_side():
+    img = np.zeros((24, 32), np.uint8)
+    img[:, 16:] = np.arange(16 * 24, dtype=np.uint8).reshape(24, 16) * 2  # rich right half
+    assert Navigator._open_side(img) == -1.0
+    assert Navigator._open_side(img[:, ::-1].copy()) == 1.0
+
+
+# ------------------------------------------------------------------ step()
+def test_step_record_fields_and_types(rng):
+    nav = Navigator()
+    rec = None
+    for i in range(20):
+        rec = nav.step(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8), i / 30)
+    assert isinstance(rec, FrameRecord)
+    assert rec.index == 19 and rec.t == pytest.approx(19 / 30)
+    assert rec.mode in MODES
+    assert len(rec.as_row()) == len(FrameRecord.fields())
+    assert "ttc_median" in FrameRecord.fields() and "saliency_left" in FrameRecord.fields()
+    assert rec.step_us > 0
+    with pytest.raises(AttributeError):
+        rec.v = 3.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("value", [0, 255, 128])
+def test_constant_frames_give_finite_percepts(value, recwarn):
+    nav = Navigator()
+    for i in range(30):
+        rec = nav.step(np.full((240, 320), value, np.uint8), i / 30)
+        assert rec.entropy == 0.0 and rec.ttc == math.inf
+        assert math.isfinite(rec.v) and math.isfinite(rec.omega)
+        assert rec.mode in (WALL_STOP, TURNING, HOMING)
+    assert len(recwarn) == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(arrays(np.uint8, (24, 32)), min_size=1, max_size=25),
+       st.sampled_from(["left", "right"]))
+def test_commands_always_finite_and_within_limits(frames, first):
+    cfg = NavigatorConfig(turn_first=first)
+    nav = Navigator(cfg)
+    lim = max(cfg.omega_max, cfg.turn_omega)
+    for i, f in enumerate(frames):
+        rec = nav.step(f, i / 30)
+        assert math.isfinite(rec.v) and math.isfinite(rec.omega)
+        assert 0.0 <= rec.v <= max(cfg.v_cruise, cfg.v_homing)
+        assert abs(rec.omega) <= lim + 1e-12
+        assert rec.mode in MODES and not math.isnan(rec.ttc_median)
+
+
+def test_reset_restarts_indices(rng):
+    nav = Navigator()
+    f = rng.integers(0, 256, (24, 32), dtype=np.uint8)
+    nav.step(f, 0.0)
+    nav.step(f, 0.1)
+    nav.reset()
+    assert nav.step(f, 0.0).index == 0
