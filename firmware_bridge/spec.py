@@ -235,20 +235,26 @@ def _open_record(target: str, options: dict, drive: DriveConfig | None) -> Base:
 
 
 def _open_sim(target: str, options: dict, drive: DriveConfig | None) -> Base:
+    """The simulator's base (lowres_nav.sim), with its robot at the world's start pose.
+
+    Its physics runs on a simulated clock: whoever drives it calls
+    ``base.advance(dt)`` (the live loop does, with real elapsed time).
+    """
     try:
+        import numpy as np
+
         from lowres_nav.sim.base import SimBase
+        from lowres_nav.sim.robot import DiffDriveRobot
+        from lowres_nav.sim.world import World, load_world
     except ImportError as exc:
         raise BaseError(f"the simulator base is not available: {exc}") from exc
-    return SimBase.from_options(options, drive) if hasattr(SimBase, "from_options") \
-        else SimBase(**_sim_kwargs(options, drive))
-
-
-def _sim_kwargs(options: dict, drive: DriveConfig | None) -> dict:
-    from lowres_nav.sim.world import load_world
-
-    out = dict(options)
-    world = out.pop("world")
-    out["world"] = load_world(world) if isinstance(world, str) else world
-    if drive is not None:
-        out["drive"] = drive
-    return out
+    world = options["world"]
+    if not isinstance(world, World):
+        try:
+            world = load_world(world)
+        except Exception as exc:  # the simulator's InputError / UsageError
+            raise SpecError(f"sim base: {exc}") from None
+    drive = drive if drive is not None else DriveConfig(**world.drive)
+    robot = DiffDriveRobot(drive, world.start_pose, world.odometry,
+                           np.random.default_rng(options["seed"]), world.robot_radius_m, world)
+    return SimBase(robot, drive)

@@ -27,10 +27,8 @@ _LOG2 = math.log(2.0)
 def downsample(frame: np.ndarray) -> np.ndarray:
     """Grayscale or BGR uint8 frame of any size >= 32x24 -> (24, 32) uint8.
 
-    Uses area averaging (``cv2.INTER_AREA``). BGR frames are reduced first and
-    converted to gray on the small image: both steps are linear averages, so
-    the result equals gray-then-reduce up to rounding (at most 1 grey level),
-    at a fraction of the cost. Raises ``ValueError`` naming what is wrong for
+    Uses area averaging (``cv2.INTER_AREA``) after ``cv2.cvtColor`` for BGR
+    (BGRA) frames. Raises ``ValueError`` naming what is wrong for
     non-arrays, a wrong dtype, a wrong number of channels, or an empty or
     too-small frame.
     """
@@ -51,14 +49,12 @@ def downsample(frame: np.ndarray) -> np.ndarray:
     h, w = frame.shape[:2]
     if h < HEIGHT or w < WIDTH:
         raise ValueError(f"frame is {w}x{h} pixels, smaller than {WIDTH}x{HEIGHT}")
+    if frame.ndim == 3:
+        code = cv2.COLOR_BGR2GRAY if frame.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        frame = cv2.cvtColor(frame, code)
     if h == HEIGHT and w == WIDTH:
-        small = frame
-    else:
-        small = cv2.resize(frame, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
-    if small.ndim == 3:
-        code = cv2.COLOR_BGR2GRAY if small.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
-        small = cv2.cvtColor(small, code)
-    return np.ascontiguousarray(small)
+        return np.ascontiguousarray(frame)
+    return cv2.resize(frame, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
 
 
 # ---------------------------------------------------------------------------
@@ -69,18 +65,36 @@ def histogram(img: np.ndarray) -> np.ndarray:
     return np.bincount(img.ravel(), minlength=256)
 
 
+#: counts up to this size use lookup tables (a 32x24 image has 768 pixels)
+_TABLE_SIZE = 4096
+_COUNTS = np.arange(_TABLE_SIZE, dtype=np.float64)
+#: log2(n), with log2(0) := 0 so that 0 log 0 = 0
+LOG2_TABLE = np.log2(np.maximum(_COUNTS, 1.0))
+#: n with an empty bin smoothed to half a count, and its natural log
+SMOOTHED_TABLE = np.maximum(_COUNTS, 0.5)
+LN_SMOOTHED_TABLE = np.log(SMOOTHED_TABLE)
+for _t in (LOG2_TABLE, SMOOTHED_TABLE, LN_SMOOTHED_TABLE):
+    _t.setflags(write=False)
+
+
 def entropy(hist: np.ndarray) -> float:
     """Shannon entropy, in bits, of the normalised histogram.
 
     ``H = -sum p_i log2 p_i`` with ``0 log 0 = 0``; an all-zero histogram has
-    entropy 0. Range 0..log2(len(hist)) (0..8 bits for 256 bins).
+    entropy 0. Range 0..log2(len(hist)) (0..8 bits for 256 bins). Integer
+    histograms of up to 4095 samples use a table of log2(n):
+    ``H = log2 N - sum n log2 n / N``.
     """
-    total = float(hist.sum())
-    if total <= 0.0:
+    total = hist.sum()
+    if total <= 0:
         return 0.0
-    nz = hist[hist > 0]
-    # H = log2(N) - sum n log2 n / N, with counts n: one log per occupied bin
-    h = math.log2(total) - float(np.dot(nz, np.log2(nz))) / total
+    if hist.dtype.kind in "iu" and total < _TABLE_SIZE:
+        h = math.log2(total) - float(np.dot(hist, LOG2_TABLE[hist])) / float(total)
+    else:
+        total = float(total)
+        nz = np.asarray(hist, dtype=np.float64)
+        nz = nz[nz > 0]
+        h = math.log2(total) - float(np.dot(nz, np.log2(nz))) / total
     return h if h > 0.0 else 0.0
 
 
@@ -94,20 +108,34 @@ def jeffrey_divergence(hist_p: np.ndarray, hist_q: np.ndarray) -> float:
     contribute nothing. When no bin is empty this is exactly
     ``KL(p||q) + KL(q||p)``. Two empty histograms give 0.
     """
-    p = np.asarray(hist_p, dtype=np.float64)
-    q = np.asarray(hist_q, dtype=np.float64)
-    sp = p.sum()
-    sq = q.sum()
-    if sp <= 0.0 or sq <= 0.0:
+    sp = hist_p.sum()
+    sq = hist_q.sum()
+    if sp <= 0 or sq <= 0:
         return 0.0
-    p = p / sp
-    q = q / sq
+    if (sp == sq and sp < _TABLE_SIZE and hist_p.dtype.kind in "iu"
+            and hist_q.dtype.kind in "iu"):
+        # equal totals: bins empty in both give 0 * 0, so smoothing every bin is the same
+        return jeffrey_from_tables(SMOOTHED_TABLE[hist_p], LN_SMOOTHED_TABLE[hist_p],
+                                   SMOOTHED_TABLE[hist_q], LN_SMOOTHED_TABLE[hist_q], float(sp))
+    p = np.asarray(hist_p, dtype=np.float64) / float(sp)
+    q = np.asarray(hist_q, dtype=np.float64) / float(sq)
     used = (p > 0.0) | (q > 0.0)
     p = p[used]
     q = q[used]
-    p[p == 0.0] = 0.5 / sp
-    q[q == 0.0] = 0.5 / sq
+    p[p == 0.0] = 0.5 / float(sp)
+    q[q == 0.0] = 0.5 / float(sq)
     return float(np.dot(p - q, np.log(p / q)))
+
+
+def jeffrey_from_tables(sp: np.ndarray, lnp: np.ndarray, sq: np.ndarray, lnq: np.ndarray,
+                        total: float) -> float:
+    """Jeffrey divergence (nats) of two histograms with the same total count.
+
+    ``sp``/``sq`` are the smoothed counts (empty bins = 0.5) and ``lnp``/``lnq``
+    their natural logs, as looked up in ``SMOOTHED_TABLE`` and
+    ``LN_SMOOTHED_TABLE``; the navigator caches the home frame's lookups.
+    """
+    return max(float(np.dot(sp - sq, lnp - lnq)) / total, 0.0)
 
 
 # ---------------------------------------------------------------------------
@@ -167,12 +195,14 @@ def homing_sad(cur: np.ndarray, home: np.ndarray) -> np.ndarray:
     Entry ``k`` compares ``cur[:, x]`` with ``home[:, x + d]`` (``d = k - 1``)
     over the columns where both exist. Returns a float64 array of 3 values.
     """
-    c = cur.astype(np.int16)
-    h = home.astype(np.int16)
-    out = np.empty(3)
-    out[0] = np.abs(c[:, 1:] - h[:, :-1]).mean()
-    out[1] = np.abs(c - h).mean()
-    out[2] = np.abs(c[:, :-1] - h[:, 1:]).mean()
+    h, w = cur.shape[:2]
+    l1 = cv2.NORM_L1
+    out = np.array((cv2.norm(cur[:, 1:], home[:, :-1], l1),
+                    cv2.norm(cur, home, l1),
+                    cv2.norm(cur[:, :-1], home[:, 1:], l1)))
+    out[0] /= h * (w - 1)
+    out[1] /= h * w
+    out[2] /= h * (w - 1)
     return out
 
 
@@ -209,6 +239,10 @@ def _centred_coords(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
+_DERIV5 = np.array([[1.0, -8.0, 0.0, 8.0, -1.0]], np.float32)  # 12 x d/dx, as a correlation
+_DERIV5_T = np.ascontiguousarray(_DERIV5.T)
+
+
 def time_to_contact(prev: np.ndarray, cur: np.ndarray) -> float:
     """Horn-Fang-Masaki time to contact with a fronto-parallel plane, in frames.
 
@@ -222,18 +256,17 @@ def time_to_contact(prev: np.ndarray, cur: np.ndarray) -> float:
     ``sum(G E_t) == 0`` (e.g. constant frames). Divide by the frame rate for
     seconds.
     """
-    a = prev.astype(np.float32)
-    b = cur.astype(np.float32)
-    m = a + b  # twice the mean; the factor cancels below
-    ex = 8.0 * (m[2:-2, 3:-1] - m[2:-2, 1:-3]) - (m[2:-2, 4:] - m[2:-2, :-4])  # 24 E_x
-    ey = 8.0 * (m[3:-1, 2:-2] - m[1:-3, 2:-2]) - (m[4:, 2:-2] - m[:-4, 2:-2])  # 24 E_y
+    m = cv2.add(prev, cur, dtype=cv2.CV_32F)  # twice the mean; the factor cancels below
+    et = cv2.subtract(cur, prev, dtype=cv2.CV_32F)[2:-2, 2:-2]
+    ex = cv2.filter2D(m, -1, _DERIV5)[2:-2, 2:-2]  # 24 E_x
+    ey = cv2.filter2D(m, -1, _DERIV5_T)[2:-2, 2:-2]  # 24 E_y
     x, y = _centred_coords(*cur.shape[:2])
-    g = (x * ex + y * ey).ravel()  # 24 G
-    et = (b[2:-2, 2:-2] - a[2:-2, 2:-2]).ravel()
-    den = float(np.dot(g, et))  # 24 sum G E_t
+    g = ex * x
+    g += ey * y  # 24 G
+    den = float(cv2.sumElems(cv2.multiply(g, et))[0])  # 24 sum G E_t
     if den == 0.0 or not math.isfinite(den):
         return math.inf
-    return -float(np.dot(g, g)) / (24.0 * den)
+    return -float(cv2.norm(g, cv2.NORM_L2SQR)) / (24.0 * den)
 
 
 # ---------------------------------------------------------------------------
@@ -250,3 +283,42 @@ def gradient_histogram(strip: np.ndarray, bins: int = 32, bin_width: int = 4) ->
     mag = np.abs(s[:-1, 1:] - s[:-1, :-1]) + np.abs(s[1:, :-1] - s[:-1, :-1])
     idx = np.minimum(mag // bin_width, bins - 1)
     return np.bincount(idx.ravel(), minlength=bins)
+
+
+@lru_cache(maxsize=8)
+def _strip_layout(height: int, width: int, strip: int, bins: int, bin_width: int):
+    cols = np.r_[0:strip - 1, width - strip:width - 1]
+    lut = np.minimum(np.arange(511) // bin_width, bins - 1).astype(np.intp)
+    offset = np.zeros((height - 1, cols.size), np.intp)
+    offset[:, strip - 1:] = bins
+    for a in (cols, lut, offset):
+        a.setflags(write=False)
+    return cols, lut, offset
+
+
+def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
+                          bin_width: int = 4) -> np.ndarray:
+    """Gradient-magnitude histograms of the left and right ``strip`` columns.
+
+    Row 0 equals ``gradient_histogram(img[:, :strip])`` and row 1
+    ``gradient_histogram(img[:, -strip:])``, computed in one pass over the
+    image. Returns a (2, bins) int64 array of counts.
+    """
+    h, w = img.shape[:2]
+    cols, lut, offset = _strip_layout(h, w, strip, bins, bin_width)
+    dx = cv2.absdiff(img[:-1, 1:], img[:-1, :-1])
+    dy = cv2.absdiff(img[1:, :-1], img[:-1, :-1])
+    mag = cv2.add(dx, dy, dtype=cv2.CV_16U)
+    keys = lut[mag[:, cols]]
+    keys += offset
+    return np.bincount(keys.ravel(), minlength=2 * bins).reshape(2, bins)
+
+
+def entropy_rows(hists: np.ndarray) -> np.ndarray:
+    """Entropy in bits of each row of a 2-D integer histogram array (see :func:`entropy`)."""
+    totals = hists.sum(axis=1)
+    if totals.max() >= _TABLE_SIZE:
+        return np.array([entropy(row) for row in hists])
+    safe = np.maximum(totals, 1).astype(np.float64)
+    h = np.log2(safe) - (hists * LOG2_TABLE[hists]).sum(axis=1) / safe
+    return np.where(totals > 0, np.maximum(h, 0.0), 0.0)

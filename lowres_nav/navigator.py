@@ -115,9 +115,7 @@ class Navigator:
     def __init__(self, config: NavigatorConfig | None = None) -> None:
         self.config = config if config is not None else NavigatorConfig()
         cfg = self.config
-        strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
-        self._left = slice(0, strip)
-        self._right = slice(metrics.WIDTH - strip, metrics.WIDTH)
+        self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
         self._ttc = _Ring(cfg.ttc_window)
         self._entropy = _Ring(cfg.entropy_window)
         self.reset()
@@ -131,8 +129,9 @@ class Navigator:
         self._prev_t: float | None = None
         self._dt = self.config.frame_dt
         self._home_img: np.ndarray | None = None
-        self._home_hist: np.ndarray | None = None
-        self._prev_grad = [None, None]
+        self._home_smoothed: np.ndarray | None = None
+        self._home_ln: np.ndarray | None = None
+        self._prev_strips: tuple[np.ndarray, np.ndarray] | None = None
         self._ttc.clear()
         self._entropy.clear()
         self._light_col_smooth: float | None = None
@@ -153,7 +152,10 @@ class Navigator:
     def set_home(self, img: np.ndarray) -> None:
         """Store a 24x32 frame as home (reference for homing and the divergence)."""
         self._home_img = img.copy()
-        self._home_hist = metrics.histogram(img)
+        hist = metrics.histogram(img)
+        self._home_total = float(hist.sum())
+        self._home_smoothed = metrics.SMOOTHED_TABLE[hist]
+        self._home_ln = metrics.LN_SMOOTHED_TABLE[hist]
 
     # ------------------------------------------------------------------- step
     def step(self, frame: np.ndarray, t: float) -> FrameRecord:
@@ -170,14 +172,16 @@ class Navigator:
         self._prev_t = t
 
         # percepts --------------------------------------------------------
-        hist = metrics.histogram(img)
+        hist = np.bincount(img.ravel(), minlength=256)
         h = metrics.entropy(hist)
         cols = metrics.light_pixels(img, cfg.light_threshold)
         n_light = int(cols.size)
         light_col = float(cols.mean()) if n_light else None
         if self._home_img is None:
             self.set_home(img)
-        jeffrey = metrics.jeffrey_divergence(hist, self._home_hist)
+        jeffrey = metrics.jeffrey_from_tables(
+            metrics.SMOOTHED_TABLE[hist], metrics.LN_SMOOTHED_TABLE[hist],
+            self._home_smoothed, self._home_ln, self._home_total)
         sad = metrics.homing_sad(img, self._home_img)
         shift = metrics.shift_from_sad(sad)
         if self._prev_img is not None:
@@ -186,15 +190,7 @@ class Navigator:
             ttc = math.inf
         self._ttc.push(ttc)
         ttc_median = self._ttc.median()
-        side = []
-        for k, cols_slice in enumerate((self._left, self._right)):
-            grad = metrics.gradient_histogram(img[:, cols_slice], cfg.grad_bins, cfg.grad_bin_width)
-            x = metrics.entropy(grad)
-            prev = self._prev_grad[k]
-            y = metrics.jeffrey_divergence(grad, prev) if prev is not None else 0.0
-            self._prev_grad[k] = grad
-            side.append((x, y, saliency(x, y, cfg.grad_bins, cfg.saliency_y_scale,
-                                        cfg.saliency_sigma_x, cfg.saliency_sigma_y)))
+        side = self._side_saliency(img)
         entropy_median = self._entropy.median() if self._entropy.count >= 5 else math.nan
         self._entropy.push(h)
 
@@ -325,6 +321,27 @@ class Navigator:
         return TURNING, "", 0.0, sign * cfg.turn_omega, False
 
     # --------------------------------------------------------------- helpers
+    def _side_saliency(self, img: np.ndarray) -> list[tuple[float, float, float]]:
+        """(X bits, Y nats, P) for the left and right strips (see mapping.saliency)."""
+        cfg = self.config
+        g = metrics.side_strip_histograms(img, self._strip, cfg.grad_bins, cfg.grad_bin_width)
+        x = metrics.entropy_rows(g)
+        smoothed = metrics.SMOOTHED_TABLE[g]
+        ln = metrics.LN_SMOOTHED_TABLE[g]
+        prev = self._prev_strips
+        if prev is None:
+            y = (0.0, 0.0)
+        else:
+            n = float(g[0].sum())
+            y = np.maximum(((smoothed - prev[0]) * (ln - prev[1])).sum(axis=1) / n, 0.0)
+        self._prev_strips = (smoothed, ln)
+        out = []
+        for k in (0, 1):
+            xk, yk = float(x[k]), float(y[k])
+            out.append((xk, yk, saliency(xk, yk, cfg.grad_bins, cfg.saliency_y_scale,
+                                         cfg.saliency_sigma_x, cfg.saliency_sigma_y)))
+        return out
+
     def _enter_stop(self, mode: str, turn_dir: float) -> None:
         self._stop_count = 0
         self._turn_dir = turn_dir

@@ -258,7 +258,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                                        "y": _r(p.y, 3), "theta": _r(p.theta, 3),
                                        "segment": segname, "wall_distance_m": _r(wall, 3),
                                        "wall_distance_axis_m": _r(axis_wall, 3)})
-                if goal.end_detection and wall <= goal.end_max_wall_m:
+                # the goal wants the corridor's end ahead, not a side wall it is facing
+                if goal.end_detection and axis_wall <= goal.end_max_wall_m:
                     met["end_detection"] = True
             # physics ------------------------------------------------------
             base.advance(dt)

@@ -234,7 +234,8 @@ class Goal:
 
     ``points`` + ``radius_m``: reach within ``radius_m`` of any of the points;
     ``distance_m``: drive that far (true path length); ``end_detection``: the
-    navigator declares end-of-corridor while the true wall ahead is closer than
+    navigator declares end-of-corridor while the end of the corridor (the first
+    wall along the corridor axis, in the direction of travel) is closer than
     ``end_max_wall_m`` metres.
     """
 

@@ -39,7 +39,7 @@ def test_downsample_bgr_matches_gray_then_resize(rng):
     bgr = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
     ref = cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), (32, 24), interpolation=cv2.INTER_AREA)
     diff = np.abs(lowres_nav.downsample(bgr).astype(int) - ref.astype(int))
-    assert diff.max() <= 1
+    assert diff.max() == 0
 
 
 @pytest.mark.parametrize("bad, words", [
@@ -204,3 +204,23 @@ def test_percepts_always_finite_or_inf(a, b):
     assert metrics.homing_shift(a, b) in (-1, 0, 1)
     col = metrics.light_centroid(a, 200)
     assert col is None or 0.0 <= col <= 31.0
+
+
+# ------------------------------------------------------------ side strips
+@settings(max_examples=100, deadline=None)
+@given(frames, st.integers(2, 10))
+def test_side_strip_histograms_match_per_strip_function(img, strip):
+    both = metrics.side_strip_histograms(img, strip, 32, 4)
+    assert (both[0] == metrics.gradient_histogram(img[:, :strip], 32, 4)).all()
+    assert (both[1] == metrics.gradient_histogram(img[:, -strip:], 32, 4)).all()
+    rows = metrics.entropy_rows(both)
+    assert rows[0] == pytest.approx(metrics.entropy(both[0]), abs=1e-12)
+    assert rows[1] == pytest.approx(metrics.entropy(both[1]), abs=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames, frames)
+def test_jeffrey_table_path_matches_general_path(a, b):
+    p, q = metrics.histogram(a), metrics.histogram(b)  # equal totals: the table path
+    general = metrics.jeffrey_divergence(p.astype(float), q.astype(float))
+    assert metrics.jeffrey_divergence(p, q) == pytest.approx(general, rel=1e-9, abs=1e-12)

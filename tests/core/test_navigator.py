@@ -221,3 +221,34 @@ def test_reset_restarts_indices(rng):
     nav.step(f, 0.1)
     nav.reset()
     assert nav.step(f, 0.0).index == 0
+
+
+def test_step_percepts_equal_the_public_functions(rng):
+    from lowres_nav import downsample, metrics
+
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    frames = [cv2_blur(rng.integers(0, 256, (120, 160), dtype=np.uint8)) for _ in range(3)]
+    recs = [nav.step(f, i / 30) for i, f in enumerate(frames)]
+    imgs = [downsample(f) for f in frames]
+    r = recs[2]
+    assert r.entropy == pytest.approx(metrics.entropy(metrics.histogram(imgs[2])))
+    assert r.jeffrey == pytest.approx(
+        metrics.jeffrey_divergence(metrics.histogram(imgs[2]), metrics.histogram(imgs[0])))
+    sad = metrics.homing_sad(imgs[2], imgs[0])
+    assert (r.sad_minus, r.sad_zero, r.sad_plus) == pytest.approx(tuple(sad))
+    assert r.ttc == pytest.approx(metrics.time_to_contact(imgs[1], imgs[2]))
+    lc = metrics.light_centroid(imgs[2], cfg.light_threshold)
+    assert (r.light_col is None and lc is None) or r.light_col == pytest.approx(lc)
+    gl = [metrics.gradient_histogram(im[:, :5], cfg.grad_bins, cfg.grad_bin_width) for im in imgs]
+    gr = [metrics.gradient_histogram(im[:, -5:], cfg.grad_bins, cfg.grad_bin_width) for im in imgs]
+    assert r.grad_entropy_left == pytest.approx(metrics.entropy(gl[2]))
+    assert r.grad_entropy_right == pytest.approx(metrics.entropy(gr[2]))
+    assert r.grad_jeffrey_left == pytest.approx(metrics.jeffrey_divergence(gl[2], gl[1]))
+    assert r.grad_jeffrey_right == pytest.approx(metrics.jeffrey_divergence(gr[2], gr[1]))
+
+
+def cv2_blur(img):
+    import cv2
+
+    return cv2.GaussianBlur(img, (5, 5), 1.5)

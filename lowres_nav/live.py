@@ -1,0 +1,748 @@
+"""``lowres-nav run``: the live loop that drives a robot base from a camera.
+
+::
+
+    lowres-nav run --camera 0|/dev/videoN|FILE|FOLDER|sim:WORLD --base SPEC
+                   [--config FILE] [--log DIR] [--duration S] [--rate HZ]
+
+Per period (``1 / rate`` s, scheduled by absolute deadlines: ``next += period``,
+so lateness never accumulates; overruns are counted and missed slots skipped):
+check the exit conditions, take the newest camera frame (capture runs in its
+own thread and never blocks the loop; the latest frame wins), step the
+navigator, log the record, send the command to the base.
+
+Safety on every path: a stop goes out at start and whenever the loop ends
+(normal end, exception, SIGINT/SIGTERM, camera lost, base link lost); a
+watchdog thread sends a stop when the loop stalls past ``--stall`` s. Every
+command passes ``Base.send``, which turns NaN/inf into a stop and clamps to
+the drive limits (counted in the summary).
+
+Exit codes: 0 the run ended normally (``--duration`` reached, or a file or
+folder camera ran out of frames); 2 usage or input error (nothing was driven);
+3 a fault stopped the run (camera lost, base link lost, loop stalled, base send
+failed, navigator or internal error) -- one line on stderr names it; 130 / 143
+stopped by SIGINT / SIGTERM.
+
+``--camera sim:WORLD`` renders the simulator's camera at the robot's pose:
+the simulated robot's true pose with ``--base sim``, otherwise the pose the
+base reports (emulator encoders, MAVLink LOCAL_POSITION_NED/ATTITUDE, ...),
+anchored at the world's start pose, and when the base reports none, the pose
+integrated from the commands it was sent.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+import numpy as np
+
+from .errors import InputError, UsageError
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_FAULT = 3
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+class EndOfStream(Exception):
+    """A finite camera source (file, folder) has no more frames."""
+
+
+# =============================================================================
+# camera sources: grab() -> frame | None (None = no frame this time)
+# =============================================================================
+
+class DeviceSource:
+    """A camera device (index or /dev/videoN) through cv2.VideoCapture; read() paces it."""
+
+    finite = False
+    period: float | None = None
+
+    def __init__(self, target: int | str) -> None:
+        import cv2
+
+        self.name = f"camera {target}"
+        self.cap = cv2.VideoCapture(target)
+        if not self.cap.isOpened():
+            self.cap.release()
+            raise InputError(f"cannot open camera {target!r}")
+
+    def grab(self) -> np.ndarray | None:
+        ok, frame = self.cap.read()
+        return frame if ok and frame is not None else None
+
+    def close(self) -> None:
+        self.cap.release()
+
+
+class VideoFileSource:
+    """A video file, one frame per loop trigger; ends with :class:`EndOfStream`."""
+
+    finite = True
+    triggered = True
+
+    def __init__(self, path: Path, period: float) -> None:
+        import cv2
+
+        self.name = str(path)
+        self.period = period
+        self.cap = cv2.VideoCapture(str(path))
+        if not self.cap.isOpened():
+            self.cap.release()
+            raise InputError(f"not a readable video: {path}")
+
+    def grab(self) -> np.ndarray | None:
+        ok, frame = self.cap.read()
+        if not ok:
+            raise EndOfStream(self.name)
+        return frame
+
+    def close(self) -> None:
+        self.cap.release()
+
+
+class FolderSource:
+    """Images of a folder in natural order, one per loop trigger; unreadable ones are skipped."""
+
+    finite = True
+    triggered = True
+
+    def __init__(self, folder: Path, period: float) -> None:
+        from .sources import list_images
+
+        self.name = str(folder)
+        self.period = period
+        self.files = list_images(folder)
+        if not self.files:
+            raise InputError(f"no images in folder: {folder}")
+        self._i = 0
+        self.skipped: list[tuple[str, str]] = []
+
+    def grab(self) -> np.ndarray | None:
+        from .sources import read_image
+
+        if self._i >= len(self.files):
+            raise EndOfStream(self.name)
+        path = self.files[self._i]
+        self._i += 1
+        img, reason = read_image(path)
+        if img is None:
+            self.skipped.append((path.name, reason))
+        return img
+
+    def close(self) -> None:
+        pass
+
+
+class SimCameraSource:
+    """The simulator's camera rendering at ``pose()`` (x m, y m, theta rad), once per trigger."""
+
+    finite = False
+    triggered = True
+
+    def __init__(self, world, period: float, pose: Callable[[], tuple[float, float, float]]
+                 | None = None, seed: int = 0) -> None:
+        from .sim.render import Renderer
+
+        self.world = world
+        self.name = f"sim:{world.name}"
+        self.period = period
+        self.renderer = Renderer(world, seed=seed)
+        self.pose = pose
+
+    def grab(self) -> np.ndarray | None:
+        if self.pose is None:
+            return None
+        x, y, theta = self.pose()
+        return self.renderer.render(x, y, theta)
+
+    def close(self) -> None:
+        pass
+
+
+def open_camera(spec: str, period: float):
+    """A camera source from ``0``, ``/dev/videoN``, a video FILE, a FOLDER or ``sim:WORLD``."""
+    spec = str(spec)
+    if spec.startswith("sim:"):
+        from .sim.world import load_world
+
+        name = spec[4:]
+        if not name:
+            raise UsageError("--camera sim:WORLD needs a world name or file, e.g. sim:straight")
+        return SimCameraSource(load_world(name), period)
+    if spec.isdigit():
+        return DeviceSource(int(spec))
+    if spec.startswith("/dev/"):
+        return DeviceSource(spec)
+    path = Path(spec)
+    if path.is_dir():
+        return FolderSource(path, period)
+    if path.is_file():
+        return VideoFileSource(path, period)
+    raise InputError(f"--camera {spec!r}: no such device, file or folder "
+                     f"(use 0, /dev/videoN, FILE, FOLDER or sim:WORLD)")
+
+
+@dataclass(frozen=True, slots=True)
+class CapturedFrame:
+    seq: int  # 1, 2, ... in capture order
+    t: float  # s, clock() when captured
+    image: np.ndarray
+
+
+class CameraThread:
+    """Runs ``source.grab()`` in a thread; :meth:`poll` returns the newest frame, never blocks.
+
+    A device runs free (its ``read()`` paces it; the latest frame wins). A
+    source with ``triggered = True`` (file, folder, simulator) grabs one frame
+    per :meth:`trigger` -- the loop triggers once per period, so each frame is
+    ready by the next period and none is dropped. Without triggers such a
+    source is paced by its ``period`` (s).
+
+    ``timeout`` (s): no new frame for that long means the camera is lost
+    (``first_timeout`` s for the first frame, which may take a device longer).
+    """
+
+    def __init__(self, source, *, clock: Callable[[], float] = time.monotonic,
+                 timeout: float = 1.0, first_timeout: float = 5.0) -> None:
+        self.source = source
+        self.clock = clock
+        self.timeout = float(timeout)
+        self.first_timeout = max(float(first_timeout), self.timeout)
+        self._lock = threading.Lock()
+        self._latest: CapturedFrame | None = None
+        self._stop = threading.Event()
+        self.ended = False
+        self.error: str | None = None
+        self.frames = 0
+        self.failures = 0
+        self._started_at: float | None = None
+        self._thread: threading.Thread | None = None
+        self.triggered = bool(getattr(source, "triggered", False))
+        self._trigger = threading.Event()
+
+    def trigger(self) -> None:
+        """Ask a triggered source for its next frame (no effect on a free-running device)."""
+        self._trigger.set()
+
+    def start(self) -> "CameraThread":
+        self._started_at = self.clock()
+        self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        period = None if self.triggered else getattr(self.source, "period", None)
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            if self.triggered:
+                self._trigger.wait(0.1)
+                if not self._trigger.is_set():
+                    continue
+                self._trigger.clear()
+            try:
+                img = self.source.grab()
+            except EndOfStream:
+                self.ended = True
+                return
+            except Exception as exc:
+                self.error = f"camera error: {type(exc).__name__}: {exc}"
+                return
+            if img is not None:
+                with self._lock:
+                    self.frames += 1
+                    self._latest = CapturedFrame(self.frames, self.clock(), img)
+            else:
+                self.failures += 1
+                if period is None and not self.triggered:
+                    self._stop.wait(0.01)  # a device that fails fast must not spin
+            if period:
+                next_t += period
+                now = time.monotonic()
+                if next_t < now - period:  # fell behind: skip, never accumulate lateness
+                    next_t = now
+                self._stop.wait(max(0.0, next_t - now))
+
+    def poll(self, after_seq: int = 0) -> CapturedFrame | None:
+        """The newest frame if it is newer than ``after_seq``, else ``None``."""
+        with self._lock:
+            f = self._latest
+        return f if f is not None and f.seq > after_seq else None
+
+    def lost(self, now: float | None = None) -> str | None:
+        """Fault reason when the camera failed or went quiet, else ``None``."""
+        if self.error:
+            return self.error
+        if self.ended:
+            return None
+        now = self.clock() if now is None else now
+        with self._lock:
+            last = self._latest.t if self._latest is not None else None
+        if last is None:
+            waited = now - (self._started_at if self._started_at is not None else now)
+            if waited > self.first_timeout:
+                return f"camera lost: no frame within {waited:.1f} s of starting"
+            return None
+        if now - last > self.timeout:
+            return f"camera lost: no new frame for {now - last:.2f} s"
+        return None
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._trigger.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)  # a hung device read stays behind (daemon)
+        try:
+            self.source.close()
+        except Exception:  # pragma: no cover - best effort
+            pass
+
+
+# =============================================================================
+# pose for the simulated camera
+# =============================================================================
+
+class CommandIntegrator:
+    """Unicycle pose integrated from the commands a base was sent (m, rad)."""
+
+    def __init__(self, base, pose: tuple[float, float, float],
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.base = base
+        self.clock = clock
+        self.pose = list(pose)
+        self._t = clock()
+
+    def __call__(self) -> tuple[float, float, float]:
+        now = self.clock()
+        dt, self._t = max(0.0, now - self._t), now
+        cmd = self.base.last_command
+        if cmd is not None and dt > 0:
+            x, y, th = self.pose
+            mid = th + 0.5 * cmd.omega * dt
+            self.pose = [x + cmd.v * math.cos(mid) * dt, y + cmd.v * math.sin(mid) * dt,
+                         th + cmd.omega * dt]
+        return tuple(self.pose)
+
+
+class BasePose:
+    """World pose of the robot for the simulated camera.
+
+    The simulator's robot (``base.robot.true_pose``) when there is one; else the
+    base's odometry, anchored so that its first reading is the world start pose;
+    else the pose integrated from the commands sent.
+    """
+
+    def __init__(self, base, start_pose: tuple[float, float, float],
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.base = base
+        self.start = tuple(float(v) for v in start_pose)
+        self._anchor = None
+        self._integrator = CommandIntegrator(base, self.start, clock)
+        self.source = "commands"
+
+    def __call__(self) -> tuple[float, float, float]:
+        robot = getattr(self.base, "robot", None)
+        if robot is not None and hasattr(robot, "true_pose"):
+            self.source = "truth"
+            p = robot.true_pose
+            return p.x, p.y, p.theta
+        odo = self.base.odometry()
+        if odo is None:
+            return self._integrator()
+        if self._anchor is None:
+            self._anchor = (odo.x, odo.y, odo.theta)
+            # start from wherever the command integration had got to
+            self.start = tuple(self._integrator())
+        self.source = "odometry"
+        ax, ay, ath = self._anchor
+        dx, dy = odo.x - ax, odo.y - ay
+        c, s = math.cos(-ath), math.sin(-ath)
+        rx, ry = c * dx - s * dy, s * dx + c * dy  # displacement in the anchor's frame
+        sx, sy, sth = self.start
+        c, s = math.cos(sth), math.sin(sth)
+        return sx + c * rx - s * ry, sy + s * rx + c * ry, sth + (odo.theta - ath)
+
+
+# =============================================================================
+# the loop
+# =============================================================================
+
+@dataclass
+class LoopResult:
+    exit_code: int
+    reason: str  # one line: why the loop ended
+    kind: str  # "duration", "camera_end", "signal", "fault"
+    frames: int = 0
+    iterations: int = 0
+    overruns: int = 0
+    missed_slots: int = 0
+    max_late_s: float = 0.0
+    elapsed_s: float = 0.0
+    frames_dropped: int = 0
+    stop_sent: bool = True
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class LiveLoop:
+    """Fixed-rate control loop: camera -> navigator -> base, with every safety exit.
+
+    ``camera`` offers ``poll(after_seq)`` and ``lost(now)`` (and ``ended``) like
+    :class:`CameraThread`; ``clock`` (s) and ``wait(seconds)`` are injectable for
+    tests; ``stop_event`` is set by signal handlers (``signum`` attribute
+    recorded by :func:`install_signal_handlers`).
+    """
+
+    def __init__(self, navigator, camera, base, *, rate_hz: float, duration: float | None = None,
+                 log=None, clock: Callable[[], float] = time.monotonic,
+                 wait: Callable[[float], Any] | None = None,
+                 stop_event: threading.Event | None = None, stall_s: float | None = 0.5,
+                 status: TextIO | None = None, status_interval: float = 0.25) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise UsageError(f"--rate must be a positive number of Hz, got {rate_hz!r}")
+        if duration is not None and not (duration > 0):
+            raise UsageError(f"--duration must be positive seconds, got {duration!r}")
+        from firmware_bridge.safety import SafeDriver, Watchdog
+
+        self.navigator = navigator
+        self.camera = camera
+        self.base = base
+        self.period = 1.0 / rate_hz
+        self.duration = duration
+        self.log = log
+        self.clock = clock
+        self.stop_event = stop_event if stop_event is not None else threading.Event()
+        self.wait = wait if wait is not None else self.stop_event.wait
+        self.driver = SafeDriver(base)
+        self.watchdog = (Watchdog(stall_s, self.driver.trip, clock)
+                         if stall_s is not None else None)
+        self.status = status
+        self.status_interval = status_interval
+        self.signum: int | None = None
+        self.last_record = None
+
+    # ------------------------------------------------------------------
+    def _base_fault(self) -> str | None:
+        try:
+            ok = self.base.healthy()
+        except Exception as exc:
+            return f"base link lost: health check failed: {type(exc).__name__}: {exc}"
+        if ok:
+            return None
+        reason = getattr(self.base, "fault", None)
+        robot = getattr(self.base, "robot", None)
+        if not reason and robot is not None and getattr(robot, "collided", False):
+            reason = "simulated robot collided with a wall"
+        return f"base link lost: {reason or 'base reports unhealthy'}"
+
+    def run(self) -> LoopResult:
+        res = LoopResult(EXIT_FAULT, "", "fault")
+        self.driver.stop()  # a stop goes out first
+        t0 = self.clock()
+        next_t = t0
+        last_seq = 0
+        v = omega = 0.0
+        last_adv = t0
+        next_status = t0
+        try:
+            if self.watchdog is not None:
+                self.watchdog.start()
+            while True:
+                now = self.clock()
+                # -- exit conditions ------------------------------------------
+                if self.stop_event.is_set():
+                    signum = getattr(self.stop_event, "signum", None) or self.signum
+                    name = signal.Signals(signum).name if signum else "stop request"
+                    res.exit_code = EXIT_SIGNAL.get(signum, 130) if signum else EXIT_OK
+                    res.kind, res.reason = "signal", f"stopped by {name}"
+                    break
+                if self.watchdog is not None and self.watchdog.expired.is_set():
+                    res.kind, res.reason = "fault", self.watchdog.reason
+                    break
+                if self.duration is not None and now - t0 >= self.duration:
+                    res.exit_code, res.kind = EXIT_OK, "duration"
+                    res.reason = f"duration {self.duration:g} s reached"
+                    break
+                lost = self.camera.lost(now)
+                if lost:
+                    res.kind, res.reason = "fault", lost
+                    break
+                fault = self._base_fault()
+                if fault:
+                    res.kind, res.reason = "fault", fault
+                    break
+                # -- simulated physics runs in real time -----------------------
+                advance = getattr(self.base, "advance", None)
+                if advance is not None:
+                    advance(max(0.0, now - last_adv))
+                    last_adv = now
+                # -- newest frame -> navigator ---------------------------------
+                frame = self.camera.poll(last_seq)
+                trigger = getattr(self.camera, "trigger", None)
+                if trigger is not None:
+                    trigger()  # a triggered source prepares the next period's frame
+                if frame is not None:
+                    if last_seq and frame.seq > last_seq + 1:
+                        res.frames_dropped += frame.seq - last_seq - 1
+                    last_seq = frame.seq
+                    try:
+                        rec = self.navigator.step(frame.image, frame.t - t0)
+                    except Exception as exc:
+                        raise _Fault(f"navigator failed on frame {res.frames}: "
+                                     f"{type(exc).__name__}: {exc}") from exc
+                    self.last_record = rec
+                    res.frames += 1
+                    if self.log is not None:
+                        self.log.write(rec)
+                    v, omega = rec.v, rec.omega
+                elif getattr(self.camera, "ended", False):
+                    res.exit_code, res.kind = EXIT_OK, "camera_end"
+                    res.reason = f"camera ran out of frames after {res.frames}"
+                    break
+                # -- command (every period, so base watchdogs stay fed) --------
+                from firmware_bridge.base import BaseError
+
+                try:
+                    self.driver.send(v, omega)
+                except BaseError as exc:
+                    raise _Fault(f"base send failed: {exc}") from exc
+                if self.watchdog is not None:
+                    self.watchdog.feed()
+                res.iterations += 1
+                if self.status is not None and now >= next_status:
+                    next_status = now + self.status_interval
+                    self._print_status(now - t0, res)
+                # -- absolute-deadline scheduling ------------------------------
+                next_t += self.period
+                now = self.clock()
+                late = now - next_t
+                if late > 0:
+                    res.overruns += 1
+                    res.max_late_s = max(res.max_late_s, late)
+                    if late >= self.period:  # skip the slots we missed entirely
+                        skip = int(late // self.period)
+                        res.missed_slots += skip
+                        next_t += skip * self.period
+                delay = next_t - self.clock()
+                if delay > 0:
+                    self.wait(delay)
+        except _Fault as exc:
+            res.exit_code, res.kind, res.reason = EXIT_FAULT, "fault", str(exc)
+            res.extra["traceback"] = "".join(traceback.format_exception(exc.__cause__ or exc))
+        except Exception as exc:
+            res.exit_code, res.kind = EXIT_FAULT, "fault"
+            res.reason = f"internal error: {type(exc).__name__}: {exc}"
+            res.extra["traceback"] = traceback.format_exc()
+        finally:
+            self.driver.trip(res.reason or "loop ended")  # stop, and refuse any later command
+            res.stop_sent = not self.driver.stop_errors
+            if self.watchdog is not None:
+                self.watchdog.stop()
+            res.elapsed_s = self.clock() - t0
+            if self.status is not None:
+                self._print_status(res.elapsed_s, res)
+                self.status.write("\n")
+                self.status.flush()
+        return res
+
+    def _print_status(self, t: float, res: LoopResult) -> None:
+        rec = self.last_record
+        mode = rec.mode if rec is not None else "-"
+        cmd = self.base.last_command
+        v = cmd.v if cmd is not None else 0.0
+        w = cmd.omega if cmd is not None else 0.0
+        fps = res.frames / t if t > 0 else 0.0
+        base_ok = "ok" if self.base.healthy() else "LOST"
+        self.status.write(f"\rrun {t:7.1f} s  frame {res.frames:6d}  {mode:<15s} v {v:+.2f} m/s  "
+                          f"omega {w:+.2f} rad/s  {fps:5.1f} fps  overruns {res.overruns}  "
+                          f"base {base_ok}  ")
+        self.status.flush()
+
+
+class _Fault(Exception):
+    """A known fault; its message is the one-line reason."""
+
+
+def install_signal_handlers(stop_event: threading.Event):
+    """SIGINT/SIGTERM set ``stop_event`` (and ``stop_event.signum``); returns a restore function."""
+    old = {}
+
+    def handler(signum, frame):
+        stop_event.signum = signum
+        stop_event.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[sig] = signal.signal(sig, handler)
+        except ValueError:  # not in the main thread
+            pass
+
+    def restore() -> None:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+    return restore
+
+
+# =============================================================================
+# the command
+# =============================================================================
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run", help="drive a robot base live from a camera",
+        description="Run the navigator live: camera -> navigator -> robot base, at a fixed rate. "
+                    "Exit codes: 0 normal end, 2 usage error, 3 fault (one line says which), "
+                    "130/143 SIGINT/SIGTERM.")
+    p.add_argument("--camera", required=True, metavar="SRC",
+                   help="0 | /dev/videoN | video FILE | image FOLDER | sim:WORLD")
+    p.add_argument("--base", required=True, metavar="SPEC",
+                   help="can:<interface>:<channel>[?protocol=odrive|twist&left=0&right=1&...] | "
+                        "mavlink:<connection>[?sysid=255&target=1&signing_key=FILE&...] | "
+                        "sim | record")
+    p.add_argument("--config", metavar="FILE", help="navigator config (TOML)")
+    p.add_argument("--log", metavar="DIR", default="out/run",
+                   help="write DIR/frames.csv and DIR/summary.json (default %(default)s)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="loop rate (default: the config's frame_rate_hz, 30)")
+    p.add_argument("--camera-timeout", type=float, default=1.0, metavar="S",
+                   help="camera lost after S seconds without a new frame (default %(default)s)")
+    p.add_argument("--stall", type=float, default=0.5, metavar="S",
+                   help="watchdog: stop the base when the loop stalls for S seconds "
+                        "(default %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.set_defaults(func=cmd_run)
+
+
+def _positive(name: str, value: float | None) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UsageError(f"{name} must be a positive number, got {value!r}")
+
+
+def cmd_run(args) -> int:
+    """``lowres-nav run``; returns the exit code (see the module docstring)."""
+    from firmware_bridge import BaseError, open_base, parse_spec
+    from firmware_bridge.kinematics import DriveConfig
+
+    from .config import NavigatorConfig, load_config
+    from .navigator import Navigator
+    from .runlog import RunLog
+
+    for name in ("duration", "rate", "camera_timeout", "stall"):
+        _positive("--" + name.replace("_", "-"), getattr(args, name))
+    config = load_config(args.config) if args.config else NavigatorConfig()
+    rate = args.rate if args.rate is not None else config.frame_rate_hz
+    period = 1.0 / rate
+    stream = None if args.quiet else sys.stderr
+
+    stop_event = threading.Event()
+    restore_signals = install_signal_handlers(stop_event)
+    base = camera = log = None
+    try:
+        source = open_camera(args.camera, period)
+        world = getattr(source, "world", None)
+        try:
+            parsed = parse_spec(args.base)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        overrides = {}
+        drive = None
+        if parsed.scheme == "sim" and world is not None and "world" not in parsed.given:
+            overrides["world"] = world
+        if parsed.scheme != "sim":
+            drive = DriveConfig(**world.drive) if world is not None else DriveConfig()
+        try:
+            base = open_base(args.base, drive, **overrides)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        except BaseError as exc:
+            raise UsageError(f"cannot open base: {exc}") from None
+        pose = None
+        if isinstance(source, SimCameraSource):
+            pose = BasePose(base, world.start_pose)
+            source.pose = pose
+        camera = CameraThread(source, timeout=args.camera_timeout)
+        log = RunLog(args.log)
+        loop = LiveLoop(Navigator(config), camera, base, rate_hz=rate, duration=args.duration,
+                        log=log, stop_event=stop_event, stall_s=args.stall, status=stream)
+        camera.start()
+        result = loop.run()
+    except BaseException:
+        # anything before or around the loop: make sure the base is stopped and closed
+        if base is not None:
+            _close_base(base)
+        if camera is not None:
+            camera.stop()
+        if log is not None:
+            log.close({"command": "run", "exit_code": EXIT_FAULT,
+                       "stop_reason": "error before the loop finished"})
+        raise
+    finally:
+        restore_signals()
+
+    camera.stop()
+    close_error = _close_base(base)
+    if close_error and result.exit_code == EXIT_OK:
+        result.exit_code, result.kind = EXIT_FAULT, "fault"
+        result.reason = f"base close failed: {close_error}"
+    extra = _summary_extra(args, rate, result, base, camera, pose)
+    log.close(extra)
+    if getattr(args, "debug", False) and "traceback" in result.extra:
+        sys.stderr.write(result.extra["traceback"])
+    if result.kind == "fault":
+        print(f"lowres-nav: fault: {result.reason}", file=sys.stderr)
+    else:
+        print(f"lowres-nav: run ended: {result.reason}; {result.frames} frames in "
+              f"{result.elapsed_s:.1f} s, {result.overruns} overruns -> {log.summary_path}",
+              file=sys.stderr)
+    return result.exit_code
+
+
+def _close_base(base) -> str | None:
+    try:
+        base.close()
+        return None
+    except Exception as exc:
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _summary_extra(args, rate: float, res: LoopResult, base, camera: CameraThread,
+                   pose: BasePose | None) -> dict[str, Any]:
+    odo = None
+    try:
+        o = base.odometry()
+        odo = asdict(o) if o is not None else None
+    except Exception:
+        pass
+    cmd = base.last_command
+    cam = {"source": args.camera, "frames_captured": camera.frames,
+           "grab_failures": camera.failures, "frames_dropped": res.frames_dropped}
+    skipped = getattr(camera.source, "skipped", None)
+    if skipped:
+        cam["unreadable"] = [{"name": n, "reason": r} for n, r in skipped[:100]]
+    return {
+        "command": "run",
+        "base": args.base,
+        "base_scheme": getattr(base, "scheme", "?"),
+        "rate_hz": rate,
+        "exit_code": res.exit_code,
+        "stop_reason": res.reason,
+        "stop_kind": res.kind,
+        "fault": res.reason if res.kind == "fault" else None,
+        "elapsed_s": round(res.elapsed_s, 4),
+        "loop": {"iterations": res.iterations, "overruns": res.overruns,
+                 "missed_slots": res.missed_slots, "max_late_s": round(res.max_late_s, 6)},
+        "camera": cam,
+        "camera_pose_source": pose.source if pose is not None else None,
+        "safety": asdict(base.safety),
+        "last_command": asdict(cmd) if cmd is not None else None,
+        "odometry_final": odo,
+    }

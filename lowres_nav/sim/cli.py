@@ -1,0 +1,150 @@
+"""``lowres-nav sim``: closed-loop runs, the world list, the suite, the renderer benchmark."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import UsageError
+
+DEFAULT_OUT = "out/sim"
+DEFAULT_SUITE_OUT = "out/sim-suite"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sim", help="drive the navigator in a simulated corridor world (closed loop)",
+        description="Closed-loop simulation: render the camera at the true pose, run the "
+                    "navigator, send its command to a simulated base, step the physics. "
+                    "Writes summary.json, frames.csv, trajectory.csv, truth.json and path.png "
+                    "into --out. Exit code 0 when the world's goal was reached without "
+                    "collision, 1 otherwise (suite: 1 when a world expected to pass failed).")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--world", metavar="NAME|FILE", help="built-in world name or a world .toml")
+    what.add_argument("--list", action="store_true", help="list the built-in worlds")
+    what.add_argument("--suite", action="store_true",
+                      help="run every world over --seeds seeds and print/save the table")
+    what.add_argument("--bench", action="store_true",
+                      help="measure the renderer's frames/s on one core (world: --bench-world)")
+    p.add_argument("--seconds", type=float, metavar="N",
+                   help="simulated time limit, s (default: the world's)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--out", metavar="DIR",
+                   help=f"output folder (default {DEFAULT_OUT}/WORLD-sSEED, suite "
+                        f"{DEFAULT_SUITE_OUT})")
+    p.add_argument("--record", action="store_true",
+                   help="also write DIR/sequence/ (frames, times.txt, odometry.csv) for replay")
+    p.add_argument("--record-size", metavar="WxH",
+                   help="resize recorded frames, e.g. 160x120 (default: the camera size)")
+    p.add_argument("--config", metavar="FILE", help="navigator config (TOML); default: defaults")
+    p.add_argument("--keep-going", action="store_true",
+                   help="do not stop at success; drive until --seconds or a collision "
+                        "(the endurance drive: --world loop --seconds 2400 --keep-going)")
+    p.add_argument("--no-plot", action="store_true", help="skip path.png")
+    p.add_argument("--seeds", type=int, default=3, metavar="K",
+                   help="suite: seeds 0..K-1 per world (default 3)")
+    p.add_argument("--worlds", metavar="A,B,...", help="suite: only these worlds")
+    p.add_argument("--jobs", type=int, default=2, metavar="N",
+                   help="suite: worker processes (default 2)")
+    p.add_argument("--frames", type=int, default=300, metavar="N",
+                   help="bench: frames to render (default 300)")
+    p.add_argument("--bench-world", default="straight", metavar="NAME",
+                   help="bench: world to render (default %(default)s)")
+    p.set_defaults(func=_cmd_sim)
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--record-size must look like 160x120, got {text!r}") from None
+    if w < 32 or h < 24:
+        raise UsageError(f"--record-size must be at least 32x24, got {text!r}")
+    return w, h
+
+
+def _cmd_sim(args) -> int:
+    from .world import builtin_worlds, load_world
+
+    if args.list:
+        for name in builtin_worlds():
+            w = load_world(name)
+            tag = "" if w.expected == "ok" else "  [known failure of the method]"
+            print(f"{name:12s} {w.description}{tag}")
+        return 0
+    if args.bench:
+        from .render import benchmark
+
+        if args.frames < 1:
+            raise UsageError("--frames must be at least 1")
+        r = benchmark(args.bench_world, args.frames, seed=args.seed)
+        print(f"renderer: {r['fps']:.0f} frames/s ({r['ms_per_frame']:.2f} ms/frame) at "
+              f"{r['width']}x{r['height']} on one core, world {r['world']}, {r['frames']} frames")
+        return 0
+    if args.suite:
+        return _cmd_suite(args)
+    if not args.world:
+        raise UsageError("sim needs --world NAME|FILE, --list, --suite or --bench")
+    return _cmd_run(args)
+
+
+def _load_cfg(path):
+    if path is None:
+        return None
+    from ..config import load_config
+
+    return load_config(path)
+
+
+def _cmd_run(args) -> int:
+    from ..replay import Progress
+    from .runner import run_sim
+    from .world import load_world
+
+    world = load_world(args.world)
+    cfg = _load_cfg(args.config)
+    if args.seconds is not None and not args.seconds > 0:
+        raise UsageError(f"--seconds must be > 0, got {args.seconds}")
+    out = Path(args.out) if args.out else Path(DEFAULT_OUT) / f"{world.name}-s{args.seed}"
+    seconds = args.seconds if args.seconds is not None else world.seconds
+    rate = cfg.frame_rate_hz if cfg is not None else 30.0
+    progress = Progress(f"sim {world.name}", int(seconds * rate), min_frames=3000)
+    s = run_sim(world, out, seed=args.seed, seconds=args.seconds, config=cfg,
+                record=args.record, record_size=_size(args.record_size),
+                keep_going=args.keep_going, plot=not args.no_plot, progress=progress)
+    progress.finish(s["frames_processed"])
+    ends = ", ".join(f"{e['wall_distance_m']} m" for e in s["end_detections"]) or "none"
+    lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"
+    print(f"sim {world.name} seed {args.seed}: {'SUCCESS' if s['success'] else 'FAIL'} "
+          f"({s['stop_reason']}) after {s['sim_seconds']} s; {s['distance_m']} m driven, "
+          f"{s['collisions']} collision(s), lateral RMS {lat}, turns {s['turns_taken']}, "
+          f"end detections at wall distance: {ends} -> {out / 'summary.json'}")
+    if s.get("path_png_note"):
+        print(s["path_png_note"], file=sys.stderr)
+    return 0 if s["success"] else 1
+
+
+def _cmd_suite(args) -> int:
+    from .suite import format_table, run_suite
+    from .world import builtin_worlds
+
+    if args.seeds < 1:
+        raise UsageError("--seeds must be at least 1")
+    if args.jobs < 1:
+        raise UsageError("--jobs must be at least 1")
+    worlds = None
+    if args.worlds:
+        worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
+        known = builtin_worlds()
+        for w in worlds:
+            if w not in known and not Path(w).is_file():
+                raise UsageError(f"unknown world {w!r}; built-in worlds: {', '.join(known)}")
+    out = Path(args.out) if args.out else Path(DEFAULT_SUITE_OUT)
+    res = run_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs, config=args.config,
+                    seconds=args.seconds, plot=not args.no_plot)
+    print(format_table(res["rows"]), end="")
+    print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'suite.md'}, "
+          f"{out / 'suite.csv'}")
+    return 0 if res["ok"] else 1

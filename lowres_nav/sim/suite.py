@@ -1,0 +1,162 @@
+"""The scenario suite: every world over K seeds, two worker processes, one table.
+
+``run_suite`` writes ``DIR/runs/<world>-s<seed>/`` (a full sim run each),
+``DIR/suite.csv`` (one row per world), ``DIR/suite.md`` (the same as a
+markdown table) and ``DIR/suite.json`` (rows plus every run's key figures).
+Worlds marked ``expected = "known-failure"`` may fail; the table says so
+instead of hiding them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from ..runlog import write_json
+from .world import builtin_worlds, load_world
+
+SUITE_COLUMNS = ("world", "runs", "successes", "lateral_rms_m", "lateral_max_m", "collisions",
+                 "end_detections", "end_wall_distance_m", "false_ends", "mean_sim_s",
+                 "expected", "verdict", "note")
+
+
+def _run_one(task: dict[str, Any]) -> dict[str, Any]:
+    """Worker: one sim run; returns the figures the table needs (small, picklable)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+    from ..config import load_config
+    from .runner import run_sim
+
+    cfg = load_config(task["config"]) if task["config"] else None
+    t0 = time.perf_counter()
+    s = run_sim(task["world"], task["out"], seed=task["seed"], seconds=task["seconds"],
+                config=cfg, plot=task["plot"])
+    max_wall = load_world(task["world"]).goal.end_max_wall_m
+    ends = s["end_detections"]
+    return {
+        "world": s["world"], "seed": task["seed"], "success": s["success"],
+        "stop_reason": s["stop_reason"], "collisions": s["collisions"],
+        "distance_m": s["distance_m"], "lateral_rms_m": s["lateral_rms_m"],
+        "lateral_max_m": s["lateral_max_m"], "heading_rms_rad": s["heading_rms_rad"],
+        "end_walls": [e["wall_distance_m"] for e in ends if e["wall_distance_m"] is not None],
+        "false_ends": sum(1 for e in ends if e["wall_distance_axis_m"] is None
+                          or e["wall_distance_axis_m"] > max_wall),
+        "turns_taken": s["turns_taken"], "sim_seconds": s["sim_seconds"],
+        "wall_seconds": round(time.perf_counter() - t0, 2), "out": str(task["out"]),
+    }
+
+
+def _mean(values: list[float]) -> float | None:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    return round(sum(vals) / len(vals), 3) if vals else None
+
+
+def aggregate(world_name: str, expected: str, note: str, runs: list[dict]) -> dict[str, Any]:
+    """One table row from a world's runs."""
+    succ = sum(1 for r in runs if r["success"])
+    walls = [w for r in runs for w in r["end_walls"]]
+    if expected == "ok":
+        verdict = "ok" if succ == len(runs) else "FAIL"
+    else:
+        verdict = ("known failure: passed" if succ == len(runs) else
+                   "known failure: failed as expected" if succ == 0 else
+                   "known failure: partly passed")
+    lat_max = [r["lateral_max_m"] for r in runs if r["lateral_max_m"] is not None]
+    return {
+        "world": world_name, "runs": len(runs), "successes": succ,
+        "lateral_rms_m": _mean([r["lateral_rms_m"] for r in runs]),
+        "lateral_max_m": round(max(lat_max), 3) if lat_max else None,
+        "collisions": sum(r["collisions"] for r in runs),
+        "end_detections": len(walls),
+        "end_wall_distance_m": _mean(walls),
+        "false_ends": sum(r["false_ends"] for r in runs),
+        "mean_sim_s": _mean([r["sim_seconds"] for r in runs]),
+        "expected": expected, "verdict": verdict, "note": note,
+    }
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    """The suite rows as a markdown table."""
+    head = ("world", "runs", "successes", "lateral RMS (m)", "lateral max (m)", "collisions",
+            "end detections", "mean wall dist. at end (m)", "false ends", "mean sim s",
+            "expected", "verdict", "note")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = []
+        for k in SUITE_COLUMNS:
+            v = r[k]
+            cells.append("-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v)))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: int = 3,
+              jobs: int = 2, config: str | Path | None = None, seconds: float | None = None,
+              plot: bool = True, stream: TextIO | None = None) -> dict[str, Any]:
+    """Run every world (or ``worlds``) over seeds 0..K-1 with ``jobs`` processes.
+
+    Returns ``{"rows": [...], "runs": [...], "wall_seconds": s, "ok": bool}``
+    where ``ok`` is False when a world expected to pass did not.
+    """
+    stream = stream if stream is not None else sys.stderr
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(worlds) if worlds else list(builtin_worlds())
+    meta = {}
+    for n in names:
+        w = load_world(n)  # fail early, in the parent, on a bad name or file
+        meta[n] = (w.name, w.expected, w.note)
+    tasks = [{"world": n, "seed": s, "out": str(out / "runs" / f"{meta[n][0]}-s{s}"),
+              "config": str(config) if config else None, "seconds": seconds, "plot": plot}
+             for n in names for s in range(seeds)]
+    t0 = time.perf_counter()
+    results: list[dict] = []
+    if jobs <= 1:
+        it = map(_run_one, tasks)
+        pool = None
+    else:
+        pool = mp.get_context("spawn").Pool(jobs)
+        it = pool.imap_unordered(_run_one, tasks)
+    try:
+        for r in it:
+            results.append(r)
+            stream.write(f"[{len(results)}/{len(tasks)}] {r['world']} seed {r['seed']}: "
+                         f"{'success' if r['success'] else 'FAIL'} ({r['stop_reason']}), "
+                         f"{r['distance_m']} m, {r['wall_seconds']} s\n")
+            stream.flush()
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    rows = []
+    for n in names:
+        name, expected, note = meta[n]
+        runs = sorted((r for r in results if r["world"] == name), key=lambda r: r["seed"])
+        rows.append(aggregate(name, expected, note, runs))
+    wall = round(time.perf_counter() - t0, 1)
+    with open(out / "suite.csv", "w", newline="", encoding="utf-8") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(SUITE_COLUMNS)
+        for r in rows:
+            wr.writerow(["" if r[k] is None else r[k] for k in SUITE_COLUMNS])
+    table = format_table(rows)
+    cfg_note = f"navigator config: {config}" if config else "navigator config: defaults"
+    (out / "suite.md").write_text(
+        f"# lowres-nav sim suite\n\n{len(names)} worlds x {seeds} seeds, {cfg_note}, "
+        f"{wall} s wall time with {jobs} worker(s).\n\n{table}\n"
+        "lateral RMS: mean over runs of the RMS distance from the corridor centre-line in "
+        "centering/homing mode; mean wall dist.: true distance to the wall straight ahead when "
+        "end-of-corridor was declared; false ends: declarations more than the goal's "
+        "end_max_wall_m from the corridor end.\n", encoding="utf-8")
+    ok = all(r["verdict"] != "FAIL" for r in rows)
+    summary = {"rows": rows, "runs": sorted(results, key=lambda r: (r["world"], r["seed"])),
+               "wall_seconds": wall, "seeds": seeds, "jobs": jobs,
+               "config": str(config) if config else None, "ok": ok}
+    write_json(out / "suite.json", summary)
+    return summary
