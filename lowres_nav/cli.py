@@ -39,6 +39,8 @@ def register(subparsers) -> None:
     g.add_argument("--times", metavar="FILE", help="timestamps in seconds, one per frame")
     p.add_argument("--plot", action="store_true",
                    help="also write replay.png and contact_sheet.png (needs matplotlib)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="decode images on N threads (default %(default)s)")
     p.set_defaults(func=_cmd_replay)
 
 
@@ -54,7 +56,7 @@ def _cmd_replay(args) -> int:
     from .replay import replay
 
     summary = replay(args.path, args.out, config=_load_config(args.config), fps=args.fps,
-                     times_file=args.times, plot=args.plot)
+                     times_file=args.times, plot=args.plot, jobs=args.jobs)
     modes = ", ".join(f"{k} {v:.1f}s" for k, v in summary["time_in_mode_s"].items() if v > 0)
     print(f"replayed {summary['frames_processed']} frames ({summary['frames_skipped']} skipped) "
           f"-> {Path(args.out) / 'frames.csv'}; {modes}; "

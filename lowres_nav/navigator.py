@@ -74,6 +74,10 @@ class FrameRecord:
 
 _FIELD_NAMES = tuple(f.name for f in fields(FrameRecord))
 
+#: names of the intervals between consecutive ``Navigator.stage_marks``
+STEP_STAGES = ("downsampling", "histogram and entropy", "ceiling lights", "Jeffrey divergence",
+               "homing SAD", "time to contact", "landmark saliency", "mode logic")
+
 
 class _Ring:
     """Fixed-size float history (no per-frame allocation beyond Python floats)."""
@@ -116,6 +120,8 @@ class Navigator:
         self.config = config if config is not None else NavigatorConfig()
         cfg = self.config
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
+        #: per-stage timestamps (ns) of the last step when profiling, else None
+        self.stage_marks: list[int] | None = None
         self._ttc = _Ring(cfg.ttc_window)
         self._entropy = _Ring(cfg.entropy_window)
         self.reset()
@@ -161,8 +167,14 @@ class Navigator:
     def step(self, frame: np.ndarray, t: float) -> FrameRecord:
         """Process one camera frame taken at time ``t`` (s); return the record."""
         t_start = time.perf_counter_ns()
+        marks = self.stage_marks
+        if marks is not None:
+            marks.clear()
+            marks.append(t_start)
         cfg = self.config
         img = metrics.downsample(frame)
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
 
         # frame interval, robust to repeated or missing timestamps
         if self._prev_t is not None:
@@ -171,26 +183,38 @@ class Navigator:
                 self._dt = 0.8 * self._dt + 0.2 * dt
         self._prev_t = t
 
-        # percepts --------------------------------------------------------
+        # percepts (each block is one stage of `lowres-nav profile`) ------------
         hist = np.bincount(img.ravel(), minlength=256)
         h = metrics.entropy(hist)
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         cols = metrics.light_pixels(img, cfg.light_threshold)
         n_light = int(cols.size)
         light_col = float(cols.mean()) if n_light else None
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         if self._home_img is None:
             self.set_home(img)
         jeffrey = metrics.jeffrey_from_tables(
             metrics.SMOOTHED_TABLE[hist], metrics.LN_SMOOTHED_TABLE[hist],
             self._home_smoothed, self._home_ln, self._home_total)
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         sad = metrics.homing_sad(img, self._home_img)
         shift = metrics.shift_from_sad(sad)
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         if self._prev_img is not None:
             ttc = metrics.time_to_contact(self._prev_img, img)
         else:
             ttc = math.inf
         self._ttc.push(ttc)
         ttc_median = self._ttc.median()
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         side = self._side_saliency(img)
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         entropy_median = self._entropy.median() if self._entropy.count >= 5 else math.nan
         self._entropy.push(h)
 
@@ -207,6 +231,8 @@ class Navigator:
             end, self._turn_rad if mode == TURNING else 0.0, v, omega,
             (time.perf_counter_ns() - t_start) / 1000.0)
         self.index += 1
+        if marks is not None:
+            marks.append(time.perf_counter_ns())
         return record
 
     # ---------------------------------------------------------------- decide

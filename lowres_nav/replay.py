@@ -101,11 +101,14 @@ def frame_times(n_files: int | None, *, fps: float | None, times_file: str | Pat
 
 def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | None = None,
            fps: float | None = None, times_file: str | Path | None = None, plot: bool = False,
+           jobs: int = 1,
            progress_stream: TextIO | None = None,
            on_record: Callable[[FrameRecord], None] | None = None) -> dict[str, Any]:
     """Replay ``path`` (folder or video) into ``out_dir``; returns the summary dict."""
     if plot:
         plotting.require_matplotlib()
+    if jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {jobs}")
     source = open_source(path)
     folder = source.path if source.kind == "folder" else None
     times, rate, time_basis = frame_times(source.count if source.kind == "folder" else None,
@@ -118,7 +121,7 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
     n = 0
     log = RunLog(out_dir, progress=progress)
     try:
-        for i, (name, frame, reason) in enumerate(source):
+        for i, (name, frame, reason) in enumerate(source.frames(jobs)):
             if times is not None:
                 if i >= len(times):
                     raise InputError(f"more frames than timestamps ({len(times)}) in {time_basis}")

@@ -50,9 +50,32 @@ class FrameSource:
     nominal_fps: float | None  # the video's own rate, when it gives one
 
     def __iter__(self) -> Iterator[tuple[str, np.ndarray | None, str]]:
+        return self.frames()
+
+    def frames(self, jobs: int = 1) -> Iterator[tuple[str, np.ndarray | None, str]]:
+        """Yield frames in order; ``jobs > 1`` decodes folder images on that many
+        threads (OpenCV releases the GIL while decoding), a bounded window ahead."""
         if self.kind == "folder":
-            for f in self.files:
-                yield (f.name,) + read_image(f)
+            if jobs <= 1:
+                for f in self.files:
+                    yield (f.name,) + read_image(f)
+                return
+            from collections import deque
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="decode") as pool:
+                window: deque = deque()
+                files = iter(self.files)
+                for f in files:
+                    window.append((f.name, pool.submit(read_image, f)))
+                    if len(window) >= 4 * jobs:
+                        break
+                while window:
+                    name, fut = window.popleft()
+                    nxt = next(files, None)
+                    if nxt is not None:
+                        window.append((nxt.name, pool.submit(read_image, nxt)))
+                    yield (name,) + fut.result()
         else:
             cap = cv2.VideoCapture(str(self.path))
             try:

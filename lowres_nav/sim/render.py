@@ -290,8 +290,8 @@ class Renderer:
         dist, atlas_col, dx, dy = self.cast_columns(x, y, theta)
         # wall: height of the hit for every pixel
         z = cam.height_m + self._row_slope[:, None] * dist[None, :]
+        is_wall = (z >= 0.0) & (z <= self.world.ceiling_m)
         zi = (z * _RES_WALL).astype(np.int64)
-        is_wall = (zi >= 0) & (z <= self.world.ceiling_m)
         np.clip(zi, 0, self._atlas_h - 1, out=zi)
         wall = self._atlas_flat[zi * self._atlas_w + atlas_col[None, :]]
         # floor / ceiling: hit point of each pixel's ray on its plane

@@ -183,3 +183,16 @@ def test_plot_without_matplotlib_says_how_to_install(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert "pip install 'lowres-nav[plot]'" in proc.stderr
+
+
+def test_parallel_decoding_gives_identical_rows(tmp_path):
+    seq = _write_seq(tmp_path / "seq", n=30)
+    (seq / "frame7.png").write_bytes(b"broken")
+    outs = []
+    for jobs in (1, 3):
+        out = tmp_path / f"j{jobs}"
+        assert main(["replay", str(seq), "--out", str(out), "--jobs", str(jobs)]) == 0
+        rows = _rows(out / "frames.csv")
+        outs.append([{k: v for k, v in r.items() if k != "step_us"} for r in rows])
+        assert json.loads((out / "summary.json").read_text())["skipped"][0]["name"] == "frame7.png"
+    assert outs[0] == outs[1] and len(outs[0]) == 29

@@ -87,3 +87,82 @@ class BusTap:
         self._stop.set()
         self._t.join(1.0)
         self.bus.shutdown()
+
+
+def free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class MavPeer:
+    """A pymavlink 'vehicle' on udpin:127.0.0.1:PORT (loopback only), run in a thread.
+
+    Collects every message it receives; once our base has spoken it answers with
+    a Rover HEARTBEAT (GUIDED) every ``beat`` s while ``beating`` is set, and
+    with LOCAL_POSITION_NED / ATTITUDE when ``pose`` is set to (x, y, vx, vy, yaw,
+    yawspeed) in NED.
+    """
+
+    def __init__(self, port: int | None = None, sysid: int = 1, key: bytes | None = None,
+                 beat: float = 0.05) -> None:
+        from firmware_bridge.mavlink import _mavutil
+
+        mavutil = _mavutil()  # MAVLink 2, as the base uses
+        self.port = port or free_udp_port()
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}",
+                                               source_system=sysid, source_component=1)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True)
+        self.messages: list = []
+        self.beating = threading.Event()
+        self.beating.set()
+        self.pose = None
+        self.beat = beat
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+        self._t.start()
+
+    def _run(self) -> None:
+        next_beat = 0.0
+        while not self._stop.is_set():
+            try:
+                msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            except Exception:
+                msg = None
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                with self.lock:
+                    self.messages.append(msg)
+            now = time.monotonic()
+            if self.conn.clients and now >= next_beat:
+                next_beat = now + self.beat
+                with self.lock:
+                    if self.beating.is_set():
+                        # MAV_TYPE_GROUND_ROVER, MAV_AUTOPILOT_ARDUPILOTMEGA, custom mode GUIDED
+                        self.conn.mav.heartbeat_send(10, 3, 1, 15, 4)
+                    if self.pose is not None:
+                        x, y, vx, vy, yaw, yawspeed = self.pose
+                        self.conn.mav.local_position_ned_send(0, x, y, 0.0, vx, vy, 0.0)
+                        self.conn.mav.attitude_send(0, 0.0, 0.0, yaw, 0.0, 0.0, yawspeed)
+
+    def of_type(self, mtype: str) -> list:
+        with self.lock:
+            return [m for m in self.messages if m.get_type() == mtype]
+
+    def send_as(self, sysid: int, fn) -> None:
+        """Call ``fn(mav)`` with the peer pretending to be system ``sysid``."""
+        with self.lock:
+            old = self.conn.mav.srcSystem
+            self.conn.mav.srcSystem = sysid
+            try:
+                fn(self.conn.mav)
+            finally:
+                self.conn.mav.srcSystem = old
+
+    def close(self) -> None:
+        self._stop.set()
+        self._t.join(2.0)
+        self.conn.close()

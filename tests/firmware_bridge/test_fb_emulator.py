@@ -141,13 +141,13 @@ def test_odrive_periodic_frames_and_rtr(buses):
     clock = FakeClock()
     emu = Emulator(fw, "odrive", clock=clock, left=4, right=9, watchdog_timeout=0)
     emu.tick(clock())
-    run_for(emu, clock, 1.0, dt=0.005)
+    run_for(emu, clock, 1.045, dt=0.005)  # mid-way between deadlines: no rounding ties
     frames = drain(host)
     ids = [m.arbitration_id for m in frames]
     hb = {n: ids.count(od.arbitration_id(n, od.Cmd.HEARTBEAT)) for n in (4, 9)}
     enc = {n: ids.count(od.arbitration_id(n, od.Cmd.GET_ENCODER_ESTIMATES)) for n in (4, 9)}
     assert hb == {4: 11, 9: 11}  # t = 0, 0.1, ..., 1.0
-    assert enc == {4: 101, 9: 101}  # every 10 ms
+    assert enc == {4: 105, 9: 105}  # every 10 ms: t = 0, 0.01, ..., 1.04
     emu.handle(frame(9, od.Cmd.GET_ENCODER_ESTIMATES, remote=True), clock())
     reply = drain(host)
     assert [m.arbitration_id for m in reply] == [od.arbitration_id(9, od.Cmd.GET_ENCODER_ESTIMATES)]
@@ -180,9 +180,6 @@ def test_twist_lease_stops_the_wheels(buses):
     assert statuses[-1].watchdog and statuses[-1].cmd_sequence == 1
     counters = [s.counter for s in statuses]
     assert counters == sorted(counters) and len(set(counters)) == len(counters)
-    odo = [tw.decode_odometry(m.data) for m in drain(host) if m.arbitration_id == tw.ODOMETRY_ID]
-    del odo  # drained above
-    emu.tick(clock())
 
 
 def test_twist_turn_left_reports_positive_theta(buses):

@@ -1,0 +1,133 @@
+"""Frames-per-second benchmark: the three ratios of the fps budget, and a long steady run.
+
+    python benchmarks/bench_fps.py [--frames 5000] [--long 100000] [--json FILE]
+
+1. step / floor: median ``Navigator.step`` (320x240 BGR frame -> command, with the
+   command encoded as two ODrive frames) over median OpenCV gray conversion +
+   area resize of the same frames, measured in interleaved blocks in one process
+   (``lowres_nav.profile.run_profile``). Target <= 2.
+2. frames per second on one core (OpenCV pinned to one thread). Target >= 10,000.
+3. replay overhead: wall time of ``lowres-nav replay`` of a folder of PNGs over the
+   wall time of decoding the same images alone, with 1 decoding thread and with
+   2 (``--jobs 2``). Target <= 1.10.
+4. a long run (default 100,000 frames, a 55-minute drive at 30 Hz) through the
+   navigator and the run logger: resident memory sampled every 10,000 frames and the
+   p99 / median step time. Targets: flat memory, p99 <= 2 x median.
+
+Timings on a shared machine are noisy: every figure is a ratio or a median taken in
+one run, with the compared things interleaved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from lowres_nav.navigator import Navigator  # noqa: E402
+from lowres_nav.profile import format_table, load_frames, run_profile  # noqa: E402
+from lowres_nav.replay import replay  # noqa: E402
+from lowres_nav.runlog import RunLog  # noqa: E402
+from lowres_nav.sources import list_images, read_image  # noqa: E402
+
+
+def rss_mib() -> float:
+    with open("/proc/self/statm") as fh:
+        pages = int(fh.read().split()[1])
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 3) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "seq"
+        folder.mkdir()
+        for i in range(n_images):
+            cv2.imwrite(str(folder / f"frame_{i:06d}.png"), frames[i % len(frames)])
+        files = list_images(folder)
+        decode, rep1, rep2 = [], [], []
+        for r in range(rounds):
+            t0 = time.perf_counter()
+            for f in files:
+                read_image(f)
+            decode.append(time.perf_counter() - t0)
+            for jobs, out in ((1, rep1), (2, rep2)):
+                t0 = time.perf_counter()
+                replay(folder, Path(tmp) / f"out{jobs}_{r}", jobs=jobs,
+                       progress_stream=open(os.devnull, "w"))
+                out.append(time.perf_counter() - t0)
+        d = statistics.median(decode)
+        return {"images": n_images, "decode_only_s": d, "replay_jobs1_s": statistics.median(rep1),
+                "replay_jobs2_s": statistics.median(rep2),
+                "ratio_jobs1": statistics.median(rep1) / d, "ratio_jobs2": statistics.median(rep2) / d}
+
+
+def long_run(frames: list[np.ndarray], n: int) -> dict:
+    cv2.setNumThreads(1)
+    nav = Navigator()
+    samples = []
+    with tempfile.TemporaryDirectory() as tmp:
+        with RunLog(tmp) as log:
+            step_us = np.empty(n)
+            for i in range(n):
+                rec = nav.step(frames[i % len(frames)], i / 30.0)
+                log.write(rec)
+                step_us[i] = rec.step_us
+                if i % 10000 == 0 or i == n - 1:
+                    samples.append((i, round(rss_mib(), 2)))
+            csv_mib = log.frames_path.stat().st_size / 2**20
+    med = float(np.median(step_us))
+    p99 = float(np.percentile(step_us, 99))
+    after_warmup = [m for i, m in samples if i >= 10000] or [samples[-1][1]]
+    return {"frames": n, "rss_mib_samples": samples,
+            "rss_growth_after_10k_frames_mib": max(after_warmup) - min(after_warmup),
+            "frames_csv_mib": round(csv_mib, 1), "step_median_us": med, "step_p99_us": p99,
+            "p99_over_median": p99 / med}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=5000, help="steps per profile pass")
+    ap.add_argument("--images", type=int, default=300, help="PNG images for the replay ratio")
+    ap.add_argument("--long", type=int, default=100000, help="frames of the long run (0: skip)")
+    ap.add_argument("--source", default=None, help="frames (default: bundled sequence)")
+    ap.add_argument("--json", help="write all results here")
+    args = ap.parse_args(argv)
+
+    prof = run_profile(args.source, args.frames)
+    print(format_table(prof))
+    frames = load_frames(prof["source"] if args.source is None else args.source, (320, 240))
+    print("\nreplay overhead ...", file=sys.stderr)
+    rep = replay_overhead(frames, args.images)
+    print(f"\nreplay of {rep['images']} PNGs (320x240): decode alone {rep['decode_only_s']:.3f} s, "
+          f"replay {rep['replay_jobs1_s']:.3f} s (ratio {rep['ratio_jobs1']:.3f}), "
+          f"replay --jobs 2 {rep['replay_jobs2_s']:.3f} s (ratio {rep['ratio_jobs2']:.3f}); target <= 1.10")
+    result = {"profile": prof, "replay": rep}
+    if args.long:
+        print(f"long run of {args.long} frames ...", file=sys.stderr)
+        lr = long_run(frames, args.long)
+        print(f"\nlong run: {lr['frames']} frames, RSS samples (frame, MiB) {lr['rss_mib_samples']}, "
+              f"growth after 10k frames {lr['rss_growth_after_10k_frames_mib']:.2f} MiB; "
+              f"step median {lr['step_median_us']:.1f} us, p99 {lr['step_p99_us']:.1f} us "
+              f"(p99/median {lr['p99_over_median']:.2f}; target <= 2)")
+        result["long_run"] = lr
+    print(f"\nSUMMARY step/floor {prof['ratio_step_to_floor']:.2f} (<= 2), "
+          f"fps {prof['fps_one_core']:,.0f} (>= 10,000), replay/decode {rep['ratio_jobs1']:.3f} "
+          f"(<= 1.10)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
