@@ -38,11 +38,13 @@ class NavigatorConfig:
     v_homing: float = 0.3  # m/s while homing
     k_center: float = 0.05  # rad/s per pixel of light-column offset (omega = -k (l - 15.5))
     k_homing: float = 0.15  # rad/s per pixel of homing shift (omega = k d)
+    homing_width: float = 0.5  # central fraction of the columns compared for the homing shift
+    homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
     ttc_window: int = 15  # frames in the TTC median filter
-    jeffrey_end: float = 0.8  # nats: divergence to home that marks a changed view
-    end_ttc_s: float = 4.0  # s: filtered TTC at or below this (with jeffrey_end) = end of corridor
+    jeffrey_end: float = 1.2  # nats: divergence to home that marks a changed view
+    end_ttc_s: float = 3.0  # s: filtered TTC at or below this (with jeffrey_end) = end of corridor
     collision_ttc_s: float = 1.5  # s: filtered TTC at or below this alone = obstacle ahead
     min_corridor_s: float = 2.0  # s of driving in a corridor before an end can be declared
     entropy_window: int = 30  # frames of entropy history for the drop test
@@ -86,7 +88,7 @@ class NavigatorConfig:
 _INT_FIELDS = {"light_threshold", "light_min_pixels", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width"}
-_FRACTION_FIELDS = {"light_smoothing", "strip_fraction"}
+_FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing"}
 _NONNEG_FIELDS = {"k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s"}
 

@@ -70,7 +70,15 @@ class DeviceSource:
         import cv2
 
         self.name = f"camera {target}"
-        self.cap = cv2.VideoCapture(target)
+        quiet = getattr(getattr(cv2, "utils", None), "logging", None)
+        old_level = quiet.getLogLevel() if quiet else None
+        if quiet:  # a missing device is reported in one line below, not by OpenCV's warnings
+            quiet.setLogLevel(quiet.LOG_LEVEL_ERROR)
+        try:
+            self.cap = cv2.VideoCapture(target)
+        finally:
+            if quiet:
+                quiet.setLogLevel(old_level)
         if not self.cap.isOpened():
             self.cap.release()
             raise InputError(f"cannot open camera {target!r}")
@@ -203,9 +211,9 @@ class CameraThread:
 
     A device runs free (its ``read()`` paces it; the latest frame wins). A
     source with ``triggered = True`` (file, folder, simulator) grabs one frame
-    per :meth:`trigger` -- the loop triggers once per period, so each frame is
-    ready by the next period and none is dropped. Without triggers such a
-    source is paced by its ``period`` (s).
+    per :meth:`trigger`, and only once the previous one was taken -- the loop
+    triggers once per period, so each frame is ready by the next period and
+    none is dropped.
 
     ``timeout`` (s): no new frame for that long means the camera is lost
     (``first_timeout`` s for the first frame, which may take a device longer).
@@ -228,6 +236,7 @@ class CameraThread:
         self._thread: threading.Thread | None = None
         self.triggered = bool(getattr(source, "triggered", False))
         self._trigger = threading.Event()
+        self._taken = 0  # seq of the newest frame poll() handed out
 
     def trigger(self) -> None:
         """Ask a triggered source for its next frame (no effect on a free-running device)."""
@@ -248,6 +257,9 @@ class CameraThread:
                 if not self._trigger.is_set():
                     continue
                 self._trigger.clear()
+                with self._lock:
+                    if self._latest is not None and self._latest.seq > self._taken:
+                        continue  # the last frame has not been taken yet: none is dropped
             try:
                 img = self.source.grab()
             except EndOfStream:
@@ -275,7 +287,10 @@ class CameraThread:
         """The newest frame if it is newer than ``after_seq``, else ``None``."""
         with self._lock:
             f = self._latest
-        return f if f is not None and f.seq > after_seq else None
+            if f is None or f.seq <= after_seq:
+                return None
+            self._taken = max(self._taken, f.seq)
+            return f
 
     def lost(self, now: float | None = None) -> str | None:
         """Fault reason when the camera failed or went quiet, else ``None``."""
@@ -644,57 +659,50 @@ def cmd_run(args) -> int:
     stream = None if args.quiet else sys.stderr
 
     stop_event = threading.Event()
-    restore_signals = install_signal_handlers(stop_event)
-    base = camera = log = None
+    restore_signals = install_signal_handlers(stop_event)  # kept until the base is closed
+    base = camera = log = result = pose = None
     try:
+        navigator = Navigator(config)
         source = open_camera(args.camera, period)
+        camera = CameraThread(source, timeout=args.camera_timeout)
         world = getattr(source, "world", None)
         try:
             parsed = parse_spec(args.base)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        overrides = {}
-        drive = None
+        overrides, drive = {}, None
         if parsed.scheme == "sim" and world is not None and "world" not in parsed.given:
-            overrides["world"] = world
+            overrides["world"] = world  # --base sim drives the camera's world
         if parsed.scheme != "sim":
             drive = DriveConfig(**world.drive) if world is not None else DriveConfig()
+        log = RunLog(args.log)
         try:
             base = open_base(args.base, drive, **overrides)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         except BaseError as exc:
             raise UsageError(f"cannot open base: {exc}") from None
-        pose = None
         if isinstance(source, SimCameraSource):
             pose = BasePose(base, world.start_pose)
             source.pose = pose
-        camera = CameraThread(source, timeout=args.camera_timeout)
-        log = RunLog(args.log)
-        loop = LiveLoop(Navigator(config), camera, base, rate_hz=rate, duration=args.duration,
+        loop = LiveLoop(navigator, camera, base, rate_hz=rate, duration=args.duration,
                         log=log, stop_event=stop_event, stall_s=args.stall, status=stream)
         camera.start()
         result = loop.run()
-    except BaseException:
-        # anything before or around the loop: make sure the base is stopped and closed
-        if base is not None:
-            _close_base(base)
+    finally:
+        # every way out: stop and close the base, stop the camera, write the summary
+        close_error = _close_base(base) if base is not None else None
         if camera is not None:
             camera.stop()
-        if log is not None:
-            log.close({"command": "run", "exit_code": EXIT_FAULT,
-                       "stop_reason": "error before the loop finished"})
-        raise
-    finally:
+        if log is not None and result is None:
+            log.close({"command": "run", "base": args.base, "exit_code": EXIT_FAULT,
+                       "stop_reason": "error before the loop could run", "fault": None})
         restore_signals()
 
-    camera.stop()
-    close_error = _close_base(base)
     if close_error and result.exit_code == EXIT_OK:
         result.exit_code, result.kind = EXIT_FAULT, "fault"
         result.reason = f"base close failed: {close_error}"
-    extra = _summary_extra(args, rate, result, base, camera, pose)
-    log.close(extra)
+    log.close(_summary_extra(args, rate, result, base, camera, pose))
     if getattr(args, "debug", False) and "traceback" in result.extra:
         sys.stderr.write(result.extra["traceback"])
     if result.kind == "fault":

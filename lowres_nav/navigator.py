@@ -46,8 +46,8 @@ class FrameRecord:
     jeffrey: float  # nats, Jeffrey divergence of this histogram to the home frame's
     ttc: float  # frames, raw time to contact from the previous frame (inf: none)
     ttc_median: float  # frames, median of the last ttc_window raw values
-    homing_shift: int  # px, best shift of this frame against home (-1, 0, +1)
-    sad_minus: float  # grey levels, mean |cur - home| at shift -1
+    homing_shift: int  # px, best shift of the central columns against home (-1, 0, +1)
+    sad_minus: float  # grey levels, mean |cur - home| at shift -1 (central columns)
     sad_zero: float  # ... at shift 0
     sad_plus: float  # ... at shift +1
     grad_entropy_left: float  # bits, X of the left strip
@@ -120,6 +120,8 @@ class Navigator:
         self.config = config if config is not None else NavigatorConfig()
         cfg = self.config
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
+        half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
+        self._homing_cols = slice(metrics.WIDTH // 2 - half, metrics.WIDTH // 2 + half)
         #: per-stage timestamps (ns) of the last step when profiling, else None
         self.stage_marks: list[int] | None = None
         self._ttc = _Ring(cfg.ttc_window)
@@ -141,6 +143,8 @@ class Navigator:
         self._ttc.clear()
         self._entropy.clear()
         self._light_col_smooth: float | None = None
+        self._shift_smooth = 0.0
+        self._started = False
         self._lights_lost = 0
         self._lights_found = 0
         self._corridor_s = 0.0
@@ -200,7 +204,8 @@ class Navigator:
             self._home_smoothed, self._home_ln, self._home_total)
         if marks is not None:
             marks.append(time.perf_counter_ns())
-        sad = metrics.homing_sad(img, self._home_img)
+        hc = self._homing_cols
+        sad = metrics.homing_sad(img[:, hc], self._home_img[:, hc])
         shift = metrics.shift_from_sad(sad)
         if marks is not None:
             marks.append(time.perf_counter_ns())
@@ -264,6 +269,13 @@ class Navigator:
         ttc_s = p.ttc_median * self._dt
         lights = p.n_light >= cfg.light_min_pixels
 
+        # 0. the very first view: no lights and a poor view = not facing a corridor
+        if not self._started:
+            self._started = True
+            if not lights and p.entropy < cfg.entropy_high:
+                self._enter_stop(WALL_STOP, self._open_side(p.img))
+                return WALL_STOP, "start_not_corridor", 0.0, 0.0, False
+
         # 1. end of corridor, wall, obstacle: stop ---------------------------
         if (self._corridor_s >= cfg.min_corridor_s and p.jeffrey >= cfg.jeffrey_end
                 and 0.0 < ttc_s <= cfg.end_ttc_s):
@@ -273,7 +285,8 @@ class Navigator:
         if p.entropy <= cfg.entropy_wall_bits or drop >= cfg.entropy_drop_bits:
             self._enter_stop(WALL_STOP, self._open_side(p.img))
             return WALL_STOP, "wall_entropy", 0.0, 0.0, False
-        if p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s:
+        if (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
+                and p.entropy < cfg.entropy_high):
             self._enter_stop(WALL_STOP, self._open_side(p.img))
             return WALL_STOP, "wall_ttc", 0.0, 0.0, False
 
@@ -284,6 +297,7 @@ class Navigator:
             if self._lights_lost >= cfg.lights_lost_frames:
                 self.mode = HOMING
                 self.set_home(p.img)
+                self._shift_smooth = 0.0
                 self._lights_found = 0
                 event = "lights_lost"
         else:
@@ -307,7 +321,9 @@ class Navigator:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
         else:
             v = cfg.v_homing
-            omega = cfg.k_homing * p.shift
+            a = cfg.homing_smoothing
+            self._shift_smooth = a * p.shift + (1.0 - a) * self._shift_smooth
+            omega = cfg.k_homing * self._shift_smooth
         omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
         return self.mode, event, v, omega, False
 
@@ -385,6 +401,7 @@ class Navigator:
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None
+        self._shift_smooth = 0.0
         self._ttc.clear()
         self._entropy.clear()
         return mode, event, 0.0, 0.0, False

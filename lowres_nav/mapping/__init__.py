@@ -1,1 +1,25 @@
-"""Landmarks, heading-corrected odometry and the topo-geometric map."""
+"""Landmarks, heading-corrected odometry and the topo-geometric map.
+
+``lowres_nav.navigator`` imports :mod:`.saliency` from here, so this package
+imports nothing heavy at load time; :func:`finish_run` loads the rest on use.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["finish_run"]
+
+
+def finish_run(run_dir, *, ground_truth: Any = None, corridor_half_width: float = 1.0) -> dict:
+    """Build map.json and map.png in ``run_dir``; return the dict to merge into summary.json.
+
+    See :func:`lowres_nav.mapping.evaluate.finish_run`. With ground truth (the
+    sim's ``World``, its ``to_dict()`` or a truth.json path) the dict also
+    holds ``landmarks`` (``left`` / ``right``: present, detected, false,
+    missed, success_rate, precision) and ``odometry`` (``raw_final_error_m``,
+    ``corrected_final_error_m``, ...). ``corridor_half_width`` in metres.
+    """
+    from .evaluate import finish_run as _finish_run
+
+    return _finish_run(run_dir, ground_truth=ground_truth, corridor_half_width=corridor_half_width)

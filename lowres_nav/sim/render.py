@@ -85,7 +85,7 @@ def _paint_feature(tex: np.ndarray, u0: int, u1: int, z0: int, z1: int, kind: st
         # a handle at 1.0 m
         hz = int(1.0 * _RES_WALL) - z0
         if 0 <= hz < hh - 2 and ww > 8:
-            block[hz:hz + 2, ww - 6:ww - 3] = 230.0
+            block[hz:hz + 2, ww - 6:ww - 3] = 200.0
     elif kind == "lit-box":
         # a vending machine: a saturated front panel with a darker frame and slot
         block[:] = brightness

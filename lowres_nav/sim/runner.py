@@ -339,7 +339,7 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                       extra["collision"], title=f"{world.name} seed {seed}: "
                       f"{'success' if success else 'FAIL'} ({stop_reason})")
             extra["path_png"] = "path.png"
-        except ModuleNotFoundError:
+        except ImportError:
             extra["path_png"] = None
             extra["path_png_note"] = ("path.png skipped: matplotlib is not installed "
                                       "(pip install 'lowres-nav[plot]')")

@@ -46,9 +46,15 @@ def test_lights_lost_switches_to_homing_and_back():
     out = run(nav, [P()] * 3 + [P(light_col=None)] * cfg.lights_lost_frames)
     assert [o[0] for o in out[:-1]] == [CENTERING] * (len(out) - 1)
     assert out[-1][0] == HOMING and out[-1][1] == "lights_lost"
-    # homing steers by the shift: +1 -> turn left
-    assert nav.decide(P(light_col=None, shift=1))[3] == pytest.approx(cfg.k_homing)
-    assert nav.decide(P(light_col=None, shift=-1))[3] == pytest.approx(-cfg.k_homing)
+    # homing steers by the (EMA-smoothed) shift: +1 -> turn left
+    a = cfg.homing_smoothing
+    assert nav.decide(P(light_col=None, shift=1))[3] == pytest.approx(a * cfg.k_homing)
+    for _ in range(60):
+        omega = nav.decide(P(light_col=None, shift=1))[3]
+    assert omega == pytest.approx(cfg.k_homing, rel=1e-3)
+    for _ in range(60):
+        omega = nav.decide(P(light_col=None, shift=-1))[3]
+    assert omega == pytest.approx(-cfg.k_homing, rel=1e-3)
     back = run(nav, [P()] * cfg.lights_found_frames)
     assert back[-1][0] == CENTERING and back[-1][1] == "lights_found"
 
@@ -98,14 +104,29 @@ def test_sharp_entropy_drop_means_wall_stop():
     assert nav3.decide(P(entropy=0.2, entropy_median=math.nan))[0] == WALL_STOP
 
 
-def test_very_short_ttc_alone_stops():
+def test_very_short_ttc_with_a_poor_view_stops():
+    cfg = NavigatorConfig()
+    poor = cfg.entropy_high - 0.5
+    nav = Navigator(cfg)
+    nav.decide(P())
+    mode, event, *_ = nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, jeffrey=0.0,
+                                   entropy=poor, entropy_median=poor))
+    assert mode == WALL_STOP and event == "wall_ttc"
+    # not before the filter is full, and not in a rich corridor view (corridor TTC reads short)
+    nav = Navigator(cfg)
+    nav.decide(P())
+    assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, ttc_frames=3, entropy=poor,
+                        entropy_median=poor))[0] == CENTERING
+    assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT))[0] == CENTERING
+
+
+def test_start_facing_a_poor_view_searches_first():
     cfg = NavigatorConfig()
     nav = Navigator(cfg)
-    mode, event, *_ = nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, jeffrey=0.0))
-    assert mode == WALL_STOP and event == "wall_ttc"
-    # not before the filter is full
-    nav = Navigator(cfg)
-    assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, ttc_frames=3))[0] == CENTERING
+    mode, event, v, *_ = nav.decide(P(light_col=None, entropy=cfg.entropy_high - 1))
+    assert (mode, event, v) == (WALL_STOP, "start_not_corridor", 0.0)
+    nav = Navigator(cfg)  # lights visible: drive even if the view is plain (textureless corridor)
+    assert nav.decide(P(entropy=cfg.entropy_high - 1, entropy_median=math.nan))[0] == CENTERING
 
 
 def _turning_nav(cfg):
@@ -235,7 +256,7 @@ def test_step_percepts_equal_the_public_functions(rng):
     assert r.entropy == pytest.approx(metrics.entropy(metrics.histogram(imgs[2])))
     assert r.jeffrey == pytest.approx(
         metrics.jeffrey_divergence(metrics.histogram(imgs[2]), metrics.histogram(imgs[0])))
-    sad = metrics.homing_sad(imgs[2], imgs[0])
+    sad = metrics.homing_sad(imgs[2][:, 8:24], imgs[0][:, 8:24])  # homing_width 0.5
     assert (r.sad_minus, r.sad_zero, r.sad_plus) == pytest.approx(tuple(sad))
     assert r.ttc == pytest.approx(metrics.time_to_contact(imgs[1], imgs[2]))
     lc = metrics.light_centroid(imgs[2], cfg.light_threshold)

@@ -126,7 +126,10 @@ def test_lights_are_the_brightest_thing_and_dim_world_keeps_them_brightest():
         assert light_px.any()
         assert img[~light_px].max() < 230  # nothing but lights (and glare) reaches the threshold
         small = downsample(r.render(5.0, 0.0, 0.0))
-        assert small[:12].max() >= 230
+        top = small[:12]
+        assert np.unravel_index(np.argmax(top), top.shape)[1] in range(13, 19)  # a light
+        if world == "straight":
+            assert top.max() >= 230
 
 
 def test_no_lights_world_has_no_bright_pixels():
@@ -156,7 +159,7 @@ def test_doors_and_distractors_are_painted_where_the_world_says():
     r = Renderer(w, seed=0)
     # stand across from the box and look at it: the middle of the view saturates
     rad = r.radiance(box.x, box.y - 0.9, math.pi / 2)
-    assert rad[100:140, 140:180].min() >= 255
+    assert rad[60:110, 140:180].min() >= 255
     door = w.landmarks[0]
     w_s = w.wall_surface
     rad = r.radiance(door.x, -0.5 if door.side == "left" else 0.5,

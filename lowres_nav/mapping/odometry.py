@@ -1,0 +1,224 @@
+"""Heading-corrected odometry, and reading the odometry of any run folder.
+
+The wheel odometry gives, per frame ``i``, a pose ``(x_i, y_i, theta_i)``
+(m, m, rad) at the frame time ``t_i`` (s). The corrected path starts at the
+first odometry pose and, for every frame interval ``i -> i+1``:
+
+* heading: if the navigator's mode on frame ``i`` is ``centering`` or
+  ``homing``, the heading changes by the commanded rotation
+  ``theta_r = omega_i * t_module`` with ``omega_i`` the yaw rate (rad/s)
+  commanded on frame ``i`` and ``t_module = t_{i+1} - t_i`` the time that
+  command controlled the base (the frame interval); in every other mode
+  (``turning``, and standing still in ``end_of_corridor`` / ``wall_stop``)
+  the wheel odometry's own heading change ``theta_{i+1} - theta_i`` is
+  trusted;
+* position: the odometry distance of the interval, ``|p_{i+1} - p_i|``
+  (negative when the odometry moved backwards), is laid along the corrected
+  heading at the middle of the interval.
+
+The correction assumes the commands in ``frames.csv`` are the ones that drove
+the base (true for ``sim``, for the live loop, and for a replay of a sequence
+that the same navigator drove).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+CORRECTED_MODES = ("centering", "homing")
+ODOMETRY_FILES = ("trajectory.csv", "odometry.csv")
+
+
+@dataclass
+class Path2D:
+    """A path sampled per frame: x, y (m), theta (rad, unwrapped)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def final_error(self, other: "Path2D") -> float:
+        """Distance (m) between the last positions of two paths."""
+        return float(math.hypot(self.x[-1] - other.x[-1], self.y[-1] - other.y[-1]))
+
+    def length(self) -> float:
+        """Path length, m."""
+        return float(np.hypot(np.diff(self.x), np.diff(self.y)).sum())
+
+
+def wrap(a):
+    """Angle(s) wrapped to (-pi, pi], rad."""
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
+def correct_heading(t, mode, omega, raw: Path2D,
+                    corrected_modes: tuple[str, ...] = CORRECTED_MODES) -> Path2D:
+    """The heading-corrected path (see the module docstring).
+
+    ``t`` frame times (s), ``mode`` per-frame mode strings, ``omega`` the
+    commanded yaw rate per frame (rad/s, > 0 turns left), ``raw`` the wheel
+    odometry sampled at the frame times.
+    """
+    t = np.asarray(t, dtype=float)
+    omega = np.nan_to_num(np.asarray(omega, dtype=float))
+    n = len(t)
+    if not (len(mode) == len(omega) == len(raw) == n):
+        raise ValueError("t, mode, omega and the odometry must have one entry per frame")
+    if n == 0:
+        return Path2D(np.zeros(0), np.zeros(0), np.zeros(0))
+    dx, dy = np.diff(raw.x), np.diff(raw.y)
+    dth_odo = wrap(np.diff(raw.theta))
+    mid_odo = raw.theta[:-1] + 0.5 * dth_odo
+    ds = np.hypot(dx, dy)
+    backwards = dx * np.cos(mid_odo) + dy * np.sin(mid_odo) < 0
+    ds = np.where(backwards, -ds, ds)
+    use_cmd = np.array([m in corrected_modes for m in mode[:-1]], dtype=bool)
+    dth = np.where(use_cmd, omega[:-1] * np.diff(t), dth_odo)
+    theta = np.concatenate(([raw.theta[0]], raw.theta[0] + np.cumsum(dth)))
+    mid = theta[:-1] + 0.5 * dth
+    x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(mid))))
+    y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(mid))))
+    return Path2D(x, y, theta)
+
+
+# ---------------------------------------------------------------------------
+# reading odometry
+# ---------------------------------------------------------------------------
+def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise InputError(f"{path}: empty file")
+    return rows[0], rows[1:]
+
+
+def _column(path: Path, header: list[str], body: list[list[str]], name: str) -> np.ndarray:
+    if name not in header:
+        raise InputError(f"{path}: no column {name!r} (columns: {', '.join(header)})")
+    j = header.index(name)
+    out = np.empty(len(body))
+    for i, r in enumerate(body):
+        cell = r[j] if j < len(r) else ""
+        try:
+            out[i] = float(cell) if cell != "" else math.nan
+        except ValueError:
+            raise InputError(f"{path}: row {i + 2} column {name!r}: not a number: {cell!r}") from None
+    return out
+
+
+@dataclass
+class RunOdometry:
+    """Odometry of a run, sampled at the frame times, and where it came from.
+
+    ``truth`` is the true path (sim runs: trajectory.csv's x, y, theta), else None.
+    """
+
+    raw: Path2D
+    source: str
+    truth: Path2D | None = None
+
+
+def _unwrap(theta: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(theta)
+    out = theta.copy()
+    if ok.any():
+        out[ok] = np.unwrap(theta[ok])
+    return out
+
+
+def _interp(t_frames: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.interp(t_frames, t, x)
+
+
+def load_run_odometry(run_dir: str | Path, frame_t: np.ndarray) -> RunOdometry:
+    """The wheel odometry of a run folder at the frame times.
+
+    Looks for ``trajectory.csv`` (sim: one row per frame with ``odom_x``,
+    ``odom_y``, ``odom_theta`` and the true ``x``, ``y``, ``theta``), then
+    ``odometry.csv`` (replay or live: ``t,x,y,theta,v_left,v_right``, sampled
+    at any times; linearly interpolated at the frame times, held constant
+    outside its time range). Raises :class:`InputError` with a one-line
+    message when the folder has neither.
+    """
+    run_dir = Path(run_dir)
+    frame_t = np.asarray(frame_t, dtype=float)
+    traj = run_dir / "trajectory.csv"
+    if traj.is_file():
+        header, body = _read_csv(traj)
+        if len(body) != len(frame_t):
+            raise InputError(f"{traj}: {len(body)} rows but frames.csv has {len(frame_t)} frames")
+        raw = Path2D(_column(traj, header, body, "odom_x"), _column(traj, header, body, "odom_y"),
+                     _unwrap(_column(traj, header, body, "odom_theta")))
+        truth = None
+        if all(k in header for k in ("x", "y", "theta")):
+            truth = Path2D(_column(traj, header, body, "x"), _column(traj, header, body, "y"),
+                           _unwrap(_column(traj, header, body, "theta")))
+        _check_finite(raw, traj)
+        return RunOdometry(raw, "trajectory.csv", truth)
+    odo = run_dir / "odometry.csv"
+    if odo.is_file():
+        header, body = _read_csv(odo)
+        if not body:
+            raise InputError(f"{odo}: no odometry rows")
+        t = _column(odo, header, body, "t")
+        x, y = _column(odo, header, body, "x"), _column(odo, header, body, "y")
+        th = _column(odo, header, body, "theta")
+        ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
+        if not ok.any():
+            raise InputError(f"{odo}: no complete odometry row")
+        t, x, y, th = t[ok], x[ok], y[ok], np.unwrap(th[ok])
+        order = np.argsort(t, kind="stable")
+        t, x, y, th = t[order], x[order], y[order], th[order]
+        if len(frame_t) and (t[-1] < frame_t[0] or t[0] > frame_t[-1]):
+            if len(t) != len(frame_t):
+                raise InputError(f"{odo}: odometry times {t[0]:.3f}..{t[-1]:.3f} s do not overlap "
+                                 f"the frame times {frame_t[0]:.3f}..{frame_t[-1]:.3f} s")
+            raw = Path2D(x, y, th)  # another clock but one row per frame: align by index
+            return RunOdometry(raw, "odometry.csv (by row)")
+        raw = Path2D(_interp(frame_t, t, x), _interp(frame_t, t, y), _interp(frame_t, t, th))
+        return RunOdometry(raw, "odometry.csv")
+    raise InputError(f"{run_dir}: no odometry in this run folder (expected trajectory.csv or "
+                     "odometry.csv beside frames.csv)")
+
+
+def _check_finite(p: Path2D, path: Path) -> None:
+    if not (np.isfinite(p.x).all() and np.isfinite(p.y).all() and np.isfinite(p.theta).all()):
+        raise InputError(f"{path}: odometry has empty or non-numeric cells")
+
+
+def write_corrected_trajectory(run_dir: str | Path, corrected: Path2D) -> bool:
+    """Fill the ``corr_x``, ``corr_y``, ``corr_theta`` columns of a sim trajectory.csv.
+
+    Rewrites the file atomically; returns False (and changes nothing) when the
+    folder has no trajectory.csv with those columns or its rows do not match.
+    """
+    path = Path(run_dir) / "trajectory.csv"
+    if not path.is_file():
+        return False
+    header, body = _read_csv(path)
+    cols = [header.index(c) if c in header else -1 for c in ("corr_x", "corr_y", "corr_theta")]
+    if min(cols) < 0 or len(body) != len(corrected):
+        return False
+    th = wrap(corrected.theta)
+    for i, r in enumerate(body):
+        r.extend([""] * (len(header) - len(r)))
+        r[cols[0]] = f"{corrected.x[i]:.5f}"
+        r[cols[1]] = f"{corrected.y[i]:.5f}"
+        r[cols[2]] = f"{th[i]:.5f}"
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(body)
+    tmp.replace(path)
+    return True
