@@ -40,6 +40,7 @@ class NavigatorConfig:
     k_homing: float = 0.15  # rad/s per pixel of homing shift (omega = k d)
     homing_width: float = 0.5  # central fraction of the columns compared for the homing shift
     homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
+    homing_max_turn_rad: float = 0.2  # rad: homing may not steer further than this from home
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
     ttc_window: int = 15  # frames in the TTC median filter

@@ -436,11 +436,11 @@ class LiveLoop:
         self.stop_event = stop_event if stop_event is not None else threading.Event()
         self.wait = wait if wait is not None else self.stop_event.wait
         self.driver = SafeDriver(base)
-        self.watchdog = (Watchdog(stall_s, self.driver.trip, clock)
+        # an iteration may wait up to one period for its slot; a stall is lateness beyond that
+        self.watchdog = (Watchdog(self.period + stall_s, self.driver.trip, clock)
                          if stall_s is not None else None)
         self.status = status
         self.status_interval = status_interval
-        self.signum: int | None = None
         self.last_record = None
 
     # ------------------------------------------------------------------
@@ -451,10 +451,10 @@ class LiveLoop:
             return f"base link lost: health check failed: {type(exc).__name__}: {exc}"
         if ok:
             return None
-        reason = getattr(self.base, "fault", None)
         robot = getattr(self.base, "robot", None)
-        if not reason and robot is not None and getattr(robot, "collided", False):
-            reason = "simulated robot collided with a wall"
+        if robot is not None and getattr(robot, "collided", False):
+            return "simulated robot collided with a wall"
+        reason = getattr(self.base, "fault", None)
         return f"base link lost: {reason or 'base reports unhealthy'}"
 
     def run(self) -> LoopResult:
@@ -473,7 +473,7 @@ class LiveLoop:
                 now = self.clock()
                 # -- exit conditions ------------------------------------------
                 if self.stop_event.is_set():
-                    signum = getattr(self.stop_event, "signum", None) or self.signum
+                    signum = getattr(self.stop_event, "signum", None)
                     name = signal.Signals(signum).name if signum else "stop request"
                     res.exit_code = EXIT_SIGNAL.get(signum, 130) if signum else EXIT_OK
                     res.kind, res.reason = "signal", f"stopped by {name}"
@@ -629,10 +629,11 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=float, metavar="HZ",
                    help="loop rate (default: the config's frame_rate_hz, 30)")
     p.add_argument("--camera-timeout", type=float, default=1.0, metavar="S",
-                   help="camera lost after S seconds without a new frame (default %(default)s)")
+                   help="camera lost after S seconds without a new frame (default %(default)s; "
+                        "at least two loop periods)")
     p.add_argument("--stall", type=float, default=0.5, metavar="S",
-                   help="watchdog: stop the base when the loop stalls for S seconds "
-                        "(default %(default)s)")
+                   help="watchdog: stop the base when an iteration is more than S seconds "
+                        "late (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(func=cmd_run)
 
@@ -664,7 +665,8 @@ def cmd_run(args) -> int:
     try:
         navigator = Navigator(config)
         source = open_camera(args.camera, period)
-        camera = CameraThread(source, timeout=args.camera_timeout)
+        # a frame per period at most: a slow loop must not look like a lost camera
+        camera = CameraThread(source, timeout=max(args.camera_timeout, 2.0 * period))
         world = getattr(source, "world", None)
         try:
             parsed = parse_spec(args.base)
@@ -745,6 +747,7 @@ def _summary_extra(args, rate: float, res: LoopResult, base, camera: CameraThrea
         "stop_reason": res.reason,
         "stop_kind": res.kind,
         "fault": res.reason if res.kind == "fault" else None,
+        "stop_sent": res.stop_sent,
         "elapsed_s": round(res.elapsed_s, 4),
         "loop": {"iterations": res.iterations, "overruns": res.overruns,
                  "missed_slots": res.missed_slots, "max_late_s": round(res.max_late_s, 6)},

@@ -144,6 +144,7 @@ class Navigator:
         self._entropy.clear()
         self._light_col_smooth: float | None = None
         self._shift_smooth = 0.0
+        self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -162,6 +163,7 @@ class Navigator:
     def set_home(self, img: np.ndarray) -> None:
         """Store a 24x32 frame as home (reference for homing and the divergence)."""
         self._home_img = img.copy()
+        self._homing_turn = 0.0
         hist = metrics.histogram(img)
         self._home_total = float(hist.sum())
         self._home_smoothed = metrics.SMOOTHED_TABLE[hist]
@@ -324,6 +326,12 @@ class Navigator:
             a = cfg.homing_smoothing
             self._shift_smooth = a * p.shift + (1.0 - a) * self._shift_smooth
             omega = cfg.k_homing * self._shift_smooth
+            # homing only holds the home heading: forward motion biases the shift
+            # (the view expands), so never steer far from where home was taken
+            self._homing_turn += self._last_omega * self._dt
+            if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
+                    omega * self._homing_turn > 0:
+                omega = 0.0
         omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
         return self.mode, event, v, omega, False
 

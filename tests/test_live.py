@@ -23,15 +23,13 @@ import can
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware_bridge"))
-from fb_helpers import (NETNS_SETUP, BusTap, FakeClock, MavPeer, netns_or_skip,  # noqa: E402
-                        wait_for)
+from firmware_bridge import BaseError, RecordBase, open_base
+from firmware_bridge import odrive as od
+from firmware_bridge.emulator import Emulator
+from lowres_nav.live import EXIT_FAULT, BasePose, CameraThread, CapturedFrame, LiveLoop
 
-from firmware_bridge import BaseError, RecordBase, open_base  # noqa: E402
-from firmware_bridge import odrive as od  # noqa: E402
-from firmware_bridge.emulator import Emulator  # noqa: E402
-from lowres_nav.live import (EXIT_FAULT, BasePose, CameraThread, CapturedFrame,  # noqa: E402
-                             LiveLoop)
+from .firmware_bridge.fb_helpers import (NETNS_SETUP, BusTap, FakeClock, MavPeer, netns_or_skip,
+                                         wait_for)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -549,3 +547,31 @@ def test_emulator_dying_mid_run_is_a_base_link_fault(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["exit_code"] == 3 and summary["fault"].startswith("base link lost")
     assert summary["last_command"] == {"v": 0.0, "omega": 0.0}
+
+
+def test_stall_deadline_allows_for_the_wait_of_a_slow_loop():
+    clock = FakeClock()
+    loop = make_loop(clock, ScriptNav(clock), FakeCamera(clock, timeout=2.0),
+                     RecordBase(clock=clock), rate_hz=1.0, duration=3.0, stall_s=0.5)
+    loop.watchdog.poll = 0.001
+    assert loop.watchdog.deadline == pytest.approx(1.5)  # one period of waiting is no stall
+    res = loop.run()
+    assert res.exit_code == 0 and res.kind == "duration"
+
+
+def test_run_command_over_a_video_file(tmp_path, capsys):
+    cv2 = pytest.importorskip("cv2")
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (160, 120))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write MJPG video")
+    rng = np.random.default_rng(1)
+    for _ in range(9):
+        writer.write(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8))
+    writer.release()
+    rc = _cli(["run", "--camera", str(path), "--base", "record", "--log", str(tmp_path / "log"),
+               "--rate", "100", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    summary = json.loads((tmp_path / "log" / "summary.json").read_text())
+    assert summary["frames_processed"] == 9 and summary["stop_kind"] == "camera_end"

@@ -9,7 +9,9 @@ never merged. Per side:
 1. **Mask.** Only frames in a driving mode (``centering``, ``homing``) count;
    the first ``settle_s`` seconds after entering a driving mode from any
    other mode count as zero too (the strip divergence ``Y`` still sees the
-   rotation of the turn that just ended). Masked frames have ``P = 0``.
+   rotation of the turn that just ended), and so do frames whose commanded
+   ``|omega|`` exceeds ``max_omega`` (a camera swinging round sweeps the
+   strips across the walls). Masked frames have ``P = 0``.
 2. **Smooth.** ``S(t)`` = mean of ``P`` over the frames within
    ``smooth_s / 2`` seconds either side of ``t`` (a door edge sliding through
    the 5-pixel strip makes ``P`` flicker from frame to frame; the mean over
@@ -24,8 +26,8 @@ never merged. Per side:
    closes when it falls below ``off``. Frames with ``S`` below ``min_s`` never
    open an episode (so a flat, blank strip cannot trigger on its own noise).
 5. **One peak per landmark.** Episodes of one side separated by less than
-   ``merge_m`` metres of travel (the commanded speed integrated over time) are
-   merged: a door's leading and trailing edges pass the strip about 0.9 m
+   ``merge_m`` metres of travel (the commanded speed integrated over time) and
+   less than ``merge_max_s`` seconds are merged: a door's leading and trailing edges pass the strip about 0.9 m
    apart and give two bumps. A merged episode is one landmark.
 6. **Where.** The landmark's time is the ``S``-weighted mean time of its
    episode frames (the bump's centre of mass); its frame is the frame nearest
@@ -59,15 +61,17 @@ class PeakParams:
     off: float = 3.0  # D below this closes it
     min_s: float = 0.02  # S must reach this (units of P) to open an episode
     merge_m: float = 0.8  # m of travel: closer episodes of one side are one landmark
-    settle_s: float = 0.5  # s ignored after entering a driving mode
+    merge_max_s: float = 4.0  # s: episodes further apart in time are never merged
+    settle_s: float = 1.0  # s ignored after entering a driving mode
+    max_omega: float = 0.3  # rad/s: frames commanding a faster rotation are ignored
     driving_modes: tuple[str, ...] = DRIVING_MODES
 
     def __post_init__(self) -> None:
-        for name in ("smooth_s", "background_s", "background_floor", "on", "off"):
+        for name in ("smooth_s", "background_s", "background_floor", "on", "off", "max_omega"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"peak parameter {name} must be a positive number, got {value!r}")
-        for name in ("min_s", "merge_m", "settle_s"):
+        for name in ("min_s", "merge_m", "merge_max_s", "settle_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"peak parameter {name} must be >= 0, got {value!r}")
@@ -114,11 +118,14 @@ class SideSignal:
     landmarks: list[Landmark] = field(default_factory=list)
 
 
-def driving_mask(t: np.ndarray, mode: np.ndarray, params: PeakParams) -> np.ndarray:
-    """True for frames that count: driving modes, past the settle time."""
+def driving_mask(t: np.ndarray, mode: np.ndarray, params: PeakParams,
+                 omega: np.ndarray | None = None) -> np.ndarray:
+    """True for frames that count: driving modes, past the settle time, slow rotation."""
     t = np.asarray(t, dtype=float)
     drive = np.array([m in params.driving_modes for m in mode], dtype=bool)
     ok = drive.copy()
+    if omega is not None:
+        ok &= ~(np.abs(np.nan_to_num(np.asarray(omega, dtype=float))) > params.max_omega)
     entered = -math.inf
     for i in range(len(t)):
         if drive[i] and (i == 0 or not drive[i - 1]):
@@ -208,7 +215,8 @@ def pick_peaks(t: np.ndarray, sig: SideSignal, valid: np.ndarray, dist: np.ndarr
     eps = hysteresis_episodes(np.where(valid, sig.d, 0.0), params.on, params.off, allowed)
     merged: list[list[int]] = []
     for a, b in eps:
-        if merged and dist[a] - dist[merged[-1][1]] < params.merge_m:
+        if (merged and dist[a] - dist[merged[-1][1]] < params.merge_m
+                and t[a] - t[merged[-1][1]] < params.merge_max_s):
             merged[-1][1] = b
         else:
             merged.append([a, b])
@@ -224,18 +232,19 @@ def pick_peaks(t: np.ndarray, sig: SideSignal, valid: np.ndarray, dist: np.ndarr
 
 
 def detect_landmarks(t, mode, v, saliency_left, saliency_right,
-                     params: PeakParams | None = None) -> dict[str, SideSignal]:
+                     params: PeakParams | None = None, omega=None) -> dict[str, SideSignal]:
     """Landmarks of both sides from per-frame arrays.
 
     ``t`` s (non-decreasing), ``mode`` strings, ``v`` commanded m/s, saliency
-    in units of P. Returns ``{"left": SideSignal, "right": SideSignal}``; each
+    in units of P, ``omega`` commanded rad/s (optional: without it no frame
+    is masked for rotating). Returns ``{"left": SideSignal, "right": SideSignal}``; each
     holds its ``landmarks`` in time order.
     """
     params = params if params is not None else PeakParams()
     t = np.asarray(t, dtype=float)
     if len(t) and np.any(np.diff(t) < 0):
         raise ValueError("frame times must not decrease")
-    valid = driving_mask(t, mode, params)
+    valid = driving_mask(t, mode, params, omega)
     dist = travelled(t, v)
     out = {}
     for side, p in zip(SIDES, (saliency_left, saliency_right)):
@@ -252,5 +261,5 @@ def landmarks_from_frames(frames: dict[str, np.ndarray],
         if key not in frames:
             raise KeyError(key)
     sig = detect_landmarks(frames["t"], frames["mode"], frames["v"], frames["saliency_left"],
-                           frames["saliency_right"], params)
+                           frames["saliency_right"], params, frames.get("omega"))
     return sorted(sig["left"].landmarks + sig["right"].landmarks, key=lambda m: (m.t, m.side))

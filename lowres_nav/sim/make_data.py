@@ -32,7 +32,7 @@ from .world import load_world
 #: (folder, world, start pose (x m, y m, heading deg), max seconds, seed, frames kept
 #: after the last event of interest: the end detection, or the end of the turn)
 SEQUENCES = (
-    ("sim_straight_end", "straight", (16.0, 0.05, 1.0), 25.0, 0, 15, "end"),
+    ("sim_straight_end", "straight", (18.0, 0.05, 1.0), 25.0, 0, 15, "end"),
     ("sim_l_turn", "l-turn", (9.0, -0.05, -1.0), 35.0, 0, 15, "turn"),
 )
 RATE_HZ = 10.0

@@ -331,11 +331,15 @@ def benchmark(world: World | str = "straight", frames: int = 300, seed: int = 0)
     r = Renderer(world, seed=seed)
     x0, y0, th = world.start_pose
     r.render(x0, y0, th)  # warm-up
-    cv2.setNumThreads(1)
-    start = time.perf_counter()
-    for i in range(frames):
-        r.render(x0 + 0.01 * i * math.cos(th), y0 + 0.01 * i * math.sin(th), th + 0.001 * i)
-    elapsed = time.perf_counter() - start
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # one core (numpy here is single-threaded anyway)
+    try:
+        start = time.perf_counter()
+        for i in range(frames):
+            r.render(x0 + 0.01 * i * math.cos(th), y0 + 0.01 * i * math.sin(th), th + 0.001 * i)
+        elapsed = time.perf_counter() - start
+    finally:
+        cv2.setNumThreads(threads)
     return {"world": world.name, "frames": frames, "width": r.camera.width,
             "height": r.camera.height, "seconds": elapsed, "fps": frames / elapsed,
             "ms_per_frame": 1000.0 * elapsed / frames}

@@ -186,7 +186,9 @@ class CameraSpec:
 
     Image ``width`` x ``height`` pixels, horizontal field of view ``hfov_deg``,
     optical centre ``height_m`` above the floor, ``tilt_deg`` up (modelled as a
-    principal-point shift, i.e. a shift lens: vertical edges stay vertical),
+    principal-point shift, i.e. a shift lens: vertical edges stay vertical; the
+    default 12 deg brings the ceiling into view from 3.0 m ahead at 0.4 m height,
+    where a level camera would miss every light closer than 4.9 m),
     Gaussian sensor noise ``noise_std`` grey levels, ``exposure`` x ``gain``
     scaling of scene radiance, lens ``bloom_px`` (Gaussian sigma, pixels, of the
     glare around saturated lights; 0 = off) with ``bloom_gain``.
@@ -196,7 +198,7 @@ class CameraSpec:
     height: int = 240
     hfov_deg: float = 64.0
     height_m: float = 0.40
-    tilt_deg: float = 0.0
+    tilt_deg: float = 12.0
     noise_std: float = 2.0
     exposure: float = 1.0
     gain: float = 1.0

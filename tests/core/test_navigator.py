@@ -41,7 +41,7 @@ def test_centering_steers_toward_lights_rep103():
 
 
 def test_lights_lost_switches_to_homing_and_back():
-    cfg = NavigatorConfig()
+    cfg = NavigatorConfig(homing_max_turn_rad=100.0)
     nav = Navigator(cfg)
     out = run(nav, [P()] * 3 + [P(light_col=None)] * cfg.lights_lost_frames)
     assert [o[0] for o in out[:-1]] == [CENTERING] * (len(out) - 1)
@@ -57,6 +57,22 @@ def test_lights_lost_switches_to_homing_and_back():
     assert omega == pytest.approx(-cfg.k_homing, rel=1e-3)
     back = run(nav, [P()] * cfg.lights_found_frames)
     assert back[-1][0] == CENTERING and back[-1][1] == "lights_found"
+
+
+def test_homing_never_steers_far_from_the_home_heading():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    run(nav, [P(light_col=None)] * (cfg.lights_lost_frames + 1))
+    assert nav.mode == HOMING
+    turned = 0.0
+    for _ in range(300):  # the shift insists on turning left
+        omega = nav.decide(P(light_col=None, shift=1))[3]
+        turned += omega * DT
+    assert cfg.homing_max_turn_rad <= turned <= cfg.homing_max_turn_rad + cfg.k_homing * DT + 1e-9
+    assert omega == 0.0
+    # turning back toward home is always allowed (once the smoothed shift changes sign)
+    omegas = [nav.decide(P(light_col=None, shift=-1))[3] for _ in range(5)]
+    assert min(omegas) < 0
 
 
 def test_end_of_corridor_needs_divergence_and_short_ttc():

@@ -8,7 +8,7 @@ import math
 import can
 import pytest
 
-from fb_helpers import ODRIVE_DBC_056, BusTap, shared_dbc_or_skip, wait_for
+from .fb_helpers import ODRIVE_DBC_056, BusTap, shared_dbc_or_skip, wait_for
 from firmware_bridge import BaseError, open_base
 from firmware_bridge import odrive as od
 from firmware_bridge import twist as tw

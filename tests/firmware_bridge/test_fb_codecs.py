@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fb_helpers import ODRIVE_DBC_056, ODRIVE_DBC_0610, shared_dbc_or_skip
+from .fb_helpers import ODRIVE_DBC_056, ODRIVE_DBC_0610, shared_dbc_or_skip
 from firmware_bridge import odrive as od
 from firmware_bridge import twist as tw
 

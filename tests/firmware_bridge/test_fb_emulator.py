@@ -7,7 +7,7 @@ import math
 import can
 import pytest
 
-from fb_helpers import FakeClock
+from .fb_helpers import FakeClock
 from firmware_bridge import odrive as od
 from firmware_bridge import twist as tw
 from firmware_bridge.emulator import Emulator, _next_deadline

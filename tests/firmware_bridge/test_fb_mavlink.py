@@ -9,7 +9,7 @@ import warnings
 
 import pytest
 
-from fb_helpers import MavPeer, wait_for
+from .fb_helpers import MavPeer, wait_for
 from firmware_bridge import BaseError, open_base
 from firmware_bridge.mavlink import MAV_FRAME_BODY_NED, TYPE_MASK_VX_YAWRATE, load_signing_key
 

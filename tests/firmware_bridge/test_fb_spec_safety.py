@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from fb_helpers import FakeClock
+from .fb_helpers import FakeClock
 from firmware_bridge import BaseError, RecordBase, SpecError, open_base, parse_spec
 from firmware_bridge.base import Base
 from firmware_bridge.kinematics import DriveConfig

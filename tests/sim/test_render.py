@@ -22,7 +22,7 @@ def _flat_corridor(**camera):
         "appearance": {"wall": {"style": "blank", "albedo": WALL},
                        "floor": {"style": "blank", "albedo": FLOOR},
                        "ceiling": {"style": "blank", "albedo": CEIL}},
-        "camera": {"noise_std": 0.0, "bloom_px": 0.0, **camera},
+        "camera": {"noise_std": 0.0, "bloom_px": 0.0, "tilt_deg": 0.0, **camera},
         "goal": {"distance_m": 1.0},
     }
     return parse_world(data, "flat.toml")

@@ -1,0 +1,114 @@
+"""Heading-corrected odometry on simulated drives with known drift; reading run odometry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lowres_nav.errors import InputError
+from lowres_nav.mapping.odometry import Path2D, correct_heading, load_run_odometry
+
+DT = 1.0 / 30.0
+
+
+def _drive(bias_rad_s=0.01, turn_scale=1.0, seconds=20.0):
+    """Straight (centering), 90 deg left turn (turning), straight (homing).
+
+    The true robot rotates exactly as commanded. The wheel odometry measures
+    distance exactly but its heading drifts by ``bias_rad_s`` while driving
+    and it sees turns scaled by ``turn_scale``.
+    """
+    t, mode, omega = [], [], []
+    n1 = int(seconds / DT)
+    k = 0
+    for i in range(n1):
+        t.append(k * DT); mode.append("centering"); omega.append(0.05 * math.sin(i / 20.0)); k += 1
+    n_turn = int(round((math.pi / 2) / 0.7 / DT))
+    for i in range(n_turn):
+        t.append(k * DT); mode.append("turning"); omega.append(0.7); k += 1
+    for i in range(n1):
+        t.append(k * DT); mode.append("homing"); omega.append(0.15 * ((i // 15) % 3 - 1)); k += 1
+    t, omega = np.array(t), np.array(omega)
+    v = np.array([0.0 if m == "turning" else 0.4 for m in mode])
+    n = len(t)
+    tx, ty, tth = np.zeros(n), np.zeros(n), np.zeros(n)
+    ox, oy, oth = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n - 1):
+        dth = omega[i] * DT
+        ds = v[i] * DT
+        tth[i + 1] = tth[i] + dth
+        mid = tth[i] + 0.5 * dth
+        tx[i + 1], ty[i + 1] = tx[i] + ds * math.cos(mid), ty[i] + ds * math.sin(mid)
+        odth = dth * turn_scale if mode[i] == "turning" else dth + bias_rad_s * DT
+        oth[i + 1] = oth[i] + odth
+        omid = oth[i] + 0.5 * odth
+        ox[i + 1], oy[i + 1] = ox[i] + ds * math.cos(omid), oy[i] + ds * math.sin(omid)
+    return t, np.array(mode, dtype=object), omega, Path2D(tx, ty, tth), Path2D(ox, oy, oth)
+
+
+def test_corrected_error_is_much_smaller_than_raw_with_heading_drift():
+    t, mode, omega, truth, raw = _drive(bias_rad_s=0.01)
+    corr = correct_heading(t, mode, omega, raw)
+    raw_err, corr_err = raw.final_error(truth), corr.final_error(truth)
+    assert raw_err > 0.5  # 0.4 rad of drift over 16 m
+    assert corr_err < 0.02 * raw_err
+    assert abs(corr.theta[-1] - truth.theta[-1]) < 1e-6
+    # distance is the odometry's: path lengths agree
+    assert corr.length() == pytest.approx(raw.length(), rel=1e-9)
+
+
+def test_turns_trust_the_wheel_odometry():
+    # the odometry over-reads turns by 5 %; the commanded rotation during the
+    # turn is deliberately wrong (0): the corrected heading must follow the
+    # odometry in turning mode, not the command
+    t, mode, omega, truth, raw = _drive(bias_rad_s=0.0, turn_scale=1.05)
+    omega_cmd = omega.copy()
+    omega_cmd[mode == "turning"] = 0.0
+    corr = correct_heading(t, mode, omega_cmd, raw)
+    turn_odo = raw.theta[-1] - raw.theta[0]
+    assert corr.theta[-1] - corr.theta[0] == pytest.approx(turn_odo, abs=1e-9)
+    assert corr.theta[-1] == pytest.approx(truth.theta[-1] + 0.05 * math.pi / 2, abs=0.02)
+
+
+def test_no_drift_gives_the_raw_path_back():
+    t, mode, omega, truth, raw = _drive(bias_rad_s=0.0)
+    corr = correct_heading(t, mode, omega, raw)
+    assert np.allclose(corr.x, raw.x, atol=1e-9) and np.allclose(corr.y, raw.y, atol=1e-9)
+
+
+def test_backwards_motion_keeps_its_sign():
+    n = 31
+    t = np.arange(n) * DT
+    raw = Path2D(-0.01 * np.arange(n), np.zeros(n), np.zeros(n))  # reversing along -x
+    corr = correct_heading(t, np.array(["centering"] * n, dtype=object), np.zeros(n), raw)
+    assert corr.x[-1] == pytest.approx(-0.3) and abs(corr.y[-1]) < 1e-12
+
+
+def test_odometry_csv_is_interpolated_at_frame_times(tmp_path):
+    (tmp_path / "odometry.csv").write_text(
+        "t,x,y,theta,v_left,v_right\n0.0,0,0,3.1,0,0\n1.0,1,0,-3.1,0,0\n2.0,2,2,-3.1,0,0\n")
+    odo = load_run_odometry(tmp_path, np.array([0.5, 1.5, 3.0]))
+    assert odo.source == "odometry.csv"
+    assert odo.raw.x.tolist() == [0.5, 1.5, 2.0]
+    assert odo.raw.y.tolist() == [0.0, 1.0, 2.0]
+    # theta is unwrapped before interpolating: half way between 3.1 and -3.1 is pi, not 0
+    assert abs(abs(odo.raw.theta[0]) - math.pi) < 0.05
+    assert odo.truth is None
+
+
+def test_trajectory_csv_gives_odometry_and_truth(tmp_path):
+    rows = ["index,t,x,y,theta,odom_x,odom_y,odom_theta,corr_x,corr_y,corr_theta"]
+    for i in range(3):
+        rows.append(f"{i},{i / 30},{i},0,0,{i * 1.1},0,0.1,,,")
+    (tmp_path / "trajectory.csv").write_text("\n".join(rows) + "\n")
+    odo = load_run_odometry(tmp_path, np.arange(3) / 30)
+    assert odo.source == "trajectory.csv"
+    assert odo.raw.x.tolist() == pytest.approx([0, 1.1, 2.2])
+    assert odo.truth.x.tolist() == [0, 1, 2]
+    with pytest.raises(InputError, match="3 rows but frames.csv has 4"):
+        load_run_odometry(tmp_path, np.arange(4) / 30)
+
+
+def test_no_odometry_is_a_one_line_error(tmp_path):
+    with pytest.raises(InputError, match="no odometry"):
+        load_run_odometry(tmp_path, np.arange(3) / 30)
