@@ -3,19 +3,22 @@
 :func:`finish_run` is the one call the simulator and the live loop make when a
 run ends; ``lowres-nav map RUN_DIR`` calls :func:`make_map`.
 
-**How a detection is matched to a true landmark.** The side strips look out at
-about 28 degrees from the optical axis, so a door on a wall ``w`` metres to the
-side is in the strip when it is about ``L = w / tan(28 deg)`` metres ahead (the
-map's ``lookahead_m``, 1.9 m for ``w`` = 1 m). Using the robot's *true* pose:
+**How a detection is matched to a true landmark.** The centre of a side strip
+looks out at an angle ``a`` from the optical axis (about 28 degrees), so a door
+``l`` metres to the side of the robot is in the strip when it is
+``E = l / tan(a)`` metres ahead; for the corridor half width ``w`` that is the
+map's ``lookahead_m`` (1.9 m for ``w`` = 1 m), so ``E = l * lookahead_m / w``.
+Using the robot's *true* pose (``l``, ahead and side of each door in the
+robot's frame):
 
 * a **passage** of a door is a frame on which the door's distance ahead of the
-  robot crosses ``L`` (from more to at most ``L``) while the robot is in a
-  driving mode (``centering`` / ``homing``) and the door is beside it: its
-  lateral offset is between ``0.3 w`` and ``2 w`` on one side. Passages are
-  what is *present*; driving past the same door twice is two passages;
+  robot crosses ``E`` (from more to at most ``E``) while the robot is in a
+  driving mode (``centering`` / ``homing``) and the door is beside it: ``l``
+  is between ``0.3 w`` and ``2 w`` on one side. Passages are what is
+  *present*; driving past the same door twice is two passages;
 * a detection on side ``s`` at frame ``i`` **matches** a passage of a door that
   is on side ``s`` at frame ``i`` (same lateral test) and whose distance ahead
-  at frame ``i`` differs from ``L`` by at most ``match_tol_m`` (default 1.0 m),
+  at frame ``i`` differs from ``E`` by at most ``match_tol_m`` (default 1.0 m),
   taking the door's passage nearest in time. Matching is one to one, best
   (smallest distance error) first;
 * per side: ``detected`` = passages with a match, ``missed`` = present -
@@ -32,7 +35,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +43,7 @@ import numpy as np
 from ..errors import InputError
 from .landmarks import DRIVING_MODES, SIDES, Landmark, PeakParams, landmarks_from_frames
 from .odometry import Path2D, correct_heading, load_run_odometry, write_corrected_trajectory, wrap
-from .topomap import TopoMap, build_map, draw_map, save_png, strip_lookahead
+from .topomap import build_map, draw_map, save_png, strip_lookahead
 
 MAP_JSON = "map.json"
 MAP_PNG = "map.png"
@@ -125,9 +127,11 @@ def score_landmarks(landmarks: list[Landmark], mode: np.ndarray, truth: Path2D,
     n = len(truth)
     driving = np.array([m in DRIVING_MODES for m in mode], dtype=bool)
     beside = (np.abs(lateral) >= 0.3 * half_width) & (np.abs(lateral) <= 2.0 * half_width)
+    expected = np.abs(lateral) * (lookahead_m / half_width)  # m ahead where the strip sees it
+    gap = ahead - expected
     passages: list[dict[str, Any]] = []  # door, frame, side
     if n > 1 and doors:
-        cross = (ahead[:-1] > lookahead_m) & (ahead[1:] <= lookahead_m)
+        cross = (gap[:-1] > 0) & (gap[1:] <= 0)
         ok = cross & beside[1:] & driving[1:, None]
         for i, j in zip(*np.nonzero(ok)):
             passages.append({"door": int(j), "index": int(i + 1),
@@ -143,7 +147,7 @@ def score_landmarks(landmarks: list[Landmark], mode: np.ndarray, truth: Path2D,
         for j in range(len(doors)):
             if not beside[i, j] or sign * lateral[i, j] <= 0:
                 continue
-            err = abs(ahead[i, j] - lookahead_m)
+            err = abs(gap[i, j])
             if err > match_tol_m or j not in by_door:
                 continue
             nearest = min(by_door[j], key=lambda q: abs(passages[q]["index"] - i))
@@ -177,6 +181,7 @@ def score_landmarks(landmarks: list[Landmark], mode: np.ndarray, truth: Path2D,
                       "success_rate": round(tot_d / tot_p, 4) if tot_p else None,
                       "precision": round(tot_d / (tot_d + tot_f), 4) if tot_d + tot_f else None}
     table["match"] = {"lookahead_m": round(lookahead_m, 4), "tolerance_m": match_tol_m,
+                      "ahead_per_lateral": round(lookahead_m / half_width, 4),
                       "lateral_m": [round(0.3 * half_width, 4), round(2.0 * half_width, 4)]}
 
     rows = []
@@ -185,12 +190,13 @@ def score_landmarks(landmarks: list[Landmark], mode: np.ndarray, truth: Path2D,
         door = doors[passages[q]["door"]] if q is not None else None
         rows.append({"kind": "detection", "side": lm.side, "index": lm.index, "t": round(lm.t, 4),
                      "door_id": door["id"] if door else "", "result": "detected" if door else "false",
-                     "ahead_m": round(float(ahead[lm.index, passages[q]["door"]]), 3) if door else ""})
+                     "ahead_m": round(float(ahead[lm.index, passages[q]["door"]]), 3) if door else "",
+                     "error_m": round(float(gap[lm.index, passages[q]["door"]]), 3) if door else ""})
     for q, p in enumerate(passages):
         if q not in pas_match:
             rows.append({"kind": "passage", "side": p["side"], "index": p["index"],
                          "t": "", "door_id": doors[p["door"]]["id"], "result": "missed",
-                         "ahead_m": ""})
+                         "ahead_m": "", "error_m": ""})
     return table, rows
 
 
@@ -238,7 +244,8 @@ def _strip_fraction(run_dir: Path) -> float:
 def _write_matches(path: Path, rows: list[dict[str, Any]]) -> None:
     rows = sorted(rows, key=lambda r: (r["index"], r["kind"]))
     with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, ("kind", "side", "index", "t", "door_id", "result", "ahead_m"))
+        w = csv.DictWriter(fh, ("kind", "side", "index", "t", "door_id", "result", "ahead_m",
+                                "error_m"))
         w.writeheader()
         w.writerows(rows)
 
