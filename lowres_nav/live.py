@@ -419,7 +419,8 @@ class LiveLoop:
                  log=None, clock: Callable[[], float] = time.monotonic,
                  wait: Callable[[float], Any] | None = None,
                  stop_event: threading.Event | None = None, stall_s: float | None = 0.5,
-                 status: TextIO | None = None, status_interval: float = 0.25) -> None:
+                 status: TextIO | None = None, status_interval: float = 0.25,
+                 odometry_log=None) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise UsageError(f"--rate must be a positive number of Hz, got {rate_hz!r}")
         if duration is not None and not (duration > 0):
@@ -441,6 +442,7 @@ class LiveLoop:
                          if stall_s is not None else None)
         self.status = status
         self.status_interval = status_interval
+        self.odometry_log = odometry_log  # OdometryLog: the base's pose at every frame
         self.last_record = None
 
     # ------------------------------------------------------------------
@@ -456,6 +458,14 @@ class LiveLoop:
             return "simulated robot collided with a wall"
         reason = getattr(self.base, "fault", None)
         return f"base link lost: {reason or 'base reports unhealthy'}"
+
+    def _log_odometry(self, t0: float) -> None:
+        try:
+            o = self.base.odometry()
+        except Exception:
+            return  # a base that cannot report is caught by healthy() next period
+        if o is not None:
+            self.odometry_log.write(o.t - t0, o.x, o.y, o.theta, o.v_left, o.v_right)
 
     def run(self) -> LoopResult:
         res = LoopResult(EXIT_FAULT, "", "fault")
@@ -516,6 +526,8 @@ class LiveLoop:
                     res.frames += 1
                     if self.log is not None:
                         self.log.write(rec)
+                    if self.odometry_log is not None:
+                        self._log_odometry(t0)
                     v, omega = rec.v, rec.omega
                 elif getattr(self.camera, "ended", False):
                     res.exit_code, res.kind = EXIT_OK, "camera_end"
@@ -650,7 +662,7 @@ def cmd_run(args) -> int:
 
     from .config import NavigatorConfig, load_config
     from .navigator import Navigator
-    from .runlog import RunLog
+    from .runlog import OdometryLog, RunLog
 
     for name in ("duration", "rate", "camera_timeout", "stall"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
@@ -661,7 +673,7 @@ def cmd_run(args) -> int:
 
     stop_event = threading.Event()
     restore_signals = install_signal_handlers(stop_event)  # kept until the base is closed
-    base = camera = log = result = pose = None
+    base = camera = log = result = pose = odo_log = None
     try:
         navigator = Navigator(config)
         source = open_camera(args.camera, period)
@@ -678,6 +690,7 @@ def cmd_run(args) -> int:
         if parsed.scheme != "sim":
             drive = DriveConfig(**world.drive) if world is not None else DriveConfig()
         log = RunLog(args.log)
+        odo_log = OdometryLog(log.out_dir / "odometry.csv")
         try:
             base = open_base(args.base, drive, **overrides)
         except ValueError as exc:
@@ -688,7 +701,8 @@ def cmd_run(args) -> int:
             pose = BasePose(base, world.start_pose)
             source.pose = pose
         loop = LiveLoop(navigator, camera, base, rate_hz=rate, duration=args.duration,
-                        log=log, stop_event=stop_event, stall_s=args.stall, status=stream)
+                        log=log, stop_event=stop_event, stall_s=args.stall, status=stream,
+                        odometry_log=odo_log)
         camera.start()
         result = loop.run()
     finally:
@@ -696,6 +710,8 @@ def cmd_run(args) -> int:
         close_error = _close_base(base) if base is not None else None
         if camera is not None:
             camera.stop()
+        if odo_log is not None:
+            odo_log.close()
         if log is not None and result is None:
             log.close({"command": "run", "base": args.base, "exit_code": EXIT_FAULT,
                        "stop_reason": "error before the loop could run", "fault": None})
@@ -704,7 +720,12 @@ def cmd_run(args) -> int:
     if close_error and result.exit_code == EXIT_OK:
         result.exit_code, result.kind = EXIT_FAULT, "fault"
         result.reason = f"base close failed: {close_error}"
-    log.close(_summary_extra(args, rate, result, base, camera, pose))
+    extra = _summary_extra(args, rate, result, base, camera, pose)
+    if odo_log.rows >= 2 and log.frames >= 2:
+        from .mapping import finish_run
+
+        extra["map"] = finish_run(log.out_dir).get("map")
+    log.close(extra)
     if getattr(args, "debug", False) and "traceback" in result.extra:
         sys.stderr.write(result.extra["traceback"])
     if result.kind == "fault":

@@ -210,3 +210,36 @@ def read_frames_csv(path: str | Path) -> dict[str, np.ndarray]:
         else:
             cols[name] = np.array([float(v) if v != "" else math.nan for v in values])
     return cols
+
+
+class OdometryLog:
+    """Writes ``odometry.csv`` (``t,x,y,theta,v_left,v_right``; s, m, rad, m/s), flushed per row.
+
+    ``t`` is on the same clock as the frame times of the run's frames.csv, so
+    :mod:`lowres_nav.mapping` can interpolate the pose at every frame.
+    """
+
+    HEADER = ("t", "x", "y", "theta", "v_left", "v_right")
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._file = open(self.path, "w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(self.HEADER)
+        self._file.flush()
+        self.rows = 0
+        self._last_t: float | None = None
+
+    def write(self, t: float, x: float, y: float, theta: float, v_left: float = 0.0,
+              v_right: float = 0.0) -> None:
+        """Append one pose; a repeated or earlier time is ignored (times stay increasing)."""
+        if self._last_t is not None and t <= self._last_t:
+            return
+        self._last_t = t
+        self._csv.writerow([repr(float(v)) for v in (t, x, y, theta, v_left, v_right)])
+        self._file.flush()
+        self.rows += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()

@@ -529,6 +529,11 @@ def test_end_to_end_through_the_emulator_in_another_process(tmp_path):
     assert emu["by_command"]["SET_INPUT_VEL"] >= 2 * summary["loop"]["iterations"]
     assert emu["watchdog_trips"] == 0
     assert all(a["input_vel"] == 0.0 and a["state"] == 1 for a in emu["axes"].values())
+    # the base's odometry was logged per frame and the map built at the end
+    odo_rows = (tmp_path / "run" / "odometry.csv").read_text().splitlines()
+    assert odo_rows[0] == "t,x,y,theta,v_left,v_right" and len(odo_rows) > 30
+    assert float(odo_rows[-1].split(",")[1]) == pytest.approx(odo["x"], abs=0.05)
+    assert summary["map"]["ok"] and (tmp_path / "run" / "map.json").is_file()
 
 
 def test_emulator_dying_mid_run_is_a_base_link_fault(tmp_path):
