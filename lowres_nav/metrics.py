@@ -18,7 +18,7 @@ WIDTH, HEIGHT = 32, 24
 #: Column of the image centre, pixels (0 = left edge).
 CENTER_COL = (WIDTH - 1) / 2.0
 
-_LOG2 = math.log(2.0)
+_LN2 = math.log(2.0)
 
 
 # ---------------------------------------------------------------------------
@@ -65,8 +65,8 @@ def histogram(img: np.ndarray) -> np.ndarray:
     return np.bincount(img.ravel(), minlength=256)
 
 
-#: counts up to this size use lookup tables (a 32x24 image has 768 pixels)
-_TABLE_SIZE = 4096
+#: counts below this use lookup tables (a 32x24 image has 768 pixels; kept small to stay in cache)
+_TABLE_SIZE = 1024
 _COUNTS = np.arange(_TABLE_SIZE, dtype=np.float64)
 #: log2(n), with log2(0) := 0 so that 0 log 0 = 0
 LOG2_TABLE = np.log2(np.maximum(_COUNTS, 1.0))
@@ -82,7 +82,7 @@ def entropy(hist: np.ndarray) -> float:
 
     ``H = -sum p_i log2 p_i`` with ``0 log 0 = 0``; an all-zero histogram has
     entropy 0. Range 0..log2(len(hist)) (0..8 bits for 256 bins). Integer
-    histograms of up to 4095 samples use a table of log2(n):
+    histograms of up to 1023 samples use a table of log2(n):
     ``H = log2 N - sum n log2 n / N``.
     """
     total = hist.sum()
@@ -95,6 +95,16 @@ def entropy(hist: np.ndarray) -> float:
         nz = np.asarray(hist, dtype=np.float64)
         nz = nz[nz > 0]
         h = math.log2(total) - float(np.dot(nz, np.log2(nz))) / total
+    return h if h > 0.0 else 0.0
+
+
+def entropy_from_ln(hist: np.ndarray, ln_smoothed: np.ndarray, total: float) -> float:
+    """:func:`entropy` (bits) of an integer histogram with ``total`` samples, given
+    ``ln_smoothed = LN_SMOOTHED_TABLE[hist]`` (the lookup the divergence needs
+    anyway; empty bins are multiplied by their count 0, so smoothing is moot)."""
+    if total <= 0:
+        return 0.0
+    h = math.log2(total) - float(np.dot(hist, ln_smoothed)) / (total * _LN2)
     return h if h > 0.0 else 0.0
 
 
@@ -206,6 +216,31 @@ def homing_sad(cur: np.ndarray, home: np.ndarray) -> np.ndarray:
     return out
 
 
+def home_shift_stack(home: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Precompute ``home`` for :func:`homing_sad_stacked`.
+
+    Returns (stack, mask, counts): ``stack[k][:, x] = home[:, x + d]`` for
+    d = k - 1 where that column exists (float32), ``mask`` 1 there and 0
+    elsewhere, and ``counts`` the number of compared pixels per shift.
+    """
+    h, w = home.shape
+    stack = np.zeros((3, h, w), np.float32)
+    mask = np.zeros((3, h, w), np.float32)
+    hf = home.astype(np.float32)
+    stack[0, :, 1:], mask[0, :, 1:] = hf[:, :-1], 1.0
+    stack[1], mask[1] = hf, 1.0
+    stack[2, :, :-1], mask[2, :, :-1] = hf[:, 1:], 1.0
+    return stack, mask, mask.sum(axis=(1, 2))
+
+
+def homing_sad_stacked(cur: np.ndarray, stack: np.ndarray, mask: np.ndarray,
+                       counts: np.ndarray) -> np.ndarray:
+    """:func:`homing_sad` of ``cur`` against a home prepared by :func:`home_shift_stack`."""
+    diff = np.abs(stack - cur)
+    diff *= mask
+    return diff.sum(axis=(1, 2)) / counts
+
+
 def shift_from_sad(sad: np.ndarray) -> int:
     """The shift d in {-1, 0, +1} with the lowest SAD; ties go to 0, then -1."""
     best = float(sad.min())
@@ -228,19 +263,27 @@ def homing_shift(cur: np.ndarray, home: np.ndarray) -> int:
 # time to contact
 # ---------------------------------------------------------------------------
 @lru_cache(maxsize=8)
-def _centred_coords(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """x, y (pixels from the image centre) of the pixels 2 or more from the border, float32."""
-    y = (np.arange(2, height - 2, dtype=np.float32) - (height - 1) / 2.0)[:, None]
-    x = (np.arange(2, width - 2, dtype=np.float32) - (width - 1) / 2.0)[None, :]
-    x = np.broadcast_to(x, (height - 4, width - 4)).copy()
-    y = np.broadcast_to(y, (height - 4, width - 4)).copy()
-    x.setflags(write=False)
-    y.setflags(write=False)
-    return x, y
+def ttc_operators(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Matrices that turn a (height, width) image m into ``G`` of its interior.
 
+    The five-point derivative along x, multiplied by x (which depends only on
+    the column), is one matrix product ``m @ KX`` (shape (width, width - 4));
+    along y, multiplied by y (which depends only on the row), is ``KY @ m``
+    ((height - 4, height)). Both are in units of 12 x the derivative.
+    """
+    def deriv(n: int) -> np.ndarray:
+        d = np.zeros((n - 4, n), np.float32)
+        for i in range(n - 4):
+            d[i, i:i + 5] = (1.0, -8.0, 0.0, 8.0, -1.0)
+        return d
 
-_DERIV5 = np.array([[1.0, -8.0, 0.0, 8.0, -1.0]], np.float32)  # 12 x d/dx, as a correlation
-_DERIV5_T = np.ascontiguousarray(_DERIV5.T)
+    x = np.arange(2, width - 2, dtype=np.float32) - (width - 1) / 2.0
+    y = np.arange(2, height - 2, dtype=np.float32) - (height - 1) / 2.0
+    kx = np.ascontiguousarray(deriv(width).T * x[None, :])
+    ky = np.ascontiguousarray(y[:, None] * deriv(height))
+    kx.setflags(write=False)
+    ky.setflags(write=False)
+    return kx, ky
 
 
 def time_to_contact(prev: np.ndarray, cur: np.ndarray) -> float:
@@ -254,19 +297,19 @@ def time_to_contact(prev: np.ndarray, cur: np.ndarray) -> float:
     bias tau low by 10-20 %. Sums run over pixels at least 2 from the border.
     Positive when approaching, negative when receding, ``inf`` when
     ``sum(G E_t) == 0`` (e.g. constant frames). Divide by the frame rate for
-    seconds.
+    seconds. Accepts uint8 or float32 frames.
     """
-    m = cv2.add(prev, cur, dtype=cv2.CV_32F)  # twice the mean; the factor cancels below
-    et = cv2.subtract(cur, prev, dtype=cv2.CV_32F)[2:-2, 2:-2]
-    ex = cv2.filter2D(m, -1, _DERIV5)[2:-2, 2:-2]  # 24 E_x
-    ey = cv2.filter2D(m, -1, _DERIV5_T)[2:-2, 2:-2]  # 24 E_y
-    x, y = _centred_coords(*cur.shape[:2])
-    g = ex * x
-    g += ey * y  # 24 G
-    den = float(cv2.sumElems(cv2.multiply(g, et))[0])  # 24 sum G E_t
+    a = prev.astype(np.float32, copy=False)
+    b = cur.astype(np.float32, copy=False)
+    m = a + b  # twice the mean; the factor cancels below
+    kx, ky = ttc_operators(*m.shape)
+    g = m[2:-2] @ kx  # 24 x E_x, times x
+    g += ky @ m[:, 2:-2]  # + 24 y E_y: 24 G
+    et = b[2:-2, 2:-2] - a[2:-2, 2:-2]
+    den = float(np.vdot(g, et))  # 24 sum G E_t
     if den == 0.0 or not math.isfinite(den):
         return math.inf
-    return -float(cv2.norm(g, cv2.NORM_L2SQR)) / (24.0 * den)
+    return -float(np.vdot(g, g)) / (24.0 * den)
 
 
 # ---------------------------------------------------------------------------
@@ -287,13 +330,18 @@ def gradient_histogram(strip: np.ndarray, bins: int = 32, bin_width: int = 4) ->
 
 @lru_cache(maxsize=8)
 def _strip_layout(height: int, width: int, strip: int, bins: int, bin_width: int):
+    """Flat indices of each strip pixel that has a right and a lower neighbour
+    inside its strip (left strip first), of those two neighbours (stacked),
+    the magnitude-to-bin table and the per-pixel offset that puts the right
+    strip's bins after the left's."""
     cols = np.r_[0:strip - 1, width - strip:width - 1]
+    base = (np.arange(height - 1)[:, None] * width + cols[None, :]).ravel()
+    neighbours = np.stack([base + 1, base + width])
     lut = np.minimum(np.arange(511) // bin_width, bins - 1).astype(np.intp)
-    offset = np.zeros((height - 1, cols.size), np.intp)
-    offset[:, strip - 1:] = bins
-    for a in (cols, lut, offset):
+    offset = np.where(np.tile(cols, height - 1) >= strip - 1, bins, 0).astype(np.intp)
+    for a in (base, neighbours, lut, offset):
         a.setflags(write=False)
-    return cols, lut, offset
+    return base, neighbours, lut, offset
 
 
 def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
@@ -301,17 +349,15 @@ def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
     """Gradient-magnitude histograms of the left and right ``strip`` columns.
 
     Row 0 equals ``gradient_histogram(img[:, :strip])`` and row 1
-    ``gradient_histogram(img[:, -strip:])``, computed in one pass over the
-    image. Returns a (2, bins) int64 array of counts.
+    ``gradient_histogram(img[:, -strip:])``, computed in one pass over the two
+    strips. Returns a (2, bins) int64 array of counts.
     """
-    h, w = img.shape[:2]
-    cols, lut, offset = _strip_layout(h, w, strip, bins, bin_width)
-    dx = cv2.absdiff(img[:-1, 1:], img[:-1, :-1])
-    dy = cv2.absdiff(img[1:, :-1], img[:-1, :-1])
-    mag = cv2.add(dx, dy, dtype=cv2.CV_16U)
-    keys = lut[mag[:, cols]]
+    base, neighbours, lut, offset = _strip_layout(*img.shape[:2], strip, bins, bin_width)
+    s = img.ravel().astype(np.int16)
+    mag = np.abs(s.take(neighbours) - s.take(base)).sum(axis=0)
+    keys = lut.take(mag)
     keys += offset
-    return np.bincount(keys.ravel(), minlength=2 * bins).reshape(2, bins)
+    return np.bincount(keys, minlength=2 * bins).reshape(2, bins)
 
 
 def entropy_rows(hists: np.ndarray) -> np.ndarray:

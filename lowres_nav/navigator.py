@@ -73,6 +73,7 @@ class FrameRecord:
 
 
 _FIELD_NAMES = tuple(f.name for f in fields(FrameRecord))
+_PIXELS = float(metrics.WIDTH * metrics.HEIGHT)
 
 #: names of the intervals between consecutive ``Navigator.stage_marks``
 STEP_STAGES = ("downsampling", "histogram and entropy", "ceiling lights", "Jeffrey divergence",
@@ -120,6 +121,8 @@ class Navigator:
         self.config = config if config is not None else NavigatorConfig()
         cfg = self.config
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
+        n = float((metrics.HEIGHT - 1) * (self._strip - 1))  # pixels per strip histogram
+        self._strip_consts = (n, math.log2(n), 1.0 / (n * math.log(2.0)))
         half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
         self._homing_cols = slice(metrics.WIDTH // 2 - half, metrics.WIDTH // 2 + half)
         #: per-stage timestamps (ns) of the last step when profiling, else None
@@ -134,6 +137,7 @@ class Navigator:
         self.index = 0
         self.mode = CENTERING
         self._prev_img: np.ndarray | None = None
+        self._prev_img_f: np.ndarray | None = None
         self._prev_t: float | None = None
         self._dt = self.config.frame_dt
         self._home_img: np.ndarray | None = None
@@ -160,14 +164,19 @@ class Navigator:
         self._best_entropy = -1.0
         self._best_angle = 0.0
 
+    @property
+    def last_image(self) -> np.ndarray | None:
+        """The 24x32 working image of the last step (None before the first)."""
+        return self._prev_img
+
     def set_home(self, img: np.ndarray) -> None:
         """Store a 24x32 frame as home (reference for homing and the divergence)."""
         self._home_img = img.copy()
+        self._home_stack = metrics.home_shift_stack(img[:, self._homing_cols])
         self._homing_turn = 0.0
         hist = metrics.histogram(img)
-        self._home_total = float(hist.sum())
-        self._home_smoothed = metrics.SMOOTHED_TABLE[hist]
-        self._home_ln = metrics.LN_SMOOTHED_TABLE[hist]
+        self._home_smoothed = metrics.SMOOTHED_TABLE.take(hist)
+        self._home_ln = metrics.LN_SMOOTHED_TABLE.take(hist)
 
     # ------------------------------------------------------------------- step
     def step(self, frame: np.ndarray, t: float) -> FrameRecord:
@@ -191,7 +200,8 @@ class Navigator:
 
         # percepts (each block is one stage of `lowres-nav profile`) ------------
         hist = np.bincount(img.ravel(), minlength=256)
-        h = metrics.entropy(hist)
+        ln = metrics.LN_SMOOTHED_TABLE.take(hist)  # shared by entropy and divergence
+        h = metrics.entropy_from_ln(hist, ln, _PIXELS)
         if marks is not None:
             marks.append(time.perf_counter_ns())
         cols = metrics.light_pixels(img, cfg.light_threshold)
@@ -202,19 +212,19 @@ class Navigator:
         if self._home_img is None:
             self.set_home(img)
         jeffrey = metrics.jeffrey_from_tables(
-            metrics.SMOOTHED_TABLE[hist], metrics.LN_SMOOTHED_TABLE[hist],
-            self._home_smoothed, self._home_ln, self._home_total)
+            metrics.SMOOTHED_TABLE.take(hist), ln, self._home_smoothed, self._home_ln, _PIXELS)
         if marks is not None:
             marks.append(time.perf_counter_ns())
-        hc = self._homing_cols
-        sad = metrics.homing_sad(img[:, hc], self._home_img[:, hc])
+        img_f = img.astype(np.float32)  # shared by homing and time to contact
+        sad = metrics.homing_sad_stacked(img_f[:, self._homing_cols], *self._home_stack)
         shift = metrics.shift_from_sad(sad)
         if marks is not None:
             marks.append(time.perf_counter_ns())
-        if self._prev_img is not None:
-            ttc = metrics.time_to_contact(self._prev_img, img)
+        if self._prev_img_f is not None:
+            ttc = metrics.time_to_contact(self._prev_img_f, img_f)
         else:
             ttc = math.inf
+        self._prev_img_f = img_f
         self._ttc.push(ttc)
         ttc_median = self._ttc.median()
         if marks is not None:
@@ -372,25 +382,34 @@ class Navigator:
 
     # --------------------------------------------------------------- helpers
     def _side_saliency(self, img: np.ndarray) -> list[tuple[float, float, float]]:
-        """(X bits, Y nats, P) for the left and right strips (see mapping.saliency)."""
+        """(X bits, Y nats, P) for the left and right strips (see mapping.saliency).
+
+        X is the entropy and Y the Jeffrey divergence to the previous frame of
+        each strip's gradient histogram, computed for both strips at once with
+        the same tables as :func:`metrics.entropy` and
+        :func:`metrics.jeffrey_divergence` (both strips hold the same number of
+        samples every frame).
+        """
         cfg = self.config
         g = metrics.side_strip_histograms(img, self._strip, cfg.grad_bins, cfg.grad_bin_width)
-        x = metrics.entropy_rows(g)
-        smoothed = metrics.SMOOTHED_TABLE[g]
-        ln = metrics.LN_SMOOTHED_TABLE[g]
+        ln = metrics.LN_SMOOTHED_TABLE.take(g)
+        smoothed = metrics.SMOOTHED_TABLE.take(g)
+        n, log2n, inv_n_ln2 = self._strip_consts
+        x0 = log2n - float(np.dot(g[0], ln[0])) * inv_n_ln2
+        x1 = log2n - float(np.dot(g[1], ln[1])) * inv_n_ln2
         prev = self._prev_strips
         if prev is None:
-            y = (0.0, 0.0)
+            y0 = y1 = 0.0
         else:
-            n = float(g[0].sum())
-            y = np.maximum(((smoothed - prev[0]) * (ln - prev[1])).sum(axis=1) / n, 0.0)
+            ds = smoothed - prev[0]
+            dl = ln - prev[1]
+            y0 = float(np.dot(ds[0], dl[0])) / n
+            y1 = float(np.dot(ds[1], dl[1])) / n
         self._prev_strips = (smoothed, ln)
-        out = []
-        for k in (0, 1):
-            xk, yk = float(x[k]), float(y[k])
-            out.append((xk, yk, saliency(xk, yk, cfg.grad_bins, cfg.saliency_y_scale,
-                                         cfg.saliency_sigma_x, cfg.saliency_sigma_y)))
-        return out
+        x0, x1 = max(x0, 0.0), max(x1, 0.0)
+        y0, y1 = max(y0, 0.0), max(y1, 0.0)
+        args = (cfg.grad_bins, cfg.saliency_y_scale, cfg.saliency_sigma_x, cfg.saliency_sigma_y)
+        return [(x0, y0, saliency(x0, y0, *args)), (x1, y1, saliency(x1, y1, *args))]
 
     def _enter_stop(self, mode: str, turn_dir: float) -> None:
         self._stop_count = 0

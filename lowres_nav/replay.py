@@ -135,7 +135,7 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
             log.write(rec)
             n += 1
             if sampler is not None:
-                sampler.offer(nav._prev_img, rec)
+                sampler.offer(nav.last_image, rec)
             if on_record is not None:
                 on_record(rec)
     finally:

@@ -224,3 +224,10 @@ def test_jeffrey_table_path_matches_general_path(a, b):
     p, q = metrics.histogram(a), metrics.histogram(b)  # equal totals: the table path
     general = metrics.jeffrey_divergence(p.astype(float), q.astype(float))
     assert metrics.jeffrey_divergence(p, q) == pytest.approx(general, rel=1e-9, abs=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames, frames)
+def test_stacked_homing_sad_equals_homing_sad(cur, home):
+    stacked = metrics.homing_sad_stacked(cur.astype(np.float32), *metrics.home_shift_stack(home))
+    assert stacked == pytest.approx(metrics.homing_sad(cur, home), rel=1e-6, abs=1e-9)
