@@ -144,7 +144,7 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
                  "time_basis": time_basis, "config": _config_dict(nav.config)}
         if folder is not None and (folder / ODOMETRY_NAME).is_file():
             shutil.copyfile(folder / ODOMETRY_NAME, out_dir / ODOMETRY_NAME)
-            extra["odometry"] = ODOMETRY_NAME
+            extra["odometry_file"] = ODOMETRY_NAME
         summary = log.close(extra)
     if n == 0:
         raise InputError(f"none of the {log.skipped_count} images in {path} could be decoded "

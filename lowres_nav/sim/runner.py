@@ -160,7 +160,7 @@ def _r(x: float | None, nd: int = 4):
 def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
             seconds: float | None = None, config: NavigatorConfig | None = None,
             record: bool = False, record_size: tuple[int, int] | None = None,
-            keep_going: bool = False, plot: bool = True,
+            keep_going: bool = False, plot: bool = True, mapping: bool = True,
             progress: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Drive the Navigator through a SimBase in ``world``; returns the summary dict.
 
@@ -173,7 +173,10 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     centering/homing mode inside exactly one corridor), ``end_detections``
     (each with the true ``wall_distance_m`` ahead), ``end_wall_distance_mean_m``,
     ``turns`` / ``turns_taken`` (turning-mode episodes with the true rotation),
-    ``corridor_changes``, ``odometry_final_error_m`` and more.
+    ``corridor_changes``, ``odometry_final_error_m`` and more. With
+    ``mapping`` (default) the landmark map is built (map.json, map.png) and
+    scored against the world's doors: summary keys ``landmarks`` and
+    ``odometry`` (see :func:`lowres_nav.mapping.finish_run`).
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -345,6 +348,11 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                                       "(pip install 'lowres-nav[plot]')")
     else:
         extra["path_png"] = None
+    if mapping:
+        from ..mapping import finish_run
+
+        extra.update(finish_run(out, ground_truth=world,
+                                corridor_half_width=0.5 * world.segments[0].width))
     return log.close(extra)
 
 

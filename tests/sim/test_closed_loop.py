@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import sys
 
 import pytest
@@ -57,7 +58,12 @@ def test_outputs_of_a_short_run(tmp_path):
         rows = list(csv.DictReader(fh))
     assert tuple(rows[0]) == TRAJECTORY_FIELDS
     assert len(rows) == 90
-    assert rows[0]["corr_x"] == "" and rows[-1]["corr_theta"] == ""  # for the mapping work
+    # the mapping work fills the heading-corrected pose and scores the landmarks
+    assert float(rows[0]["corr_x"]) == pytest.approx(float(rows[0]["odom_x"]))
+    assert math.isfinite(float(rows[-1]["corr_theta"]))
+    assert set(s["landmarks"]["left"]) >= {"present", "detected", "false", "missed", "success_rate"}
+    assert set(s["odometry"]) >= {"raw_final_error_m", "corrected_final_error_m"}
+    assert (tmp_path / "map.json").is_file() and (tmp_path / "map.png").is_file()
     assert float(rows[-1]["x"]) > float(rows[0]["x"])  # it drove forward along +x
     assert s["distance_m"] == pytest.approx(float(rows[-1]["x"]) - float(rows[0]["x"]), abs=0.05)
     truth = json.loads((tmp_path / "truth.json").read_text())
