@@ -49,16 +49,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=_cmd_profile)
 
 
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UsageError(f"--size must look like 320x240, got {text!r}") from None
-    if w < 32 or h < 24:
-        raise UsageError(f"--size must be at least 32x24, got {text!r}")
-    return w, h
-
-
 def default_source() -> Path | str:
     """The bundled sequence (repository checkout or current folder), else sim:straight."""
     for root in (Path(__file__).resolve().parents[1], Path.cwd()):
@@ -226,7 +216,9 @@ def format_table(r: dict[str, Any]) -> str:
 
 
 def _cmd_profile(args) -> int:
-    size = _parse_size(args.size)
+    from .sources import parse_size
+
+    size = parse_size(args.size, "--size")
     if args.frames <= 0:
         raise UsageError("--frames must be positive")
     if not args.rate > 0:

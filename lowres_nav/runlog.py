@@ -171,6 +171,19 @@ class RunLog:
         self.close()
 
 
+def read_json(path: str | Path, what: str = "file") -> Any:
+    """Parse a JSON file; ``InputError`` says '<what> not found' or 'not valid JSON'."""
+    from .errors import InputError
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {path}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON: {exc}") from None
+
+
 def write_json(path: Path, data: Any) -> None:
     """Write JSON atomically (temp file + rename); non-finite floats become null."""
     path = Path(path)

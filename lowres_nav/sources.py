@@ -26,6 +26,17 @@ ODOMETRY_NAME = "odometry.csv"
 _DIGITS = re.compile(r"(\d+)")
 
 
+def parse_size(text: str, option: str, example: str = "320x240") -> tuple[int, int]:
+    """``WxH`` -> (w, h) pixels, at least 32x24; ``InputError`` names the option."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"{option} must look like {example}, got {text!r}") from None
+    if w < 32 or h < 24:
+        raise InputError(f"{option} must be at least 32x24, got {text!r}")
+    return w, h
+
+
 def natural_key(name: str) -> tuple:
     """Sort key putting frame2 before frame10 (digit runs compare as numbers)."""
     parts = _DIGITS.split(name)

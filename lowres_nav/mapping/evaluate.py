@@ -66,13 +66,9 @@ def load_ground_truth(ground_truth: Any, run_dir: Path) -> dict[str, Any] | None
             return None
         ground_truth = path
     if isinstance(ground_truth, (str, Path)):
-        path = Path(ground_truth)
-        try:
-            ground_truth = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"ground truth file not found: {path}") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not valid JSON: {exc}") from None
+        from ..runlog import read_json
+
+        ground_truth = read_json(ground_truth, "ground truth file")
     elif hasattr(ground_truth, "to_dict") and not isinstance(ground_truth, dict):
         ground_truth = ground_truth.to_dict()
     if not isinstance(ground_truth, dict) or not isinstance(ground_truth.get("landmarks"), list):

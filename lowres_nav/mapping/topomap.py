@@ -144,14 +144,9 @@ class TopoMap:
 
     @classmethod
     def load(cls, path: str | Path) -> "TopoMap":
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"map file not found: {path}") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not valid JSON: {exc}") from None
-        return cls.from_dict(data, str(path))
+        from ..runlog import read_json
+
+        return cls.from_dict(read_json(path, "map file"), str(path))
 
 
 def _r(v: float) -> float:

@@ -56,13 +56,9 @@ def register(subparsers) -> None:
 def _size(text: str | None) -> tuple[int, int] | None:
     if text is None:
         return None
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UsageError(f"--record-size must look like 160x120, got {text!r}") from None
-    if w < 32 or h < 24:
-        raise UsageError(f"--record-size must be at least 32x24, got {text!r}")
-    return w, h
+    from ..sources import parse_size
+
+    return parse_size(text, "--record-size", "160x120")
 
 
 def _cmd_sim(args) -> int:
@@ -145,6 +141,10 @@ def _cmd_suite(args) -> int:
     res = run_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs, config=args.config,
                     seconds=args.seconds, plot=not args.no_plot)
     print(format_table(res["rows"]), end="")
+    for side, t in res["landmarks"].items():
+        if t and t["present"]:
+            print(f"landmarks {side}: {t['detected']}/{t['present']} detected "
+                  f"({100.0 * t['detected'] / t['present']:.1f} %), {t['false']} false")
     print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'suite.md'}, "
           f"{out / 'suite.csv'}")
     return 0 if res["ok"] else 1

@@ -22,7 +22,8 @@ from .world import builtin_worlds, load_world
 
 SUITE_COLUMNS = ("world", "runs", "successes", "lateral_rms_m", "lateral_max_m", "collisions",
                  "end_detections", "end_wall_distance_m", "false_ends", "mean_sim_s",
-                 "expected", "verdict", "note")
+                 "landmarks_left", "landmarks_right", "odometry_error_raw_m",
+                 "odometry_error_corrected_m", "expected", "verdict", "note")
 
 
 def _run_one(task: dict[str, Any]) -> dict[str, Any]:
@@ -48,6 +49,8 @@ def _run_one(task: dict[str, Any]) -> dict[str, Any]:
         "false_ends": sum(1 for e in ends if e["wall_distance_axis_m"] is None
                           or e["wall_distance_axis_m"] > max_wall),
         "turns_taken": s["turns_taken"], "sim_seconds": s["sim_seconds"],
+        "landmarks": {side: s.get("landmarks", {}).get(side) for side in ("left", "right")},
+        "odometry": s.get("odometry"),
         "wall_seconds": round(time.perf_counter() - t0, 2), "out": str(task["out"]),
     }
 
@@ -77,15 +80,39 @@ def aggregate(world_name: str, expected: str, note: str, runs: list[dict]) -> di
         "end_wall_distance_m": _mean(walls),
         "false_ends": sum(r["false_ends"] for r in runs),
         "mean_sim_s": _mean([r["sim_seconds"] for r in runs]),
+        "landmarks_left": _landmark_cell(runs, "left"),
+        "landmarks_right": _landmark_cell(runs, "right"),
+        "odometry_error_raw_m": _mean([(r.get("odometry") or {}).get("raw_final_error_m")
+                                       for r in runs]),
+        "odometry_error_corrected_m": _mean([(r.get("odometry") or {}).get(
+            "corrected_final_error_m") for r in runs]),
         "expected": expected, "verdict": verdict, "note": note,
     }
+
+
+def landmark_totals(runs: list[dict], side: str) -> dict[str, int] | None:
+    """Sum present / detected / false over the runs' landmark scores for one side."""
+    scores = [(r.get("landmarks") or {}).get(side) for r in runs]
+    scores = [sc for sc in scores if sc]
+    if not scores:
+        return None
+    return {k: sum(int(sc[k]) for sc in scores) for k in ("present", "detected", "false")}
+
+
+def _landmark_cell(runs: list[dict], side: str) -> str | None:
+    """'detected/present (+false)' summed over the runs, e.g. '9/9 (+1)'."""
+    t = landmark_totals(runs, side)
+    if t is None or t["present"] == 0 and t["false"] == 0:
+        return None
+    return f"{t['detected']}/{t['present']} (+{t['false']})"
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """The suite rows as a markdown table."""
     head = ("world", "runs", "successes", "lateral RMS (m)", "lateral max (m)", "collisions",
             "end detections", "mean wall dist. at end (m)", "false ends", "mean sim s",
-            "expected", "verdict", "note")
+            "landmarks L det/present (+false)", "landmarks R", "odometry error raw (m)",
+            "corrected (m)", "expected", "verdict", "note")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = []
@@ -146,6 +173,12 @@ def run_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: in
         for r in rows:
             wr.writerow(["" if r[k] is None else r[k] for k in SUITE_COLUMNS])
     table = format_table(rows)
+    totals = {side: landmark_totals(results, side) for side in ("left", "right")}
+    lm_lines = []
+    for side, t in totals.items():
+        if t and t["present"]:
+            lm_lines.append(f"{side}: {t['detected']} of {t['present']} landmarks detected "
+                            f"({100.0 * t['detected'] / t['present']:.1f} %), {t['false']} false")
     cfg_note = f"navigator config: {config}" if config else "navigator config: defaults"
     (out / "suite.md").write_text(
         f"# lowres-nav sim suite\n\n{len(names)} worlds x {seeds} seeds, {cfg_note}, "
@@ -153,10 +186,13 @@ def run_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: in
         "lateral RMS: mean over runs of the RMS distance from the corridor centre-line in "
         "centering/homing mode; mean wall dist.: true distance to the wall straight ahead when "
         "end-of-corridor was declared; false ends: declarations more than the goal's "
-        "end_max_wall_m from the corridor end.\n", encoding="utf-8")
+        "end_max_wall_m from the corridor end; landmarks: doors detected / doors passed "
+        "(+ false detections), summed over the runs (see the mapping section of the README).\n"
+        + ("\nLandmarks over all runs: " + "; ".join(lm_lines) + ".\n" if lm_lines else ""),
+        encoding="utf-8")
     ok = all(r["verdict"] != "FAIL" for r in rows)
     summary = {"rows": rows, "runs": sorted(results, key=lambda r: (r["world"], r["seed"])),
-               "wall_seconds": wall, "seeds": seeds, "jobs": jobs,
+               "wall_seconds": wall, "seeds": seeds, "jobs": jobs, "landmarks": totals,
                "config": str(config) if config else None, "ok": ok}
     write_json(out / "suite.json", summary)
     return summary
