@@ -30,6 +30,7 @@ class NavigatorConfig:
     # ceiling lights
     light_threshold: int = 230  # grey level (0-255) a ceiling-light pixel reaches
     light_min_pixels: int = 2  # bright top-triangle pixels needed to say "lights visible"
+    reject_low_bright: bool = True  # bright columns reaching below the image centre are not lights
     lights_lost_frames: int = 4  # frames without lights before centering -> homing
     lights_found_frames: int = 3  # frames with lights before homing -> centering
     light_smoothing: float = 0.5  # EMA weight of the newest light column (1 = no smoothing)
@@ -89,12 +90,17 @@ class NavigatorConfig:
 _INT_FIELDS = {"light_threshold", "light_min_pixels", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width"}
+_BOOL_FIELDS = {"reject_low_bright"}
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing"}
 _NONNEG_FIELDS = {"k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s"}
 
 
 def _check_field(name: str, value: Any) -> None:
+    if name in _BOOL_FIELDS:
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key {name!r} must be true or false, got {value!r}")
+        return
     if name == "turn_first":
         if value not in ("left", "right"):
             raise ConfigError(f"config key 'turn_first' must be \"left\" or \"right\", got {value!r}")
@@ -140,7 +146,7 @@ def config_from_mapping(data: dict[str, Any], source: str = "config") -> Navigat
     for key, value in values.items():
         # TOML writes 30 for 30.0: accept ints where floats are expected
         default = getattr(NavigatorConfig(), key)
-        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        if isinstance(default, float) and type(value) is int:
             values[key] = float(value)
     try:
         return NavigatorConfig(**values)
@@ -169,7 +175,9 @@ def dump_config(config: NavigatorConfig) -> str:
     lines = ["[navigator]"]
     for f in fields(config):
         value = getattr(config, f.name)
-        if isinstance(value, str):
+        if isinstance(value, bool):
+            lines.append(f"{f.name} = {'true' if value else 'false'}")
+        elif isinstance(value, str):
             lines.append(f'{f.name} = "{value}"')
         else:
             lines.append(f"{f.name} = {value!r}")

@@ -183,6 +183,28 @@ def light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
     return cols[img.ravel()[flat] >= threshold]
 
 
+@lru_cache(maxsize=8)
+def _triangle_col_index(height: int, width: int) -> np.ndarray:
+    flat, _ = _triangle_index(height, width)
+    col = (flat % width).astype(np.intp)
+    col.setflags(write=False)
+    return col
+
+
+def ceiling_light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
+    """Like :func:`light_pixels`, but a column that is also bright in the lower
+    half of the image does not count: ceiling lights never reach below the
+    image centre, while a lit vending machine, a window or a glass door
+    reflection standing on the floor does. Returns the columns (pixels)."""
+    h, w = img.shape[:2]
+    flat, cols = _triangle_index(h, w)
+    bright = img.ravel().take(flat) >= threshold
+    low = (img[h // 2:] >= threshold).any(axis=0)
+    if low.any():
+        bright &= ~low.take(_triangle_col_index(h, w))
+    return cols[bright]
+
+
 def light_centroid(img: np.ndarray, threshold: int) -> float | None:
     """Mean column, in pixels, of the bright pixels in the image's top triangle.
 

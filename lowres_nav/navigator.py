@@ -204,7 +204,10 @@ class Navigator:
         h = metrics.entropy_from_ln(hist, ln, _PIXELS)
         if marks is not None:
             marks.append(time.perf_counter_ns())
-        cols = metrics.light_pixels(img, cfg.light_threshold)
+        if cfg.reject_low_bright:
+            cols = metrics.ceiling_light_pixels(img, cfg.light_threshold)
+        else:
+            cols = metrics.light_pixels(img, cfg.light_threshold)
         n_light = int(cols.size)
         light_col = float(cols.mean()) if n_light else None
         if marks is not None:
@@ -296,6 +299,10 @@ class Navigator:
         drop = p.entropy_median - p.entropy if math.isfinite(p.entropy_median) else 0.0
         if p.entropy <= cfg.entropy_wall_bits or drop >= cfg.entropy_drop_bits:
             self._enter_stop(WALL_STOP, self._open_side(p.img))
+            if self._corridor_s >= cfg.min_corridor_s:
+                # a corridor driven this far that ends in a blank wall: its end (a blank
+                # wall gives neither divergence nor time to contact)
+                return END_OF_CORRIDOR, "end_blank_wall", 0.0, 0.0, True
             return WALL_STOP, "wall_entropy", 0.0, 0.0, False
         if (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                 and p.entropy < cfg.entropy_high):

@@ -12,7 +12,8 @@ def test_defaults_are_valid_and_frozen():
 
 
 def test_toml_round_trip(tmp_path):
-    cfg = NavigatorConfig().replace(v_cruise=0.25, turn_first="right", light_threshold=200)
+    cfg = NavigatorConfig().replace(v_cruise=0.25, turn_first="right", light_threshold=200,
+                                    reject_low_bright=False)
     path = tmp_path / "nav.toml"
     path.write_text(dump_config(cfg))
     assert load_config(path) == cfg
@@ -36,6 +37,7 @@ def test_top_level_keys_and_int_for_float(tmp_path):
     ("turn_first = 'up'\n", "turn_first"),
     ("light_smoothing = 0\n", "light_smoothing"),
     ("ttc_window = true\n", "ttc_window"),
+    ("reject_low_bright = 1\n", "reject_low_bright"),
 ])
 def test_bad_key_or_value_names_the_key(tmp_path, text, key):
     path = tmp_path / "nav.toml"

@@ -231,3 +231,13 @@ def test_jeffrey_table_path_matches_general_path(a, b):
 def test_stacked_homing_sad_equals_homing_sad(cur, home):
     stacked = metrics.homing_sad_stacked(cur.astype(np.float32), *metrics.home_shift_stack(home))
     assert stacked == pytest.approx(metrics.homing_sad(cur, home), rel=1e-6, abs=1e-9)
+
+
+def test_ceiling_light_pixels_reject_bright_columns_reaching_low():
+    img = np.full((24, 32), 90, np.uint8)
+    img[1:3, 14:18] = 255  # a ceiling light
+    assert (metrics.ceiling_light_pixels(img, 230) == metrics.light_pixels(img, 230)).all()
+    img[2:20, 4:12] = 255  # a lit vending machine standing on the floor, reaching the triangle
+    assert metrics.light_pixels(img, 230).min() < 12
+    cols = metrics.ceiling_light_pixels(img, 230)
+    assert cols.size == 8 and cols.min() == 14 and cols.max() == 17

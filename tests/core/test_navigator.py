@@ -120,6 +120,16 @@ def test_sharp_entropy_drop_means_wall_stop():
     assert nav3.decide(P(entropy=0.2, entropy_median=math.nan))[0] == WALL_STOP
 
 
+def test_blank_wall_after_a_corridor_is_its_end():
+    cfg = NavigatorConfig()
+    nav = Navigator(cfg)
+    run(nav, [P()] * int(cfg.min_corridor_s / DT + 2))
+    mode, event, v, omega, end = nav.decide(P(entropy=6.0 - cfg.entropy_drop_bits - 0.1))
+    assert (mode, event, end, v) == (END_OF_CORRIDOR, "end_blank_wall", True, 0.0)
+    out = run(nav, [P(light_col=None, entropy=1.0)] * cfg.stop_frames)
+    assert out[-1][0] == TURNING
+
+
 def test_very_short_ttc_with_a_poor_view_stops():
     cfg = NavigatorConfig()
     poor = cfg.entropy_high - 0.5
@@ -275,7 +285,8 @@ def test_step_percepts_equal_the_public_functions(rng):
     sad = metrics.homing_sad(imgs[2][:, 8:24], imgs[0][:, 8:24])  # homing_width 0.5
     assert (r.sad_minus, r.sad_zero, r.sad_plus) == pytest.approx(tuple(sad))
     assert r.ttc == pytest.approx(metrics.time_to_contact(imgs[1], imgs[2]))
-    lc = metrics.light_centroid(imgs[2], cfg.light_threshold)
+    cols = metrics.ceiling_light_pixels(imgs[2], cfg.light_threshold)
+    lc = float(cols.mean()) if cols.size else None
     assert (r.light_col is None and lc is None) or r.light_col == pytest.approx(lc)
     gl = [metrics.gradient_histogram(im[:, :5], cfg.grad_bins, cfg.grad_bin_width) for im in imgs]
     gr = [metrics.gradient_histogram(im[:, -5:], cfg.grad_bins, cfg.grad_bin_width) for im in imgs]
