@@ -198,10 +198,12 @@ def ceiling_light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
     reflection standing on the floor does. Returns the columns (pixels)."""
     h, w = img.shape[:2]
     flat, cols = _triangle_index(h, w)
+    lower = img[h // 2:]
+    if lower.max() < threshold:  # the usual case: nothing bright low down
+        return cols[img.ravel().take(flat) >= threshold]
+    low = (lower >= threshold).any(axis=0)
     bright = img.ravel().take(flat) >= threshold
-    low = (img[h // 2:] >= threshold).any(axis=0)
-    if low.any():
-        bright &= ~low.take(_triangle_col_index(h, w))
+    bright &= ~low.take(_triangle_col_index(h, w))
     return cols[bright]
 
 
@@ -263,12 +265,15 @@ def homing_sad_stacked(cur: np.ndarray, stack: np.ndarray, mask: np.ndarray,
     return diff.sum(axis=(1, 2)) / counts
 
 
-def shift_from_sad(sad: np.ndarray) -> int:
-    """The shift d in {-1, 0, +1} with the lowest SAD; ties go to 0, then -1."""
-    best = float(sad.min())
-    if sad[1] <= best:
+def shift_from_sad(sad) -> int:
+    """The shift d in {-1, 0, +1} with the lowest SAD; ties go to 0, then -1.
+
+    ``sad`` is any 3-sequence (d = -1, 0, +1), e.g. :func:`homing_sad`'s array.
+    """
+    m, z, p = (float(v) for v in sad)
+    if z <= m and z <= p:
         return 0
-    return -1 if sad[0] <= best else 1
+    return -1 if m <= p else 1
 
 
 def homing_shift(cur: np.ndarray, home: np.ndarray) -> int:

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
-from .mapping.saliency import saliency
+from .mapping.saliency import make_saliency
 
 CENTERING = "centering"
 HOMING = "homing"
@@ -123,6 +123,8 @@ class Navigator:
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
         n = float((metrics.HEIGHT - 1) * (self._strip - 1))  # pixels per strip histogram
         self._strip_consts = (n, math.log2(n), 1.0 / (n * math.log(2.0)))
+        self._saliency = make_saliency(cfg.grad_bins, cfg.saliency_y_scale, cfg.saliency_sigma_x,
+                                       cfg.saliency_sigma_y)
         half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
         self._homing_cols = slice(metrics.WIDTH // 2 - half, metrics.WIDTH // 2 + half)
         #: per-stage timestamps (ns) of the last step when profiling, else None
@@ -219,7 +221,7 @@ class Navigator:
         if marks is not None:
             marks.append(time.perf_counter_ns())
         img_f = img.astype(np.float32)  # shared by homing and time to contact
-        sad = metrics.homing_sad_stacked(img_f[:, self._homing_cols], *self._home_stack)
+        sad = metrics.homing_sad_stacked(img_f[:, self._homing_cols], *self._home_stack).tolist()
         shift = metrics.shift_from_sad(sad)
         if marks is not None:
             marks.append(time.perf_counter_ns())
@@ -246,7 +248,7 @@ class Navigator:
 
         record = FrameRecord(
             self.index, float(t), mode, event, light_col, n_light, h, jeffrey, ttc, ttc_median,
-            shift, float(sad[0]), float(sad[1]), float(sad[2]),
+            shift, sad[0], sad[1], sad[2],
             side[0][0], side[0][1], side[0][2], side[1][0], side[1][1], side[1][2],
             end, self._turn_rad if mode == TURNING else 0.0, v, omega,
             (time.perf_counter_ns() - t_start) / 1000.0)
@@ -415,8 +417,7 @@ class Navigator:
         self._prev_strips = (smoothed, ln)
         x0, x1 = max(x0, 0.0), max(x1, 0.0)
         y0, y1 = max(y0, 0.0), max(y1, 0.0)
-        args = (cfg.grad_bins, cfg.saliency_y_scale, cfg.saliency_sigma_x, cfg.saliency_sigma_y)
-        return [(x0, y0, saliency(x0, y0, *args)), (x1, y1, saliency(x1, y1, *args))]
+        return [(x0, y0, self._saliency(x0, y0)), (x1, y1, self._saliency(x1, y1))]
 
     def _enter_stop(self, mode: str, turn_dir: float) -> None:
         self._stop_count = 0

@@ -44,3 +44,22 @@ def saliency(grad_entropy_bits: float, grad_jeffrey_nats: float, bins: int, y_sc
     """Distinctiveness P of one strip for one frame (see module docstring)."""
     x, y = normalised_xy(grad_entropy_bits, grad_jeffrey_nats, bins, y_scale)
     return joint_density(x, y, sigma_x, sigma_y)
+
+
+def make_saliency(bins: int, y_scale: float, sigma_x: float, sigma_y: float):
+    """A fast ``f(X, Y) -> P`` equal to :func:`saliency` with these parameters fixed."""
+    inv_xmax = 1.0 / math.log2(bins)
+    inv_y = 1.0 / y_scale
+    a = 1.0 / (2.0 * sigma_x * sigma_x)
+    b = 1.0 / (2.0 * sigma_y * sigma_y)
+    c = 1.0 / (2.0 * math.pi * sigma_x * sigma_y)
+    exp = math.exp
+
+    def f(grad_entropy_bits: float, grad_jeffrey_nats: float) -> float:
+        x = 1.0 - grad_entropy_bits * inv_xmax
+        x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+        y = grad_jeffrey_nats * inv_y
+        y = 0.0 if y >= 1.0 else 1.0 - (y if y > 0.0 else 0.0)
+        return c * exp(-(x * x * a + y * y * b))
+
+    return f
