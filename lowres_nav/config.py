@@ -33,6 +33,7 @@ class NavigatorConfig:
     reject_low_bright: bool = True  # bright columns reaching below the image centre are not lights
     lights_lost_frames: int = 4  # frames without lights before centering -> homing
     lights_found_frames: int = 3  # frames with lights before homing -> centering
+    lights_found_col_px: float = 8.0  # |light column - centre| for lights to end homing, px
     light_smoothing: float = 0.5  # EMA weight of the newest light column (1 = no smoothing)
     # driving
     v_cruise: float = 0.4  # m/s while centering

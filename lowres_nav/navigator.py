@@ -75,6 +75,10 @@ class FrameRecord:
 _FIELD_NAMES = tuple(f.name for f in fields(FrameRecord))
 _PIXELS = float(metrics.WIDTH * metrics.HEIGHT)
 
+
+def _no_lap() -> None:
+    """Stage timer when not profiling."""
+
 #: names of the intervals between consecutive ``Navigator.stage_marks``
 STEP_STAGES = ("downsampling", "histogram and entropy", "ceiling lights", "Jeffrey divergence",
                "homing SAD", "time to contact", "landmark saliency", "mode logic")
@@ -185,13 +189,15 @@ class Navigator:
         """Process one camera frame taken at time ``t`` (s); return the record."""
         t_start = time.perf_counter_ns()
         marks = self.stage_marks
-        if marks is not None:
+        if marks is not None:  # profiling: lap() records the end of each stage
             marks.clear()
             marks.append(t_start)
+            lap = self._lap
+        else:
+            lap = _no_lap
         cfg = self.config
         img = metrics.downsample(frame)
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
 
         # frame interval, robust to repeated or missing timestamps
         if self._prev_t is not None:
@@ -204,27 +210,23 @@ class Navigator:
         hist = np.bincount(img.ravel(), minlength=256)
         ln = metrics.LN_SMOOTHED_TABLE.take(hist)  # shared by entropy and divergence
         h = metrics.entropy_from_ln(hist, ln, _PIXELS)
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         if cfg.reject_low_bright:
             cols = metrics.ceiling_light_pixels(img, cfg.light_threshold)
         else:
             cols = metrics.light_pixels(img, cfg.light_threshold)
         n_light = int(cols.size)
         light_col = float(cols.mean()) if n_light else None
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         if self._home_img is None:
             self.set_home(img)
         jeffrey = metrics.jeffrey_from_tables(
             metrics.SMOOTHED_TABLE.take(hist), ln, self._home_smoothed, self._home_ln, _PIXELS)
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         img_f = img.astype(np.float32)  # shared by homing and time to contact
         sad = metrics.homing_sad_stacked(img_f[:, self._homing_cols], *self._home_stack).tolist()
         shift = metrics.shift_from_sad(sad)
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         if self._prev_img_f is not None:
             ttc = metrics.time_to_contact(self._prev_img_f, img_f)
         else:
@@ -232,11 +234,9 @@ class Navigator:
         self._prev_img_f = img_f
         self._ttc.push(ttc)
         ttc_median = self._ttc.median()
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         side = self._side_saliency(img)
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         entropy_median = self._entropy.median() if self._entropy.count >= 5 else math.nan
         self._entropy.push(h)
 
@@ -253,9 +253,11 @@ class Navigator:
             end, self._turn_rad if mode == TURNING else 0.0, v, omega,
             (time.perf_counter_ns() - t_start) / 1000.0)
         self.index += 1
-        if marks is not None:
-            marks.append(time.perf_counter_ns())
+        lap()
         return record
+
+    def _lap(self) -> None:
+        self.stage_marks.append(time.perf_counter_ns())
 
     # ---------------------------------------------------------------- decide
     def decide(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
@@ -322,7 +324,9 @@ class Navigator:
                 self._lights_found = 0
                 event = "lights_lost"
         else:
-            self._lights_found = self._lights_found + 1 if lights else 0
+            # lights far to one side while homing are a side corridor's, not ours
+            ahead = lights and abs(p.light_col - metrics.CENTER_COL) <= cfg.lights_found_col_px
+            self._lights_found = self._lights_found + 1 if ahead else 0
             if self._lights_found >= cfg.lights_found_frames:
                 self.mode = CENTERING
                 self._lights_lost = 0

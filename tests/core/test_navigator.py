@@ -55,6 +55,9 @@ def test_lights_lost_switches_to_homing_and_back():
     for _ in range(60):
         omega = nav.decide(P(light_col=None, shift=-1))[3]
     assert omega == pytest.approx(-cfg.k_homing, rel=1e-3)
+    # lights far to one side (a side corridor's) do not end homing
+    side = run(nav, [P(light_col=15.5 + cfg.lights_found_col_px + 3)] * (cfg.lights_found_frames + 2))
+    assert all(o[0] == HOMING for o in side)
     back = run(nav, [P()] * cfg.lights_found_frames)
     assert back[-1][0] == CENTERING and back[-1][1] == "lights_found"
 
