@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import astuple, dataclass, fields
+import operator
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -69,10 +70,11 @@ class FrameRecord:
 
     def as_row(self) -> tuple:
         """Field values in CSV order."""
-        return astuple(self)
+        return _ROW_GETTER(self)
 
 
 _FIELD_NAMES = tuple(f.name for f in fields(FrameRecord))
+_ROW_GETTER = operator.attrgetter(*_FIELD_NAMES)
 _PIXELS = float(metrics.WIDTH * metrics.HEIGHT)
 
 

@@ -20,6 +20,7 @@ from .navigator import MODES, FrameRecord
 
 # step-time histogram: 0.1 µs .. 10 s, 1 % per bin
 _US_EDGES = np.geomspace(0.1, 1e7, 1853)
+_LOG_STEP = math.log(1e8) / (_US_EDGES.size - 1)
 
 
 class StepTimeStats:
@@ -32,7 +33,12 @@ class StepTimeStats:
         self.max = 0.0
 
     def add(self, us: float) -> None:
-        self.counts[int(np.searchsorted(_US_EDGES, us))] += 1
+        # bin k holds edges[k-1] < us <= edges[k] (k = 0: below the first edge)
+        if us > 0.1:
+            k = min(int(math.ceil(math.log(us / 0.1) / _LOG_STEP - 1e-9)), _US_EDGES.size)
+        else:
+            k = 0
+        self.counts[k] += 1
         self.n += 1
         self.total += us
         if us > self.max:
@@ -61,17 +67,25 @@ def _round(x: float, nd: int = 2):
     return None if x is None or not math.isfinite(x) else round(x, nd)
 
 
+def _float_cell(value: float) -> str:
+    if value != value:
+        return "nan"
+    if value in (math.inf, -math.inf):
+        return "inf" if value > 0 else "-inf"
+    return repr(value)
+
+
+_CELL = {float: _float_cell, bool: int, type(None): lambda _v: "", int: lambda v: v,
+         str: lambda v: v}
+
+
 def _cell(value: Any) -> Any:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return "nan"
-        return repr(value)
+    """A CSV cell: floats exactly (repr), inf/nan spelled out, None empty, bools 0/1."""
+    convert = _CELL.get(type(value))
+    if convert is not None:
+        return convert(value)
+    if isinstance(value, float):  # numpy float64 and other float subclasses
+        return _float_cell(float(value))
     return value
 
 
