@@ -48,7 +48,7 @@ def rss_mib() -> float:
     return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 3) -> dict:
+def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 5) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "seq"
         folder.mkdir()
