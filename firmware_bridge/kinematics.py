@@ -61,3 +61,39 @@ class DriveConfig:
     def wheel_distance_from_motor(self, turns: float, sign: int = 1) -> float:
         """Wheel travel (m) from motor position (turns)."""
         return self.wheel_speed_from_motor(turns, sign)
+
+
+def drive_config_from_mapping(data: dict, source: str = "drive") -> DriveConfig:
+    """A :class:`DriveConfig` from a dict (e.g. a TOML ``[drive]`` table).
+
+    Unknown keys and bad values raise ``ValueError`` naming the key; integers
+    are accepted where floats are expected.
+    """
+    valid = [f.name for f in fields(DriveConfig)]
+    values = {}
+    for key, value in data.items():
+        if key not in valid:
+            raise ValueError(f"{source}: unknown drive key {key!r}; valid keys: {', '.join(valid)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{source}: drive key {key!r} must be a number, got {value!r}")
+        values[key] = value if key.endswith("_sign") else float(value)
+    try:
+        return DriveConfig(**values)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def load_drive_config(path) -> DriveConfig | None:
+    """The ``[drive]`` table of a TOML file as a :class:`DriveConfig`, or None if absent."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    with open(path, "rb") as fh:
+        data = tomllib.load(fh)
+    table = data.get("drive")
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise ValueError(f"{path}: 'drive' must be a table ([drive])")
+    return drive_config_from_mapping(table, str(path))

@@ -1,7 +1,9 @@
 """All thresholds, gains and limits of the navigator, in one frozen dataclass.
 
 Load from TOML with :func:`load_config`; keys may stand at the top level or in
-a ``[navigator]`` table. An unknown key or a bad value raises
+a ``[navigator]`` table. A ``[drive]`` table in the same file (wheel base,
+radius, limits: :class:`firmware_bridge.kinematics.DriveConfig`) is left to
+:func:`firmware_bridge.kinematics.load_drive_config`. An unknown key or a bad value raises
 :class:`~lowres_nav.errors.ConfigError` naming the key. The README's
 configuration reference explains how each default was chosen.
 """
@@ -135,6 +137,8 @@ def _unknown_msg(key: str) -> str:
 
 def config_from_mapping(data: dict[str, Any], source: str = "config") -> NavigatorConfig:
     """Build a config from a dict (e.g. parsed TOML), rejecting unknown keys."""
+    data = {k: v for k, v in data.items() if not (k == "drive" and isinstance(v, dict))}
+    # a [drive] table (robot geometry and limits) is read by firmware_bridge, not here
     if "navigator" in data and isinstance(data["navigator"], dict):
         extra = [k for k in data if k != "navigator"]
         if extra:

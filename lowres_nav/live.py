@@ -688,7 +688,11 @@ def cmd_run(args) -> int:
         if parsed.scheme == "sim" and world is not None and "world" not in parsed.given:
             overrides["world"] = world  # --base sim drives the camera's world
         if parsed.scheme != "sim":
-            drive = DriveConfig(**world.drive) if world is not None else DriveConfig()
+            # robot geometry and limits: the --config file's [drive] table, else the sim
+            # world's robot, else the defaults
+            drive = _drive_from_config(args.config)
+            if drive is None:
+                drive = DriveConfig(**world.drive) if world is not None else DriveConfig()
         log = RunLog(args.log)
         odo_log = OdometryLog(log.out_dir / "odometry.csv")
         try:
@@ -737,6 +741,17 @@ def cmd_run(args) -> int:
     return result.exit_code
 
 
+def _drive_from_config(path):
+    if not path:
+        return None
+    from firmware_bridge.kinematics import load_drive_config
+
+    try:
+        return load_drive_config(path)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _close_base(base) -> str | None:
     try:
         base.close()
@@ -775,6 +790,7 @@ def _summary_extra(args, rate: float, res: LoopResult, base, camera: CameraThrea
         "camera": cam,
         "camera_pose_source": pose.source if pose is not None else None,
         "safety": asdict(base.safety),
+        "drive": asdict(base.drive) if getattr(base, "drive", None) is not None else None,
         "last_command": asdict(cmd) if cmd is not None else None,
         "odometry_final": odo,
     }

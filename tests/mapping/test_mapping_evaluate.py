@@ -101,26 +101,24 @@ def test_map_from_a_replay_style_folder(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_sim_straight_end_to_end(tmp_path):
-    """`sim --world straight` then `map`: landmark recall and precision bounds.
+    """`lowres-nav sim --world straight` then `lowres-nav map`: landmark bounds, same map.
 
     Bounds: the straight world has 3 doors a side; on seed 0 every passage
     must be found (recall 1.0 a side) with at most one false detection in all
-    (precision >= 0.8), and `map` must rebuild the same map.json.
+    (precision >= 0.8), and `map` must rebuild the same map.json and map.png.
     """
-    from lowres_nav.sim.runner import run_sim
-    from lowres_nav.sim.world import load_world
 
     out = tmp_path / "run"
-    world = load_world("straight")
-    run_sim(world, out, seed=0, plot=False)
-    res = finish_run(out, ground_truth=world)
-    assert res["map"]["ok"], res
-    lt = res["landmarks"]
+    assert main(["sim", "--world", "straight", "--seed", "0", "--out", str(out), "--no-plot"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["map"]["ok"], summary["map"]
+    lt = summary["landmarks"]
     for side in ("left", "right"):
         assert lt[side]["present"] == 3, lt
         assert lt[side]["success_rate"] == 1.0, lt
+        assert set(lt[side]) >= {"present", "detected", "false", "missed", "success_rate"}
     assert lt["total"]["false"] <= 1 and lt["total"]["precision"] >= 0.8, lt
-    od = res["odometry"]
+    od = summary["odometry"]
     assert od["raw_final_error_m"] >= 0 and od["corrected_final_error_m"] >= 0
     first = (out / "map.json").read_bytes()
     png = (out / "map.png").read_bytes()
