@@ -28,8 +28,8 @@ from firmware_bridge import odrive as od
 from firmware_bridge.emulator import Emulator
 from lowres_nav.live import EXIT_FAULT, BasePose, CameraThread, CapturedFrame, LiveLoop
 
-from .firmware_bridge.fb_helpers import (NETNS_SETUP, BusTap, FakeClock, MavPeer, netns_or_skip,
-                                         wait_for)
+from .firmware_bridge.fb_helpers import (NETNS_SETUP, BusTap, FakeClock, FlakyBus, MavPeer,
+                                         netns_or_skip, wait_for)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -277,26 +277,6 @@ def _odrive_frames(tap):
     return out
 
 
-class FlakyOnceBus:
-    def __init__(self, channel, fail_at):
-        self.bus = can.Bus(interface="virtual", channel=channel)
-        self.sent = 0
-        self.fail_at = fail_at
-        self.channel_info = channel
-
-    def send(self, msg, timeout=None):
-        self.sent += 1
-        if self.sent == self.fail_at:
-            raise can.CanOperationError("Transmit buffer full")
-        self.bus.send(msg, timeout)
-
-    def recv(self, timeout=None):
-        return self.bus.recv(timeout)
-
-    def shutdown(self):
-        self.bus.shutdown()
-
-
 @pytest.mark.parametrize("fault", ["heartbeat_stops", "send_raises"])
 def test_can_faults_end_with_zero_velocity_on_the_wire(fault, request):
     channel = f"live-{request.node.name}"
@@ -305,7 +285,7 @@ def test_can_faults_end_with_zero_velocity_on_the_wire(fault, request):
     emu = Emulator(fw_bus, "odrive").start()
     spec = f"can:virtual:{channel}?protocol=odrive&timeout=0.5"
     if fault == "send_raises":
-        flaky = FlakyOnceBus(channel, fail_at=40)  # one transient failure, mid-run
+        flaky = FlakyBus(channel, fail_at=40)  # one transient failure, mid-run
         base = open_base(spec, bus=flaky)
     else:
         flaky = None

@@ -166,3 +166,33 @@ class MavPeer:
         self._stop.set()
         self._t.join(2.0)
         self.conn.close()
+
+
+class FlakyBus:
+    """A python-can virtual bus whose ``send`` raises on demand (transport-failure injection).
+
+    Set ``fail = True`` to make every send raise, or pass ``fail_at=N`` to make only the
+    N-th send raise (a transient failure).
+    """
+
+    def __init__(self, channel, fail_at=None, channel_info=None):
+        import can
+
+        self._can = can
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.fail = False
+        self.fail_at = fail_at
+        self.sent = 0
+        self.channel_info = channel if channel_info is None else channel_info
+
+    def send(self, msg, timeout=None):
+        self.sent += 1
+        if self.fail or self.sent == self.fail_at:
+            raise self._can.CanOperationError("Transmit buffer full")
+        self.bus.send(msg, timeout)
+
+    def recv(self, timeout=None):
+        return self.bus.recv(timeout)
+
+    def shutdown(self):
+        self.bus.shutdown()

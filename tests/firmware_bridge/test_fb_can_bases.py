@@ -8,7 +8,7 @@ import math
 import can
 import pytest
 
-from .fb_helpers import ODRIVE_DBC_056, BusTap, shared_dbc_or_skip, wait_for
+from .fb_helpers import ODRIVE_DBC_056, BusTap, FlakyBus, shared_dbc_or_skip, wait_for
 from firmware_bridge import BaseError, open_base
 from firmware_bridge import odrive as od
 from firmware_bridge import twist as tw
@@ -157,29 +157,9 @@ def test_odrive_firmware_watchdog_error_is_a_fault(rig):
         assert r.emu.stats.watchdog_trips == 2
 
 
-class FlakyBus:
-    """A virtual bus whose ``send`` raises once armed (to inject a transport failure)."""
-
-    def __init__(self, channel):
-        self.bus = can.Bus(interface="virtual", channel=channel)
-        self.fail = False
-        self.channel_info = "flaky"
-
-    def send(self, msg, timeout=None):
-        if self.fail:
-            raise can.CanOperationError("Transmit buffer full")
-        self.bus.send(msg, timeout)
-
-    def recv(self, timeout=None):
-        return self.bus.recv(timeout)
-
-    def shutdown(self):
-        self.bus.shutdown()
-
-
 def test_send_failure_raises_base_error_naming_the_bus(rig):
     r = rig()
-    flaky = FlakyBus(r.channel)
+    flaky = FlakyBus(r.channel, channel_info="flaky")
     base = OdriveCanBase(flaky)
     try:
         assert wait_for(lambda: base.ready), base.fault
