@@ -111,9 +111,20 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
         raise InputError(f"--jobs must be at least 1, got {jobs}")
     source = open_source(path)
     folder = source.path if source.kind == "folder" else None
-    times, rate, time_basis = frame_times(source.count if source.kind == "folder" else None,
-                                          fps=fps, times_file=times_file, folder=folder,
-                                          nominal_fps=source.nominal_fps)
+    if source.kind == "events":
+        if times_file is not None:
+            raise InputError("an event stream carries its own times; use --fps to set the "
+                             "accumulation window instead of --times")
+        rate = float(fps) if fps is not None else DEFAULT_FPS
+        if not rate > 0:
+            raise InputError(f"--fps must be > 0, got {fps}")
+        source.event_window_s = 1.0 / rate
+        source.count = source.events.window_count(source.event_window_s)
+        times, time_basis = None, f"events accumulated in {1000.0 / rate:.1f} ms windows ({rate:g} Hz)"
+    else:
+        times, rate, time_basis = frame_times(source.count if source.kind == "folder" else None,
+                                              fps=fps, times_file=times_file, folder=folder,
+                                              nominal_fps=source.nominal_fps)
     nav = Navigator(config)
     out_dir = Path(out_dir)
     progress = Progress("replay", source.count, progress_stream)
@@ -142,6 +153,8 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
         progress.finish(n)
         extra = {"source": str(source.path), "source_kind": source.kind,
                  "time_basis": time_basis, "config": _config_dict(nav.config)}
+        if source.events is not None:
+            extra["events"] = int(source.events.t.size)
         if folder is not None and (folder / ODOMETRY_NAME).is_file():
             shutil.copyfile(folder / ODOMETRY_NAME, out_dir / ODOMETRY_NAME)
             extra["odometry_file"] = ODOMETRY_NAME

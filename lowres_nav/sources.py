@@ -52,13 +52,16 @@ def list_images(folder: Path) -> list[Path]:
 
 @dataclass
 class FrameSource:
-    """An opened folder or video; iterate for ``(name, frame|None, reason)``."""
+    """An opened folder, video or event stream; iterate for ``(name, frame|None, reason)``."""
 
     path: Path
-    kind: str  # "folder" or "video"
+    kind: str  # "folder", "video" or "events"
     files: list[Path]
     count: int | None  # frames expected (None when a video does not say)
     nominal_fps: float | None  # the video's own rate, when it gives one
+    events: "EventStream | None" = None
+    #: for event streams: the accumulation window, s (one frame per window)
+    event_window_s: float = 1.0 / 30.0
 
     def __iter__(self) -> Iterator[tuple[str, np.ndarray | None, str]]:
         return self.frames()
@@ -66,6 +69,9 @@ class FrameSource:
     def frames(self, jobs: int = 1) -> Iterator[tuple[str, np.ndarray | None, str]]:
         """Yield frames in order; ``jobs > 1`` decodes folder images on that many
         threads (OpenCV releases the GIL while decoding), a bounded window ahead."""
+        if self.kind == "events":
+            yield from self.events.frames(self.event_window_s)
+            return
         if self.kind == "folder":
             if jobs <= 1:
                 for f in self.files:
@@ -135,9 +141,16 @@ def open_source(path: str | Path) -> FrameSource:
             raise InputError(f"folder is empty: {path}")
         files = list_images(path)
         if not files:
+            streams = [p for p in sorted(path.glob("*.txt")) if looks_like_events(p)]
+            if len(streams) == 1:
+                return _event_source(streams[0])
             raise InputError(f"no images ({', '.join(s[1:] for s in IMAGE_SUFFIXES[:6])}, ...) "
                              f"in folder: {path}")
         return FrameSource(path, "folder", files, len(files), None)
+    if path.suffix.lower() == ".txt":
+        if not looks_like_events(path):
+            raise InputError(f"{path} is not an event stream (lines of 't x y p')")
+        return _event_source(path)
     if path.suffix.lower() in IMAGE_SUFFIXES:
         raise InputError(f"{path} is a single image; give the folder that holds the sequence")
     cap = cv2.VideoCapture(str(path))
@@ -150,6 +163,85 @@ def open_source(path: str | Path) -> FrameSource:
         cap.release()
     return FrameSource(path, "video", [], n if n > 0 else None,
                        fps if math.isfinite(fps) and fps > 0 else None)
+
+
+# ---------------------------------------------------------------------------
+# event-camera streams
+# ---------------------------------------------------------------------------
+def looks_like_events(path: Path) -> bool:
+    """True when the first data line of a text file is four numbers ``t x y p``."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                line = line.strip()
+                if not line or line.startswith("#"):
+                    continue
+                parts = line.replace(",", " ").split()
+                if len(parts) != 4:
+                    return False
+                [float(v) for v in parts]
+                return True
+    except (OSError, ValueError):
+        return False
+    return False
+
+
+@dataclass
+class EventStream:
+    """An event camera recording: one event a line, ``t x y p`` (s, px, px, 1 ON / 0 or -1 OFF).
+
+    :meth:`frames` turns it into grey frames, one per window: 128 plus 32 grey
+    levels per ON event minus 32 per OFF event at each pixel, clipped to 0..255
+    (a static scene is flat grey; moving edges are bright and dark), on a
+    sensor the size of the largest x and y seen (at least 32x24).
+    """
+
+    path: Path
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    on: np.ndarray  # bool
+    width: int
+    height: int
+
+    @classmethod
+    def load(cls, path: Path) -> "EventStream":
+        try:
+            data = np.loadtxt(path, comments="#", delimiter=None, ndmin=2,
+                              converters=None, encoding="utf-8")
+        except ValueError as exc:
+            raise InputError(f"{path}: not an event stream of 't x y p' lines: {exc}") from None
+        if data.shape[1] != 4 or data.shape[0] == 0:
+            raise InputError(f"{path}: expected 4 columns 't x y p', got {data.shape[1]}")
+        t, x, y, p = data.T
+        if not np.all(np.isfinite(data)) or (x < 0).any() or (y < 0).any():
+            raise InputError(f"{path}: event coordinates must be finite and >= 0")
+        if (np.diff(t) < 0).any():
+            order = np.argsort(t, kind="stable")
+            t, x, y, p = t[order], x[order], y[order], p[order]
+        xi, yi = x.astype(np.intp), y.astype(np.intp)
+        return cls(path, t, xi, yi, p > 0, max(32, int(xi.max()) + 1), max(24, int(yi.max()) + 1))
+
+    def window_count(self, window_s: float) -> int:
+        return int(math.floor((self.t[-1] - self.t[0]) / window_s)) + 1
+
+    def frames(self, window_s: float) -> Iterator[tuple[str, np.ndarray, str]]:
+        t0 = self.t[0]
+        n = self.window_count(window_s)
+        edges = np.searchsorted(self.t, t0 + window_s * np.arange(1, n + 1), side="left")
+        start = 0
+        for k, stop in enumerate(edges):
+            img = np.zeros((self.height, self.width), np.int32)
+            sl = slice(start, stop)
+            np.add.at(img, (self.y[sl], self.x[sl]), np.where(self.on[sl], 32, -32))
+            start = stop
+            yield (f"events {k * window_s:.3f}-{(k + 1) * window_s:.3f} s",
+                   np.clip(img + 128, 0, 255).astype(np.uint8), "")
+
+
+def _event_source(path: Path) -> FrameSource:
+    stream = EventStream.load(path)
+    return FrameSource(path, "events", [], None, None, events=stream)
 
 
 def read_times(path: str | Path) -> list[float]:

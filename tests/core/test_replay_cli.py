@@ -196,3 +196,34 @@ def test_parallel_decoding_gives_identical_rows(tmp_path):
         outs.append([{k: v for k, v in r.items() if k != "step_us"} for r in rows])
         assert json.loads((out / "summary.json").read_text())["skipped"][0]["name"] == "frame7.png"
     assert outs[0] == outs[1] and len(outs[0]) == 29
+
+
+def test_replay_event_stream_text_file(tmp_path):
+    # a bright bar sweeping right across a 64x48 sensor for 0.2 s: ON events at its new column
+    lines = ["# t x y p"]
+    for k in range(40):
+        t = k * 0.005
+        for y in range(10, 30):
+            lines.append(f"{t:.6f} {10 + k} {y} 1")
+            lines.append(f"{t:.6f} {9 + k} {y} 0")
+    lines.append("0.2 63 47 1")  # fixes the sensor size
+    path = tmp_path / "bar.txt"
+    path.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["replay", str(path), "--out", str(out), "--fps", "50"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["source_kind"] == "events" and s["events"] == 40 * 40 + 1
+    assert s["frames_processed"] == 11 and "20.0 ms windows" in s["time_basis"]
+    rows = _rows(out / "frames.csv")
+    assert float(rows[1]["t"]) == pytest.approx(0.02)
+    # the folder holding it replays the same way; --times makes no sense for events
+    assert main(["replay", str(tmp_path), "--out", str(tmp_path / "o2"), "--fps", "50"]) == 0
+    assert main(["replay", str(path), "--times", str(path), "--out", str(tmp_path / "o3")]) == 2
+
+
+def test_replay_shared_event_camera_recording(tmp_path):
+    seq = shared_data_or_skip("events_dvs128_building")
+    out = tmp_path / "ev"
+    assert main(["replay", str(seq), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["events"] == 115839 and s["frames_processed"] == 34  # 1.10 s at 30 Hz
