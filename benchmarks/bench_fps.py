@@ -8,8 +8,9 @@
    (``lowres_nav.profile.run_profile``). Target <= 2.
 2. frames per second on one core (OpenCV pinned to one thread). Target >= 10,000.
 3. replay overhead: wall time of ``lowres-nav replay`` of a folder of PNGs over the
-   wall time of decoding the same images alone, with 1 decoding thread and with
-   2 (``--jobs 2``). Target <= 1.10.
+   wall time of decoding the same images alone on one thread, with decoding inline
+   (``--jobs 0``), on one background thread (``--jobs 1``, the default: decoding
+   overlaps the navigator) and on two. Target <= 1.10.
 4. a long run (default 100,000 frames, a 55-minute drive at 30 Hz) through the
    navigator and the run logger: resident memory sampled every 10,000 frames and the
    p99 / median step time. Targets: flat memory, p99 <= 2 x median.
@@ -49,27 +50,30 @@ def rss_mib() -> float:
 
 
 def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 5) -> dict:
+    """Wall time of replay (inline decoding, 1 and 2 background decoders) over decoding alone."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "seq"
         folder.mkdir()
         for i in range(n_images):
             cv2.imwrite(str(folder / f"frame_{i:06d}.png"), frames[i % len(frames)])
         files = list_images(folder)
-        decode, rep1, rep2 = [], [], []
+        decode, rep = [], {0: [], 1: [], 2: []}
         for r in range(rounds):
             t0 = time.perf_counter()
             for f in files:
                 read_image(f)
             decode.append(time.perf_counter() - t0)
-            for jobs, out in ((1, rep1), (2, rep2)):
+            for jobs, out in rep.items():
                 t0 = time.perf_counter()
                 replay(folder, Path(tmp) / f"out{jobs}_{r}", jobs=jobs,
                        progress_stream=open(os.devnull, "w"))
                 out.append(time.perf_counter() - t0)
         d = statistics.median(decode)
-        return {"images": n_images, "decode_only_s": d, "replay_jobs1_s": statistics.median(rep1),
-                "replay_jobs2_s": statistics.median(rep2),
-                "ratio_jobs1": statistics.median(rep1) / d, "ratio_jobs2": statistics.median(rep2) / d}
+        res = {"images": n_images, "decode_only_s": d}
+        for jobs, out in rep.items():
+            res[f"replay_jobs{jobs}_s"] = statistics.median(out)
+            res[f"ratio_jobs{jobs}"] = statistics.median(out) / d
+        return res
 
 
 def long_run(frames: list[np.ndarray], n: int) -> dict:
@@ -109,9 +113,10 @@ def main(argv=None) -> int:
     frames = load_frames(prof["source"] if args.source is None else args.source, (320, 240))
     print("\nreplay overhead ...", file=sys.stderr)
     rep = replay_overhead(frames, args.images)
-    print(f"\nreplay of {rep['images']} PNGs (320x240): decode alone {rep['decode_only_s']:.3f} s, "
-          f"replay {rep['replay_jobs1_s']:.3f} s (ratio {rep['ratio_jobs1']:.3f}), "
-          f"replay --jobs 2 {rep['replay_jobs2_s']:.3f} s (ratio {rep['ratio_jobs2']:.3f}); target <= 1.10")
+    print(f"\nreplay of {rep['images']} PNGs (320x240): decode alone {rep['decode_only_s']:.3f} s; "
+          f"replay --jobs 0 (inline) {rep['replay_jobs0_s']:.3f} s (ratio {rep['ratio_jobs0']:.3f}), "
+          f"--jobs 1 (default) {rep['replay_jobs1_s']:.3f} s (ratio {rep['ratio_jobs1']:.3f}), "
+          f"--jobs 2 {rep['replay_jobs2_s']:.3f} s (ratio {rep['ratio_jobs2']:.3f}); target <= 1.10")
     result = {"profile": prof, "replay": rep}
     if args.long:
         print(f"long run of {args.long} frames ...", file=sys.stderr)

@@ -40,7 +40,8 @@ def register(subparsers) -> None:
     p.add_argument("--plot", action="store_true",
                    help="also write replay.png and contact_sheet.png (needs matplotlib)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="decode images on N threads (default %(default)s)")
+                   help="decode images on N background threads, overlapping the navigator "
+                        "(default %(default)s; 0 decodes inline on the main thread)")
     p.set_defaults(func=_cmd_replay)
 
 

@@ -107,8 +107,8 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
     """Replay ``path`` (folder or video) into ``out_dir``; returns the summary dict."""
     if plot:
         plotting.require_matplotlib()
-    if jobs < 1:
-        raise InputError(f"--jobs must be at least 1, got {jobs}")
+    if jobs < 0:
+        raise InputError(f"--jobs must be 0 or more, got {jobs}")
     source = open_source(path)
     folder = source.path if source.kind == "folder" else None
     if source.kind == "events":

@@ -66,14 +66,15 @@ class FrameSource:
     def __iter__(self) -> Iterator[tuple[str, np.ndarray | None, str]]:
         return self.frames()
 
-    def frames(self, jobs: int = 1) -> Iterator[tuple[str, np.ndarray | None, str]]:
-        """Yield frames in order; ``jobs > 1`` decodes folder images on that many
-        threads (OpenCV releases the GIL while decoding), a bounded window ahead."""
+    def frames(self, jobs: int = 0) -> Iterator[tuple[str, np.ndarray | None, str]]:
+        """Yield frames in order. ``jobs >= 1`` decodes folder images on that many
+        background threads (OpenCV releases the GIL while decoding), a bounded
+        window ahead, so decoding overlaps the caller's work; 0 decodes inline."""
         if self.kind == "events":
             yield from self.events.frames(self.event_window_s)
             return
         if self.kind == "folder":
-            if jobs <= 1:
+            if jobs <= 0:
                 for f in self.files:
                     yield (f.name,) + read_image(f)
                 return

@@ -189,13 +189,13 @@ def test_parallel_decoding_gives_identical_rows(tmp_path):
     seq = _write_seq(tmp_path / "seq", n=30)
     (seq / "frame7.png").write_bytes(b"broken")
     outs = []
-    for jobs in (1, 3):
+    for jobs in (0, 1, 3):
         out = tmp_path / f"j{jobs}"
         assert main(["replay", str(seq), "--out", str(out), "--jobs", str(jobs)]) == 0
         rows = _rows(out / "frames.csv")
         outs.append([{k: v for k, v in r.items() if k != "step_us"} for r in rows])
         assert json.loads((out / "summary.json").read_text())["skipped"][0]["name"] == "frame7.png"
-    assert outs[0] == outs[1] and len(outs[0]) == 29
+    assert outs[0] == outs[1] == outs[2] and len(outs[0]) == 29
 
 
 def test_replay_event_stream_text_file(tmp_path):
