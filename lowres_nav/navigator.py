@@ -313,6 +313,9 @@ class Navigator:
         if (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                 and p.entropy < cfg.entropy_high):
             self._enter_stop(WALL_STOP, self._open_side(p.img))
+            if self._corridor_s >= cfg.min_corridor_s:
+                # a wall close ahead filling the view at the end of a driven corridor
+                return END_OF_CORRIDOR, "end_close_wall", 0.0, 0.0, True
             return WALL_STOP, "wall_ttc", 0.0, 0.0, False
 
         # 2. centering <-> homing --------------------------------------------

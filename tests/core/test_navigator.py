@@ -147,6 +147,12 @@ def test_very_short_ttc_with_a_poor_view_stops():
     assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, ttc_frames=3, entropy=poor,
                         entropy_median=poor))[0] == CENTERING
     assert nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT))[0] == CENTERING
+    # after a driven corridor the same signature is the corridor's end
+    nav = Navigator(cfg)
+    run(nav, [P()] * int(cfg.min_corridor_s / DT + 2))
+    mode, event, v, omega, end = nav.decide(P(ttc=0.5 * cfg.collision_ttc_s / DT, jeffrey=0.5,
+                                              entropy=poor, entropy_median=poor))
+    assert (mode, event, end) == (END_OF_CORRIDOR, "end_close_wall", True)
 
 
 def test_start_facing_a_poor_view_searches_first():
