@@ -207,6 +207,22 @@ def ceiling_light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
     return cols[bright]
 
 
+def ceiling_light_stats(img: np.ndarray, threshold: int, reject_low: bool = True
+                        ) -> tuple[int, float | None]:
+    """(count, mean column px or None) of the ceiling-light pixels, as
+    :func:`ceiling_light_pixels` (``reject_low``) or :func:`light_pixels` find them,
+    without building the list of columns."""
+    h, w = img.shape[:2]
+    flat, cols = _triangle_index(h, w)
+    bright = img.take(flat) >= threshold
+    if reject_low:
+        lower = img[h // 2:]
+        if lower.max() >= threshold:
+            bright &= ~(lower >= threshold).any(axis=0).take(_triangle_col_index(h, w))
+    n = int(np.count_nonzero(bright))
+    return n, (float(np.dot(bright, cols)) / n if n else None)
+
+
 def light_centroid(img: np.ndarray, threshold: int) -> float | None:
     """Mean column, in pixels, of the bright pixels in the image's top triangle.
 
@@ -358,17 +374,28 @@ def gradient_histogram(strip: np.ndarray, bins: int = 32, bin_width: int = 4) ->
 @lru_cache(maxsize=8)
 def _strip_layout(height: int, width: int, strip: int, bins: int, bin_width: int):
     """Flat indices of each strip pixel that has a right and a lower neighbour
-    inside its strip (left strip first), of those two neighbours (stacked),
-    the magnitude-to-bin table and the per-pixel offset that puts the right
-    strip's bins after the left's."""
+    inside its strip (left strip first), stacked with those of the two
+    neighbours as a (3, n) array; the magnitude-to-bin table; and the
+    per-pixel offset that puts the right strip's bins after the left's."""
     cols = np.r_[0:strip - 1, width - strip:width - 1]
     base = (np.arange(height - 1)[:, None] * width + cols[None, :]).ravel()
-    neighbours = np.stack([base + 1, base + width])
+    index = np.stack([base, base + 1, base + width])
     lut = np.minimum(np.arange(511) // bin_width, bins - 1).astype(np.intp)
     offset = np.where(np.tile(cols, height - 1) >= strip - 1, bins, 0).astype(np.intp)
-    for a in (base, neighbours, lut, offset):
+    for a in (index, lut, offset):
         a.setflags(write=False)
-    return base, neighbours, lut, offset
+    return index, lut, offset
+
+
+def side_strip_counts(img: np.ndarray, strip: int, bins: int = 32,
+                      bin_width: int = 4) -> np.ndarray:
+    """:func:`side_strip_histograms` as one flat array: left bins, then right bins."""
+    index, lut, offset = _strip_layout(*img.shape[:2], strip, bins, bin_width)
+    px = img.take(index).astype(np.int16)  # pixel, right neighbour, lower neighbour
+    mag = np.abs(px[1:] - px[0]).sum(axis=0)
+    keys = lut.take(mag)
+    keys += offset
+    return np.bincount(keys, minlength=2 * bins)
 
 
 def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
@@ -379,12 +406,7 @@ def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
     ``gradient_histogram(img[:, -strip:])``, computed in one pass over the two
     strips. Returns a (2, bins) int64 array of counts.
     """
-    base, neighbours, lut, offset = _strip_layout(*img.shape[:2], strip, bins, bin_width)
-    s = img.ravel().astype(np.int16)
-    mag = np.abs(s.take(neighbours) - s.take(base)).sum(axis=0)
-    keys = lut.take(mag)
-    keys += offset
-    return np.bincount(keys, minlength=2 * bins).reshape(2, bins)
+    return side_strip_counts(img, strip, bins, bin_width).reshape(2, bins)
 
 
 def entropy_rows(hists: np.ndarray) -> np.ndarray:

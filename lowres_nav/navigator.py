@@ -129,6 +129,8 @@ class Navigator:
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
         n = float((metrics.HEIGHT - 1) * (self._strip - 1))  # pixels per strip histogram
         self._strip_consts = (n, math.log2(n), 1.0 / (n * math.log(2.0)))
+        self._strip_sides = np.zeros((2 * cfg.grad_bins, 2))
+        self._strip_sides[:cfg.grad_bins, 0] = self._strip_sides[cfg.grad_bins:, 1] = 1.0
         self._saliency = make_saliency(cfg.grad_bins, cfg.saliency_y_scale, cfg.saliency_sigma_x,
                                        cfg.saliency_sigma_y)
         half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
@@ -213,12 +215,8 @@ class Navigator:
         ln = metrics.LN_SMOOTHED_TABLE.take(hist)  # shared by entropy and divergence
         h = metrics.entropy_from_ln(hist, ln, _PIXELS)
         lap()
-        if cfg.reject_low_bright:
-            cols = metrics.ceiling_light_pixels(img, cfg.light_threshold)
-        else:
-            cols = metrics.light_pixels(img, cfg.light_threshold)
-        n_light = int(cols.size)
-        light_col = float(cols.mean()) if n_light else None
+        n_light, light_col = metrics.ceiling_light_stats(img, cfg.light_threshold,
+                                                          cfg.reject_low_bright)
         lap()
         if self._home_img is None:
             self.set_home(img)
@@ -409,23 +407,21 @@ class Navigator:
         samples every frame).
         """
         cfg = self.config
-        g = metrics.side_strip_histograms(img, self._strip, cfg.grad_bins, cfg.grad_bin_width)
+        g = metrics.side_strip_counts(img, self._strip, cfg.grad_bins, cfg.grad_bin_width)
         ln = metrics.LN_SMOOTHED_TABLE.take(g)
         smoothed = metrics.SMOOTHED_TABLE.take(g)
         n, log2n, inv_n_ln2 = self._strip_consts
-        x0 = log2n - float(np.dot(g[0], ln[0])) * inv_n_ln2
-        x1 = log2n - float(np.dot(g[1], ln[1])) * inv_n_ln2
+        sides = self._strip_sides  # (2 * bins, 2): sums the left and the right bins
+        s0, s1 = np.dot(g * ln, sides).tolist()  # sum of n ln n per strip
+        x0 = max(log2n - s0 * inv_n_ln2, 0.0)
+        x1 = max(log2n - s1 * inv_n_ln2, 0.0)
         prev = self._prev_strips
         if prev is None:
             y0 = y1 = 0.0
         else:
-            ds = smoothed - prev[0]
-            dl = ln - prev[1]
-            y0 = float(np.dot(ds[0], dl[0])) / n
-            y1 = float(np.dot(ds[1], dl[1])) / n
+            d0, d1 = np.dot((smoothed - prev[0]) * (ln - prev[1]), sides).tolist()
+            y0, y1 = max(d0 / n, 0.0), max(d1 / n, 0.0)
         self._prev_strips = (smoothed, ln)
-        x0, x1 = max(x0, 0.0), max(x1, 0.0)
-        y0, y1 = max(y0, 0.0), max(y1, 0.0)
         return [(x0, y0, self._saliency(x0, y0)), (x1, y1, self._saliency(x1, y1))]
 
     def _enter_stop(self, mode: str, turn_dir: float) -> None:

@@ -241,3 +241,14 @@ def test_ceiling_light_pixels_reject_bright_columns_reaching_low():
     assert metrics.light_pixels(img, 230).min() < 12
     cols = metrics.ceiling_light_pixels(img, 230)
     assert cols.size == 8 and cols.min() == 14 and cols.max() == 17
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames, st.sampled_from([150, 200, 230, 255]), st.booleans())
+def test_ceiling_light_stats_match_the_column_lists(img, threshold, reject_low):
+    cols = (metrics.ceiling_light_pixels if reject_low else metrics.light_pixels)(img, threshold)
+    n, mean = metrics.ceiling_light_stats(img, threshold, reject_low)
+    assert n == cols.size
+    assert (mean is None) == (cols.size == 0)
+    if cols.size:
+        assert mean == pytest.approx(float(cols.mean()))
