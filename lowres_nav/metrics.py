@@ -177,12 +177,6 @@ def _triangle_index(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return flat, cols
 
 
-def light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
-    """Columns (pixels) of the top-triangle pixels whose grey level >= threshold."""
-    flat, cols = _triangle_index(*img.shape[:2])
-    return cols[img.ravel()[flat] >= threshold]
-
-
 @lru_cache(maxsize=8)
 def _triangle_col_index(height: int, width: int) -> np.ndarray:
     flat, _ = _triangle_index(height, width)
@@ -191,19 +185,32 @@ def _triangle_col_index(height: int, width: int) -> np.ndarray:
     return col
 
 
+def _triangle_bright(img: np.ndarray, threshold: int,
+                     reject_low: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(mask, columns) of the top-triangle pixels >= threshold; with ``reject_low``
+    the columns that are also bright in the lower half of the image are masked out."""
+    h, w = img.shape[:2]
+    flat, cols = _triangle_index(h, w)
+    bright = img.take(flat) >= threshold
+    if reject_low:
+        lower = img[h // 2:]
+        if lower.max() >= threshold:  # the usual case skips this: nothing bright low down
+            bright &= ~(lower >= threshold).any(axis=0).take(_triangle_col_index(h, w))
+    return bright, cols
+
+
+def light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
+    """Columns (pixels) of the top-triangle pixels whose grey level >= threshold."""
+    bright, cols = _triangle_bright(img, threshold, False)
+    return cols[bright]
+
+
 def ceiling_light_pixels(img: np.ndarray, threshold: int) -> np.ndarray:
     """Like :func:`light_pixels`, but a column that is also bright in the lower
     half of the image does not count: ceiling lights never reach below the
     image centre, while a lit vending machine, a window or a glass door
     reflection standing on the floor does. Returns the columns (pixels)."""
-    h, w = img.shape[:2]
-    flat, cols = _triangle_index(h, w)
-    lower = img[h // 2:]
-    if lower.max() < threshold:  # the usual case: nothing bright low down
-        return cols[img.ravel().take(flat) >= threshold]
-    low = (lower >= threshold).any(axis=0)
-    bright = img.ravel().take(flat) >= threshold
-    bright &= ~low.take(_triangle_col_index(h, w))
+    bright, cols = _triangle_bright(img, threshold, True)
     return cols[bright]
 
 
@@ -212,13 +219,7 @@ def ceiling_light_stats(img: np.ndarray, threshold: int, reject_low: bool = True
     """(count, mean column px or None) of the ceiling-light pixels, as
     :func:`ceiling_light_pixels` (``reject_low``) or :func:`light_pixels` find them,
     without building the list of columns."""
-    h, w = img.shape[:2]
-    flat, cols = _triangle_index(h, w)
-    bright = img.take(flat) >= threshold
-    if reject_low:
-        lower = img[h // 2:]
-        if lower.max() >= threshold:
-            bright &= ~(lower >= threshold).any(axis=0).take(_triangle_col_index(h, w))
+    bright, cols = _triangle_bright(img, threshold, reject_low)
     n = int(np.count_nonzero(bright))
     return n, (float(np.dot(bright, cols)) / n if n else None)
 
@@ -407,13 +408,3 @@ def side_strip_histograms(img: np.ndarray, strip: int, bins: int = 32,
     strips. Returns a (2, bins) int64 array of counts.
     """
     return side_strip_counts(img, strip, bins, bin_width).reshape(2, bins)
-
-
-def entropy_rows(hists: np.ndarray) -> np.ndarray:
-    """Entropy in bits of each row of a 2-D integer histogram array (see :func:`entropy`)."""
-    totals = hists.sum(axis=1)
-    if totals.max() >= _TABLE_SIZE:
-        return np.array([entropy(row) for row in hists])
-    safe = np.maximum(totals, 1).astype(np.float64)
-    h = np.log2(safe) - (hists * LOG2_TABLE[hists]).sum(axis=1) / safe
-    return np.where(totals > 0, np.maximum(h, 0.0), 0.0)

@@ -150,7 +150,7 @@ class Navigator:
         self._prev_img_f: np.ndarray | None = None
         self._prev_t: float | None = None
         self._dt = self.config.frame_dt
-        self._home_img: np.ndarray | None = None
+        self._home_stack: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._home_smoothed: np.ndarray | None = None
         self._home_ln: np.ndarray | None = None
         self._prev_strips: tuple[np.ndarray, np.ndarray] | None = None
@@ -181,7 +181,6 @@ class Navigator:
 
     def set_home(self, img: np.ndarray) -> None:
         """Store a 24x32 frame as home (reference for homing and the divergence)."""
-        self._home_img = img.copy()
         self._home_stack = metrics.home_shift_stack(img[:, self._homing_cols])
         self._homing_turn = 0.0
         hist = metrics.histogram(img)
@@ -218,7 +217,7 @@ class Navigator:
         n_light, light_col = metrics.ceiling_light_stats(img, cfg.light_threshold,
                                                           cfg.reject_low_bright)
         lap()
-        if self._home_img is None:
+        if self._home_stack is None:
             self.set_home(img)
         jeffrey = metrics.jeffrey_from_tables(
             metrics.SMOOTHED_TABLE.take(hist), ln, self._home_smoothed, self._home_ln, _PIXELS)

@@ -25,6 +25,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from firmware_bridge.base import sanitize_command
+from firmware_bridge.kinematics import DriveConfig
+from firmware_bridge.odrive import encode_set_input_vel
+
 from .errors import UsageError
 from .navigator import STEP_STAGES, Navigator
 
@@ -111,10 +115,6 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                 size: tuple[int, int] = (320, 240), rate: float = 30.0,
                 blocks: int = 6) -> dict[str, Any]:
     """Measure and return the profile as a dict (see module docstring)."""
-    from firmware_bridge.base import sanitize_command
-    from firmware_bridge.kinematics import DriveConfig
-    from firmware_bridge.odrive import encode_set_input_vel
-
     if frames < blocks:
         raise UsageError(f"--frames must be at least {blocks}")
     src = default_source() if source is None else source
@@ -144,7 +144,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                 f = data[k_plain % n]
                 t0 = perf()
                 rec = nav_plain.step(f, k_plain * dt)
-                _encode(rec.v, rec.omega, drive, sanitize_command, encode_set_input_vel)
+                _encode(rec.v, rec.omega, drive)
                 plain_ns.append(perf() - t0)
                 k_plain += 1
             for i in range(per_block):  # step with stage timers
@@ -152,7 +152,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                 t0 = perf()
                 rec = nav_staged.step(f, k_staged * dt)
                 t1 = perf()
-                _encode(rec.v, rec.omega, drive, sanitize_command, encode_set_input_vel)
+                _encode(rec.v, rec.omega, drive)
                 t2 = perf()
                 staged_total_ns.append(t2 - t0)
                 for j in range(len(STEP_STAGES)):
@@ -184,7 +184,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
     return result
 
 
-def _encode(v, omega, drive, sanitize_command, encode_set_input_vel) -> tuple[bytes, bytes]:
+def _encode(v: float, omega: float, drive: DriveConfig) -> tuple[bytes, bytes]:
     """What a base does with a command: sanitise, wheel kinematics, two ODrive frames."""
     cmd = sanitize_command(v, omega, drive)
     vl, vr = drive.wheel_speeds(cmd.v, cmd.omega)

@@ -80,20 +80,21 @@ def frame_times(n_files: int | None, *, fps: float | None, times_file: str | Pat
 
     Returns (times or None, fps used when no times, description of the choice).
     """
-    if times_file is not None:
-        times = read_times(times_file)
+    def checked(path: Path, label: str) -> list[float]:
+        times = read_times(path)
         if n_files is not None and len(times) < n_files:
-            raise InputError(f"times file {times_file} has {len(times)} entries for {n_files} frames")
-        return times, 0.0, f"times file {times_file}"
+            raise InputError(f"{label} has {len(times)} entries for {n_files} frames")
+        return times
+
+    if times_file is not None:
+        return checked(times_file, f"times file {times_file}"), 0.0, f"times file {times_file}"
     if fps is not None:
         if not fps > 0:
             raise InputError(f"--fps must be > 0, got {fps}")
         return None, float(fps), f"--fps {fps:g}"
     if folder is not None and (folder / TIMES_NAME).is_file():
-        times = read_times(folder / TIMES_NAME)
-        if n_files is not None and len(times) < n_files:
-            raise InputError(f"{folder / TIMES_NAME} has {len(times)} entries for {n_files} frames")
-        return times, 0.0, f"{TIMES_NAME} in the folder"
+        return (checked(folder / TIMES_NAME, str(folder / TIMES_NAME)), 0.0,
+                f"{TIMES_NAME} in the folder")
     if nominal_fps:
         return None, nominal_fps, f"the video's own rate ({nominal_fps:g} Hz)"
     return None, DEFAULT_FPS, f"default {DEFAULT_FPS:g} Hz (no timestamps given)"

@@ -213,9 +213,7 @@ def test_side_strip_histograms_match_per_strip_function(img, strip):
     both = metrics.side_strip_histograms(img, strip, 32, 4)
     assert (both[0] == metrics.gradient_histogram(img[:, :strip], 32, 4)).all()
     assert (both[1] == metrics.gradient_histogram(img[:, -strip:], 32, 4)).all()
-    rows = metrics.entropy_rows(both)
-    assert rows[0] == pytest.approx(metrics.entropy(both[0]), abs=1e-12)
-    assert rows[1] == pytest.approx(metrics.entropy(both[1]), abs=1e-12)
+    assert (metrics.side_strip_counts(img, strip, 32, 4) == both.ravel()).all()
 
 
 @settings(max_examples=100, deadline=None)
