@@ -40,6 +40,8 @@ class NavigatorConfig:
     light_background_px: int = 5  # side of the square of the local background (opening), px
     light_streak_rows: int = 3  # a candidate whose this many pixels below stay bright is wall
     light_streak_mid: float = 0.5  # ... brighter than this far from the ceiling up to it (0-1)
+    light_ceiling_quantile: float = 0.25  # the ceiling's level: this quantile of the top triangle
+    light_outward_px: int = 3  # a candidate with wall 2..this many px outwards of it is wall
     light_min_pixels: int = 1  # light pixels needed to say "lights visible"
     light_apex: str = "foe"  # top triangle's apex: "foe" (the vanishing row seen) or "centre"
     light_apex_max_px: int = 8  # ... at most this many px below the centre
@@ -124,18 +126,18 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames"}
+               "ttc_baseline_frames", "end_confirm_frames", "light_outward_px"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
                   "light_apex": ("foe", "centre")}
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
-                    "ttc_region", "light_streak_mid",
+                    "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
 _NONNEG_FIELDS = {"k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
-                  "light_apex_max_px"}
+                  "light_apex_max_px", "light_outward_px"}
 
 
 def _check_field(name: str, value: Any) -> None:

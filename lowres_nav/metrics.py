@@ -269,7 +269,8 @@ def peak_light_stats(img: np.ndarray, **params) -> tuple[int, float | None]:
 def peak_lights(img: np.ndarray, *, threshold: int = 230, contrast: float = 30.0,
                 ratio: float = 1.5, ceiling_ratio: float = 1.6, spread: float = 60.0,
                 background_px: int = 5, reject_low: bool = True, streak_rows: int = 3,
-                streak_mid: float = 0.5, apex: int | None = None
+                streak_mid: float = 0.5, apex: int | None = None,
+                ceiling_quantile: float = 0.5, outward_px: int = 0
                 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Ceiling lights as compact bright peaks: (flat indices of the light pixels, their
     weights, the acceptance level).
@@ -313,7 +314,9 @@ def peak_lights(img: np.ndarray, *, threshold: int = 230, contrast: float = 30.0
     bg = light_background(img, background_px)
     v = img.take(flat).astype(np.int16)
     b = bg.take(flat).astype(np.int16)
-    ceiling = float(np.partition(v, v.size // 2)[v.size // 2])  # the triangle's median
+    median = float(np.partition(v, v.size // 2)[v.size // 2])
+    k = int(ceiling_quantile * (v.size - 1))
+    ceiling = median if k == v.size // 2 else float(np.partition(v, k)[k])
     peak = (v - b >= contrast) & (v >= ratio * b) & (v >= ceiling_ratio * ceiling)
     cand = peak | (v >= threshold)
     if reject_low and cand.any():
@@ -328,11 +331,27 @@ def peak_lights(img: np.ndarray, *, threshold: int = 230, contrast: float = 30.0
     if streak_rows > 0 and cand.any():
         under = _rows_below_min(img, streak_rows).take(flat)
         cand &= under < ceiling + streak_mid * (v - ceiling)
+    if outward_px > 1 and cand.any():
+        side = _outward_max(img, outward_px).take(flat)
+        cand &= side < median + streak_mid * (v - median)
     if not cand.any():
         return np.zeros(0, np.intp), np.zeros(0), 255.0
     level = float(v[cand].max()) - spread
     keep = cand & (v > level)
     return flat[keep], (v[keep] - level).astype(np.float64), level
+
+
+def _outward_max(img: np.ndarray, n: int) -> np.ndarray:
+    """Per pixel, the brightest of the pixels 2..``n`` columns away from it on the side
+    away from the image's centre column (int16; 0 where there are none)."""
+    h, w = img.shape[:2]
+    a = img.astype(np.int16)
+    out = np.zeros((h, w), np.int16)
+    half = w // 2
+    for k in range(2, n + 1):
+        np.maximum(out[:, k:half], a[:, :half - k], out=out[:, k:half])
+        np.maximum(out[:, half:w - k], a[:, half + k:], out=out[:, half:w - k])
+    return out
 
 
 def _rows_below_min(img: np.ndarray, n: int) -> np.ndarray:

@@ -143,7 +143,8 @@ class Navigator:
             "ratio": cfg.light_ratio, "ceiling_ratio": cfg.light_ceiling_ratio,
             "spread": cfg.light_spread, "background_px": cfg.light_background_px,
             "reject_low": cfg.reject_low_bright, "streak_rows": cfg.light_streak_rows,
-            "streak_mid": cfg.light_streak_mid}
+            "streak_mid": cfg.light_streak_mid, "ceiling_quantile": cfg.light_ceiling_quantile,
+            "outward_px": cfg.light_outward_px}
         self._ttc_foe = cfg.ttc_method == "foe"
         # thresholds and gains in px are for a 64 deg lens: the same angles on this one
         k = cfg.px_scale
