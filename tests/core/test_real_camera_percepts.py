@@ -82,6 +82,27 @@ def test_only_lights_near_the_brightest_count():
     assert n_wide == 2
 
 
+def test_white_walls_filling_most_of_the_triangle_leave_the_ceiling_level_on_the_ceiling():
+    img = np.full((24, 32), 90, np.uint8)
+    img[12:] = 60
+    img[:, :12] = img[:, 20:] = 200  # a narrow corridor's white walls: most of the triangle
+    img[3, 15] = img[3, 16] = 175
+    assert np.median(img[TRI]) == 200  # the triangle's median is wall...
+    assert metrics.peak_light_stats(img, ceiling_quantile=0.5) == (0, None)  # ...hiding the light
+    n, col = metrics.peak_light_stats(img, ceiling_quantile=0.25)
+    assert n == 2 and col == pytest.approx(15.5)
+
+
+def test_a_bright_spot_beside_a_lit_wall_is_wall_not_light():
+    img = corridor(ceiling=90, wall=170)  # walls in columns 0-5 and 26-31
+    img[2, 8] = 210  # glare where the ceiling meets the wall, 3 px in from it
+    img[3, 15] = img[3, 16] = 200  # the real light
+    n_off, col_off = metrics.peak_light_stats(img, outward_px=0)
+    assert n_off == 3 and col_off < 15  # the glare pulls the column toward the wall
+    n, col = metrics.peak_light_stats(img, outward_px=3)
+    assert n == 2 and col == pytest.approx(15.5)
+
+
 def test_blank_frame_has_no_lights():
     assert metrics.peak_light_stats(np.full((24, 32), 128, np.uint8)) == (0, None)
     assert metrics.peak_light_stats(np.zeros((24, 32), np.uint8)) == (0, None)
