@@ -26,6 +26,10 @@ SCENARIOS: dict[str, tuple[tuple[float, float, float], float, str, int | None]] 
     "same, replay only": ((1.5, 0.3, 0.0), 1.05, "replay", None),
     "from start, every 2nd light off": ((0.0, 0.0, 0.0), 1.0, "full", 2),
 }
+#: short names for ``sim --repeat-suite --scenarios``
+SCENARIO_KEYS = {"start": "from start", "offset": "1.5 m along, 0.3 m aside, odometry x1.05",
+                 "heading": "same, heading only (no along, no lateral)",
+                 "replay": "same, replay only", "lights-off": "from start, every 2nd light off"}
 #: every built-in world: in each the reactive navigator drives a route to teach
 REPEAT_WORLDS = ("straight", "side-lights", "dim", "no-lights", "textureless", "l-turn",
                  "t-junction", "loop", "distractor", "glass-door", "facing-wall", "near-wall")

@@ -41,6 +41,10 @@ def register(subparsers) -> None:
     what.add_argument("--repeat-suite", action="store_true",
                       help="teach and repeat every route world over --seeds seeds and print/save "
                            "the teach-and-repeat table (default out/repeat-suite)")
+    tr_scen = ("start", "offset", "heading", "replay", "lights-off")
+    p.add_argument("--scenarios", metavar="A,B,...",
+                   help="repeat suite: only these scenarios, of " + ", ".join(tr_scen)
+                        + " (default all)")
     p.add_argument("--seconds", type=float, metavar="N",
                    help="simulated time limit, s (default: the world's)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
@@ -303,7 +307,7 @@ def _cmd_repeat(args) -> int:
 
 
 def _cmd_repeat_suite(args) -> int:
-    from ..repeat.suite import REPEAT_WORLDS, format_table, run_repeat_suite
+    from ..repeat.suite import REPEAT_WORLDS, SCENARIO_KEYS, format_table, run_repeat_suite
     from .world import builtin_worlds
 
     if args.seeds < 1 or args.jobs < 1:
@@ -314,9 +318,17 @@ def _cmd_repeat_suite(args) -> int:
         for w in worlds:
             if w not in builtin_worlds() and not Path(w).is_file():
                 raise UsageError(f"unknown world {w!r}; route worlds: {', '.join(REPEAT_WORLDS)}")
+    scenarios = None
+    if args.scenarios:
+        keys = [k.strip() for k in args.scenarios.split(",") if k.strip()]
+        bad = [k for k in keys if k not in SCENARIO_KEYS]
+        if bad or not keys:
+            raise UsageError(f"unknown scenario {bad[0] if bad else args.scenarios!r}; "
+                             f"scenarios: {', '.join(SCENARIO_KEYS)}")
+        scenarios = [SCENARIO_KEYS[k] for k in keys]
     out = Path(args.out) if args.out else Path("out/repeat-suite")
     res = run_repeat_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs,
-                           plot=not args.no_plot, camera=args.camera)
+                           plot=not args.no_plot, camera=args.camera, scenarios=scenarios)
     print(format_table(res["rows"]), end="")
     print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'repeat_suite.md'}")
     return 0
