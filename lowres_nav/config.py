@@ -96,6 +96,8 @@ class NavigatorConfig:
     saliency_sigma_x: float = 0.35  # width of the joint density along normalised X
     saliency_sigma_y: float = 0.35  # width of the joint density along normalised Y
     saliency_y_scale: float = 1.0  # nats of strip divergence mapped to Y = 1
+    # implementation
+    kernel: str = "auto"  # percepts: "numba" (fused compiled kernel), "numpy", "auto" (numba if installed)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -130,7 +132,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
-                  "light_apex": ("foe", "centre")}
+                  "light_apex": ("foe", "centre"), "kernel": ("auto", "numba", "numpy")}
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}

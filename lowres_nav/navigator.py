@@ -24,6 +24,7 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
+from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
 
 CENTERING = "centering"
@@ -84,9 +85,11 @@ _PIXELS = float(metrics.WIDTH * metrics.HEIGHT)
 def _no_lap() -> None:
     """Stage timer when not profiling."""
 
-#: names of the intervals between consecutive ``Navigator.stage_marks``
+#: names of the intervals between consecutive ``Navigator.stage_marks`` (numpy path)
 STEP_STAGES = ("downsampling", "histogram and entropy", "ceiling lights", "Jeffrey divergence",
                "homing SAD", "time to contact", "landmark saliency", "mode logic")
+#: ... on the fused kernel's path (``Navigator.stages`` says which applies)
+KERNEL_STAGES = ("downsampling", "percepts (fused kernel)", "mode logic")
 
 
 class _Ring:
@@ -126,9 +129,18 @@ class _Ring:
 class Navigator:
     """Low-resolution corridor navigator. ``step(frame, t)`` once per camera frame."""
 
-    def __init__(self, config: NavigatorConfig | None = None) -> None:
+    def __init__(self, config: NavigatorConfig | None = None, kernel: str | None = None) -> None:
         self.config = config if config is not None else NavigatorConfig()
         cfg = self.config
+        #: the percepts' implementation: "numba" (lowres_nav.kernel) or "numpy" (metrics);
+        #: ``kernel`` ("auto", "numba", "numpy") overrides the config's key
+        self.kernel = resolve_kernel(cfg.kernel if kernel is None else kernel)
+        if self.kernel == "numba":
+            from .kernel import make_kernel
+
+            self._kernel = make_kernel(cfg)
+        else:
+            self._kernel = None
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))
         n = float((metrics.HEIGHT - 1) * (self._strip - 1))  # pixels per strip histogram
         self._strip_consts = (n, math.log2(n), 1.0 / (n * math.log(2.0)))
@@ -173,6 +185,9 @@ class Navigator:
         self._past_f.clear()  # the last ttc_baseline_frames working images, float32
         self._prev_t: float | None = None
         self._dt = self.config.frame_dt
+        self._has_home = False
+        if self._kernel is not None:
+            self._kernel.reset()
         self._home_stack: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._home_smoothed: np.ndarray | None = None
         self._home_ln: np.ndarray | None = None
@@ -210,10 +225,28 @@ class Navigator:
         """The 24x32 working image of the last step (None before the first)."""
         return self._prev_img
 
+    @property
+    def stages(self) -> tuple[str, ...]:
+        """Names of the intervals between consecutive ``stage_marks`` on this path."""
+        return STEP_STAGES if self._kernel is None else KERNEL_STAGES
+
+    def warm_up(self) -> dict[str, float]:
+        """Compile or load the fused kernel now (seconds spent), not on the first frame:
+        call it before a live loop starts. Nothing to do on the numpy path."""
+        if self._kernel is None:
+            return {"import_s": 0.0, "compile_or_load_s": 0.0}
+        from .kernel import warm_up
+
+        return warm_up()
+
     def set_home(self, img: np.ndarray) -> None:
         """Store a 24x32 frame as home (reference for homing and the divergence)."""
-        self._home_stack = metrics.home_shift_stack(img[:, self._homing_cols])
+        self._has_home = True
         self._homing_turn = 0.0
+        if self._kernel is not None:
+            self._kernel.set_home(img)
+            return
+        self._home_stack = metrics.home_shift_stack(img[:, self._homing_cols])
         hist = metrics.histogram(img)
         self._home_smoothed = metrics.SMOOTHED_TABLE.take(hist)
         self._home_ln = metrics.LN_SMOOTHED_TABLE.take(hist)
@@ -221,6 +254,8 @@ class Navigator:
     # ------------------------------------------------------------------- step
     def step(self, frame: np.ndarray, t: float) -> FrameRecord:
         """Process one camera frame taken at time ``t`` (s); return the record."""
+        if self._kernel is not None:
+            return self._step_fused(frame, t)
         t_start = time.perf_counter_ns()
         marks = self.stage_marks
         if marks is not None:  # profiling: lap() records the end of each stage
@@ -233,12 +268,7 @@ class Navigator:
         img = metrics.downsample(frame)
         lap()
 
-        # frame interval, robust to repeated or missing timestamps
-        if self._prev_t is not None:
-            dt = t - self._prev_t
-            if 0.0 < dt < 1.0:
-                self._dt = 0.8 * self._dt + 0.2 * dt
-        self._prev_t = t
+        self._frame_interval(t)
 
         # percepts (each block is one stage of `lowres-nav profile`) ------------
         hist = np.bincount(img.ravel(), minlength=256)
@@ -252,7 +282,7 @@ class Navigator:
             n_light, light_col = metrics.ceiling_light_stats(img, cfg.light_threshold,
                                                               cfg.reject_low_bright)
         lap()
-        if self._home_stack is None:
+        if not self._has_home:
             self.set_home(img)
         jeffrey = metrics.jeffrey_from_tables(
             metrics.SMOOTHED_TABLE.take(hist), ln, self._home_smoothed, self._home_ln, _PIXELS)
@@ -271,21 +301,66 @@ class Navigator:
         else:
             ttc = metrics.time_to_contact(past[0], img_f)
         past.append(img_f)
-        if self._ttc_foe:  # filter the expansion rate 1/tau: its noise is symmetric about 0
-            self._ttc.push(1.0 / ttc if ttc != 0.0 and math.isfinite(ttc) else 0.0)
-            rate = self._ttc.median()
-            ttc_median = 1.0 / rate if rate > 0.0 else (-math.inf if rate < 0.0 else math.inf)
-        else:  # the 2008 method's median of the TTC itself
-            self._ttc.push(ttc)
-            ttc_median = self._ttc.median()
+        ttc_median = self._filter_ttc(ttc)
         lap()
         side = self._side_saliency(img)
         lap()
         tex = metrics.texture(img[self._centre])  # the view ahead, not the side walls
+        return self._decide_and_record(
+            img, t, t_start, lap, h, n_light, light_col, jeffrey, sad[0], sad[1], sad[2], shift,
+            ttc, ttc_median, tex, side[0][0], side[0][1], side[0][2],
+            side[1][0], side[1][1], side[1][2])
+
+    def _step_fused(self, frame: np.ndarray, t: float) -> FrameRecord:
+        """:meth:`step` with every percept from the fused kernel (lowres_nav.kernel): the
+        same percepts as the numpy path, in two compiled calls."""
+        t_start = time.perf_counter_ns()
+        marks = self.stage_marks
+        if marks is not None:
+            marks.clear()
+            marks.append(t_start)
+            lap = self._lap
+        else:
+            lap = _no_lap
+        kernel = self._kernel
+        img = kernel.downsample(frame)
+        lap()
+        self._frame_interval(t)
+        if not self._has_home:
+            self.set_home(img)
+        (h, n_light, light_col, jeffrey, sad_m, sad_z, sad_p, shift, ttc, foe_y, had_past, tex,
+         xl, yl, pl, xr, yr, pr) = kernel.percepts(img, self._apex)
+        if had_past and self._ttc_foe:
+            self._foe_y = foe_y
+        ttc_median = self._filter_ttc(ttc)
+        lap()
+        return self._decide_and_record(
+            img, t, t_start, lap, h, int(n_light), None if light_col != light_col else light_col,
+            jeffrey, sad_m, sad_z, sad_p, int(shift), ttc, ttc_median, tex, xl, yl, pl, xr, yr, pr)
+
+    def _frame_interval(self, t: float) -> None:
+        """The frame interval's estimate, robust to repeated or missing timestamps."""
+        if self._prev_t is not None:
+            dt = t - self._prev_t
+            if 0.0 < dt < 1.0:
+                self._dt = 0.8 * self._dt + 0.2 * dt
+        self._prev_t = t
+
+    def _filter_ttc(self, ttc: float) -> float:
+        """Push a raw TTC (frames) into the median filter; the filtered TTC."""
+        if self._ttc_foe:  # filter the expansion rate 1/tau: its noise is symmetric about 0
+            self._ttc.push(1.0 / ttc if ttc != 0.0 and math.isfinite(ttc) else 0.0)
+            rate = self._ttc.median()
+            return 1.0 / rate if rate > 0.0 else (-math.inf if rate < 0.0 else math.inf)
+        self._ttc.push(ttc)  # the 2008 method's median of the TTC itself
+        return self._ttc.median()
+
+    def _decide_and_record(self, img, t, t_start, lap, h, n_light, light_col, jeffrey,
+                           sad_m, sad_z, sad_p, shift, ttc, ttc_median, tex,
+                           xl, yl, pl, xr, yr, pr) -> FrameRecord:
+        """The mode logic on one frame's percepts, and the frame's record."""
         entropy_median = self._entropy.median() if self._entropy.count >= 5 else math.nan
         self._entropy.push(h)
-
-        # decision ----------------------------------------------------------
         p = Percepts(img, self._dt, h, entropy_median, n_light, light_col, jeffrey, ttc_median,
                      self._ttc.count, shift, tex)
         mode, event, v, omega, end = self.decide(p)
@@ -293,8 +368,7 @@ class Navigator:
 
         record = FrameRecord(
             self.index, float(t), mode, event, light_col, n_light, h, jeffrey, ttc, ttc_median,
-            self._corridor_ttc, tex, shift, sad[0], sad[1], sad[2],
-            side[0][0], side[0][1], side[0][2], side[1][0], side[1][1], side[1][2],
+            self._corridor_ttc, tex, shift, sad_m, sad_z, sad_p, xl, yl, pl, xr, yr, pr,
             end, self._turn_rad if mode == TURNING else 0.0, v, omega,
             (time.perf_counter_ns() - t_start) / 1000.0)
         self.index += 1
