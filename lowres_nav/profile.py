@@ -29,9 +29,9 @@ from firmware_bridge.kinematics import DriveConfig
 from firmware_bridge.odrive import encode_set_input_vel
 
 from .errors import UsageError
-from .navigator import STEP_STAGES, Navigator
+from .navigator import Navigator
 
-STAGES = STEP_STAGES + ("command encoding",)
+COMMAND_STAGE = "command encoding"
 DEFAULT_SEQUENCE = "sim_straight_end"
 
 
@@ -49,6 +49,10 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=float, default=30.0, metavar="HZ",
                    help="camera rate for the CPU-share column (default %(default)s)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
+                   help="the navigator's percepts: the fused numba kernel, the numpy reference, "
+                        "or auto (numba when installed; default). With the kernel, the numpy "
+                        "path's step is timed too, in the same interleaved blocks")
     p.add_argument("--repeat", metavar="ROUTE_DIR",
                    help="time the teach-and-repeat controller's step on this route instead "
                         "(frames: --source, default rendered along the route's sim teach)")
@@ -116,28 +120,44 @@ def _pct(values: np.ndarray, q: float) -> float:
     return float(np.percentile(values, q)) if values.size else math.nan
 
 
+def make_navigator(kernel: str = "auto") -> Navigator:
+    """A default navigator on the ``kernel`` path, warmed up (compiled or loaded)."""
+    from .errors import ConfigError
+
+    try:
+        nav = Navigator(kernel=kernel)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    nav.warm_up()
+    return nav
+
+
 def run_profile(source: Path | str | None = None, frames: int = 3000,
                 size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                blocks: int = 6) -> dict[str, Any]:
-    """Measure and return the profile as a dict (see module docstring)."""
+                blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
+    """Measure and return the profile as a dict (see module docstring). On the kernel
+    path a fourth pass times the numpy path's plain step in the same blocks."""
     if frames < blocks:
         raise UsageError(f"--frames must be at least {blocks}")
     src = default_source() if source is None else source
     data = load_frames(src, size)
+    nav_plain, nav_staged = make_navigator(kernel), make_navigator(kernel)
+    nav_ref = Navigator(kernel="numpy") if nav_plain.kernel != "numpy" else None
+    step_stages = nav_staged.stages
+    stage_names = step_stages + (COMMAND_STAGE,)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         drive = DriveConfig()
         per_block = math.ceil(frames / blocks)
-        floor_ns, plain_ns, staged_total_ns = [], [], []
-        stage_ns = [[] for _ in STAGES]
-        nav_plain, nav_staged = Navigator(), Navigator()
+        floor_ns, plain_ns, staged_total_ns, ref_ns = [], [], [], []
+        stage_ns = [[] for _ in stage_names]
         nav_staged.stage_marks = []
         marks = nav_staged.stage_marks
         dt = 1.0 / rate
         n = len(data)
         perf = time.perf_counter_ns
-        k_plain = k_staged = 0
+        k_plain = k_staged = k_ref = 0
         for _ in range(blocks):
             for i in range(per_block):  # the floor
                 f = data[i % n]
@@ -160,23 +180,31 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                 _encode(rec.v, rec.omega, drive)
                 t2 = perf()
                 staged_total_ns.append(t2 - t0)
-                for j in range(len(STEP_STAGES)):
+                for j in range(len(step_stages)):
                     stage_ns[j].append(marks[j + 1] - marks[j])
                 stage_ns[-1].append(t2 - t1)
                 k_staged += 1
+            for i in range(per_block if nav_ref is not None else 0):  # the numpy path
+                f = data[k_ref % n]
+                t0 = perf()
+                rec = nav_ref.step(f, k_ref * dt)
+                _encode(rec.v, rec.omega, drive)
+                ref_ns.append(perf() - t0)
+                k_ref += 1
     finally:
         cv2.setNumThreads(threads)
 
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
     floor, plain, staged = us(floor_ns), us(plain_ns), us(staged_total_ns)
     stages = []
-    for name, vals in zip(STAGES, stage_ns):
+    for name, vals in zip(stage_names, stage_ns):
         v = us(vals)
         stages.append({"stage": name, "median_us": _pct(v, 50), "p99_us": _pct(v, 99)})
     total_med = _pct(plain, 50)
     result = {
         "source": str(src), "frames_in_memory": n, "steps_per_pass": len(plain_ns),
         "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
+        "kernel": nav_plain.kernel,
         "stages": stages,
         "total": {"median_us": total_med, "p99_us": _pct(plain, 99)},
         "total_with_stage_timers": {"median_us": _pct(staged, 50), "p99_us": _pct(staged, 99)},
@@ -186,6 +214,11 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         "fps_one_core": 1e6 / total_med,
         "cpu_share_pct_at_rate": 100.0 * total_med * 1e-6 * rate,
     }
+    if ref_ns:
+        ref = us(ref_ns)
+        result["numpy_path"] = {"median_us": _pct(ref, 50), "p99_us": _pct(ref, 99),
+                                "ratio_to_floor": _pct(ref, 50) / _pct(floor, 50),
+                                "ratio_to_kernel": _pct(ref, 50) / total_med}
     return result
 
 
@@ -199,7 +232,8 @@ def _encode(v: float, omega: float, drive: DriveConfig) -> tuple[bytes, bytes]:
 
 def format_table(r: dict[str, Any]) -> str:
     lines = [f"lowres-nav profile: {r['steps_per_pass']} steps on {r['frames_in_memory']} frames "
-             f"from {r['source']}, {r['size']} BGR, OpenCV on 1 thread",
+             f"from {r['source']}, {r['size']} BGR, OpenCV on 1 thread, "
+             f"percepts on the {r.get('kernel', 'numpy')} path",
              "", f"{'stage':<24}{'median us':>11}{'p99 us':>10}{'share':>8}"]
     total = r["total"]["median_us"]
     staged = r["total_with_stage_timers"]["median_us"]
@@ -217,6 +251,11 @@ def format_table(r: dict[str, Any]) -> str:
                  f"step / floor = {r['ratio_step_to_floor']:.2f} (target <= 2; the 2008 reference: 3.9)")
     lines.append(f"stage timers change the median total by {r['stage_timer_overhead_pct']:+.1f} % "
                  f"(measured with and without them in interleaved blocks)")
+    ref = r.get("numpy_path")
+    if ref:
+        lines.append(f"numpy path (same blocks): median {ref['median_us']:.1f} us, p99 "
+                     f"{ref['p99_us']:.1f} us; step / floor = {ref['ratio_to_floor']:.2f}; "
+                     f"numpy / kernel = {ref['ratio_to_kernel']:.2f}")
     return "\n".join(lines)
 
 
@@ -233,7 +272,8 @@ def _cmd_profile(args) -> int:
         source = Path(source)
     if args.repeat:
         print("profiling the repeat step ...", file=sys.stderr)
-        result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate)
+        result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate,
+                                    kernel=args.kernel)
         print(format_repeat_table(result))
         if args.json:
             from .runlog import write_json
@@ -241,7 +281,7 @@ def _cmd_profile(args) -> int:
             write_json(Path(args.json), result)
         return 0
     print("profiling ...", file=sys.stderr)
-    result = run_profile(source, args.frames, size, args.rate)
+    result = run_profile(source, args.frames, size, args.rate, kernel=args.kernel)
     print(format_table(result))
     if args.json:
         from .runlog import write_json
@@ -275,7 +315,7 @@ def _route_frames(route_dir: Path, route, limit: int) -> list[np.ndarray]:
 
 def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                        size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                       blocks: int = 6) -> dict[str, Any]:
+                       blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
     """Median / p99 of ``RepeatController.step`` against the navigator's step and the floor.
 
     Frames (BGR at ``size``) are held in memory; the odometry fed to the controller
@@ -302,7 +342,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     cv2.setNumThreads(1)
     try:
         ctrl = RepeatController(route)
-        nav = Navigator()
+        nav = make_navigator(kernel)
         per_block = math.ceil(frames / blocks)
         floor_ns, nav_ns, rep_ns = [], [], []
         perf = time.perf_counter_ns

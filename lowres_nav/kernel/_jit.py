@@ -70,13 +70,13 @@ def downsample_gray(src, out):
     """Area average of a gray frame whose sides are whole multiples of 32x24."""
     h, w = src.shape
     fy, fx = h // H, w // W
-    col = np.zeros(w, np.int32)
+    col = np.zeros(w, np.uint32)
     for r in range(H):
         col[:] = 0
         for y in range(r * fy, r * fy + fy):
             row = src[y]
             for x in range(w):
-                col[x] += row[x]
+                col[x] += np.uint32(row[x])
         for c in range(W):
             total = 0
             for x in range(c * fx, c * fx + fx):
@@ -99,19 +99,27 @@ def downsample_bgr(src, out, cb, cg, cr, shift):
     """Gray conversion fused into the area average, for a BGR or BGRA frame whose sides
     are whole multiples of 32x24: each pixel's gray level exactly as cv2.cvtColor makes it
     (fixed point ``(cb B + cg G + cr R + half) >> shift``), summed over its block as
-    cv2.resize INTER_AREA does."""
-    h, w, _ = src.shape
+    cv2.resize INTER_AREA does. (Unsigned 32-bit lanes and a constant channel stride:
+    the form LLVM vectorises.)"""
+    h, w, ch = src.shape
+    flat = src.reshape(h, w * ch)
     fy, fx = h // H, w // W
-    cb, cg, cr = np.int32(cb), np.int32(cg), np.int32(cr)
-    rnd = np.int32(1 << (shift - 1))
-    col = np.zeros(w, np.int32)
+    cb, cg, cr = np.uint32(cb), np.uint32(cg), np.uint32(cr)
+    rnd = np.uint32(1 << (shift - 1))
+    sh = np.uint32(shift)
+    col = np.zeros(w, np.uint32)
     for r in range(H):
         col[:] = 0
         for y in range(r * fy, r * fy + fy):
-            row = src[y]
-            for x in range(w):
-                col[x] += (np.int32(row[x, 0]) * cb + np.int32(row[x, 1]) * cg
-                           + np.int32(row[x, 2]) * cr + rnd) >> shift
+            row = flat[y]
+            if ch == 3:
+                for x in range(w):
+                    col[x] += (np.uint32(row[3 * x]) * cb + np.uint32(row[3 * x + 1]) * cg
+                               + np.uint32(row[3 * x + 2]) * cr + rnd) >> sh
+            else:
+                for x in range(w):
+                    col[x] += (np.uint32(row[4 * x]) * cb + np.uint32(row[4 * x + 1]) * cg
+                               + np.uint32(row[4 * x + 2]) * cr + rnd) >> sh
         for c in range(W):
             total = 0
             for x in range(c * fx, c * fx + fx):
@@ -166,37 +174,82 @@ def in_triangle(r, c, slope):
 
 
 @njit(cache=True, nogil=True)
+def _shifted_min(s, t, shift, i0, i1):
+    """t[i] = min(t[i], s[i + shift]) for i in i0..i1-1 (flat arrays: the form LLVM
+    vectorises)."""
+    tv = t[i0:i1]  # views indexed from 0: no negative-index test per element
+    sv = s[i0 + shift:i1 + shift]
+    for i in range(tv.shape[0]):
+        tv[i] = min(tv[i], sv[i])
+
+
+@njit(cache=True, nogil=True)
+def _shifted_max(s, t, shift, i0, i1):
+    """t[i] = max(t[i], s[i + shift]) for i in i0..i1-1."""
+    tv = t[i0:i1]
+    sv = s[i0 + shift:i1 + shift]
+    for i in range(tv.shape[0]):
+        tv[i] = max(tv[i], sv[i])
+
+
+@njit(cache=True, nogil=True)
+def _shifted_extreme(s, t, shift, i0, i1, take_max):
+    if take_max:
+        _shifted_max(s, t, shift, i0, i1)
+    else:
+        _shifted_min(s, t, shift, i0, i1)
+
+
+@njit(cache=True, nogil=True)
+def _extreme_rows(src, dst, lo, hi, take_max):
+    """dst[r, c] = min (max) of src[r, c + d] for d in lo..hi where c + d is inside the
+    image (lo <= 0 <= hi): shifted passes over the flat image, then the few border
+    pixels whose window ran into the next or previous row done again."""
+    h, w = src.shape
+    n = h * w
+    s = src.reshape(n)
+    t = dst.reshape(n)
+    for i in range(n):
+        t[i] = s[i]
+    for d in range(lo, hi + 1):
+        if d != 0:
+            _shifted_extreme(s, t, d, max(0, -d), n - max(0, d), take_max)
+    for c in range(w):
+        if c + lo >= 0 and c + hi < w:
+            continue
+        for r in range(h):
+            m = src[r, c]
+            for e in range(max(c + lo, 0), min(c + hi, w - 1) + 1):
+                m = max(m, src[r, e]) if take_max else min(m, src[r, e])
+            dst[r, c] = m
+
+
+@njit(cache=True, nogil=True)
+def _extreme_cols(src, dst, lo, hi, take_max):
+    """As :func:`_extreme_rows` along the columns (src[r + d, c]): whole-row shifts of the
+    flat image never wrap."""
+    h, w = src.shape
+    n = h * w
+    s = src.reshape(n)
+    t = dst.reshape(n)
+    for i in range(n):
+        t[i] = s[i]
+    for d in range(lo, hi + 1):
+        if d != 0:
+            _shifted_extreme(s, t, d * w, max(0, -d * w), n - max(0, d * w), take_max)
+
+
+@njit(cache=True, nogil=True)
 def opening(img, size, tmp, bg):
     """metrics.light_background: grey-level opening with a ``size`` square (cv2 anchor
-    ``size // 2``; pixels outside the image are ignored), separable min then max."""
+    ``size // 2``; pixels outside the image are ignored): erosion then dilation over the
+    same window, each separable into rows then columns. ``bg`` receives it."""
     a = size // 2
     lo, hi = -a, size - 1 - a
-    h, w = img.shape
-    ero = np.empty((h, w), np.uint8)
-    for r in range(h):  # erosion along rows, then columns
-        for c in range(w):
-            m = 255
-            for d in range(max(c + lo, 0), min(c + hi, w - 1) + 1):
-                m = min(m, img[r, d])
-            tmp[r, c] = m
-    for r in range(h):
-        for c in range(w):
-            m = 255
-            for d in range(max(r + lo, 0), min(r + hi, h - 1) + 1):
-                m = min(m, tmp[d, c])
-            ero[r, c] = m
-    for r in range(h):  # dilation, the same window
-        for c in range(w):
-            m = 0
-            for d in range(max(c + lo, 0), min(c + hi, w - 1) + 1):
-                m = max(m, ero[r, d])
-            tmp[r, c] = m
-    for r in range(h):
-        for c in range(w):
-            m = 0
-            for d in range(max(r + lo, 0), min(r + hi, h - 1) + 1):
-                m = max(m, tmp[d, c])
-            bg[r, c] = m
+    _extreme_rows(img, tmp, lo, hi, False)
+    _extreme_cols(tmp, bg, lo, hi, False)  # bg: the erosion
+    _extreme_rows(bg, tmp, lo, hi, True)
+    _extreme_cols(tmp, bg, lo, hi, True)
 
 
 @njit(cache=True, nogil=True)
