@@ -151,6 +151,26 @@ def test_peak_lights_on_real_frames(real):
     assert found > 50  # the comparison covered frames that have lights
 
 
+@pytest.mark.parametrize("delta", [-1, 0, 1])
+@pytest.mark.parametrize("test", ["contrast", "threshold", "outward"])
+def test_peak_lights_at_each_tests_boundary(test, delta):
+    """A light exactly at (and one grey level either side of) each test's limit."""
+    cfg = LIGHT_CONFIGS[3].replace(light_contrast=30.0) if test != "outward" else \
+        NavigatorConfig(light_contrast=12.0, light_ratio=1.1, light_ceiling_ratio=1.2,
+                        light_outward_px=3)
+    img = np.full((24, 32), 100, np.uint8)
+    if test == "contrast":  # 30 above its background (and over 1.2 times the ceiling)
+        img[3, 16] = 100 + 30 + delta
+    elif test == "threshold":  # a saturated panel too wide to be a peak
+        img[0:6, 10:22] = cfg.light_threshold + delta
+    else:  # a wall edge 2 px outwards of the light, as bright as the light's mid level
+        img[4, 10] = 170
+        img[4, 8] = 135 + delta  # mid: median 100 + 0.5 (170 - 100)
+    _check_peak_lights(img, cfg, None)
+    n = metrics.peak_light_stats(img, **_peak_params(cfg))[0]
+    assert (n > 0) == ((delta >= 0) if test != "outward" else (delta < 0))
+
+
 @settings(max_examples=60, deadline=None)
 @given(views, st.integers(100, 255), st.booleans())
 def test_threshold_lights(img, threshold, reject_low):
