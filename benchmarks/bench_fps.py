@@ -1,6 +1,7 @@
 """Frames-per-second benchmark: the three ratios of the fps budget, and a long steady run.
 
-    python benchmarks/bench_fps.py [--frames 5000] [--long 100000] [--json FILE]
+    python benchmarks/bench_fps.py [--frames 5000] [--long 100000] [--kernel auto|numba|numpy]
+                                   [--json FILE]
 
 1. step / floor: median ``Navigator.step`` (320x240 BGR frame -> command, with the
    command encoded as two ODrive frames) over median OpenCV gray conversion +
@@ -15,8 +16,10 @@
    navigator and the run logger: resident memory sampled every 10,000 frames and the
    p99 / median step time. Targets: flat memory, p99 <= 2 x median.
 
-Timings on a shared machine are noisy: every figure is a ratio or a median taken in
-one run, with the compared things interleaved.
+``--kernel`` picks the navigator's percepts (the fused numba kernel or the numpy
+reference; default auto: numba when installed); with the kernel, the profile also times
+the numpy path in the same blocks. Timings on a shared machine are noisy: every figure is
+a ratio or a median taken in one run, with the compared things interleaved.
 """
 
 from __future__ import annotations
@@ -76,9 +79,10 @@ def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 5) ->
         return res
 
 
-def long_run(frames: list[np.ndarray], n: int) -> dict:
+def long_run(frames: list[np.ndarray], n: int, kernel: str = "auto") -> dict:
     cv2.setNumThreads(1)
-    nav = Navigator()
+    nav = Navigator(kernel=kernel)
+    nav.warm_up()
     samples = []
     with tempfile.TemporaryDirectory() as tmp:
         with RunLog(tmp) as log:
@@ -93,7 +97,7 @@ def long_run(frames: list[np.ndarray], n: int) -> dict:
     med = float(np.median(step_us))
     p99 = float(np.percentile(step_us, 99))
     after_warmup = [m for i, m in samples if i >= 10000] or [samples[-1][1]]
-    return {"frames": n, "rss_mib_samples": samples,
+    return {"frames": n, "kernel": nav.kernel, "rss_mib_samples": samples,
             "rss_growth_after_10k_frames_mib": max(after_warmup) - min(after_warmup),
             "frames_csv_mib": round(csv_mib, 1), "step_median_us": med, "step_p99_us": p99,
             "p99_over_median": p99 / med}
@@ -105,10 +109,12 @@ def main(argv=None) -> int:
     ap.add_argument("--images", type=int, default=300, help="PNG images for the replay ratio")
     ap.add_argument("--long", type=int, default=100000, help="frames of the long run (0: skip)")
     ap.add_argument("--source", default=None, help="frames (default: bundled sequence)")
+    ap.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
+                    help="the navigator's percepts (default: numba when installed)")
     ap.add_argument("--json", help="write all results here")
     args = ap.parse_args(argv)
 
-    prof = run_profile(args.source, args.frames)
+    prof = run_profile(args.source, args.frames, kernel=args.kernel)
     print(format_table(prof))
     frames = load_frames(prof["source"] if args.source is None else args.source, (320, 240))
     print("\nreplay overhead ...", file=sys.stderr)
@@ -120,13 +126,13 @@ def main(argv=None) -> int:
     result = {"profile": prof, "replay": rep}
     if args.long:
         print(f"long run of {args.long} frames ...", file=sys.stderr)
-        lr = long_run(frames, args.long)
+        lr = long_run(frames, args.long, args.kernel)
         print(f"\nlong run: {lr['frames']} frames, RSS samples (frame, MiB) {lr['rss_mib_samples']}, "
               f"growth after 10k frames {lr['rss_growth_after_10k_frames_mib']:.2f} MiB; "
               f"step median {lr['step_median_us']:.1f} us, p99 {lr['step_p99_us']:.1f} us "
               f"(p99/median {lr['p99_over_median']:.2f}; target <= 2)")
         result["long_run"] = lr
-    print(f"\nSUMMARY step/floor {prof['ratio_step_to_floor']:.2f} (<= 2), "
+    print(f"\nSUMMARY ({prof['kernel']} path) step/floor {prof['ratio_step_to_floor']:.2f} (<= 2), "
           f"fps {prof['fps_one_core']:,.0f} (>= 10,000), replay/decode {rep['ratio_jobs1']:.3f} "
           f"(<= 1.10)")
     if args.json:

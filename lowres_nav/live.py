@@ -592,6 +592,11 @@ def cmd_run(args) -> int:
             record_type = RepeatRecord
         else:
             navigator = Navigator(config)
+            # compile or load the fused kernel now, not on the first camera frame
+            spent = navigator.warm_up()
+            if stream is not None and navigator.kernel == "numba":
+                print(f"lowres-nav: percepts on the numba kernel (ready in "
+                      f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s)", file=stream)
         # a frame per period at most: a slow loop must not look like a lost camera
         camera = CameraThread(source, timeout=max(args.camera_timeout, 2.0 * period))
         try:

@@ -56,6 +56,11 @@ def register(subparsers) -> None:
     p.add_argument("--repeat", metavar="ROUTE_DIR",
                    help="time the teach-and-repeat controller's step on this route instead "
                         "(frames: --source, default rendered along the route's sim teach)")
+    p.add_argument("--events", metavar="EVENT_FILE",
+                   help="time the event path instead: events -> the navigator's frame (the "
+                        "default integrated representation) -> Navigator.step, per frame, on "
+                        "this recording (e.g. $LOWRES_NAV_SHARED/data/events_dvs128_building/"
+                        "building_events.txt), looped")
     p.set_defaults(func=_cmd_profile)
 
 
@@ -270,6 +275,15 @@ def _cmd_profile(args) -> int:
     source = args.source
     if source is not None and not source.startswith("sim:"):
         source = Path(source)
+    if args.events:
+        print("profiling the event path ...", file=sys.stderr)
+        result = run_events_profile(args.events, args.frames, args.rate, kernel=args.kernel)
+        print(format_events_table(result))
+        if args.json:
+            from .runlog import write_json
+
+            write_json(Path(args.json), result)
+        return 0
     if args.repeat:
         print("profiling the repeat step ...", file=sys.stderr)
         result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate,
@@ -403,4 +417,108 @@ def format_repeat_table(r: dict[str, Any]) -> str:
                   f"repeat / floor = {r['ratio_repeat_to_floor']:.2f}",
               f"frames per second on one core: {r['fps_one_core']:,.0f}; CPU share at "
               f"{r['rate_hz']:g} Hz: {r['cpu_share_pct_at_rate']:.2f} % of one core"]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# the event path
+# ---------------------------------------------------------------------------
+def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int = 6,
+                       kernel: str = "auto", size: tuple[int, int] = (320, 240)
+                       ) -> dict[str, Any]:
+    """Median / p99 per navigator frame of the event path: pushing the frame period's
+    events into an :class:`~lowres_nav.events.frames.EventFramer` (default
+    :class:`~lowres_nav.events.frames.FrameSpec`) and making the frame, then
+    ``Navigator.step`` on it (the event-frame settings), against the frame camera's
+    floor (gray + area resize of ``size`` BGR frames of the bundled sequence), in
+    interleaved blocks. The recording is cut into frame periods and looped (a new framer
+    at each loop, outside the timing)."""
+    from .errors import ConfigError, InputError
+    from .events.frames import EventFramer, FrameSpec
+    from .events.io import read_events
+    from .events.tuning import event_navigator_config
+
+    if frames < blocks:
+        raise UsageError(f"--frames must be at least {blocks}")
+    try:
+        rec = read_events(path)
+    except InputError as exc:
+        raise UsageError(str(exc)) from None
+    ev = rec.events
+    if len(ev) == 0:
+        raise UsageError(f"{path}: no events")
+    period = int(round(1e6 / rate))
+    t0 = int(ev.t[0])
+    n_frames = max(1, (int(ev.t[-1]) - t0) // period)
+    cuts = np.searchsorted(ev.t, t0 + period * np.arange(n_frames + 1), side="left")
+    chunks = [ev[cuts[k]:cuts[k + 1]] for k in range(n_frames)]
+    ends = [t0 + period * (k + 1) for k in range(n_frames)]
+    spec = FrameSpec()
+    try:
+        nav = Navigator(event_navigator_config(), kernel=kernel)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    nav.warm_up()
+    camera = load_frames(default_source(), size)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        per_block = math.ceil(frames / blocks)
+        floor_ns, frame_ns, step_ns = [], [], []
+        perf = time.perf_counter_ns
+        framer = EventFramer(spec, rec.sensor_size)
+        k = 0
+        for _ in range(blocks):
+            for i in range(per_block):
+                f = camera[i % len(camera)]
+                t_a = perf()
+                cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
+                           interpolation=cv2.INTER_AREA)
+                floor_ns.append(perf() - t_a)
+            for i in range(per_block):
+                j = k % n_frames
+                if j == 0:
+                    framer = EventFramer(spec, rec.sensor_size)
+                    nav.reset()
+                t_a = perf()
+                framer.push(chunks[j])
+                img = framer.frame(ends[j])
+                t_b = perf()
+                nav.step(img, k / rate)
+                t_c = perf()
+                frame_ns.append(t_b - t_a)
+                step_ns.append(t_c - t_a)
+                k += 1
+    finally:
+        cv2.setNumThreads(threads)
+    us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
+    floor, framing, total = us(floor_ns), us(frame_ns), us(step_ns)
+    med = _pct(total, 50)
+    return {"events": str(path), "sensor": f"{rec.width}x{rec.height}",
+            "events_per_frame": len(ev) / n_frames, "frame_periods": n_frames,
+            "steps_per_pass": len(step_ns), "rate_hz": rate, "kernel": nav.kernel,
+            "representation": spec.representation, "binning": spec.binning,
+            "event_framing": {"median_us": _pct(framing, 50), "p99_us": _pct(framing, 99)},
+            "navigator_step": {"median_us": _pct(total - framing, 50),
+                               "p99_us": _pct(total - framing, 99)},
+            "event_path": {"median_us": med, "p99_us": _pct(total, 99)},
+            "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
+            "ratio_event_path_to_floor": med / _pct(floor, 50),
+            "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
+
+
+def format_events_table(r: dict[str, Any]) -> str:
+    lines = [f"lowres-nav profile --events: {r['steps_per_pass']} navigator frames from "
+             f"{r['events']} ({r['sensor']} sensor, {r['events_per_frame']:.0f} events a frame "
+             f"at {r['rate_hz']:g} Hz, {r['representation']} / {r['binning']}), percepts on "
+             f"the {r['kernel']} path", "",
+             f"{'stage':<34}{'median us':>11}{'p99 us':>10}"]
+    for label, key in (("events -> frame (EventFramer)", "event_framing"),
+                       ("navigator step", "navigator_step"),
+                       ("event path (both)", "event_path"),
+                       ("floor (cv2 gray + area resize)", "floor_gray_resize")):
+        lines.append(f"{label:<34}{r[key]['median_us']:>11.1f}{r[key]['p99_us']:>10.1f}")
+    lines += ["", f"event path / floor = {r['ratio_event_path_to_floor']:.2f}; frames per second "
+                  f"on one core: {r['fps_one_core']:,.0f}; CPU share at {r['rate_hz']:g} Hz: "
+                  f"{r['cpu_share_pct_at_rate']:.2f} % of one core"]
     return "\n".join(lines)
