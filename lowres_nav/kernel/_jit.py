@@ -16,11 +16,31 @@ Layout of the arrays the Python side (:mod:`lowres_nav.kernel.percepts`) passes 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from numba import njit
+from numba.core import config as numba_config
 
 from .. import metrics
+
+
+def cache_dir(package_dir: Path, home: Path, given: str | None) -> str | None:
+    """Where the compiled code is cached: ``None`` lets numba cache beside this file
+    (``package_dir`` writable) or in its user-wide cache under ``home``; a read-only
+    install run by a user without a writable home gets a folder in the temp dir
+    (numba would otherwise refuse ``cache=True`` at import). ``given``:
+    ``NUMBA_CACHE_DIR``, which wins."""
+    if given or os.access(package_dir, os.W_OK) or os.access(home, os.W_OK):
+        return None
+    return os.path.join(tempfile.gettempdir(), f"lowres-nav-numba-{os.getuid()}")
+
+
+_fallback = cache_dir(Path(__file__).resolve().parent, Path.home(), numba_config.CACHE_DIR)
+if _fallback is not None:
+    numba_config.CACHE_DIR = _fallback
 
 H, W = metrics.HEIGHT, metrics.WIDTH
 HALF_W = W // 2

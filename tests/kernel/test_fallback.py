@@ -49,3 +49,18 @@ def test_bad_kernel_values(tmp_path):
     path = tmp_path / "nav.toml"
     path.write_text('[navigator]\nkernel = "numpy"\n')
     assert load_config(path).kernel == "numpy"
+
+
+def test_cache_dir_when_the_install_is_read_only(monkeypatch, tmp_path):
+    pytest.importorskip("numba", reason="numba is not installed (the [fast] extra)")
+    from lowres_nav.kernel import _jit
+
+    pkg, home = tmp_path / "pkg", tmp_path / "home"
+    writable = set()
+    monkeypatch.setattr(_jit.os, "access", lambda p, mode: p in writable)
+    assert _jit.cache_dir(pkg, home, "/somewhere") is None  # NUMBA_CACHE_DIR wins
+    assert _jit.cache_dir(pkg, home, None).startswith(_jit.tempfile.gettempdir())
+    writable.add(home)  # numba's own user-wide cache
+    assert _jit.cache_dir(pkg, home, None) is None
+    writable = {pkg}
+    assert _jit.cache_dir(pkg, home, None) is None
