@@ -103,6 +103,41 @@ def long_run(frames: list[np.ndarray], n: int, kernel: str = "auto") -> dict:
             "p99_over_median": p99 / med}
 
 
+_STARTUP = """
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from lowres_nav import Navigator
+nav = Navigator(kernel=sys.argv[1])
+t1 = time.perf_counter()
+spent = nav.warm_up()
+t2 = time.perf_counter()
+frame = np.full((240, 320, 3), 90, np.uint8)
+nav.step(frame, 0.0)
+t3 = time.perf_counter()
+nav.step(frame, 1 / 30)
+t4 = time.perf_counter()
+print(json.dumps({"import_and_construct_s": t1 - t0, "warm_up_s": t2 - t1,
+                  "warm_up_detail": spent, "first_step_s": t3 - t2, "second_step_s": t4 - t3}))
+"""
+
+
+def startup(kernel: str) -> dict:
+    """Cold start (an empty numba cache: every kernel compiled) and warm start (the cache
+    written by the cold one loaded), each in a fresh interpreter: import, warm_up(), then
+    the first and second step on a 320x240 frame."""
+    import subprocess
+
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for name in ("cold", "warm"):
+            run = subprocess.run([sys.executable, "-c", _STARTUP, kernel], env=env, check=True,
+                                 capture_output=True, text=True, cwd=str(REPO))
+            out[name] = json.loads(run.stdout.strip().splitlines()[-1])
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=5000, help="steps per profile pass")
@@ -111,8 +146,20 @@ def main(argv=None) -> int:
     ap.add_argument("--source", default=None, help="frames (default: bundled sequence)")
     ap.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
                     help="the navigator's percepts (default: numba when installed)")
+    ap.add_argument("--startup", action="store_true",
+                    help="only measure cold and warm start (fresh interpreters, an empty "
+                         "numba cache, then the cache it wrote)")
     ap.add_argument("--json", help="write all results here")
     args = ap.parse_args(argv)
+    if args.startup:
+        res = startup(args.kernel)
+        for name, r in res.items():
+            print(f"{name} start: import + Navigator() {r['import_and_construct_s']:.2f} s, "
+                  f"warm_up() {r['warm_up_s']:.2f} s, then first step "
+                  f"{r['first_step_s'] * 1e3:.2f} ms, second {r['second_step_s'] * 1e3:.2f} ms")
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2))
+        return 0
 
     prof = run_profile(args.source, args.frames, kernel=args.kernel)
     print(format_table(prof))

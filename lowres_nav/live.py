@@ -592,11 +592,9 @@ def cmd_run(args) -> int:
             record_type = RepeatRecord
         else:
             navigator = Navigator(config)
-            # compile or load the fused kernel now, not on the first camera frame
-            spent = navigator.warm_up()
-            if stream is not None and navigator.kernel == "numba":
-                print(f"lowres-nav: percepts on the numba kernel (ready in "
-                      f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s)", file=stream)
+        # before the base is opened (a base's watchdog would trip during a cache load) and
+        # before the camera's first frame
+        _warm_up(navigator, stream)
         # a frame per period at most: a slow loop must not look like a lost camera
         camera = CameraThread(source, timeout=max(args.camera_timeout, 2.0 * period))
         try:
@@ -678,6 +676,21 @@ def cmd_run(args) -> int:
               f"{result.elapsed_s:.1f} s, {result.overruns} overruns -> {log.summary_path}",
               file=sys.stderr)
     return result.exit_code
+
+
+def _warm_up(navigator, stream) -> None:
+    """Compile or load the navigator's fused kernel (lowres_nav.kernel) now, so that the
+    first camera frame's step takes its usual time (a cache load is about a second, a
+    first compile tens of seconds: many camera periods). Controllers wrapping a
+    navigator (teach) are looked through; those without one have nothing to warm."""
+    nav = getattr(navigator, "navigator", navigator)
+    warm = getattr(nav, "warm_up", None)
+    if warm is None:
+        return
+    spent = warm()
+    if stream is not None and getattr(nav, "kernel", "numpy") == "numba":
+        print(f"lowres-nav: percepts on the numba kernel, ready in "
+              f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s", file=stream)
 
 
 def _finish_teach(recorder) -> dict[str, Any]:

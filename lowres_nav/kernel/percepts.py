@@ -31,13 +31,16 @@ def _probe_gray_formula(channels: int) -> tuple[int, int, int, int] | None:
     import cv2
 
     rng = np.random.default_rng(20261216)
-    probe = rng.integers(0, 256, (256, 1024, channels), dtype=np.uint8)
+    # 24x32 frames: the fused pass at factor 1 is the per-pixel conversion itself
+    probe = rng.integers(0, 256, (64, K.H, K.W, channels), dtype=np.uint8)
     code = cv2.COLOR_BGR2GRAY if channels == 3 else cv2.COLOR_BGRA2GRAY
-    want = cv2.cvtColor(probe, code)
-    got = np.empty_like(want)
+    got = np.empty((K.H, K.W), np.uint8)
     for formula in K.GRAY_FORMULAS:
-        K.gray_fixed(probe, got, *formula)
-        if np.array_equal(got, want):
+        for frame in probe:
+            K.downsample_bgr(frame, got, *formula)
+            if not np.array_equal(got, cv2.cvtColor(frame, code)):
+                break
+        else:
             return formula
     return None
 
@@ -163,20 +166,21 @@ class FusedPercepts:
 
 
 def compile_all() -> None:
-    """Run every compiled function once on synthetic frames of each kind a navigator
-    sees (gray and BGR, both TTC methods, both light detectors): with the on-disk
-    cache warm this loads the machine code; cold it compiles it."""
+    """Run every compiled entry point once on synthetic frames of each type a navigator
+    is given (gray and BGR, writable and read-only, as from a ROS message's buffer; each
+    array type is compiled separately): with the on-disk cache warm this loads the
+    machine code, cold it compiles it. The configuration does not change the types."""
     gray_formula(3)
-    gray_formula(4)
     rng = np.random.default_rng(0)
-    frames = [rng.integers(0, 256, (240, 320, 4), dtype=np.uint8),
-              rng.integers(0, 256, (240, 320, 3), dtype=np.uint8),
+    frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8),
               rng.integers(0, 256, (240, 320), dtype=np.uint8)]
-    for cfg in (NavigatorConfig(), NavigatorConfig(ttc_method="axis",
-                                                   light_detector="threshold")):
-        k = FusedPercepts(cfg)
-        for i, f in enumerate(frames * 2):
-            img = k.downsample(f)
-            if i == 0:
-                k.set_home(img)
-            k.percepts(img, None if i % 2 else 14)
+    for f in frames[:2]:
+        f = f.copy()
+        f.setflags(write=False)
+        frames.append(f)
+    k = FusedPercepts(NavigatorConfig())
+    for i, f in enumerate(frames):
+        img = k.downsample(f)
+        if i == 0:
+            k.set_home(img)
+        k.percepts(img, None if i % 2 else 14)
