@@ -155,6 +155,7 @@ def replay(path: str | Path, out_dir: str | Path, *, config: NavigatorConfig | N
 
         config = event_navigator_config()
     nav = Navigator(config)
+    nav.warm_up()  # the kernel's compile or cache load is not the first frame's step time
     out_dir = Path(out_dir)
     progress = Progress("replay", source.count, progress_stream)
     sampler = ContactSheetSampler() if plot else None

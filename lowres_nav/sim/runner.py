@@ -222,6 +222,7 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     base = SimBase(robot)
     vision = make_sensor(sensor, world, int(rng_render.integers(2**31)), events)
     nav = Navigator(cfg)
+    nav.warm_up()  # the kernel's compile or cache load is not the first frame's step time
     tracker = CorridorTracker(world)
     seq = None
     if record:
