@@ -76,9 +76,12 @@ def test_gray_formula_is_opencvs_on_every_colour(channels):
     """All 2**24 colours: the fused gray conversion is the installed cv2's, bit for bit."""
     formula = P.gray_formula(channels)
     assert formula is not None, "the installed OpenCV's gray formula is not one the kernel knows"
-    b, g, r = np.meshgrid(np.arange(256), np.arange(256), np.arange(256), indexing="ij")
-    parts = [b, g, r] + ([np.full_like(b, 255)] if channels == 4 else [])
-    frame = np.stack(parts, -1).reshape(4096, 4096, channels).astype(np.uint8)
+    v = np.arange(2**24, dtype=np.uint32)
+    frame = np.empty((2**24, channels), np.uint8)
+    frame[:, 0], frame[:, 1], frame[:, 2] = v >> 16, (v >> 8) & 255, v & 255
+    if channels == 4:
+        frame[:, 3] = 255
+    frame = frame.reshape(4096, 4096, channels)
     code = cv2.COLOR_BGR2GRAY if channels == 3 else cv2.COLOR_BGRA2GRAY
     got = np.empty((4096, 4096), np.uint8)
     K.gray_fixed(frame, got, *formula)
