@@ -1,6 +1,7 @@
 """Frames-per-second benchmark: the three ratios of the fps budget, and a long steady run.
 
-    python benchmarks/bench_fps.py [--frames 5000] [--long 100000] [--json FILE]
+    python benchmarks/bench_fps.py [--frames 5000] [--long 100000] [--kernel auto|numba|numpy]
+                                   [--json FILE]
 
 1. step / floor: median ``Navigator.step`` (320x240 BGR frame -> command, with the
    command encoded as two ODrive frames) over median OpenCV gray conversion +
@@ -15,8 +16,10 @@
    navigator and the run logger: resident memory sampled every 10,000 frames and the
    p99 / median step time. Targets: flat memory, p99 <= 2 x median.
 
-Timings on a shared machine are noisy: every figure is a ratio or a median taken in
-one run, with the compared things interleaved.
+``--kernel`` picks the navigator's percepts (the fused numba kernel or the numpy
+reference; default auto: numba when installed); with the kernel, the profile also times
+the numpy path in the same blocks. Timings on a shared machine are noisy: every figure is
+a ratio or a median taken in one run, with the compared things interleaved.
 """
 
 from __future__ import annotations
@@ -76,9 +79,10 @@ def replay_overhead(frames: list[np.ndarray], n_images: int, rounds: int = 5) ->
         return res
 
 
-def long_run(frames: list[np.ndarray], n: int) -> dict:
+def long_run(frames: list[np.ndarray], n: int, kernel: str = "auto") -> dict:
     cv2.setNumThreads(1)
-    nav = Navigator()
+    nav = Navigator(kernel=kernel)
+    nav.warm_up()
     samples = []
     with tempfile.TemporaryDirectory() as tmp:
         with RunLog(tmp) as log:
@@ -93,10 +97,45 @@ def long_run(frames: list[np.ndarray], n: int) -> dict:
     med = float(np.median(step_us))
     p99 = float(np.percentile(step_us, 99))
     after_warmup = [m for i, m in samples if i >= 10000] or [samples[-1][1]]
-    return {"frames": n, "rss_mib_samples": samples,
+    return {"frames": n, "kernel": nav.kernel, "rss_mib_samples": samples,
             "rss_growth_after_10k_frames_mib": max(after_warmup) - min(after_warmup),
             "frames_csv_mib": round(csv_mib, 1), "step_median_us": med, "step_p99_us": p99,
             "p99_over_median": p99 / med}
+
+
+_STARTUP = """
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from lowres_nav import Navigator
+nav = Navigator(kernel=sys.argv[1])
+t1 = time.perf_counter()
+spent = nav.warm_up()
+t2 = time.perf_counter()
+frame = np.full((240, 320, 3), 90, np.uint8)
+nav.step(frame, 0.0)
+t3 = time.perf_counter()
+nav.step(frame, 1 / 30)
+t4 = time.perf_counter()
+print(json.dumps({"import_and_construct_s": t1 - t0, "warm_up_s": t2 - t1,
+                  "warm_up_detail": spent, "first_step_s": t3 - t2, "second_step_s": t4 - t3}))
+"""
+
+
+def startup(kernel: str) -> dict:
+    """Cold start (an empty numba cache: every kernel compiled) and warm start (the cache
+    written by the cold one loaded), each in a fresh interpreter: import, warm_up(), then
+    the first and second step on a 320x240 frame."""
+    import subprocess
+
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for name in ("cold", "warm"):
+            run = subprocess.run([sys.executable, "-c", _STARTUP, kernel], env=env, check=True,
+                                 capture_output=True, text=True, cwd=str(REPO))
+            out[name] = json.loads(run.stdout.strip().splitlines()[-1])
+    return out
 
 
 def main(argv=None) -> int:
@@ -105,10 +144,24 @@ def main(argv=None) -> int:
     ap.add_argument("--images", type=int, default=300, help="PNG images for the replay ratio")
     ap.add_argument("--long", type=int, default=100000, help="frames of the long run (0: skip)")
     ap.add_argument("--source", default=None, help="frames (default: bundled sequence)")
+    ap.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
+                    help="the navigator's percepts (default: numba when installed)")
+    ap.add_argument("--startup", action="store_true",
+                    help="only measure cold and warm start (fresh interpreters, an empty "
+                         "numba cache, then the cache it wrote)")
     ap.add_argument("--json", help="write all results here")
     args = ap.parse_args(argv)
+    if args.startup:
+        res = startup(args.kernel)
+        for name, r in res.items():
+            print(f"{name} start: import + Navigator() {r['import_and_construct_s']:.2f} s, "
+                  f"warm_up() {r['warm_up_s']:.2f} s, then first step "
+                  f"{r['first_step_s'] * 1e3:.2f} ms, second {r['second_step_s'] * 1e3:.2f} ms")
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2))
+        return 0
 
-    prof = run_profile(args.source, args.frames)
+    prof = run_profile(args.source, args.frames, kernel=args.kernel)
     print(format_table(prof))
     frames = load_frames(prof["source"] if args.source is None else args.source, (320, 240))
     print("\nreplay overhead ...", file=sys.stderr)
@@ -120,13 +173,13 @@ def main(argv=None) -> int:
     result = {"profile": prof, "replay": rep}
     if args.long:
         print(f"long run of {args.long} frames ...", file=sys.stderr)
-        lr = long_run(frames, args.long)
+        lr = long_run(frames, args.long, args.kernel)
         print(f"\nlong run: {lr['frames']} frames, RSS samples (frame, MiB) {lr['rss_mib_samples']}, "
               f"growth after 10k frames {lr['rss_growth_after_10k_frames_mib']:.2f} MiB; "
               f"step median {lr['step_median_us']:.1f} us, p99 {lr['step_p99_us']:.1f} us "
               f"(p99/median {lr['p99_over_median']:.2f}; target <= 2)")
         result["long_run"] = lr
-    print(f"\nSUMMARY step/floor {prof['ratio_step_to_floor']:.2f} (<= 2), "
+    print(f"\nSUMMARY ({prof['kernel']} path) step/floor {prof['ratio_step_to_floor']:.2f} (<= 2), "
           f"fps {prof['fps_one_core']:,.0f} (>= 10,000), replay/decode {rep['ratio_jobs1']:.3f} "
           f"(<= 1.10)")
     if args.json:

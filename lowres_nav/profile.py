@@ -29,9 +29,9 @@ from firmware_bridge.kinematics import DriveConfig
 from firmware_bridge.odrive import encode_set_input_vel
 
 from .errors import UsageError
-from .navigator import STEP_STAGES, Navigator
+from .navigator import Navigator
 
-STAGES = STEP_STAGES + ("command encoding",)
+COMMAND_STAGE = "command encoding"
 DEFAULT_SEQUENCE = "sim_straight_end"
 
 
@@ -49,9 +49,18 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=float, default=30.0, metavar="HZ",
                    help="camera rate for the CPU-share column (default %(default)s)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
+                   help="the navigator's percepts: the fused numba kernel, the numpy reference, "
+                        "or auto (numba when installed; default). With the kernel, the numpy "
+                        "path's step is timed too, in the same interleaved blocks")
     p.add_argument("--repeat", metavar="ROUTE_DIR",
                    help="time the teach-and-repeat controller's step on this route instead "
                         "(frames: --source, default rendered along the route's sim teach)")
+    p.add_argument("--events", metavar="EVENT_FILE",
+                   help="time the event path instead: events -> the navigator's frame (the "
+                        "default integrated representation) -> Navigator.step, per frame, on "
+                        "this recording (e.g. $LOWRES_NAV_SHARED/data/events_dvs128_building/"
+                        "building_events.txt), looped")
     p.set_defaults(func=_cmd_profile)
 
 
@@ -116,28 +125,44 @@ def _pct(values: np.ndarray, q: float) -> float:
     return float(np.percentile(values, q)) if values.size else math.nan
 
 
+def make_navigator(kernel: str = "auto") -> Navigator:
+    """A default navigator on the ``kernel`` path, warmed up (compiled or loaded)."""
+    from .errors import ConfigError
+
+    try:
+        nav = Navigator(kernel=kernel)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    nav.warm_up()
+    return nav
+
+
 def run_profile(source: Path | str | None = None, frames: int = 3000,
                 size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                blocks: int = 6) -> dict[str, Any]:
-    """Measure and return the profile as a dict (see module docstring)."""
+                blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
+    """Measure and return the profile as a dict (see module docstring). On the kernel
+    path a fourth pass times the numpy path's plain step in the same blocks."""
     if frames < blocks:
         raise UsageError(f"--frames must be at least {blocks}")
     src = default_source() if source is None else source
     data = load_frames(src, size)
+    nav_plain, nav_staged = make_navigator(kernel), make_navigator(kernel)
+    nav_ref = Navigator(kernel="numpy") if nav_plain.kernel != "numpy" else None
+    step_stages = nav_staged.stages
+    stage_names = step_stages + (COMMAND_STAGE,)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         drive = DriveConfig()
         per_block = math.ceil(frames / blocks)
-        floor_ns, plain_ns, staged_total_ns = [], [], []
-        stage_ns = [[] for _ in STAGES]
-        nav_plain, nav_staged = Navigator(), Navigator()
+        floor_ns, plain_ns, staged_total_ns, ref_ns = [], [], [], []
+        stage_ns = [[] for _ in stage_names]
         nav_staged.stage_marks = []
         marks = nav_staged.stage_marks
         dt = 1.0 / rate
         n = len(data)
         perf = time.perf_counter_ns
-        k_plain = k_staged = 0
+        k_plain = k_staged = k_ref = 0
         for _ in range(blocks):
             for i in range(per_block):  # the floor
                 f = data[i % n]
@@ -160,23 +185,31 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                 _encode(rec.v, rec.omega, drive)
                 t2 = perf()
                 staged_total_ns.append(t2 - t0)
-                for j in range(len(STEP_STAGES)):
+                for j in range(len(step_stages)):
                     stage_ns[j].append(marks[j + 1] - marks[j])
                 stage_ns[-1].append(t2 - t1)
                 k_staged += 1
+            for i in range(per_block if nav_ref is not None else 0):  # the numpy path
+                f = data[k_ref % n]
+                t0 = perf()
+                rec = nav_ref.step(f, k_ref * dt)
+                _encode(rec.v, rec.omega, drive)
+                ref_ns.append(perf() - t0)
+                k_ref += 1
     finally:
         cv2.setNumThreads(threads)
 
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
     floor, plain, staged = us(floor_ns), us(plain_ns), us(staged_total_ns)
     stages = []
-    for name, vals in zip(STAGES, stage_ns):
+    for name, vals in zip(stage_names, stage_ns):
         v = us(vals)
         stages.append({"stage": name, "median_us": _pct(v, 50), "p99_us": _pct(v, 99)})
     total_med = _pct(plain, 50)
     result = {
         "source": str(src), "frames_in_memory": n, "steps_per_pass": len(plain_ns),
         "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
+        "kernel": nav_plain.kernel,
         "stages": stages,
         "total": {"median_us": total_med, "p99_us": _pct(plain, 99)},
         "total_with_stage_timers": {"median_us": _pct(staged, 50), "p99_us": _pct(staged, 99)},
@@ -186,6 +219,11 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         "fps_one_core": 1e6 / total_med,
         "cpu_share_pct_at_rate": 100.0 * total_med * 1e-6 * rate,
     }
+    if ref_ns:
+        ref = us(ref_ns)
+        result["numpy_path"] = {"median_us": _pct(ref, 50), "p99_us": _pct(ref, 99),
+                                "ratio_to_floor": _pct(ref, 50) / _pct(floor, 50),
+                                "ratio_to_kernel": _pct(ref, 50) / total_med}
     return result
 
 
@@ -199,7 +237,8 @@ def _encode(v: float, omega: float, drive: DriveConfig) -> tuple[bytes, bytes]:
 
 def format_table(r: dict[str, Any]) -> str:
     lines = [f"lowres-nav profile: {r['steps_per_pass']} steps on {r['frames_in_memory']} frames "
-             f"from {r['source']}, {r['size']} BGR, OpenCV on 1 thread",
+             f"from {r['source']}, {r['size']} BGR, OpenCV on 1 thread, "
+             f"percepts on the {r.get('kernel', 'numpy')} path",
              "", f"{'stage':<24}{'median us':>11}{'p99 us':>10}{'share':>8}"]
     total = r["total"]["median_us"]
     staged = r["total_with_stage_timers"]["median_us"]
@@ -217,6 +256,11 @@ def format_table(r: dict[str, Any]) -> str:
                  f"step / floor = {r['ratio_step_to_floor']:.2f} (target <= 2; the 2008 reference: 3.9)")
     lines.append(f"stage timers change the median total by {r['stage_timer_overhead_pct']:+.1f} % "
                  f"(measured with and without them in interleaved blocks)")
+    ref = r.get("numpy_path")
+    if ref:
+        lines.append(f"numpy path (same blocks): median {ref['median_us']:.1f} us, p99 "
+                     f"{ref['p99_us']:.1f} us; step / floor = {ref['ratio_to_floor']:.2f}; "
+                     f"numpy / kernel = {ref['ratio_to_kernel']:.2f}")
     return "\n".join(lines)
 
 
@@ -231,9 +275,19 @@ def _cmd_profile(args) -> int:
     source = args.source
     if source is not None and not source.startswith("sim:"):
         source = Path(source)
+    if args.events:
+        print("profiling the event path ...", file=sys.stderr)
+        result = run_events_profile(args.events, args.frames, args.rate, kernel=args.kernel)
+        print(format_events_table(result))
+        if args.json:
+            from .runlog import write_json
+
+            write_json(Path(args.json), result)
+        return 0
     if args.repeat:
         print("profiling the repeat step ...", file=sys.stderr)
-        result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate)
+        result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate,
+                                    kernel=args.kernel)
         print(format_repeat_table(result))
         if args.json:
             from .runlog import write_json
@@ -241,7 +295,7 @@ def _cmd_profile(args) -> int:
             write_json(Path(args.json), result)
         return 0
     print("profiling ...", file=sys.stderr)
-    result = run_profile(source, args.frames, size, args.rate)
+    result = run_profile(source, args.frames, size, args.rate, kernel=args.kernel)
     print(format_table(result))
     if args.json:
         from .runlog import write_json
@@ -275,7 +329,7 @@ def _route_frames(route_dir: Path, route, limit: int) -> list[np.ndarray]:
 
 def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                        size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                       blocks: int = 6) -> dict[str, Any]:
+                       blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
     """Median / p99 of ``RepeatController.step`` against the navigator's step and the floor.
 
     Frames (BGR at ``size``) are held in memory; the odometry fed to the controller
@@ -302,7 +356,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     cv2.setNumThreads(1)
     try:
         ctrl = RepeatController(route)
-        nav = Navigator()
+        nav = make_navigator(kernel)
         per_block = math.ceil(frames / blocks)
         floor_ns, nav_ns, rep_ns = [], [], []
         perf = time.perf_counter_ns
@@ -363,4 +417,108 @@ def format_repeat_table(r: dict[str, Any]) -> str:
                   f"repeat / floor = {r['ratio_repeat_to_floor']:.2f}",
               f"frames per second on one core: {r['fps_one_core']:,.0f}; CPU share at "
               f"{r['rate_hz']:g} Hz: {r['cpu_share_pct_at_rate']:.2f} % of one core"]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# the event path
+# ---------------------------------------------------------------------------
+def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int = 6,
+                       kernel: str = "auto", size: tuple[int, int] = (320, 240)
+                       ) -> dict[str, Any]:
+    """Median / p99 per navigator frame of the event path: pushing the frame period's
+    events into an :class:`~lowres_nav.events.frames.EventFramer` (default
+    :class:`~lowres_nav.events.frames.FrameSpec`) and making the frame, then
+    ``Navigator.step`` on it (the event-frame settings), against the frame camera's
+    floor (gray + area resize of ``size`` BGR frames of the bundled sequence), in
+    interleaved blocks. The recording is cut into frame periods and looped (a new framer
+    at each loop, outside the timing)."""
+    from .errors import ConfigError, InputError
+    from .events.frames import EventFramer, FrameSpec
+    from .events.io import read_events
+    from .events.tuning import event_navigator_config
+
+    if frames < blocks:
+        raise UsageError(f"--frames must be at least {blocks}")
+    try:
+        rec = read_events(path)
+    except InputError as exc:
+        raise UsageError(str(exc)) from None
+    ev = rec.events
+    if len(ev) == 0:
+        raise UsageError(f"{path}: no events")
+    period = int(round(1e6 / rate))
+    t0 = int(ev.t[0])
+    n_frames = max(1, (int(ev.t[-1]) - t0) // period)
+    cuts = np.searchsorted(ev.t, t0 + period * np.arange(n_frames + 1), side="left")
+    chunks = [ev[cuts[k]:cuts[k + 1]] for k in range(n_frames)]
+    ends = [t0 + period * (k + 1) for k in range(n_frames)]
+    spec = FrameSpec()
+    try:
+        nav = Navigator(event_navigator_config(), kernel=kernel)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    nav.warm_up()
+    camera = load_frames(default_source(), size)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        per_block = math.ceil(frames / blocks)
+        floor_ns, frame_ns, step_ns = [], [], []
+        perf = time.perf_counter_ns
+        framer = EventFramer(spec, rec.sensor_size)
+        k = 0
+        for _ in range(blocks):
+            for i in range(per_block):
+                f = camera[i % len(camera)]
+                t_a = perf()
+                cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
+                           interpolation=cv2.INTER_AREA)
+                floor_ns.append(perf() - t_a)
+            for i in range(per_block):
+                j = k % n_frames
+                if j == 0:
+                    framer = EventFramer(spec, rec.sensor_size)
+                    nav.reset()
+                t_a = perf()
+                framer.push(chunks[j])
+                img = framer.frame(ends[j])
+                t_b = perf()
+                nav.step(img, k / rate)
+                t_c = perf()
+                frame_ns.append(t_b - t_a)
+                step_ns.append(t_c - t_a)
+                k += 1
+    finally:
+        cv2.setNumThreads(threads)
+    us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
+    floor, framing, total = us(floor_ns), us(frame_ns), us(step_ns)
+    med = _pct(total, 50)
+    return {"events": str(path), "sensor": f"{rec.width}x{rec.height}",
+            "events_per_frame": len(ev) / n_frames, "frame_periods": n_frames,
+            "steps_per_pass": len(step_ns), "rate_hz": rate, "kernel": nav.kernel,
+            "representation": spec.representation, "binning": spec.binning,
+            "event_framing": {"median_us": _pct(framing, 50), "p99_us": _pct(framing, 99)},
+            "navigator_step": {"median_us": _pct(total - framing, 50),
+                               "p99_us": _pct(total - framing, 99)},
+            "event_path": {"median_us": med, "p99_us": _pct(total, 99)},
+            "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
+            "ratio_event_path_to_floor": med / _pct(floor, 50),
+            "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
+
+
+def format_events_table(r: dict[str, Any]) -> str:
+    lines = [f"lowres-nav profile --events: {r['steps_per_pass']} navigator frames from "
+             f"{r['events']} ({r['sensor']} sensor, {r['events_per_frame']:.0f} events a frame "
+             f"at {r['rate_hz']:g} Hz, {r['representation']} / {r['binning']}), percepts on "
+             f"the {r['kernel']} path", "",
+             f"{'stage':<34}{'median us':>11}{'p99 us':>10}"]
+    for label, key in (("events -> frame (EventFramer)", "event_framing"),
+                       ("navigator step", "navigator_step"),
+                       ("event path (both)", "event_path"),
+                       ("floor (cv2 gray + area resize)", "floor_gray_resize")):
+        lines.append(f"{label:<34}{r[key]['median_us']:>11.1f}{r[key]['p99_us']:>10.1f}")
+    lines += ["", f"event path / floor = {r['ratio_event_path_to_floor']:.2f}; frames per second "
+                  f"on one core: {r['fps_one_core']:,.0f}; CPU share at {r['rate_hz']:g} Hz: "
+                  f"{r['cpu_share_pct_at_rate']:.2f} % of one core"]
     return "\n".join(lines)
