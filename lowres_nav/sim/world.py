@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import InputError, UsageError
 from .camera import CameraSpec, resolve_camera
 
-__all__ = ["CameraSpec", "Goal", "Light", "OdometryErrors", "Segment", "Surface", "Wall",
+__all__ = ["CameraSpec", "Goal", "Junction", "Light", "OdometryErrors", "Segment", "Surface", "Wall",
            "WallFeature", "World", "builtin_worlds", "load_world", "parse_world"]
 
 _EPS = 1e-6
@@ -252,6 +252,58 @@ class Goal:
         return (" and ".join(parts) or "no goal") + ", without collision"
 
 
+#: the four corridor directions of an axis-aligned network, name -> heading (rad)
+COMPASS = {"east": 0.0, "north": math.pi / 2, "west": math.pi, "south": -math.pi / 2}
+
+
+@dataclass(frozen=True)
+class Junction:
+    """A junction square of the network (ground truth).
+
+    Derived from the floor plan: where two perpendicular centre-lines meet, the
+    square is the overlap of the two corridors' free space (``x0..x1``,
+    ``y0..y1``). ``branches`` are the compass directions (``east``, ``north``,
+    ``west``, ``south``) in which free corridor leaves the square; ``kind`` is
+    ``X`` (four branches), ``T`` (three) or ``L`` (a corner, two at right angles).
+    ``name`` is ``J0``, ``J1``, ... in order of x then y, unless a
+    ``[[junctions]]`` table of the world file names it.
+    """
+
+    name: str
+    x: float
+    y: float
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+    branches: tuple[str, ...]
+    kind: str
+    segments: tuple[str, ...]
+
+    def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
+        return (self.x0 - margin <= x <= self.x1 + margin
+                and self.y0 - margin <= y <= self.y1 + margin)
+
+    def branch_headings(self) -> dict[str, float]:
+        return {b: COMPASS[b] for b in self.branches}
+
+
+def compass_of(theta: float) -> str:
+    """The compass direction (east/north/west/south) nearest heading ``theta`` rad."""
+    return min(COMPASS, key=lambda k: abs(math.remainder(theta - COMPASS[k], 2 * math.pi)))
+
+
+def action_between(heading_in: str, heading_out: str) -> str:
+    """``forward``, ``left``, ``right`` or ``back``: the turn from one compass direction
+    to another (left = counter-clockwise)."""
+    d = math.remainder(COMPASS[heading_out] - COMPASS[heading_in], 2 * math.pi)
+    if abs(d) < 0.1:
+        return "forward"
+    if abs(abs(d) - math.pi) < 0.1:
+        return "back"
+    return "left" if d > 0 else "right"
+
+
 @dataclass
 class World:
     """A parsed world: floor plan, appearance, lights, features, robot, goal."""
@@ -286,6 +338,15 @@ class World:
     #: lux, the light on the scene: the radiance is the grey levels x illuminance_lux /
     #: REFERENCE_LUX (1-5 lux: a corridor at night; 300: as the file's grey levels say)
     illuminance_lux: float = REFERENCE_LUX
+    #: junction squares (derived from the segments, see :func:`find_junctions`)
+    junctions: list[Junction] = field(default_factory=list)
+
+    def junction_at(self, x: float, y: float, margin: float = 0.0) -> Junction | None:
+        """The junction whose square contains (x, y) (within ``margin`` m), else None."""
+        for j in self.junctions:
+            if j.contains(x, y, margin):
+                return j
+        return None
 
     @property
     def radiance_scale(self) -> float:
@@ -368,6 +429,9 @@ class World:
             "lights": [{"x": li.x, "y": li.y, "size_x": li.size_x, "size_y": li.size_y,
                         "on": li.on, "segment": li.segment, "kind": li.kind, "shape": li.shape,
                         "brightness": li.brightness} for li in self.lights],
+            "junctions": [{"name": j.name, "x": j.x, "y": j.y, "square": [j.x0, j.x1, j.y0, j.y1],
+                           "kind": j.kind, "branches": list(j.branches),
+                           "segments": list(j.segments)} for j in self.junctions],
             "start_pose": list(self.start_pose),
             "goal": {"points": [list(p) for p in self.goal.points],
                      "radius_m": self.goal.radius_m, "distance_m": self.goal.distance_m,
@@ -509,7 +573,8 @@ def _surface(d: dict | None, default: Surface, where: str) -> Surface:
 
 
 _TOP_KEYS = {"name", "description", "expected", "note", "ceiling_m", "seconds", "texture_seed",
-             "illuminance_lux", "appearance", "camera", "robot", "odometry", "goal", "segments"}
+             "illuminance_lux", "appearance", "camera", "robot", "odometry", "goal", "segments",
+             "junctions"}
 _SEG_KEYS = {"name", "start", "end", "width", "lights", "doors", "distractors"}
 _LIGHT_KEYS = {"kind", "shape", "offset_m", "first_m", "spacing_m", "length_m", "width_m",
                "brightness", "brightness_jitter", "off", "absent", "count"}
@@ -555,6 +620,7 @@ def parse_world(data: dict[str, Any], source: str = "world",
         raise InputError(f"{source}: segment names must be unique")
     _resolve_joints(segments)
     walls = union_walls(segments)
+    junctions = _name_junctions(find_junctions(segments), data.get("junctions", []), source)
 
     texture_seed = data.get("texture_seed", 1)
     if isinstance(texture_seed, bool) or not isinstance(texture_seed, int):
@@ -630,7 +696,8 @@ def parse_world(data: dict[str, Any], source: str = "world",
         robot_radius_m=radius, drive=drive, odometry=odo, goal=goal,
         texture_seed=texture_seed, source=source, camera_table=dict(cam_d),
         lighting=lighting, ambient=ambient,
-        illuminance_lux=_num(data, "illuminance_lux", REFERENCE_LUX, source, positive=True))
+        illuminance_lux=_num(data, "illuminance_lux", REFERENCE_LUX, source, positive=True),
+        junctions=junctions)
     if not world.inside(start_pose[0], start_pose[1]):
         raise InputError(f"{source}: robot start ({start_pose[0]}, {start_pose[1]}) is not inside "
                          "any corridor")
@@ -653,6 +720,77 @@ def _resolve_joints(segments: list[Segment]) -> None:
                 s.ext_start = ext
             else:
                 s.ext_end = ext
+
+
+def find_junctions(segments: list[Segment]) -> list[Junction]:
+    """Every junction square of the floor plan (see :class:`Junction`).
+
+    Two perpendicular segments whose centre-lines cross (end points included)
+    make a junction at the crossing point; a branch leaves the square in a compass
+    direction when the point 0.3 m beyond the square's edge is free space.
+    Crossings closer than 1 cm are one junction.
+    """
+    rects = [s.rect() for s in segments]
+
+    def free(x: float, y: float) -> bool:
+        return any(r[0] < x < r[1] and r[2] < y < r[3] for r in rects)
+
+    found: list[Junction] = []
+    for i, a in enumerate(segments):
+        for b in segments[i + 1:]:
+            if abs(float(a.direction @ b.direction)) > 1e-6:
+                continue  # parallel: no crossing
+            h, v = (a, b) if abs(a.direction[0]) > 0.5 else (b, a)
+            px, py = float(v.start[0]), float(h.start[1])
+            if not (min(h.start[0], h.end[0]) - _EPS <= px <= max(h.start[0], h.end[0]) + _EPS
+                    and min(v.start[1], v.end[1]) - _EPS <= py <= max(v.start[1], v.end[1])
+                    + _EPS):
+                continue
+            if any(math.hypot(j.x - px, j.y - py) < 0.01 for j in found):
+                j = next(j for j in found if math.hypot(j.x - px, j.y - py) < 0.01)
+                found[found.index(j)] = replace(j, segments=tuple(sorted({*j.segments, a.name,
+                                                                          b.name})))
+                continue
+            hx, hy = 0.5 * v.width, 0.5 * h.width
+            x0, x1, y0, y1 = px - hx, px + hx, py - hy, py + hy
+            probes = {"east": (x1 + 0.3, py), "north": (px, y1 + 0.3),
+                      "west": (x0 - 0.3, py), "south": (px, y0 - 0.3)}
+            branches = tuple(k for k, (qx, qy) in probes.items() if free(qx, qy))
+            if len(branches) < 2:
+                continue
+            kind = {4: "X", 3: "T"}.get(len(branches), "L")
+            if kind == "L" and action_between(branches[0], branches[1]) == "back":
+                continue  # a straight joint of two collinear-looking pieces: no junction
+            found.append(Junction("", px, py, x0, x1, y0, y1, branches, kind,
+                                  tuple(sorted({a.name, b.name}))))
+    found.sort(key=lambda j: (round(j.x, 6), round(j.y, 6)))
+    return [replace(j, name=f"J{k}") for k, j in enumerate(found)]
+
+
+def _name_junctions(found: list[Junction], spec: Any, source: str) -> list[Junction]:
+    """Apply the optional ``[[junctions]]`` tables (``name``, ``at = [x, y]``, optional
+    ``kind`` as a check) to the derived junctions."""
+    if not isinstance(spec, list):
+        raise InputError(f"{source}: 'junctions' must be a list of [[junctions]] tables")
+    out = list(found)
+    for k, jd in enumerate(spec):
+        where = f"{source}: junctions[{k}]"
+        if not isinstance(jd, dict):
+            raise InputError(f"{where}: must be a table")
+        _check_keys(jd, {"name", "at", "kind"}, where)
+        at = _point(jd.get("at"), f"{where}.at")
+        hit = [i for i, j in enumerate(out) if j.contains(float(at[0]), float(at[1]))]
+        if not hit:
+            raise InputError(f"{where}: no junction of the floor plan at ({at[0]:g}, {at[1]:g})")
+        j = out[hit[0]]
+        kind = jd.get("kind")
+        if kind is not None and kind != j.kind:
+            raise InputError(f"{where}: the floor plan has a {j.kind} junction there, "
+                             f"not {kind!r}")
+        out[hit[0]] = replace(j, name=str(jd.get("name", j.name)))
+    if len({j.name for j in out}) != len(out):
+        raise InputError(f"{source}: junction names must be unique")
+    return out
 
 
 def _int_list(ld: dict, key: str, where: str) -> set[int]:
