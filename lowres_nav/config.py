@@ -85,6 +85,9 @@ class NavigatorConfig:
     turn_omega: float = 0.7  # rad/s while searching
     turn_first: str = "left"  # "left" or "right": first search direction at a corridor end
     turn_search_rad: float = 2.1  # rad searched on each side before giving up (~120 deg)
+    #: no corridor found on either side at the end of a driven corridor: "back" turns round
+    #: into the corridor it came from; "richest" (the 2008 method) heads for the richest view
+    turn_fallback: str = "back"
     turn_min_rad: float = 0.9  # rad turned before a new corridor may be accepted (~52 deg)
     entropy_high: float = 4.5  # bits a new corridor view must reach
     turn_accept_col_px: float = 5.0  # |light column - centre| to accept lights while turning, px
@@ -129,6 +132,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "ttc_baseline_frames", "end_confirm_frames", "light_outward_px"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
+                  "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
                   "light_apex": ("foe", "centre")}
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",

@@ -204,6 +204,7 @@ class Navigator:
         self._turn_ok = 0
         self._best_entropy = -1.0
         self._best_angle = 0.0
+        self._stop_after_corridor = False  # the stop ended a driven corridor (turn_fallback)
 
     @property
     def last_image(self) -> np.ndarray | None:
@@ -440,7 +441,10 @@ class Navigator:
         if self._turn_phase == "first" and d * angle >= cfg.turn_search_rad:
             self._turn_phase = "second"
         elif self._turn_phase == "second" and -d * angle >= cfg.turn_search_rad:
-            if self._best_entropy >= cfg.entropy_high:
+            # at the end of a driven corridor (a dead end) the way on is the corridor it
+            # came from, not a rich view that may be a corner close by (turn_fallback)
+            back = self._stop_after_corridor and cfg.turn_fallback == "back"
+            if self._best_entropy >= cfg.entropy_high and not back:
                 self._turn_phase, self._turn_target = "back", self._best_angle
             else:  # nothing on either side: turn around and go back
                 self._turn_phase, self._turn_target = "back", -d * math.pi
@@ -551,6 +555,8 @@ class Navigator:
     def _enter_stop(self, mode: str, turn_dir: float) -> None:
         self._stop_count = 0
         self._turn_dir = turn_dir
+        self._stop_after_corridor = mode == END_OF_CORRIDOR or (
+            self._corridor_s >= self.config.min_corridor_s)
 
     def _start_turn(self) -> None:
         self._turn_phase = "first"
@@ -558,6 +564,20 @@ class Navigator:
         self._turn_ok = 0
         self._best_entropy = -1.0
         self._best_angle = 0.0
+
+    def resume(self, img: np.ndarray) -> None:
+        """Follow the corridor ahead from a standstill, after another controller (the
+        route follower, :mod:`lowres_nav.network`) has turned the robot: ``img`` (the
+        24x32 working image, e.g. :attr:`last_image`) becomes home, the corridor timers
+        and filters restart as after a turn of the navigator's own, and the mode is
+        homing until lights are found ahead."""
+        self._finish_turn(Percepts(img, self._dt, 0.0, math.nan, 0, None, 0.0, math.inf, 0, 0),
+                          HOMING, "")
+        self._approach_m = -1.0
+        self._end_frames = 0
+        self._started = True
+        self.mode = HOMING
+        self._last_omega = 0.0
 
     def _finish_turn(self, p: "Percepts", mode: str, event: str):
         self.set_home(p.img)

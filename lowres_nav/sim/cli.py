@@ -77,6 +77,13 @@ def register(subparsers) -> None:
                          "or lateral correction; replay: none)")
     tr.add_argument("--lights-off", type=int, metavar="N",
                     help="repeat: switch off every N-th ceiling light of the world")
+    nw = p.add_argument_group("routes on path networks (docs/networks.md)")
+    nw.add_argument("--route", metavar="L,F,R",
+                    help="take these branches at the junctions (L/F/R or left/forward/right); "
+                         "success then means the route was completed")
+    nw.add_argument("--route-model", metavar="MODEL",
+                    help="a per-route classifier (lowres-nav route train): its action per "
+                         "frame goes into frames.csv; without --route it chooses the branches")
     p.add_argument("--frames", type=int, default=300, metavar="N",
                    help="bench: frames to render (default 300)")
     p.add_argument("--bench-world", default="straight", metavar="NAME",
@@ -257,10 +264,20 @@ def _cmd_run(args) -> int:
     seconds = args.seconds if args.seconds is not None else world.seconds
     rate = cfg.frame_rate_hz if cfg is not None else 30.0
     progress = Progress(f"sim {world.name}", int(seconds * rate), min_frames=3000)
+    route, model = None, None
+    if args.route is not None:
+        from ..network.follower import parse_route
+
+        route = parse_route(args.route)
+    if args.route_model is not None:
+        from ..network.classifier import load_model
+
+        model = load_model(args.route_model)
     s = run_sim(world, out, seed=args.seed, seconds=args.seconds, config=cfg,
                 record=args.record, record_size=_size(args.record_size),
                 keep_going=args.keep_going, plot=not args.no_plot, progress=progress,
-                log_bag=args.log_bag, teach=args.teach, sensor=args.sensor, events=events)
+                log_bag=args.log_bag, teach=args.teach, sensor=args.sensor, events=events,
+                route=route, route_model=model)
     progress.finish(s["frames_processed"])
     ends = ", ".join(f"{e['wall_distance_m']} m" for e in s["end_detections"]) or "none"
     lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"
@@ -273,6 +290,10 @@ def _cmd_run(args) -> int:
           f"end detections at wall distance: {ends} -> {out / 'summary.json'}")
     if s.get("path_png_note"):
         print(s["path_png_note"], file=sys.stderr)
+    if s.get("route"):
+        r = s["route"]
+        print(f"route {','.join(r['instructions']) or '(classifier)'}: taken "
+              f"{','.join(r['taken']) or '-'} -> {'COMPLETED' if r['completed'] else 'not completed'}")
     if s.get("teach"):
         t = s["teach"]
         print(f"taught {t['keyframes']} keyframes over {t['length_m']} m ({t['size_kb']} KB, "

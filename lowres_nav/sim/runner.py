@@ -168,7 +168,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
             progress: Callable[[int], None] | None = None,
             log_bag: str | Path | None = None, camera: str | None = None,
             teach: str | Path | None = None, sensor: str = "frames",
-            events: dict[str, Any] | None = None) -> dict[str, Any]:
+            events: dict[str, Any] | None = None, route: list[str] | None = None,
+            route_model: Any = None) -> dict[str, Any]:
     """Drive the Navigator through a SimBase in ``world``; returns the summary dict.
 
     ``seconds`` (simulated, default: the world's) limits the run; it stops
@@ -194,6 +195,13 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     events, ``record`` writes the event stream instead of frames, and without a
     ``config`` the navigator runs with the event-frame settings
     (:func:`lowres_nav.events.tuning.event_navigator_config`).
+    With ``route`` (instructions ``left``/``forward``/``right``) or ``route_model`` (a
+    :class:`lowres_nav.network.classifier.RouteModel`) a
+    :class:`lowres_nav.network.follower.RouteFollower` drives beside the navigator; the
+    summary gains ``route`` (instructions, taken, completed, scored on the world's
+    junction squares) and success means the route was completed without collision.
+    Every run's summary has ``drive_starts`` (each start of a forward drive after a
+    stop or turn with the true distance to the wall ahead) and ``drive_start_min_wall_m``.
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -222,6 +230,14 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     base = SimBase(robot)
     vision = make_sensor(sensor, world, int(rng_render.integers(2**31)), events)
     nav = Navigator(cfg)
+    follower = None
+    if route is not None or route_model is not None:
+        from ..network.follower import RouteFollower
+
+        follower = RouteFollower(nav, list(route or []), model=route_model)
+    true_poses: list[tuple[float, float, float]] = []
+    drive_starts: list[dict[str, Any]] = []
+    prev_mode = None
     tracker = CorridorTracker(world)
     seq = None
     if record:
@@ -249,13 +265,23 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     traj_f = open(out / "trajectory.csv", "w", newline="", encoding="utf-8")
     traj = csv.writer(traj_f)
     traj.writerow(TRAJECTORY_FIELDS)
-    log = RunLog(out, progress=progress)
+    if follower is not None:
+        from ..network.follower import RouteRecord
+
+        log = RunLog(out, progress=progress, record_type=RouteRecord)
+    else:
+        log = RunLog(out, progress=progress)
     try:
         for i in range(n_frames):
             t = i * dt
             p = robot.true_pose
             frame = vision.capture(t, p, robot.true_velocity)
-            rec = nav.step(frame, t)
+            if follower is None:
+                rec = nav.step(frame, t)
+            else:
+                o = base.odometry()
+                rec = follower.step(frame, t, (o.x, o.y, o.theta))
+                true_poses.append((p.x, p.y, p.theta))
             log.write(rec)
             base.send(rec.v, rec.omega)
             odo = base.odometry()
@@ -280,6 +306,12 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                            f"{odo.x:.5f}", f"{odo.y:.5f}", f"{odo.theta:.5f}", "", "", "",
                            segname or "", "" if not math.isfinite(lat) else f"{lat:.4f}",
                            "" if not math.isfinite(herr) else f"{herr:.4f}", rec.mode))
+            if rec.mode in DRIVING_MODES and prev_mode is not None and \
+                    prev_mode not in DRIVING_MODES:
+                drive_starts.append({"t": _r(t), "x": _r(p.x, 3), "y": _r(p.y, 3),
+                                     "wall_ahead_m": _r(world.ray_distance(p.x, p.y, p.theta),
+                                                        3)})
+            prev_mode = rec.mode
             if rec.mode == "turning" and turn_start is None:
                 turn_start = (t, unwrapped)
             elif rec.mode != "turning" and turn_start is not None:
@@ -314,6 +346,11 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                 met["points"] = True
             if goal.distance_m is not None and robot.distance_m >= goal.distance_m:
                 met["distance"] = True
+            if follower is not None:  # a route's goal is the route, scored after the run
+                if follower.finished:
+                    stop_reason = "route done"
+                    break
+                continue
             if all(met.values()) and met_t is None:
                 met_t = robot.t
                 success = True
@@ -329,6 +366,18 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
 
     if success and stop_reason == "collision":
         success = False  # a collision after the goal still fails the run
+    route_table = None
+    if follower is not None:
+        from ..network.score import score_route
+
+        route_table = {**score_route(world, true_poses, follower.taken if not route else
+                                     list(route), robot.collided),
+                       **follower.summary()}
+        if not route:  # classifier alone: scored against the instructions it chose
+            route_table["instructions"] = []
+        success = bool(route_table["completed"]) if route else \
+            bool(follower.finished and not robot.collided)
+        met_t = robot.t if success else None
     final = robot.true_pose
     odo_final = robot.odom_pose
     walls_mean = [e["wall_distance_m"] for e in end_detections if e["wall_distance_m"] is not None]
@@ -376,7 +425,12 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         "sensor": vision.summary(),
         "navigator_overrides": overrides,
         "illuminance_lux": world.illuminance_lux,
+        "drive_starts": drive_starts,
+        "drive_start_min_wall_m": min((d["wall_ahead_m"] for d in drive_starts
+                                       if d["wall_ahead_m"] is not None), default=None),
     }
+    if route_table is not None:
+        extra["route"] = route_table
     if seq is not None:
         extra["sequence"] = {"folder": "sequence", "frames": seq.count, **seq.describe()}
     if bag_summary is not None:

@@ -1,0 +1,366 @@
+"""The route follower: takes the instructed branch at each junction of a path network.
+
+It sits beside the reactive :class:`~lowres_nav.navigator.Navigator`, not inside it:
+every frame the navigator steps as usual (it keeps the robot centred and finds the
+ends of corridors), and the follower
+
+* watches the side-opening percept (:func:`lowres_nav.network.percepts.floor_rows`)
+  of the navigator's 24x32 working image: an opening on a side is a rise of the
+  floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's running
+  baseline, on ``confirm`` of the last ``confirm + 1`` frames;
+* groups the openings of both sides that start within ``group_m`` metres into one
+  junction and, when they have closed, places the junction's centre
+  ``lookahead_m`` beyond the middle of each opening (the outer columns meet a wall
+  1 m to the side about 2 m ahead), in wheel-odometry path length;
+* at the junction takes the next instruction: ``forward`` lets the navigator drive
+  on; ``left`` / ``right`` (when that side opened) drives to the centre, turns 90
+  degrees in place on the wheel odometry and hands the robot back to the navigator
+  (:meth:`Navigator.resume`);
+* when the navigator stops at the end of a corridor (mode ``end_of_corridor``,
+  standing): openings on both sides seen within the last ``end_memory_m`` metres
+  are a T reached from its stem (the next instruction, ``left`` or ``right``); one
+  side is a corner (turn that way, no instruction used); none is a dead end: turn
+  back into the corridor it came from (180 degrees), never into the richest view;
+* after the last instruction, drives ``end_m`` metres on and stops (``done``).
+
+The instructions are a list of ``forward`` / ``left`` / ``right``; ``taken`` lists
+what the follower did at each junction it counted. Ground truth scoring (which
+branch the robot really took at each junction square) is in
+:mod:`lowres_nav.network.score`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections import deque
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from ..errors import UsageError
+from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from .percepts import floor_rows
+
+ACTIONS = ("left", "forward", "right")
+#: follower states (frames.csv column ``route_state``)
+STATES = ("follow", "approach", "turn", "done")
+
+
+def parse_route(text: str | list[str]) -> list[str]:
+    """``"L,F,R"`` or ``"left,forward,right"`` (or a list) -> ``["left", "forward", "right"]``."""
+    items = text.split(",") if isinstance(text, str) else list(text)
+    words = {"l": "left", "left": "left", "f": "forward", "forward": "forward",
+             "r": "right", "right": "right"}
+    out = []
+    for raw in items:
+        key = str(raw).strip().lower()
+        if not key:
+            continue
+        if key not in words:
+            raise UsageError(f"--route: unknown instruction {raw!r}; use L, F, R (or left, "
+                             "forward, right), comma-separated, e.g. --route L,F,R")
+        out.append(words[key])
+    if not out:
+        raise UsageError("--route needs at least one instruction, e.g. --route L,F,R")
+    return out
+
+
+@dataclass(frozen=True)
+class FollowerConfig:
+    """The route follower's settings (distances in metres of wheel-odometry path)."""
+
+    strip: int = 5  # px: outer columns searched for the floor-wall boundary
+    rise_min: float = 1.0  # rows above the baseline that make an opening
+    rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
+    rise_release: float = 0.5  # rows: an open side closes below this rise
+    confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
+    release: int = 4  # consecutive frames without it that close an opening
+    baseline_frames: int = 45  # running median of this many closed frames per side
+    baseline_min: int = 10  # samples needed before an opening can be detected
+    lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
+    group_m: float = 1.5  # openings starting this close are one junction
+    end_memory_m: float = 3.0  # at a corridor end: openings this far back count
+    quiet_m: float = 1.0  # after a turn: no openings counted for this far
+    turn_omega: float = 0.7  # rad/s in the follower's own turns
+    turn_tol_rad: float = 0.02  # stop turning this close to the target heading
+    end_m: float = 2.0  # after the last instruction: drive this far on, then stop
+
+
+@dataclass(slots=True)
+class _Side:
+    base: deque = field(default_factory=lambda: deque(maxlen=45))
+    recent: deque = field(default_factory=lambda: deque(maxlen=12))
+    open: bool = False
+    onset_s: float = 0.0
+    closed: int = 0
+
+
+@dataclass
+class _Junction:
+    first_s: float
+    sides: dict[str, tuple[float, float | None]] = field(default_factory=dict)  # onset, offset
+
+    def closed(self) -> bool:
+        return all(off is not None for _, off in self.sides.values())
+
+    def centre(self, lookahead: float) -> float:
+        mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
+        return float(np.mean(mids)) + lookahead
+
+
+@dataclass(frozen=True, slots=True)
+class RouteRecord:
+    """A navigator :class:`FrameRecord` plus the follower's columns (frames.csv)."""
+
+    nav: FrameRecord
+    route_state: str
+    instruction: int  # index of the next instruction (len(instructions) when all used)
+    floor_left: float  # rows, the side-opening percept
+    floor_right: float
+    opening_left: bool
+    opening_right: bool
+    action: str  # the route model's action ("" without a model)
+    action_confidence: float  # 0-1 (NaN without a model)
+
+    MODES = MODES
+
+    @classmethod
+    def fields(cls) -> tuple[str, ...]:
+        return _NAV_FIELDS + _OWN_FIELDS
+
+    def as_row(self) -> tuple:
+        return self.nav.as_row() + _OWN_ROW(self)
+
+    def __getattr__(self, name: str) -> Any:  # t, mode, v, omega, step_us, ... of the record
+        return getattr(self.nav, name)
+
+
+_NAV_FIELDS = FrameRecord.fields()
+_OWN_FIELDS = tuple(f.name for f in fields(RouteRecord) if f.name != "nav")
+_OWN_ROW = operator.attrgetter(*_OWN_FIELDS)
+
+
+class RouteFollower:
+    """``step(frame, t, odom)`` once per frame; ``odom`` is the wheel odometry pose
+    (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
+    then only handles corridor ends: corners and dead ends, and needs ``model``).
+    ``model`` (a :class:`lowres_nav.network.classifier.RouteModel`) predicts an action
+    per frame; with no instructions, its action at each junction is the instruction."""
+
+    def __init__(self, navigator: Navigator, instructions: list[str],
+                 config: FollowerConfig | None = None, model=None) -> None:
+        self.nav = navigator
+        self.instructions = list(instructions)
+        self.cfg = config if config is not None else FollowerConfig()
+        self.model = model
+        self.taken: list[str] = []
+        self.events: list[dict[str, Any]] = []
+        self.state = "follow"
+        self._sides = {s: _Side(deque(maxlen=self.cfg.baseline_frames)) for s in ("left", "right")}
+        self._junction: _Junction | None = None
+        self._last_junction_s = -math.inf
+        self._last_sides: tuple[str, ...] = ()
+        self._s = 0.0  # m, odometry path length
+        self._prev_xy: tuple[float, float] | None = None
+        self._quiet_until = 0.0
+        self._target_s = math.nan
+        self._turn_dir = 0.0
+        self._turn_target = 0.0
+        self._pending = ""  # the action being carried out
+        self._done_at = math.nan
+        self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def finished(self) -> bool:
+        return self.state == "done"
+
+    def _next(self) -> str | None:
+        if self.instructions:
+            k = len(self.taken)
+            return self.instructions[k] if k < len(self.instructions) else None
+        return None
+
+    def _model_action(self) -> str:
+        """No instruction list: the model's majority action over the last frames."""
+        votes = [a for a in self._votes if a != "forward"]
+        if len(votes) >= max(3, len(self._votes) // 4):
+            return max(("left", "right"), key=votes.count)
+        return "forward"
+
+    def _take(self, action: str, kind: str) -> None:
+        self.taken.append(action)
+        self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
+                            "sides": list(self._last_sides)})
+        if self.instructions and len(self.taken) >= len(self.instructions):
+            self._done_at = self._s + self.cfg.end_m
+
+    def _update_openings(self, img: np.ndarray, driving: bool) -> tuple[float, float]:
+        cfg = self.cfg
+        rows = floor_rows(img, cfg.strip)
+        counting = driving and self._s >= self._quiet_until
+        for name, value in zip(("left", "right"), rows):
+            side = self._sides[name]
+            ok = math.isfinite(value)
+            base = float(np.median(side.base)) if len(side.base) >= cfg.baseline_min else math.nan
+            rise = value - base if ok and math.isfinite(base) else math.nan
+            hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
+            side.recent.append(hit)
+            if not ok:  # a door or no contrast: no opening can be confirmed across it
+                side.recent.clear()
+            if not counting:
+                side.open = False
+                if ok and driving:
+                    side.base.append(value)
+                continue
+            if not side.open:
+                if sum(side.recent) >= cfg.confirm:
+                    side.open, side.closed = True, 0
+                    side.onset_s = self._s - cfg.confirm * self._step_m
+                    self._open_junction(name, side.onset_s)
+                elif ok and not hit and (not math.isfinite(rise) or rise < cfg.rise_min):
+                    side.base.append(value)
+            elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
+                low = not math.isfinite(rise) or rise < cfg.rise_release
+                side.closed = side.closed + 1 if low else 0
+                if side.closed >= cfg.release:
+                    side.open = False
+                    off = self._s - cfg.release * self._step_m
+                    if self._junction is not None and name in self._junction.sides:
+                        self._junction.sides[name] = (self._junction.sides[name][0], off)
+        return rows
+
+    def _open_junction(self, side: str, onset: float) -> None:
+        j = self._junction
+        if j is None or onset - j.first_s > self.cfg.group_m:
+            j = self._junction = _Junction(onset)
+        j.sides.setdefault(side, (onset, None))
+
+    def _resolve_passing(self) -> None:
+        """A junction whose openings have closed while driving: decide what to do."""
+        j = self._junction
+        if j is None or not j.closed() or self.state != "follow":
+            return
+        self._junction = None
+        self._last_junction_s = self._s
+        self._last_sides = tuple(sorted(j.sides))
+        if self._done_at == self._done_at:  # route finished: nothing more to take
+            return
+        want = self._next() if self.instructions else self._model_action()
+        if want is None:
+            return
+        if want in j.sides:  # turn into that side at the centre
+            self.state, self._pending = "approach", want
+            self._target_s = j.centre(self.cfg.lookahead_m)
+        else:
+            self._take("forward", "passed")
+
+    def _start_turn(self, action: str, odom_theta: float) -> None:
+        self.state, self._pending = "turn", action
+        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
+        self._turn_dir = 1.0 if angle > 0 else -1.0
+        self._turn_target = odom_theta + angle
+
+    def _at_end(self, odom_theta: float) -> None:
+        """The navigator stands at the end of a corridor: T, corner or dead end."""
+        j = self._junction
+        recent = set(j.sides) if j is not None else set()
+        if self._s - self._last_junction_s <= self.cfg.end_memory_m:
+            recent |= set(self._last_sides)
+        self._junction = None
+        self._last_sides = tuple(sorted(recent))
+        finished = self._done_at == self._done_at
+        if len(recent) == 2 and not finished:
+            want = self._next() if self.instructions else self._model_action()
+            if want not in ("left", "right"):
+                want = want or "left"  # forward is impossible at a T's stem
+                self.events.append({"s_m": round(self._s, 3), "note": "forward impossible "
+                                    "at a corridor end; turning left"})
+                want = "left"
+            self._take(want, "end")
+            self._start_turn(want, odom_theta)
+        elif len(recent) == 1:
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": next(iter(recent))})
+            self._start_turn(next(iter(recent)), odom_theta)
+        else:
+            self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
+                                "action": "back"})
+            self._start_turn("back", odom_theta)
+
+    def _forget_openings(self) -> None:
+        """After a turn: new corridor, new baselines; the junction left behind is not
+        counted again for ``quiet_m`` metres."""
+        self._quiet_until = self._s + self.cfg.quiet_m
+        self._junction = None
+        for side in self._sides.values():
+            side.base.clear()
+            side.recent.clear()
+            side.open = False
+
+    # --------------------------------------------------------------------- step
+    def step(self, frame: np.ndarray, t: float, odom: tuple[float, float, float]) -> RouteRecord:
+        cfg = self.cfg
+        x, y, theta = odom
+        if self._prev_xy is not None:
+            d = math.hypot(x - self._prev_xy[0], y - self._prev_xy[1])
+            self._s += d
+            self._step_m = 0.8 * getattr(self, "_step_m", d) + 0.2 * d
+        else:
+            self._step_m = 0.0
+        self._prev_xy = (x, y)
+        rec = self.nav.step(frame, t)
+        img = self.nav.last_image
+        action, conf = "", math.nan
+        if self.model is not None:
+            action, conf = self.model.predict(img)
+            self._votes.append(action)
+        driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
+        if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
+            self._forget_openings()
+        rows = self._update_openings(img, driving)
+        v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
+
+        if self.state == "follow":
+            self._resolve_passing()
+            if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
+                    and not self.finished:
+                self._at_end(theta)
+        if self.state == "approach":
+            if self._s >= self._target_s:
+                self._take(self._pending, "turned")
+                self._start_turn(self._pending, theta)
+            elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
+                self._take(self._pending, "turned")
+                self._start_turn(self._pending, theta)
+        if self.state == "turn":
+            err = math.remainder(self._turn_target - theta, 2 * math.pi)
+            if self._pending == "back" and abs(err) > math.pi / 2:
+                err = self._turn_dir * abs(err)  # keep turning the same way round
+            if abs(err) <= cfg.turn_tol_rad:
+                self.nav.resume(img)
+                self.state = "follow"
+                self._forget_openings()
+                v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
+            else:
+                w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))
+                v, omega, mode = 0.0, math.copysign(w, err), TURNING
+                event = event if event else ""
+        if self._done_at == self._done_at and self._s >= self._done_at and \
+                self.state == "follow":
+            self.state = "done"
+        if self.state == "done":
+            v, omega = 0.0, 0.0
+        if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):
+            from dataclasses import replace
+
+            rec = replace(rec, v=v, omega=omega, mode=mode, event=event)
+        return RouteRecord(rec, self.state, len(self.taken), rows[0], rows[1],
+                           self._sides["left"].open, self._sides["right"].open, action, conf)
+
+    def summary(self) -> dict[str, Any]:
+        return {"instructions": list(self.instructions), "follower_taken": list(self.taken),
+                "follower_events": self.events, "follower_state": self.state,
+                "follower_done": self.finished}
