@@ -22,6 +22,7 @@ SUBCOMMAND_MODULES = (
     "lowres_nav.mapping.cli",
     "lowres_nav.profile",
     "lowres_nav.repeat.cli",  # teach, evaluate
+    "lowres_nav.network.cli",  # route train, select, eval
 )
 
 

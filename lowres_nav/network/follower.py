@@ -80,12 +80,15 @@ class FollowerConfig:
     baseline_frames: int = 45  # running median of this many closed frames per side
     baseline_min: int = 10  # samples needed before an opening can be detected
     lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
-    group_m: float = 1.5  # openings starting this close are one junction
+    group_m: float = 1.0  # an opening starting this soon after the others closed joins them
+    settle_m: float = 0.3  # after the last opening closed: wait this far before deciding
+    pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
     end_m: float = 2.0  # after the last instruction: drive this far on, then stop
+    axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
 
 
 @dataclass(slots=True)
@@ -102,8 +105,14 @@ class _Junction:
     first_s: float
     sides: dict[str, tuple[float, float | None]] = field(default_factory=dict)  # onset, offset
 
+    decided: bool = False
+    pass_s: float = math.nan  # path length at which an undecided "forward" is taken
+
     def closed(self) -> bool:
         return all(off is not None for _, off in self.sides.values())
+
+    def last_offset(self) -> float:
+        return max(off for _, off in self.sides.values() if off is not None)
 
     def centre(self, lookahead: float) -> float:
         mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
@@ -171,6 +180,7 @@ class RouteFollower:
         self._pending = ""  # the action being carried out
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
+        self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -234,16 +244,20 @@ class RouteFollower:
 
     def _open_junction(self, side: str, onset: float) -> None:
         j = self._junction
-        if j is None or onset - j.first_s > self.cfg.group_m:
+        if j is not None and j.decided:  # a junction we are passing; this is a new one
+            if onset - j.first_s > self.cfg.group_m:
+                self._take_deferred()
+                j = None
+        if j is None or (j.closed() and onset - j.last_offset() > self.cfg.group_m):
+            if j is not None and not j.decided:
+                self._junction = j
+                self._decide(j)
             j = self._junction = _Junction(onset)
         j.sides.setdefault(side, (onset, None))
 
-    def _resolve_passing(self) -> None:
-        """A junction whose openings have closed while driving: decide what to do."""
-        j = self._junction
-        if j is None or not j.closed() or self.state != "follow":
-            return
-        self._junction = None
+    def _decide(self, j: _Junction) -> None:
+        """What to do at a junction whose openings have all closed."""
+        j.decided = True
         self._last_junction_s = self._s
         self._last_sides = tuple(sorted(j.sides))
         if self._done_at == self._done_at:  # route finished: nothing more to take
@@ -253,21 +267,49 @@ class RouteFollower:
             return
         if want in j.sides:  # turn into that side at the centre
             self.state, self._pending = "approach", want
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
             self._target_s = j.centre(self.cfg.lookahead_m)
-        else:
+            self._junction = None
+        else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
+            j.pass_s = j.centre(self.cfg.lookahead_m) + self.cfg.pass_m
+
+    def _take_deferred(self) -> None:
+        j = self._junction
+        if j is not None and j.decided and j.pass_s == j.pass_s:
             self._take("forward", "passed")
+        self._junction = None
+
+    def _resolve_passing(self) -> None:
+        """Decide at a junction once its openings have closed (and ``settle_m`` passed, so
+        a late opening on the other side still joins it); take ``forward`` once well past."""
+        j = self._junction
+        if j is None or self.state != "follow":
+            return
+        if not j.decided:
+            if j.closed() and self._s - j.last_offset() >= self.cfg.settle_m:
+                self._decide(j)
+        elif self._s >= j.pass_s:
+            self._take_deferred()
 
     def _start_turn(self, action: str, odom_theta: float) -> None:
+        """Turn by 90 (180) degrees from the corridor's axis: the median odometry
+        heading of the last ``axis_frames`` driving frames (corridors are straight and
+        meet at right angles), or from the heading now without them."""
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
-        self._turn_target = odom_theta + angle
+        axis = odom_theta
+        if len(self._axis) >= 10:
+            ref = self._axis[-1]
+            axis = ref + float(np.median([math.remainder(a - ref, 2 * math.pi)
+                                          for a in self._axis]))
+        self._turn_target = axis + angle
 
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
         j = self._junction
         recent = set(j.sides) if j is not None else set()
-        if self._s - self._last_junction_s <= self.cfg.end_memory_m:
+        if j is None and self._s - self._last_junction_s <= self.cfg.end_memory_m:
             recent |= set(self._last_sides)
         self._junction = None
         self._last_sides = tuple(sorted(recent))
@@ -295,6 +337,7 @@ class RouteFollower:
         counted again for ``quiet_m`` metres."""
         self._quiet_until = self._s + self.cfg.quiet_m
         self._junction = None
+        self._axis.clear()
         for side in self._sides.values():
             side.base.clear()
             side.recent.clear()
@@ -321,6 +364,8 @@ class RouteFollower:
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
         rows = self._update_openings(img, driving)
+        if driving and rec.mode == "centering":
+            self._axis.append(theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
 
         if self.state == "follow":
@@ -329,11 +374,19 @@ class RouteFollower:
                     and not self.finished:
                 self._at_end(theta)
         if self.state == "approach":
-            if self._s >= self._target_s:
+            # an end ahead of a one-sided opening: a corner, not a junction (no
+            # instruction used); otherwise turn at the centre (or where the robot stopped)
+            self._end_seen |= rec.end_of_corridor
+            corner = self._end_seen and len(self._approach_sides) == 1
+            if self._s >= self._target_s and not corner:
                 self._take(self._pending, "turned")
                 self._start_turn(self._pending, theta)
             elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
-                self._take(self._pending, "turned")
+                if corner:
+                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                        "action": self._pending})
+                else:
+                    self._take(self._pending, "turned")
                 self._start_turn(self._pending, theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)

@@ -1,0 +1,95 @@
+"""``lowres-nav route``: train, select and evaluate per-route action classifiers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import UsageError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "route", help="per-route action classifiers for path networks (docs/networks.md)",
+        description="Label a teach run from its odometry (the point lookahead_m further along "
+                    "the path: left / forward / right by the heading change and threshold), "
+                    "train a compact classifier on the 32x24 frames, pick which of several "
+                    "route models fits a sequence, or score a model on a sequence.")
+    sub = p.add_subparsers(dest="route_command", metavar="ACTION")
+    t = sub.add_parser("train", help="label TEACH_DIR and train a model")
+    t.add_argument("teach_dir", metavar="TEACH_DIR",
+                   help="run folder with sequence/ (sim --record) or a teach route folder")
+    t.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
+    t.add_argument("--lookahead", type=float, default=0.5, metavar="M",
+                   help="label lookahead along the path, m (default 0.5)")
+    t.add_argument("--threshold", type=float, default=15.0, metavar="DEG",
+                   help="heading change that makes left/right, deg (default 15)")
+    t.add_argument("--rule", choices=("heading", "bearing"), default="heading",
+                   help="compare the heading there (default) or the bearing to the point")
+    t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
+                   help="label from the odometry (default) or the simulator's true poses")
+    t.add_argument("--prototypes", type=int, default=8, metavar="K",
+                   help="place prototypes kept for route selection (default 8)")
+    s = sub.add_parser("select", help="which of several models fits a sequence")
+    s.add_argument("models", nargs="+", metavar="MODEL")
+    s.add_argument("--sequence", required=True, metavar="DIR")
+    e = sub.add_parser("eval", help="action accuracy of a model on a labelled sequence")
+    e.add_argument("model", metavar="MODEL")
+    e.add_argument("--sequence", required=True, metavar="DIR")
+    e.add_argument("--labels", choices=("truth", "odometry"), default="truth",
+                   help="labels to score against (default: the true poses, in the simulator)")
+    p.set_defaults(func=_cmd_route)
+
+
+def _cmd_route(args) -> int:
+    from .classifier import label_actions, load_model, train
+    from .data import load_sequence
+
+    if args.route_command is None:
+        raise UsageError("route needs an action: train, select or eval")
+    if args.route_command == "train":
+        if args.prototypes < 1:
+            raise UsageError("--prototypes must be at least 1")
+        seq = load_sequence(args.teach_dir)
+        poses = seq.odom if args.labels == "odometry" else seq.truth
+        if poses is None:
+            raise UsageError(f"{args.teach_dir}: no true poses (trajectory.csv) for --labels "
+                             "truth")
+        labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
+                               args.threshold, args.rule)
+        model = train(seq.frames, labels, prototypes=args.prototypes,
+                      lookahead_m=args.lookahead, threshold_deg=args.threshold)
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        size = model.save(out)
+        counts = {c: labels.count(c) for c in ("left", "forward", "right")}
+        fit = _accuracy(model.predict_many(seq.frames), labels)
+        print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
+              f"frames, labels {counts}; training accuracy {fit:.3f}")
+        return 0
+    if args.route_command == "select":
+        seq = load_sequence(args.sequence)
+        scores = [(load_model(m).place_distance(seq.frames), m) for m in args.models]
+        for d, m in sorted(scores):
+            print(f"{d:8.4f}  {m}")
+        print(f"selected: {min(scores)[1]}")
+        return 0
+    seq = load_sequence(args.sequence)
+    model = load_model(args.model)
+    poses = seq.truth if args.labels == "truth" else seq.odom
+    if poses is None:
+        raise UsageError(f"{args.sequence}: no true poses (trajectory.csv); use --labels "
+                         "odometry")
+    labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
+                           model.threshold_deg)
+    pred = model.predict_many(seq.frames)
+    acc = _accuracy(pred, labels)
+    per = {c: _accuracy([p for p, lab in zip(pred, labels) if lab == c], [c] * labels.count(c))
+           for c in ("left", "forward", "right")}
+    print(f"accuracy {acc:.3f} over {sum(1 for lab in labels if lab)} labelled frames "
+          f"(recall: " + ", ".join(f"{c} {v:.3f}" for c, v in per.items()) + ")")
+    return 0
+
+
+def _accuracy(pred: list[str], labels: list[str]) -> float:
+    pairs = [(p, lab) for p, lab in zip(pred, labels) if lab]
+    return sum(p == lab for p, lab in pairs) / len(pairs) if pairs else float("nan")
