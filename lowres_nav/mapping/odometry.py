@@ -91,6 +91,93 @@ def correct_heading(t, mode, omega, raw: Path2D,
     return Path2D(x, y, theta)
 
 
+def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
+                         angle_step_rad: float = math.pi / 2,
+                         driving_modes: tuple[str, ...] = CORRECTED_MODES,
+                         drift: bool = False) -> Path2D:
+    """Heading-corrected odometry for a corridor network (the default of the maps).
+
+    Corridors are straight and meet at few angles (multiples of ``angle_step_rad``,
+    90 degrees in a grid of corridors). The path is cut into *stretches*: runs of
+    driving frames (``centering``/``homing``) at least ``min_stretch_m`` long. While
+    the navigator follows a corridor the robot's mean heading is the corridor's axis.
+    The first stretch keeps the odometry (which starts at the true pose) and its mean
+    heading is the first axis; each next axis is the previous one plus the odometry's
+    rotation between the two stretches (end of one to start of the next) rounded to a
+    multiple of ``angle_step_rad``, and the odometry heading on that stretch is
+    shifted by a constant so its mean is the axis: the heading error that turns and
+    drift accumulated is dropped, the short-term wiggles (true) are kept. Between
+    stretches (turns, stops, short drives) the shift goes linearly from one
+    stretch's to the next's. Distances are the odometry's; with no stretch the raw
+    path is returned.
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    if not (len(mode) == len(raw) == n):
+        raise ValueError("t, mode and the odometry must have one entry per frame")
+    if n < 2:
+        return Path2D(raw.x.copy(), raw.y.copy(), raw.theta.copy())
+    dx, dy = np.diff(raw.x), np.diff(raw.y)
+    th = _unwrap(np.asarray(raw.theta, dtype=float))
+    mid_odo = th[:-1] + 0.5 * np.diff(th)
+    ds = np.hypot(dx, dy)
+    ds = np.where(dx * np.cos(mid_odo) + dy * np.sin(mid_odo) < 0, -ds, ds)
+    drive = np.array([m in driving_modes for m in mode[:-1]], dtype=bool)
+    # stretches of driving intervals [a, b) long enough
+    stretches = []
+    i = 0
+    while i < n - 1:
+        if drive[i]:
+            j = i
+            while j < n - 1 and drive[j]:
+                j += 1
+            if np.abs(ds[i:j]).sum() >= min_stretch_m:
+                stretches.append((i, j))
+            i = j
+        else:
+            i += 1
+    if not stretches:
+        return Path2D(raw.x.copy(), raw.y.copy(), th)
+    a0, b0 = stretches[0]
+    # the wheel odometry's heading drifts at a steady rate per metre (unequal wheel
+    # radii): on a stretch the true heading holds the axis, so the rate is the
+    # length-weighted mean slope of the odometry heading over the stretches
+    dist = np.concatenate(([0.0], np.cumsum(np.abs(ds))))
+    slopes, weights = [], []
+    for a, b in stretches:
+        if dist[b] - dist[a] >= 2.0 * min_stretch_m:
+            slopes.append(np.polyfit(dist[a:b + 1], th[a:b + 1], 1)[0])
+            weights.append(dist[b] - dist[a])
+    rate = float(np.average(slopes, weights=weights)) if slopes and drift else 0.0
+    th = th - rate * dist
+    # the first stretch keeps the odometry (it starts at the true pose); its mean
+    # heading is the first corridor's axis
+    mids = th[:-1] + 0.5 * np.diff(th)  # per interval
+    axes = [float(np.mean(mids[a0:b0]))]
+    for (a_prev, b_prev), (a, _) in zip(stretches[:-1], stretches[1:]):
+        rot = th[a] - th[b_prev]
+        axes.append(axes[-1] + angle_step_rad * round(rot / angle_step_rad))
+    # each later stretch: the odometry heading shifted so its mean is the axis (the
+    # heading error accumulated in turns and drift is dropped, the wiggles are kept)
+    offs = [0.0] + [axes[k] - float(np.mean(mids[a:b])) for k, (a, b) in
+                    enumerate(stretches) if k > 0]
+    offset = np.empty(n - 1)
+    offset[:a0] = 0.0
+    for k, (a, b) in enumerate(stretches):
+        offset[a:b] = offs[k]
+        if k + 1 < len(stretches):
+            a_next = stretches[k + 1][0]
+            f = (np.arange(b, a_next) - b + 0.5) / max(1, a_next - b)
+            offset[b:a_next] = offs[k] + f * (offs[k + 1] - offs[k])
+        else:
+            offset[b:] = offs[k]
+    heading = mids + offset
+    theta = np.concatenate(([th[0]], th[1:] + offset))
+    x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(heading))))
+    y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(heading))))
+    return Path2D(x, y, theta)
+
+
 # ---------------------------------------------------------------------------
 # reading odometry
 # ---------------------------------------------------------------------------

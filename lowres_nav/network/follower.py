@@ -74,7 +74,8 @@ class FollowerConfig:
     strip: int = 5  # px: outer columns searched for the floor-wall boundary
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
-    rise_release: float = 0.5  # rows: an open side closes below this rise
+    rise_release: float = 0.8  # rows: an open side closes below this rise ...
+    max_open_m: float = 2.5  # ... or when it has been open this far (a 2 m opening: ~1.4 m)
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
     baseline_frames: int = 45  # running median of this many closed frames per side
@@ -235,7 +236,7 @@ class RouteFollower:
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
                 low = not math.isfinite(rise) or rise < cfg.rise_release
                 side.closed = side.closed + 1 if low else 0
-                if side.closed >= cfg.release:
+                if side.closed >= cfg.release or self._s - side.onset_s > cfg.max_open_m:
                     side.open = False
                     off = self._s - cfg.release * self._step_m
                     if self._junction is not None and name in self._junction.sides:

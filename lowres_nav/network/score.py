@@ -8,29 +8,46 @@ from typing import Any
 from ..sim.world import World, action_between, compass_of
 
 
+def _edge(j, x: float, y: float) -> str:
+    """The compass side of junction square ``j`` that the point (x, y) lies beyond."""
+    dx = max(j.x0 - x, 0.0, x - j.x1) * (1 if x > j.x1 else -1)
+    dy = max(j.y0 - y, 0.0, y - j.y1) * (1 if y > j.y1 else -1)
+    if abs(dx) >= abs(dy):
+        return "east" if dx > 0 else "west"
+    return "north" if dy > 0 else "south"
+
+
+_OPPOSITE = {"east": "west", "west": "east", "north": "south", "south": "north"}
+
+
 def junction_passages(world: World, poses: list[tuple[float, float, float]],
                       kinds: tuple[str, ...] = ("T", "X")) -> list[dict[str, Any]]:
     """Each visit of the true path to a junction square of one of ``kinds``.
 
-    The branch taken is the turn from the compass direction of the heading on
-    entering the square to the one on leaving it (``forward``, ``left``, ``right``,
-    ``back``). A visit still inside the square at the end has ``action`` None.
+    The robot came ``from`` the direction opposite the square's side it entered by
+    and went ``to`` the side it left by; the branch taken is the turn between them
+    (``forward``, ``left``, ``right``, ``back``), whatever the heading was inside.
+    A visit still inside the square at the end has ``action`` None; one that starts
+    inside (the first pose) takes its direction from the heading.
     """
     out: list[dict[str, Any]] = []
     inside = None
     entry = None
+    prev = None
     for i, (x, y, th) in enumerate(poses):
         j = world.junction_at(x, y)
         j = j if j is not None and j.kind in kinds else None
-        if inside is None and j is not None:
-            inside, entry = j, (i, compass_of(th))
-        elif inside is not None and (j is None or j.name != inside.name):
+        if inside is not None and (j is None or j.name != inside.name):
+            to = _edge(inside, x, y)
             out.append({"junction": inside.name, "kind": inside.kind, "frame_in": entry[0],
-                        "frame_out": i, "from": entry[1], "to": compass_of(th),
-                        "action": action_between(entry[1], compass_of(th))})
+                        "frame_out": i, "from": entry[1], "to": to,
+                        "action": action_between(entry[1], to)})
             inside = None
-            if j is not None:
-                inside, entry = j, (i, compass_of(th))
+        if inside is None and j is not None:
+            heading = (_OPPOSITE[_edge(j, prev[0], prev[1])] if prev is not None
+                       else compass_of(th))
+            inside, entry = j, (i, heading)
+        prev = (x, y)
     if inside is not None:
         out.append({"junction": inside.name, "kind": inside.kind, "frame_in": entry[0],
                     "frame_out": None, "from": entry[1], "to": None, "action": None})
