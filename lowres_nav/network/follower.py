@@ -90,6 +90,8 @@ class FollowerConfig:
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
     end_m: float = 2.0  # after the last instruction: drive this far on, then stop
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
+    k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
+    hold_omega: float = 0.4  # rad/s at most while holding it
 
 
 @dataclass(slots=True)
@@ -157,14 +159,19 @@ class RouteFollower:
     (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
     then only handles corridor ends: corners and dead ends, and needs ``model``).
     ``model`` (a :class:`lowres_nav.network.classifier.RouteModel`) predicts an action
-    per frame; with no instructions, its action at each junction is the instruction."""
+    per frame; with no instructions, the branch at each junction is the model's majority
+    action over its last 30 frames at the junction's centre (or where the corridor
+    ends), and ``max_junctions`` (if given) ends the route after that many."""
 
     def __init__(self, navigator: Navigator, instructions: list[str],
-                 config: FollowerConfig | None = None, model=None) -> None:
+                 config: FollowerConfig | None = None, model=None,
+                 max_junctions: int | None = None) -> None:
         self.nav = navigator
         self.instructions = list(instructions)
         self.cfg = config if config is not None else FollowerConfig()
         self.model = model
+        #: without instructions: stop after this many junctions (None: never)
+        self.max_junctions = max_junctions
         self.taken: list[str] = []
         self.events: list[dict[str, Any]] = []
         self.state = "follow"
@@ -205,7 +212,8 @@ class RouteFollower:
         self.taken.append(action)
         self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
                             "sides": list(self._last_sides)})
-        if self.instructions and len(self.taken) >= len(self.instructions):
+        limit = len(self.instructions) if self.instructions else self.max_junctions
+        if limit is not None and len(self.taken) >= limit:
             self._done_at = self._s + self.cfg.end_m
 
     def _update_openings(self, img: np.ndarray, driving: bool) -> tuple[float, float]:
@@ -263,8 +271,14 @@ class RouteFollower:
         self._last_sides = tuple(sorted(j.sides))
         if self._done_at == self._done_at:  # route finished: nothing more to take
             return
-        want = self._next() if self.instructions else self._model_action()
+        want = self._next() if self.instructions else "model"
         if want is None:
+            return
+        if want == "model":  # the classifier decides at the centre, from its last frames
+            self.state, self._pending = "approach", "model"
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._target_s = j.centre(self.cfg.lookahead_m)
+            j.pass_s = self._target_s + self.cfg.pass_m
             return
         if want in j.sides:  # turn into that side at the centre
             self.state, self._pending = "approach", want
@@ -299,12 +313,12 @@ class RouteFollower:
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
-        axis = odom_theta
-        if len(self._axis) >= 10:
-            ref = self._axis[-1]
-            axis = ref + float(np.median([math.remainder(a - ref, 2 * math.pi)
-                                          for a in self._axis]))
+        axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
         self._turn_target = axis + angle
+
+    def _corridor_axis(self) -> float:
+        ref = self._axis[-1]
+        return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
 
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
@@ -365,7 +379,8 @@ class RouteFollower:
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
         rows = self._update_openings(img, driving)
-        if driving and rec.mode == "centering":
+        in_junction = self._junction is not None or self.state == "approach"
+        if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
 
@@ -374,6 +389,18 @@ class RouteFollower:
             if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
                     and not self.finished:
                 self._at_end(theta)
+        if self.state == "approach" and self._pending == "model" and (
+                self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
+            want = self._model_action()
+            if want != "forward" and want in self._approach_sides:
+                self._pending = want
+            else:  # forward through it (or the corridor ends: _at_end decides)
+                self.state = "follow"
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:
+                    self._at_end(theta)
+                else:
+                    self._take("forward", "passed")
+                    self._junction = None
         if self.state == "approach":
             # an end ahead of a one-sided opening: a corner, not a junction (no
             # instruction used); otherwise turn at the centre (or where the robot stopped)
@@ -405,6 +432,12 @@ class RouteFollower:
         if self._done_at == self._done_at and self._s >= self._done_at and \
                 self.state == "follow":
             self.state = "done"
+        if self.state in ("follow", "approach") and in_junction and mode in (
+                "centering", "homing") and len(self._axis) >= 10:
+            # in a junction the lights of the crossing corridor pull the centring sideways:
+            # hold the corridor's axis (odometry) until the junction is passed or turned
+            err = math.remainder(self._corridor_axis() - theta, 2 * math.pi)
+            omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "done":
             v, omega = 0.0, 0.0
         if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):

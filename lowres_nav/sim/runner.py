@@ -169,7 +169,7 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
             log_bag: str | Path | None = None, camera: str | None = None,
             teach: str | Path | None = None, sensor: str = "frames",
             events: dict[str, Any] | None = None, route: list[str] | None = None,
-            route_model: Any = None) -> dict[str, Any]:
+            route_model: Any = None, route_junctions: int | None = None) -> dict[str, Any]:
     """Drive the Navigator through a SimBase in ``world``; returns the summary dict.
 
     ``seconds`` (simulated, default: the world's) limits the run; it stops
@@ -199,7 +199,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     :class:`lowres_nav.network.classifier.RouteModel`) a
     :class:`lowres_nav.network.follower.RouteFollower` drives beside the navigator; the
     summary gains ``route`` (instructions, taken, completed, scored on the world's
-    junction squares) and success means the route was completed without collision.
+    junction squares) and success means the route was completed without collision
+    (with the model alone: ``route_junctions`` junctions passed, no collision).
     Every run's summary has ``drive_starts`` (each start of a forward drive after a
     stop or turn with the true distance to the wall ahead) and ``drive_start_min_wall_m``.
     """
@@ -234,7 +235,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     if route is not None or route_model is not None:
         from ..network.follower import RouteFollower
 
-        follower = RouteFollower(nav, list(route or []), model=route_model)
+        follower = RouteFollower(nav, list(route or []), model=route_model,
+                                 max_junctions=route_junctions)
     true_poses: list[tuple[float, float, float]] = []
     drive_starts: list[dict[str, Any]] = []
     prev_mode = None

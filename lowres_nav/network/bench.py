@@ -1,0 +1,205 @@
+"""The issue-12 measurements on the simulator (``python -m lowres_nav.network.bench``).
+
+Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards: not
+tuned on):
+
+1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
+   teach sequence) -> completion, collisions, branches taken;
+2. a second traversal (seed ``K``, start moved 0.3 m left and turned 5 deg) with the
+   instructions, recorded -> it also counts for completion;
+3. a model per route trained on the teach run's odometry labels (0.5 m, 15 deg);
+   action accuracy on the second traversal against labels from its true poses, and
+   with a model trained on the teach run's true-pose labels;
+4. route selection: every second traversal against every route's model;
+5. classifier alone (no instruction list) on the routes in ``--alone``.
+
+Writes ``OUT/networks.json`` and ``OUT/networks.md``. Slow: each run is 2-5 minutes of
+one core; ``--jobs`` runs in parallel.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+#: name -> (world, instructions); every route has at least 4 junctions (T or X)
+ROUTES = {
+    "campus-1": ("campus", "F,L,L,F"),
+    "campus-2": ("campus", "L,R,R,L"),
+    "campus-3": ("campus", "F,F,R,L"),
+    "wards-1": ("wards", "F,L,F,R,L"),
+    "wards-2": ("wards", "F,F,R,L,F"),
+}
+SECONDS = 320.0
+
+
+def _world(name: str, offset: bool):
+    from ..sim.world import load_world
+
+    w = load_world(name)
+    if not offset:
+        return w
+    x, y, th = w.start_pose
+    nx, ny = -math.sin(th), math.cos(th)
+    return replace(w, start_pose=(x + 0.3 * nx, y + 0.3 * ny, th + math.radians(5.0)),
+                   start_jitter_m=0.0, start_jitter_rad=0.0)
+
+
+def _run(task: dict[str, Any]) -> dict[str, Any]:
+    import cv2
+
+    cv2.setNumThreads(1)
+    from ..network.follower import parse_route
+    from ..sim.runner import run_sim
+
+    model = None
+    if task.get("model"):
+        from .classifier import load_model
+
+        model = load_model(task["model"])
+    world = _world(task["world"], task.get("offset", False))
+    route = parse_route(task["route"]) if task.get("route") else None
+    t0 = time.time()
+    s = run_sim(world, task["out"], seed=task["seed"], seconds=SECONDS, plot=False,
+                mapping=False, record=task.get("record", False), record_size=(32, 24),
+                route=route, route_model=model, route_junctions=task.get("junctions"))
+    r = s["route"]
+    return {**{k: v for k, v in task.items() if k != "model"}, "model": bool(task.get("model")),
+            "success": s["success"], "completed": r["completed"], "taken": r["taken"],
+            "follower_taken": r["follower_taken"], "collisions": s["collisions"],
+            "stop_reason": s["stop_reason"], "sim_seconds": s["sim_seconds"],
+            "drive_start_min_wall_m": s["drive_start_min_wall_m"],
+            "wall_seconds": round(time.time() - t0, 1)}
+
+
+def _pool(tasks: list[dict[str, Any]], jobs: int) -> list[dict[str, Any]]:
+    if jobs <= 1:
+        return [_run(t) for t in tasks]
+    with mp.get_context("spawn").Pool(jobs) as pool:
+        return list(pool.imap(_run, tasks))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="out/networks")
+    ap.add_argument("--seeds", type=int, default=2, help="instructed seeds per route (+1 "
+                    "second traversal)")
+    ap.add_argument("--routes", default=",".join(ROUTES))
+    ap.add_argument("--alone", default="campus-1,wards-2",
+                    help="routes also driven by the classifier alone")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    from .classifier import label_actions, train
+    from .data import load_sequence
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = [n for n in args.routes.split(",") if n]
+    t0 = time.time()
+    tasks = []
+    for name in names:
+        world, route = ROUTES[name]
+        for seed in range(args.seeds):
+            tasks.append({"name": name, "world": world, "route": route, "seed": seed,
+                          "record": seed == 0, "out": str(out / f"{name}-s{seed}")})
+        tasks.append({"name": name, "world": world, "route": route, "seed": args.seeds,
+                      "offset": True, "record": True, "out": str(out / f"{name}-second")})
+    runs = _pool(tasks, args.jobs)
+
+    # classifiers ---------------------------------------------------------
+    models: dict[str, Any] = {}
+    actions: dict[str, Any] = {}
+    seconds: dict[str, Any] = {}
+    for name in names:
+        teach = load_sequence(out / f"{name}-s0")
+        second = load_sequence(out / f"{name}-second")
+        seconds[name] = second
+        res = {}
+        for source in ("odometry", "truth"):
+            poses = teach.odom if source == "odometry" else teach.truth
+            labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2])
+            m = train(teach.frames, labels)
+            if source == "odometry":
+                models[name] = m
+                size = m.save(out / f"{name}.model")
+            truth_labels = label_actions(second.truth[:, 0], second.truth[:, 1],
+                                         second.truth[:, 2])
+            pred = m.predict_many(second.frames)
+            pairs = [(p, lab) for p, lab in zip(pred, truth_labels) if lab]
+            acc = sum(p == lab for p, lab in pairs) / len(pairs)
+            turns = [(p, lab) for p, lab in pairs if lab != "forward"]
+            res[source] = {"accuracy": round(acc, 4), "frames": len(pairs),
+                           "turn_recall": round(sum(p == lab for p, lab in turns) /
+                                                max(1, len(turns)), 4),
+                           "turn_frames": len(turns),
+                           "always_forward": round(sum(lab == "forward" for _, lab in pairs) /
+                                                   len(pairs), 4)}
+        actions[name] = {**res, "model_bytes": size}
+    selection = {}
+    for name, seq in seconds.items():
+        scores = {m: models[m].place_distance(seq.frames) for m in names}
+        selection[name] = {"chosen": min(scores, key=scores.get),
+                           "scores": {k: round(v, 4) for k, v in scores.items()}}
+    # classifier alone ------------------------------------------------------
+    alone_tasks = []
+    for name in [n for n in args.alone.split(",") if n in names]:
+        world, route = ROUTES[name]
+        alone_tasks.append({"name": name, "world": world, "route": "", "seed": args.seeds + 1,
+                            "model": str(out / f"{name}.model"),
+                            "junctions": len(route.split(",")),
+                            "out": str(out / f"{name}-alone")})
+    alone = _pool(alone_tasks, args.jobs)
+    for a in alone:  # scored against the route's own instructions
+        from .follower import parse_route
+
+        want = parse_route(ROUTES[a["name"]][1])
+        a["instructions"] = want
+        a["completed"] = a["taken"][:len(want)] == want and a["collisions"] == 0
+    result = {"runs": runs, "actions": actions, "selection": selection, "alone": alone,
+              "wall_seconds": round(time.time() - t0, 1)}
+    (out / "networks.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    (out / "networks.md").write_text(format_md(result), encoding="utf-8")
+    print(format_md(result))
+    return 0
+
+
+def format_md(r: dict[str, Any]) -> str:
+    lines = ["| route | runs | completed | collisions | taken (per run) |", "|---|---|---|---|---|"]
+    by: dict[str, list] = {}
+    for run in r["runs"]:
+        by.setdefault(run["name"], []).append(run)
+    for name, rs in by.items():
+        lines.append(f"| {name} ({rs[0]['world']}: {rs[0]['route']}) | {len(rs)} | "
+                     f"{sum(x['completed'] for x in rs)} | {sum(x['collisions'] for x in rs)} | "
+                     + "; ".join(",".join(a[0].upper() for a in x["taken"]) or "-" for x in rs)
+                     + " |")
+    n = len(r["runs"])
+    done = sum(x["completed"] for x in r["runs"])
+    lines.append(f"\nInstructed routes: {done}/{n} completed "
+                 f"({100.0 * done / max(1, n):.0f} %), "
+                 f"{sum(x['collisions'] for x in r['runs'])} collisions.\n")
+    lines += ["| route | accuracy (odometry labels) | turn recall | accuracy (true labels) | "
+              "always-forward | model bytes | selected |", "|---|---|---|---|---|---|---|"]
+    for name, a in r["actions"].items():
+        sel = r["selection"][name]["chosen"]
+        lines.append(f"| {name} | {a['odometry']['accuracy']:.3f} | "
+                     f"{a['odometry']['turn_recall']:.3f} ({a['odometry']['turn_frames']}) | "
+                     f"{a['truth']['accuracy']:.3f} | {a['odometry']['always_forward']:.3f} | "
+                     f"{a['model_bytes']} | {sel}{'' if sel == name else ' (WRONG)'} |")
+    ok = sum(v["chosen"] == k for k, v in r["selection"].items())
+    lines.append(f"\nRoute selection: {ok}/{len(r['selection'])} correct.\n")
+    if r["alone"]:
+        lines.append("Classifier alone: " + ", ".join(
+            f"{a['name']} {'completed' if a['completed'] else 'not completed'} (took "
+            f"{','.join(x[0].upper() for x in a['taken']) or '-'})" for a in r["alone"]))
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
