@@ -547,6 +547,13 @@ def register(subparsers) -> None:
     tr.add_argument("--corrections", default="full", choices=("full", "no-lateral", "heading",
                                                               "replay"),
                     help="repeat: which corrections run (default full)")
+    nw = p.add_argument_group("routes on path networks (docs/networks.md)")
+    nw.add_argument("--route", metavar="L,F,R",
+                    help="take these branches at the junctions (L/F/R); the robot stops 2 m "
+                         "after the last one")
+    nw.add_argument("--route-model", metavar="MODEL",
+                    help="a per-route classifier (lowres-nav route train): its action per "
+                         "frame goes into frames.csv; without --route it chooses the branches")
     tr.add_argument("--hfov", type=float, metavar="DEG",
                     help="teach: the camera's horizontal field of view (default: the sim "
                          "world's, else 64)")
@@ -592,6 +599,16 @@ def cmd_run(args) -> int:
             record_type = RepeatRecord
         else:
             navigator = Navigator(config)
+        route, route_model = getattr(args, "route", None), getattr(args, "route_model", None)
+        if route is not None or route_model is not None:
+            if repeat or teach:
+                raise UsageError("--route/--route-model do not go with --teach/--repeat")
+            from .network import RouteFollower, RouteRecord, parse_route
+            from .network.classifier import load_model
+
+            navigator = RouteFollower(navigator, parse_route(route) if route else [],
+                                      model=load_model(route_model) if route_model else None)
+            record_type = RouteRecord
         # a frame per period at most: a slow loop must not look like a lost camera
         camera = CameraThread(source, timeout=max(args.camera_timeout, 2.0 * period))
         try:

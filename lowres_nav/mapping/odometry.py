@@ -94,7 +94,7 @@ def correct_heading(t, mode, omega, raw: Path2D,
 def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          angle_step_rad: float = math.pi / 2,
                          driving_modes: tuple[str, ...] = CORRECTED_MODES,
-                         drift: bool = False) -> Path2D:
+                         drift: bool = False, settle_m: float = 2.0) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     Corridors are straight and meet at few angles (multiples of ``angle_step_rad``,
@@ -145,9 +145,11 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     dist = np.concatenate(([0.0], np.cumsum(np.abs(ds))))
     slopes, weights = [], []
     for a, b in stretches:
-        if dist[b] - dist[a] >= 2.0 * min_stretch_m:
-            slopes.append(np.polyfit(dist[a:b + 1], th[a:b + 1], 1)[0])
-            weights.append(dist[b] - dist[a])
+        # past the first settle_m of a stretch: the navigator has aligned the robot
+        a2 = int(np.searchsorted(dist, dist[a] + settle_m))
+        if a2 < b and dist[b] - dist[a2] >= 2.0 * min_stretch_m:
+            slopes.append(np.polyfit(dist[a2:b + 1], th[a2:b + 1], 1)[0])
+            weights.append(dist[b] - dist[a2])
     rate = float(np.average(slopes, weights=weights)) if slopes and drift else 0.0
     th = th - rate * dist
     # the first stretch keeps the odometry (it starts at the true pose); its mean

@@ -181,6 +181,7 @@ class RouteFollower:
         self._last_sides: tuple[str, ...] = ()
         self._s = 0.0  # m, odometry path length
         self._prev_xy: tuple[float, float] | None = None
+        self._prev_pose: tuple[float, float, float] | None = None
         self._quiet_until = 0.0
         self._target_s = math.nan
         self._turn_dir = 0.0
@@ -358,9 +359,23 @@ class RouteFollower:
             side.recent.clear()
             side.open = False
 
+    #: the live loop passes the base's odometry to step()
+    needs_odometry = True
+
+    @property
+    def last_image(self) -> np.ndarray | None:
+        return self.nav.last_image
+
     # --------------------------------------------------------------------- step
-    def step(self, frame: np.ndarray, t: float, odom: tuple[float, float, float]) -> RouteRecord:
+    def step(self, frame: np.ndarray, t: float, odom) -> RouteRecord:
+        """``odom``: (x, y, theta) or an object with ``x``, ``y``, ``theta`` (the base's
+        odometry); None (a base that could not report) holds the last pose."""
         cfg = self.cfg
+        if odom is None:
+            odom = self._prev_pose if self._prev_pose is not None else (0.0, 0.0, 0.0)
+        elif not isinstance(odom, tuple):
+            odom = (float(odom.x), float(odom.y), float(odom.theta))
+        self._prev_pose = odom
         x, y, theta = odom
         if self._prev_xy is not None:
             d = math.hypot(x - self._prev_xy[0], y - self._prev_xy[1])
