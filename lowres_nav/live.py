@@ -549,7 +549,7 @@ def register(subparsers) -> None:
                     help="repeat: which corrections run (default full)")
     nw = p.add_argument_group("routes on path networks (docs/networks.md)")
     nw.add_argument("--route", metavar="L,F,R",
-                    help="take these branches at the junctions (L/F/R); the robot stops 2 m "
+                    help="take these branches at the junctions (L/F/R); the robot stops 3 m "
                          "after the last one")
     nw.add_argument("--route-model", metavar="MODEL",
                     help="a per-route classifier (lowres-nav route train): its action per "

@@ -88,7 +88,7 @@ class FollowerConfig:
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
-    end_m: float = 2.0  # after the last instruction: drive this far on, then stop
+    end_m: float = 3.0  # after the last instruction: drive this far on, then stop
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
