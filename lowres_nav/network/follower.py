@@ -75,11 +75,11 @@ class FollowerConfig:
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_release: float = 0.8  # rows: an open side closes below this rise ...
-    max_open_m: float = 2.5  # ... or when it has been open this far (a 2 m opening: ~1.4 m)
+    max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
     baseline_frames: int = 45  # running median of this many closed frames per side
-    baseline_min: int = 10  # samples needed before an opening can be detected
+    baseline_min: int = 20  # samples needed before an opening can be detected
     lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
     group_m: float = 1.0  # an opening starting this soon after the others closed joins them
     settle_m: float = 0.3  # after the last opening closed: wait this far before deciding
@@ -245,7 +245,18 @@ class RouteFollower:
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
                 low = not math.isfinite(rise) or rise < cfg.rise_release
                 side.closed = side.closed + 1 if low else 0
-                if side.closed >= cfg.release or self._s - side.onset_s > cfg.max_open_m:
+                if self._s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
+                    # risen for longer than any side corridor: the robot moved across its
+                    # corridor (e.g. re-centring), not an opening: new baseline, no junction
+                    side.open = False
+                    side.base.clear()
+                    j = self._junction
+                    if j is not None and not j.decided and name in j.sides:
+                        del j.sides[name]
+                        if not j.sides:
+                            self._junction = None
+                    continue
+                if side.closed >= cfg.release:
                     side.open = False
                     off = self._s - cfg.release * self._step_m
                     if self._junction is not None and name in self._junction.sides:
