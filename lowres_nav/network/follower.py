@@ -250,6 +250,7 @@ class RouteFollower:
                     # corridor (e.g. re-centring), not an opening: new baseline, no junction
                     side.open = False
                     side.base.clear()
+                    side.recent.clear()
                     j = self._junction
                     if j is not None and not j.decided and name in j.sides:
                         del j.sides[name]
