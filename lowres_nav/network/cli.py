@@ -47,6 +47,7 @@ def register(subparsers) -> None:
     pl.add_argument("net", metavar="NET.json")
     pl.add_argument("start", type=int, metavar="FROM")
     pl.add_argument("goal", type=int, metavar="TO")
+    pl.add_argument("--plot", metavar="OUT.png", help="draw the map with the planned route")
     p.set_defaults(func=_cmd_route)
 
 
@@ -100,7 +101,14 @@ def _cmd_route(args) -> int:
     if args.route_command == "plan":
         from .netmap import load_network, plan
 
-        r = plan(load_network(args.net), args.start, args.goal)
+        net = load_network(args.net)
+        r = plan(net, args.start, args.goal)
+        if args.plot:
+            from .plot import draw_network
+
+            draw_network(net, args.plot, route=r["nodes"],
+                         title=f"network map: {args.start} -> {args.goal}: "
+                               f"{','.join(a[0].upper() for a in r['instructions'])}")
         print(f"route {args.start} -> {args.goal}: {','.join(a[0].upper() for a in r['instructions']) or '(no junction)'}"
               f"  ({' '.join(r['instructions']) or '-'}; nodes {' '.join(map(str, r['nodes']))}, "
               f"{r['length_m']} m)")
