@@ -94,7 +94,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alone", default="campus-1,wards-2",
                     help="routes also driven by the classifier alone")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only-seeds", metavar="A,B",
+                    help="just instructed runs with these seeds (completion only), into "
+                         "OUT/completion-SEEDS.json")
     args = ap.parse_args(argv)
+    if args.only_seeds:
+        return _completion_only(args)
     from .classifier import label_actions, train
     from .data import load_sequence
 
@@ -166,6 +171,22 @@ def main(argv: list[str] | None = None) -> int:
     (out / "networks.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     (out / "networks.md").write_text(format_md(result), encoding="utf-8")
     print(format_md(result))
+    return 0
+
+
+def _completion_only(args) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = [int(v) for v in args.only_seeds.split(",") if v.strip()]
+    tasks = [{"name": name, "world": ROUTES[name][0], "route": ROUTES[name][1], "seed": seed,
+              "out": str(out / f"{name}-s{seed}")}
+             for name in [n for n in args.routes.split(",") if n] for seed in seeds]
+    runs = _pool(tasks, args.jobs)
+    path = out / f"completion-{'-'.join(map(str, seeds))}.json"
+    path.write_text(json.dumps(runs, indent=1), encoding="utf-8")
+    for r in runs:
+        print(f"{r['name']:10s} seed {r['seed']}: {'completed' if r['completed'] else 'NOT'} "
+              f"taken {','.join(a[0].upper() for a in r['taken'])} collisions {r['collisions']}")
     return 0
 
 
