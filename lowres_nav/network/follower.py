@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
-from .percepts import floor_rows
+from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
@@ -86,6 +86,8 @@ class FollowerConfig:
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
+    start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
+    blocked_rows: float = 3.0  # floor rows ahead at or below this: a wall ~2 m ahead or less
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
     end_m: float = 3.0  # after the last instruction: drive this far on, then stop
@@ -182,7 +184,7 @@ class RouteFollower:
         self._s = 0.0  # m, odometry path length
         self._prev_xy: tuple[float, float] | None = None
         self._prev_pose: tuple[float, float, float] | None = None
-        self._quiet_until = 0.0
+        self._quiet_until = self.cfg.start_quiet_m
         self._target_s = math.nan
         self._turn_dir = 0.0
         self._turn_target = 0.0
@@ -434,7 +436,15 @@ class RouteFollower:
             self._end_seen |= rec.end_of_corridor
             corner = self._end_seen and len(self._approach_sides) == 1
             if self._s >= self._target_s and not corner:
-                self._take(self._pending, "turned")
+                # at the centre: a wall close ahead and one side open is a corner (turn,
+                # no instruction used); otherwise a junction
+                ahead = floor_ahead(img)
+                if len(self._approach_sides) == 1 and ahead <= cfg.blocked_rows:
+                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                        "action": self._pending,
+                                        "floor_ahead": round(ahead, 2)})
+                else:
+                    self._take(self._pending, "turned")
                 self._start_turn(self._pending, theta)
             elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
                 if corner:

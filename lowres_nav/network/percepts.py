@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-__all__ = ["floor_rows"]
+__all__ = ["floor_ahead", "floor_rows"]
 
 
 def floor_rows(img: np.ndarray, strip: int = 5, min_contrast: float = 20.0,
@@ -58,3 +58,27 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_contrast: float = 20.0,
         first_bright = np.where(dark.all(axis=0), n, np.argmin(dark, axis=0))
         out.append(math.nan if first_bright.max() >= door_rows else float(first_bright.mean()))
     return out[0], out[1]
+
+
+def floor_ahead(img: np.ndarray, width: int = 8, strip: int = 5,
+                min_contrast: float = 20.0) -> float:
+    """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of a
+    row: the mean over the columns); NaN without ``min_contrast`` between floor and wall.
+
+    The floor level is that of the outer ``strip`` columns' bottom row (beside the robot
+    there is always floor), the wall level the median of the image's middle rows. With
+    the default camera a corridor open ahead shows 4-6 rows of floor; a wall 1 m ahead
+    (a corner, the cross wall of a T reached from its stem) none to one, 2 m ahead 3.
+    """
+    a = np.asarray(img, dtype=np.float32)
+    if a.ndim != 2 or a.shape[1] < max(width, 2 * strip) + 2 or a.shape[0] < 4:
+        raise ValueError(f"floor_ahead needs a 2-D image wider than its columns, got {a.shape}")
+    h, w = a.shape
+    floor = float(np.median(np.concatenate([a[-1, :strip], a[-1, w - strip:]])))
+    wall = float(np.median(a[h // 4: h // 2 + h // 8]))
+    if wall - floor < min_contrast:
+        return math.nan
+    c0 = (w - width) // 2
+    dark = a[h // 2:, c0:c0 + width][::-1] < 0.5 * (floor + wall)
+    n = dark.shape[0]
+    return float(np.where(dark.all(axis=0), n, np.argmin(dark, axis=0)).mean())

@@ -98,3 +98,15 @@ def test_score_route_left_turn_and_forward():
     assert score_route(w, straight, ["forward"], collided=False)["taken"] == ["forward"]
     # stopped inside the junction square: not completed
     assert not score_route(w, _path([(2, 0), (10.2, 0)]), ["forward"], False)["completed"]
+
+
+def test_floor_ahead_sees_a_wall_close_ahead():
+    from lowres_nav.network.percepts import floor_ahead
+
+    open_ahead = corridor_frame(2, 2)  # 6 rows of floor in the centre
+    assert floor_ahead(open_ahead) == 6.0
+    blocked = corridor_frame(2, 2)
+    blocked[-6:, 5:27] = 150  # an end wall down to the bottom row in the centre
+    blocked[-1:, 12:20] = 60  # one row of floor left
+    assert floor_ahead(blocked) == 1.0
+    assert math.isnan(floor_ahead(np.full((24, 32), 90, np.uint8)))
