@@ -88,6 +88,7 @@ class FollowerConfig:
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
     blocked_rows: float = 3.0  # floor rows ahead at or below this: a wall ~2 m ahead or less
+    k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
     end_m: float = 3.0  # after the last instruction: drive this far on, then stop
@@ -219,9 +220,15 @@ class RouteFollower:
         if limit is not None and len(self.taken) >= limit:
             self._done_at = self._s + self.cfg.end_m
 
-    def _update_openings(self, img: np.ndarray, driving: bool) -> tuple[float, float]:
+    def _update_openings(self, img: np.ndarray, driving: bool,
+                         theta: float) -> tuple[float, float]:
         cfg = self.cfg
         rows = floor_rows(img, cfg.strip)
+        if len(self._axis) >= 10:
+            # turned left by d rad, the left strip sees the wall nearer (fewer floor rows)
+            # and the right one farther: measured 6-8 rows/rad on campus and wards
+            d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
+            rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
         for name, value in zip(("left", "right"), rows):
             side = self._sides[name]
@@ -407,7 +414,7 @@ class RouteFollower:
         driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
-        rows = self._update_openings(img, driving)
+        rows = self._update_openings(img, driving, theta)
         in_junction = self._junction is not None or self.state == "approach"
         if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
