@@ -78,7 +78,8 @@ class FollowerConfig:
     max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
-    baseline_frames: int = 45  # running median of this many closed frames per side
+    baseline_frames: int = 150  # running median of this many closed frames per side ...
+    baseline_lag: int = 40  # ... leaving out the newest this many
     baseline_min: int = 20  # samples needed before an opening can be detected
     lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
     group_m: float = 1.0  # an opening starting this soon after the others closed joins them
@@ -233,7 +234,10 @@ class RouteFollower:
         for name, value in zip(("left", "right"), rows):
             side = self._sides[name]
             ok = math.isfinite(value)
-            base = float(np.median(side.base)) if len(side.base) >= cfg.baseline_min else math.nan
+            # the baseline lags: the median of closed frames from baseline_lag frames back
+            # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
+            older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
+            base = float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
             rise = value - base if ok and math.isfinite(base) else math.nan
             hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
             side.recent.append(hit)
