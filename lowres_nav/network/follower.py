@@ -5,17 +5,24 @@ every frame the navigator steps as usual (it keeps the robot centred and finds t
 ends of corridors), and the follower
 
 * watches the side-opening percept (:func:`lowres_nav.network.percepts.floor_rows`)
-  of the navigator's 24x32 working image: an opening on a side is a rise of the
-  floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's running
-  baseline, on ``confirm`` of the last ``confirm + 1`` frames;
+  of the navigator's 24x32 working image, compensated for the heading off the
+  corridor's axis (``k_heading_rows``): an opening on a side is a rise of the
+  floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's lagged
+  running baseline, on ``confirm`` of the last 12 frames (none NaN); a rise that
+  lasts longer than ``max_open_m`` is the robot moving across its corridor, not an
+  opening;
 * groups the openings of both sides that start within ``group_m`` metres into one
   junction and, when they have closed, places the junction's centre
   ``lookahead_m`` beyond the middle of each opening (the outer columns meet a wall
   1 m to the side about 2 m ahead), in wheel-odometry path length;
+* through a junction holds the corridor's axis (odometry) instead of letting the
+  centring follow the crossing corridor's lights;
 * at the junction takes the next instruction: ``forward`` lets the navigator drive
   on; ``left`` / ``right`` (when that side opened) drives to the centre, turns 90
-  degrees in place on the wheel odometry and hands the robot back to the navigator
-  (:meth:`Navigator.resume`);
+  degrees in place from the corridor's axis on the wheel odometry and hands the
+  robot back to the navigator (:meth:`Navigator.resume`); a one-sided opening with
+  a wall close ahead at its centre (:func:`~lowres_nav.network.percepts.floor_ahead`)
+  is a corner: turned into, no instruction used;
 * when the navigator stops at the end of a corridor (mode ``end_of_corridor``,
   standing): openings on both sides seen within the last ``end_memory_m`` metres
   are a T reached from its stem (the next instruction, ``left`` or ``right``); one
