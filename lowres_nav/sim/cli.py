@@ -84,6 +84,8 @@ def register(subparsers) -> None:
     nw.add_argument("--route-model", metavar="MODEL",
                     help="a per-route classifier (lowres-nav route train): its action per "
                          "frame goes into frames.csv; without --route it chooses the branches")
+    nw.add_argument("--route-junctions", type=int, metavar="N",
+                    help="with --route-model alone: the route ends after N junctions")
     p.add_argument("--frames", type=int, default=300, metavar="N",
                    help="bench: frames to render (default 300)")
     p.add_argument("--bench-world", default="straight", metavar="NAME",
@@ -265,6 +267,9 @@ def _cmd_run(args) -> int:
     rate = cfg.frame_rate_hz if cfg is not None else 30.0
     progress = Progress(f"sim {world.name}", int(seconds * rate), min_frames=3000)
     route, model = None, None
+    if args.route_junctions is not None and (args.route_junctions < 1 or args.route is not None
+                                             or args.route_model is None):
+        raise UsageError("--route-junctions N (N >= 1) goes with --route-model and no --route")
     if args.route is not None:
         from ..network.follower import parse_route
 
@@ -277,7 +282,7 @@ def _cmd_run(args) -> int:
                 record=args.record, record_size=_size(args.record_size),
                 keep_going=args.keep_going, plot=not args.no_plot, progress=progress,
                 log_bag=args.log_bag, teach=args.teach, sensor=args.sensor, events=events,
-                route=route, route_model=model)
+                route=route, route_model=model, route_junctions=args.route_junctions)
     progress.finish(s["frames_processed"])
     ends = ", ".join(f"{e['wall_distance_m']} m" for e in s["end_detections"]) or "none"
     lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"
