@@ -1,0 +1,508 @@
+"""The route follower: takes the instructed branch at each junction of a path network.
+
+It sits beside the reactive :class:`~lowres_nav.navigator.Navigator`, not inside it:
+every frame the navigator steps as usual (it keeps the robot centred and finds the
+ends of corridors), and the follower
+
+* watches the side-opening percept (:func:`lowres_nav.network.percepts.floor_rows`)
+  of the navigator's 24x32 working image, compensated for the heading off the
+  corridor's axis (``k_heading_rows``): an opening on a side is a rise of the
+  floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's lagged
+  running baseline, on ``confirm`` of the last 12 frames (none NaN); a rise that
+  lasts longer than ``max_open_m`` is the robot moving across its corridor, not an
+  opening;
+* groups the openings of both sides that start within ``group_m`` metres into one
+  junction and, when they have closed, places the junction's centre
+  ``lookahead_m`` beyond the middle of each opening (the outer columns meet a wall
+  1 m to the side about 2 m ahead), in wheel-odometry path length;
+* through a junction holds the corridor's axis (odometry) instead of letting the
+  centring follow the crossing corridor's lights;
+* at the junction takes the next instruction: ``forward`` lets the navigator drive
+  on; ``left`` / ``right`` (when that side opened) drives to the centre, turns 90
+  degrees in place from the corridor's axis on the wheel odometry and hands the
+  robot back to the navigator (:meth:`Navigator.resume`); a one-sided opening with
+  a wall close ahead at its centre (:func:`~lowres_nav.network.percepts.floor_ahead`)
+  is a corner: turned into, no instruction used;
+* when the navigator stops at the end of a corridor (mode ``end_of_corridor``,
+  standing): openings on both sides seen within the last ``end_memory_m`` metres
+  are a T reached from its stem (the next instruction, ``left`` or ``right``); one
+  side is a corner (turn that way, no instruction used); none is a dead end: turn
+  back into the corridor it came from (180 degrees), never into the richest view;
+* after the last instruction, drives ``end_m`` metres on and stops (``done``).
+
+The instructions are a list of ``forward`` / ``left`` / ``right``; ``taken`` lists
+what the follower did at each junction it counted. Ground truth scoring (which
+branch the robot really took at each junction square) is in
+:mod:`lowres_nav.network.score`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections import deque
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from ..errors import UsageError
+from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from .percepts import floor_ahead, floor_rows
+
+ACTIONS = ("left", "forward", "right")
+#: follower states (frames.csv column ``route_state``)
+STATES = ("follow", "approach", "turn", "done")
+
+
+def parse_route(text: str | list[str]) -> list[str]:
+    """``"L,F,R"`` or ``"left,forward,right"`` (or a list) -> ``["left", "forward", "right"]``."""
+    items = text.split(",") if isinstance(text, str) else list(text)
+    words = {"l": "left", "left": "left", "f": "forward", "forward": "forward",
+             "r": "right", "right": "right"}
+    out = []
+    for raw in items:
+        key = str(raw).strip().lower()
+        if not key:
+            continue
+        if key not in words:
+            raise UsageError(f"--route: unknown instruction {raw!r}; use L, F, R (or left, "
+                             "forward, right), comma-separated, e.g. --route L,F,R")
+        out.append(words[key])
+    if not out:
+        raise UsageError("--route needs at least one instruction, e.g. --route L,F,R")
+    return out
+
+
+@dataclass(frozen=True)
+class FollowerConfig:
+    """The route follower's settings (distances in metres of wheel-odometry path)."""
+
+    strip: int = 5  # px: outer columns searched for the floor-wall boundary
+    rise_min: float = 1.0  # rows above the baseline that make an opening
+    rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
+    rise_release: float = 0.8  # rows: an open side closes below this rise ...
+    max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
+    confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
+    release: int = 4  # consecutive frames without it that close an opening
+    baseline_frames: int = 150  # running median of this many closed frames per side ...
+    baseline_lag: int = 40  # ... leaving out the newest this many
+    baseline_min: int = 20  # samples needed before an opening can be detected
+    lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
+    group_m: float = 1.0  # an opening starting this soon after the others closed joins them
+    settle_m: float = 0.3  # after the last opening closed: wait this far before deciding
+    pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
+    end_memory_m: float = 3.0  # at a corridor end: openings this far back count
+    quiet_m: float = 1.0  # after a turn: no openings counted for this far
+    start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
+    blocked_rows: float = 3.0  # floor rows ahead at or below this: a wall ~2 m ahead or less
+    k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
+    turn_omega: float = 0.7  # rad/s in the follower's own turns
+    turn_tol_rad: float = 0.02  # stop turning this close to the target heading
+    end_m: float = 3.0  # after the last instruction: drive this far on, then stop
+    axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
+    k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
+    hold_omega: float = 0.4  # rad/s at most while holding it
+
+
+@dataclass(slots=True)
+class _Side:
+    base: deque = field(default_factory=lambda: deque(maxlen=45))
+    recent: deque = field(default_factory=lambda: deque(maxlen=12))
+    open: bool = False
+    onset_s: float = 0.0
+    closed: int = 0
+
+
+@dataclass
+class _Junction:
+    first_s: float
+    sides: dict[str, tuple[float, float | None]] = field(default_factory=dict)  # onset, offset
+
+    decided: bool = False
+    pass_s: float = math.nan  # path length at which an undecided "forward" is taken
+
+    def closed(self) -> bool:
+        return all(off is not None for _, off in self.sides.values())
+
+    def last_offset(self) -> float:
+        return max(off for _, off in self.sides.values() if off is not None)
+
+    def centre(self, lookahead: float) -> float:
+        mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
+        return float(np.mean(mids)) + lookahead
+
+
+@dataclass(frozen=True, slots=True)
+class RouteRecord:
+    """A navigator :class:`FrameRecord` plus the follower's columns (frames.csv)."""
+
+    nav: FrameRecord
+    route_state: str
+    instruction: int  # index of the next instruction (len(instructions) when all used)
+    floor_left: float  # rows, the side-opening percept
+    floor_right: float
+    opening_left: bool
+    opening_right: bool
+    action: str  # the route model's action ("" without a model)
+    action_confidence: float  # 0-1 (NaN without a model)
+
+    MODES = MODES
+
+    @classmethod
+    def fields(cls) -> tuple[str, ...]:
+        return _NAV_FIELDS + _OWN_FIELDS
+
+    def as_row(self) -> tuple:
+        return self.nav.as_row() + _OWN_ROW(self)
+
+    def __getattr__(self, name: str) -> Any:  # t, mode, v, omega, step_us, ... of the record
+        return getattr(self.nav, name)
+
+
+_NAV_FIELDS = FrameRecord.fields()
+_OWN_FIELDS = tuple(f.name for f in fields(RouteRecord) if f.name != "nav")
+_OWN_ROW = operator.attrgetter(*_OWN_FIELDS)
+
+
+class RouteFollower:
+    """``step(frame, t, odom)`` once per frame; ``odom`` is the wheel odometry pose
+    (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
+    then only handles corridor ends: corners and dead ends, and needs ``model``).
+    ``model`` (a :class:`lowres_nav.network.classifier.RouteModel`) predicts an action
+    per frame; with no instructions, the branch at each junction is the model's majority
+    action over its last 30 frames at the junction's centre (or where the corridor
+    ends), and ``max_junctions`` (if given) ends the route after that many."""
+
+    def __init__(self, navigator: Navigator, instructions: list[str],
+                 config: FollowerConfig | None = None, model=None,
+                 max_junctions: int | None = None) -> None:
+        self.nav = navigator
+        self.instructions = list(instructions)
+        self.cfg = config if config is not None else FollowerConfig()
+        self.model = model
+        #: without instructions: stop after this many junctions (None: never)
+        self.max_junctions = max_junctions
+        self.taken: list[str] = []
+        self.events: list[dict[str, Any]] = []
+        self.state = "follow"
+        self._sides = {s: _Side(deque(maxlen=self.cfg.baseline_frames)) for s in ("left", "right")}
+        self._junction: _Junction | None = None
+        self._last_junction_s = -math.inf
+        self._last_sides: tuple[str, ...] = ()
+        self._s = 0.0  # m, odometry path length
+        self._prev_xy: tuple[float, float] | None = None
+        self._prev_pose: tuple[float, float, float] | None = None
+        self._quiet_until = self.cfg.start_quiet_m
+        self._target_s = math.nan
+        self._turn_dir = 0.0
+        self._turn_target = 0.0
+        self._pending = ""  # the action being carried out
+        self._done_at = math.nan
+        self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
+        self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def finished(self) -> bool:
+        return self.state == "done"
+
+    def _next(self) -> str | None:
+        if self.instructions:
+            k = len(self.taken)
+            return self.instructions[k] if k < len(self.instructions) else None
+        return None
+
+    def _model_action(self) -> str:
+        """No instruction list: the model's majority action over the last frames."""
+        votes = [a for a in self._votes if a != "forward"]
+        if len(votes) >= max(3, len(self._votes) // 4):
+            return max(("left", "right"), key=votes.count)
+        return "forward"
+
+    def _take(self, action: str, kind: str) -> None:
+        self.taken.append(action)
+        self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
+                            "sides": list(self._last_sides)})
+        limit = len(self.instructions) if self.instructions else self.max_junctions
+        if limit is not None and len(self.taken) >= limit:
+            self._done_at = self._s + self.cfg.end_m
+
+    def _update_openings(self, img: np.ndarray, driving: bool,
+                         theta: float) -> tuple[float, float]:
+        cfg = self.cfg
+        rows = floor_rows(img, cfg.strip)
+        if len(self._axis) >= 10:
+            # turned left by d rad, the left strip sees the wall nearer (fewer floor rows)
+            # and the right one farther: measured 6-8 rows/rad on campus and wards
+            d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
+            rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
+        counting = driving and self._s >= self._quiet_until
+        for name, value in zip(("left", "right"), rows):
+            side = self._sides[name]
+            ok = math.isfinite(value)
+            # the baseline lags: the median of closed frames from baseline_lag frames back
+            # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
+            older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
+            base = float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
+            rise = value - base if ok and math.isfinite(base) else math.nan
+            hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
+            side.recent.append(hit)
+            if not ok:  # a door or no contrast: no opening can be confirmed across it
+                side.recent.clear()
+            if not counting:
+                side.open = False
+                if ok and driving:
+                    side.base.append(value)
+                continue
+            if not side.open:
+                if sum(side.recent) >= cfg.confirm:
+                    side.open, side.closed = True, 0
+                    side.onset_s = self._s - cfg.confirm * self._step_m
+                    self._open_junction(name, side.onset_s)
+                elif ok and not hit and (not math.isfinite(rise) or rise < cfg.rise_min):
+                    side.base.append(value)
+            elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
+                low = not math.isfinite(rise) or rise < cfg.rise_release
+                side.closed = side.closed + 1 if low else 0
+                if self._s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
+                    # risen for longer than any side corridor: the robot moved across its
+                    # corridor (e.g. re-centring), not an opening: new baseline, no junction
+                    side.open = False
+                    side.base.clear()
+                    side.recent.clear()
+                    j = self._junction
+                    if j is not None and not j.decided and name in j.sides:
+                        del j.sides[name]
+                        if not j.sides:
+                            self._junction = None
+                    continue
+                if side.closed >= cfg.release:
+                    side.open = False
+                    off = self._s - cfg.release * self._step_m
+                    if self._junction is not None and name in self._junction.sides:
+                        self._junction.sides[name] = (self._junction.sides[name][0], off)
+        return rows
+
+    def _open_junction(self, side: str, onset: float) -> None:
+        j = self._junction
+        if j is not None and j.decided:  # a junction we are passing; this is a new one
+            if onset - j.first_s > self.cfg.group_m:
+                self._take_deferred()
+                j = None
+        if j is None or (j.closed() and onset - j.last_offset() > self.cfg.group_m):
+            if j is not None and not j.decided:
+                self._junction = j
+                self._decide(j)
+            j = self._junction = _Junction(onset)
+        j.sides.setdefault(side, (onset, None))
+
+    def _decide(self, j: _Junction) -> None:
+        """What to do at a junction whose openings have all closed."""
+        j.decided = True
+        self._last_junction_s = self._s
+        self._last_sides = tuple(sorted(j.sides))
+        if self._done_at == self._done_at:  # route finished: nothing more to take
+            return
+        want = self._next() if self.instructions else "model"
+        if want is None:
+            return
+        if want == "model":  # the classifier decides at the centre, from its last frames
+            self.state, self._pending = "approach", "model"
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._target_s = j.centre(self.cfg.lookahead_m)
+            j.pass_s = self._target_s + self.cfg.pass_m
+            return
+        if want in j.sides:  # turn into that side at the centre
+            self.state, self._pending = "approach", want
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._target_s = j.centre(self.cfg.lookahead_m)
+            self._junction = None
+        else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
+            j.pass_s = j.centre(self.cfg.lookahead_m) + self.cfg.pass_m
+
+    def _take_deferred(self) -> None:
+        j = self._junction
+        if j is not None and j.decided and j.pass_s == j.pass_s:
+            self._take("forward", "passed")
+        self._junction = None
+
+    def _resolve_passing(self) -> None:
+        """Decide at a junction once its openings have closed (and ``settle_m`` passed, so
+        a late opening on the other side still joins it); take ``forward`` once well past."""
+        j = self._junction
+        if j is None or self.state != "follow":
+            return
+        if not j.decided:
+            if j.closed() and self._s - j.last_offset() >= self.cfg.settle_m:
+                self._decide(j)
+        elif self._s >= j.pass_s:
+            self._take_deferred()
+
+    def _start_turn(self, action: str, odom_theta: float) -> None:
+        """Turn by 90 (180) degrees from the corridor's axis: the median odometry
+        heading of the last ``axis_frames`` driving frames (corridors are straight and
+        meet at right angles), or from the heading now without them."""
+        self.state, self._pending = "turn", action
+        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
+        self._turn_dir = 1.0 if angle > 0 else -1.0
+        axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
+        self._turn_target = axis + angle
+
+    def _corridor_axis(self) -> float:
+        ref = self._axis[-1]
+        return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
+
+    def _at_end(self, odom_theta: float) -> None:
+        """The navigator stands at the end of a corridor: T, corner or dead end."""
+        j = self._junction
+        recent = set(j.sides) if j is not None else set()
+        if j is None and self._s - self._last_junction_s <= self.cfg.end_memory_m:
+            recent |= set(self._last_sides)
+        self._junction = None
+        self._last_sides = tuple(sorted(recent))
+        finished = self._done_at == self._done_at
+        if len(recent) == 2 and not finished:
+            want = self._next() if self.instructions else self._model_action()
+            if want not in ("left", "right"):
+                want = want or "left"  # forward is impossible at a T's stem
+                self.events.append({"s_m": round(self._s, 3), "note": "forward impossible "
+                                    "at a corridor end; turning left"})
+                want = "left"
+            self._take(want, "end")
+            self._start_turn(want, odom_theta)
+        elif len(recent) == 1:
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": next(iter(recent))})
+            self._start_turn(next(iter(recent)), odom_theta)
+        else:
+            self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
+                                "action": "back"})
+            self._start_turn("back", odom_theta)
+
+    def _forget_openings(self) -> None:
+        """After a turn: new corridor, new baselines; the junction left behind is not
+        counted again for ``quiet_m`` metres."""
+        self._quiet_until = self._s + self.cfg.quiet_m
+        self._junction = None
+        self._axis.clear()
+        for side in self._sides.values():
+            side.base.clear()
+            side.recent.clear()
+            side.open = False
+
+    #: the live loop passes the base's odometry to step()
+    needs_odometry = True
+
+    @property
+    def last_image(self) -> np.ndarray | None:
+        return self.nav.last_image
+
+    # --------------------------------------------------------------------- step
+    def step(self, frame: np.ndarray, t: float, odom) -> RouteRecord:
+        """``odom``: (x, y, theta) or an object with ``x``, ``y``, ``theta`` (the base's
+        odometry); None (a base that could not report) holds the last pose."""
+        cfg = self.cfg
+        if odom is None:
+            odom = self._prev_pose if self._prev_pose is not None else (0.0, 0.0, 0.0)
+        elif not isinstance(odom, tuple):
+            odom = (float(odom.x), float(odom.y), float(odom.theta))
+        self._prev_pose = odom
+        x, y, theta = odom
+        if self._prev_xy is not None:
+            d = math.hypot(x - self._prev_xy[0], y - self._prev_xy[1])
+            self._s += d
+            self._step_m = 0.8 * getattr(self, "_step_m", d) + 0.2 * d
+        else:
+            self._step_m = 0.0
+        self._prev_xy = (x, y)
+        rec = self.nav.step(frame, t)
+        img = self.nav.last_image
+        action, conf = "", math.nan
+        if self.model is not None:
+            action, conf = self.model.predict(img)
+            self._votes.append(action)
+        driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
+        if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
+            self._forget_openings()
+        rows = self._update_openings(img, driving, theta)
+        in_junction = self._junction is not None or self.state == "approach"
+        if driving and rec.mode == "centering" and not in_junction:
+            self._axis.append(theta)
+        v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
+
+        if self.state == "follow":
+            self._resolve_passing()
+            if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
+                    and not self.finished:
+                self._at_end(theta)
+        if self.state == "approach" and self._pending == "model" and (
+                self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
+            want = self._model_action()
+            if want != "forward" and want in self._approach_sides:
+                self._pending = want
+            else:  # forward through it (or the corridor ends: _at_end decides)
+                self.state = "follow"
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:
+                    self._at_end(theta)
+                else:
+                    self._take("forward", "passed")
+                    self._junction = None
+        if self.state == "approach":
+            # an end ahead of a one-sided opening: a corner, not a junction (no
+            # instruction used); otherwise turn at the centre (or where the robot stopped)
+            self._end_seen |= rec.end_of_corridor
+            corner = self._end_seen and len(self._approach_sides) == 1
+            if self._s >= self._target_s and not corner:
+                # at the centre: a wall close ahead and one side open is a corner (turn,
+                # no instruction used); otherwise a junction
+                ahead = floor_ahead(img)
+                if len(self._approach_sides) == 1 and ahead <= cfg.blocked_rows:
+                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                        "action": self._pending,
+                                        "floor_ahead": round(ahead, 2)})
+                else:
+                    self._take(self._pending, "turned")
+                self._start_turn(self._pending, theta)
+            elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
+                if corner:
+                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                        "action": self._pending})
+                else:
+                    self._take(self._pending, "turned")
+                self._start_turn(self._pending, theta)
+        if self.state == "turn":
+            err = math.remainder(self._turn_target - theta, 2 * math.pi)
+            if self._pending == "back" and abs(err) > math.pi / 2:
+                err = self._turn_dir * abs(err)  # keep turning the same way round
+            if abs(err) <= cfg.turn_tol_rad:
+                self.nav.resume(img)
+                self.state = "follow"
+                self._forget_openings()
+                v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
+            else:
+                w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))
+                v, omega, mode = 0.0, math.copysign(w, err), TURNING
+                event = event if event else ""
+        if self._done_at == self._done_at and self._s >= self._done_at and \
+                self.state == "follow":
+            self.state = "done"
+        if self.state in ("follow", "approach") and in_junction and mode in (
+                "centering", "homing") and len(self._axis) >= 10:
+            # in a junction the lights of the crossing corridor pull the centring sideways:
+            # hold the corridor's axis (odometry) until the junction is passed or turned
+            err = math.remainder(self._corridor_axis() - theta, 2 * math.pi)
+            omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
+        if self.state == "done":
+            v, omega = 0.0, 0.0
+        if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):
+            from dataclasses import replace
+
+            rec = replace(rec, v=v, omega=omega, mode=mode, event=event)
+        return RouteRecord(rec, self.state, len(self.taken), rows[0], rows[1],
+                           self._sides["left"].open, self._sides["right"].open, action, conf)
+
+    def summary(self) -> dict[str, Any]:
+        return {"instructions": list(self.instructions), "follower_taken": list(self.taken),
+                "follower_events": self.events, "follower_state": self.state,
+                "follower_done": self.finished}
