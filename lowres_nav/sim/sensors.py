@@ -6,7 +6,8 @@ the true pose, once per frame time:
 * :class:`FrameSensor` -- the world's camera, the renderer's image as it always was;
 * :class:`EventSensor` -- an event camera at its own resolution and field of view:
   the renderer gives the scene radiance (grey levels at exposure 1,
-  :meth:`Renderer.radiance`), the world's light level turns it into
+  :meth:`Renderer.radiance`), read as sRGB-encoded like the camera model does
+  (:func:`~lowres_nav.sim.camera.grey_to_linear`), the world's light level turns it into
   lux-equivalent, a :class:`~lowres_nav.events.sim.DvsArray` turns the stream of
   those into events, and the last ``window_s`` of events becomes the navigator's
   frame (:mod:`lowres_nav.events.frames`).
@@ -90,10 +91,11 @@ class EventSensor:
         # camera sits (same height and tilt); no camera noise, glare or lens of its own
         cam = replace(world.camera, width=spec.width, height=spec.height,
                       hfov_deg=spec.hfov_deg, noise_std=0.0, bloom_px=0.0, model="ideal",
+                      glare_fraction=0.0, motion_blur=False,
                       profile="event-sensor", lens="pinhole", k1=0.0, k2=0.0)
         self.renderer = Renderer(world, camera=cam, seed=seed)
-        #: grey level (at exposure 1) -> lux-equivalent at this world's light level
-        self.lux_per_grey = world.illuminance_lux / 255.0
+        #: linear radiance (1 = grey 255 at exposure 1) -> lux-equivalent at this light level
+        self.lux_per_linear = float(world.illuminance_lux)
         self.array = DvsArray(spec, noise_seed=seed)
         self.framer = EventFramer(self.frames, (spec.width, spec.height))
         self.last_events = Events.empty()
@@ -107,9 +109,13 @@ class EventSensor:
         return self.spec.width, self.spec.height
 
     def lux(self, x: float, y: float, theta: float) -> np.ndarray:
-        """The light on every pixel (lux-equivalent, (h, w) float32) from a pose."""
-        img = self.renderer.radiance(x, y, theta)
-        img *= np.float32(self.lux_per_grey)
+        """The light on every pixel (lux-equivalent, (h, w) float32) from a pose: the
+        world's grey levels as the camera model reads them (sRGB-encoded, so the same
+        linear radiance reaches both sensors), times the world's illuminance."""
+        # linear_radiance: the ideal model's linear atlas (grey_to_linear of the world's
+        # grey levels, sampled in linear light) times the world's radiance_scale
+        img = self.renderer.linear_radiance(x, y, theta)
+        img *= np.float32(self.lux_per_linear / self.world.radiance_scale)
         return img
 
     def capture(self, t: float, pose: Pose,
