@@ -15,16 +15,24 @@ def register(subparsers) -> None:
         "teach", help="make a teach-and-repeat route from a recorded folder with odometry",
         description="Record a route (keyframes + odometry + commands) from a folder of images "
                     "with odometry.csv (t,x,y,theta,...) and optionally times.txt and "
-                    "frames.csv. Routes are also taught live (run --teach DIR) and in the "
-                    "simulator (sim --world W --teach DIR).")
-    p.add_argument("folder", help="folder of images with odometry.csv")
+                    "frames.csv, or from an event recording (a .txt/.npy/.h5/.aedat4 file or "
+                    "a folder holding one, e.g. sim --sensor events --record's sequence/) "
+                    "with odometry.csv beside it or --odometry FILE: an events route. Routes "
+                    "are also taught live (run --teach DIR) and in the simulator (sim "
+                    "--world W --teach DIR [--sensor events]).")
+    p.add_argument("folder", metavar="PATH",
+                   help="folder of images with odometry.csv, or an event recording")
+    p.add_argument("--odometry", metavar="FILE",
+                   help="event recording: the drive's odometry (CSV t,x,y,theta on the "
+                        "events' clock; default odometry.csv beside the recording)")
     p.add_argument("--out", required=True, metavar="ROUTE_DIR", help="route folder to write")
     p.add_argument("--spacing", type=float, default=0.10, metavar="M",
                    help="keyframe every M metres of odometry (default %(default)s)")
     p.add_argument("--spacing-deg", type=float, default=10.0, metavar="DEG",
                    help="... or every DEG degrees of rotation (default %(default)s)")
-    p.add_argument("--hfov", type=float, default=64.0, metavar="DEG",
-                   help="camera horizontal field of view (default %(default)s)")
+    p.add_argument("--hfov", type=float, default=None, metavar="DEG",
+                   help="camera horizontal field of view (default 64; an event recording's "
+                        "events.json sidecar when it has one)")
     p.add_argument("--fps", type=float, metavar="N",
                    help="frame rate when the folder has no times.txt (default 30)")
     p.set_defaults(func=_cmd_teach)
@@ -44,16 +52,46 @@ def register(subparsers) -> None:
     e.set_defaults(func=_cmd_evaluate)
 
 
+def _is_event_recording(path: Path) -> bool:
+    """A file of events, or a folder holding one and no images."""
+    from ..sources import list_images, looks_like_events
+
+    if path.is_file():
+        return looks_like_events(path)
+    if path.is_dir():
+        skip = ("times.txt", "odometry.csv", "frames.csv", "trajectory.csv")
+        has_events = any(p.is_file() and p.name not in skip and looks_like_events(p)
+                         for p in sorted(path.iterdir()))
+        return has_events and not list_images(path)
+    return False
+
+
 def _cmd_teach(args) -> int:
     from .route import KeyframeRule
     from .teach import teach_from_folder
 
+    args.hfov_given = args.hfov is not None
+    if args.hfov is None:
+        args.hfov = 64.0
     for name, v in (("--spacing", args.spacing), ("--spacing-deg", args.spacing_deg),
                     ("--hfov", args.hfov)):
         if not (math.isfinite(v) and v > 0):
             raise UsageError(f"{name} must be a positive number, got {v!r}")
     rule = KeyframeRule(spacing_m=args.spacing, spacing_rad=math.radians(args.spacing_deg))
-    route = teach_from_folder(args.folder, args.out, rule, hfov_deg=args.hfov, fps=args.fps)
+    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
+        raise UsageError(f"--fps must be a positive number, got {args.fps!r}")
+    if _is_event_recording(Path(args.folder)):
+        from .teach import teach_from_events
+
+        hfov = args.hfov if args.hfov_given else None
+        route = teach_from_events(args.folder, args.out, rule, odometry=args.odometry,
+                                  hfov_deg=hfov, fps=args.fps)
+    else:
+        if args.odometry is not None:
+            raise UsageError("--odometry is for event recordings; a folder of images reads "
+                             "its odometry.csv")
+        route = teach_from_folder(args.folder, args.out, rule, hfov_deg=args.hfov,
+                                  fps=args.fps)
     kb = route.size_bytes() / 1024.0
     per_m = f", {kb / route.length_m:.1f} KB/m" if route.length_m > 0 else ""
     print(f"taught {len(route.keyframes)} keyframes over {route.length_m:.2f} m "

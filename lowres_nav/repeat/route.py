@@ -48,9 +48,12 @@ IMAGES_NPZ = "keyframes.npz"
 TEACH_CSV = "teach.csv"
 TEACH_TRUTH_TUM = "teach_truth_tum.txt"
 
-#: image representations a route may hold; "intensity" is the 32x24 grey working image.
-#: (An event-camera route would add "events": accumulated event frames of the same size.)
-REPRESENTATIONS = ("intensity",)
+#: image representations a route may hold: "intensity" is the 32x24 grey working image of
+#: a frame camera; "events" the 32x24 event frame of an event camera (the frame the
+#: navigator steps on, drawn as the manifest's ``sensor.frames`` says; docs/events.md)
+REPRESENTATIONS = ("intensity", "events")
+#: the sensor kind that makes each representation (what a repeat must see with)
+SENSOR_OF = {"intensity": "frames", "events": "events"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +115,14 @@ class Route:
     hfov_deg: float = 64.0
     source: dict[str, Any] | None = None
     folder: Path | None = None
+    #: what the teach saw with: ``kind`` ("frames" or "events") and its settings (the
+    #: camera profile; the event sensor and its frame settings, see docs/events.md)
+    sensor: dict[str, Any] | None = None
+
+    @property
+    def sensor_kind(self) -> str:
+        """``frames`` or ``events``: the sensor a repeat of this route must use."""
+        return (self.sensor or {}).get("kind") or SENSOR_OF[self.representation]
 
     # -- derived ------------------------------------------------------------
     @property
@@ -153,6 +164,7 @@ class Route:
             "route_length_m": round(self.route_length_m, 4),
             "duration_s": round(kf[-1].t - kf[0].t, 4) if kf else 0.0,
             "camera": {"hfov_deg": self.hfov_deg},
+            "sensor": {"kind": self.sensor_kind, **(self.sensor or {})},
             "source": self.source or {},
         }
 
@@ -215,11 +227,18 @@ def load_route(folder: str | Path, expect_size: tuple[int, int] | None = None) -
         rep, w, h = str(img["representation"]), int(img["width"]), int(img["height"])
         rule = KeyframeRule(**man["keyframe_rule"])
         hfov = float(man.get("camera", {}).get("hfov_deg", 64.0))
+        sensor = man.get("sensor")  # absent in routes written before event routes
+        if sensor is not None and not isinstance(sensor, dict):
+            raise TypeError(f"sensor must be a table, got {sensor!r}")
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{mpath}: corrupt manifest ({type(exc).__name__}: {exc})") from None
     if rep not in REPRESENTATIONS:
         raise InputError(f"{mpath}: image representation {rep!r} is not supported "
                          f"(known: {', '.join(REPRESENTATIONS)})")
+    kind = (sensor or {}).get("kind", SENSOR_OF[rep])
+    if kind != SENSOR_OF[rep]:
+        raise InputError(f"{mpath}: sensor kind {kind!r} does not make {rep!r} images "
+                         f"(expected {SENSOR_OF[rep]!r})")
     if expect_size is not None and (w, h) != tuple(expect_size):
         raise InputError(f"{folder}: route images are {w}x{h} but this repeat works at "
                          f"{expect_size[0]}x{expect_size[1]} (a route from another camera size)")
@@ -235,7 +254,7 @@ def load_route(folder: str | Path, expect_size: tuple[int, int] | None = None) -
     rm = [k.route_m for k in keyframes]
     if any(b < a for a, b in zip(rm, rm[1:])):
         raise InputError(f"{folder / KEYFRAMES_CSV}: route_m decreases (corrupt keyframes)")
-    return Route(keyframes, images, rule, rep, hfov, man.get("source"), folder)
+    return Route(keyframes, images, rule, rep, hfov, man.get("source"), folder, sensor)
 
 
 def _read_keyframes(path: Path) -> list[Keyframe]:

@@ -48,12 +48,19 @@ COMPLETE_WITHIN_M = 0.5
 class SimTeacher:
     """Records the route of a simulated teach drive, plus its true poses (evaluation only)."""
 
-    def __init__(self, folder: str | Path, world: World, seed: int) -> None:
+    def __init__(self, folder: str | Path, world: World, seed: int, sensor=None) -> None:
+        """``sensor``: the run's :class:`~lowres_nav.sim.sensors.FrameSensor` or
+        ``EventSensor`` (default: the world's camera); an event sensor makes an
+        ``events`` route (its event frames as keyframes)."""
         self.folder = Path(folder)
+        events = getattr(sensor, "kind", "frames") == "events"
         self.recorder = TeachRecorder(
-            self.folder, hfov_deg=world.camera.hfov_deg,
+            self.folder, hfov_deg=sensor.spec.hfov_deg if events else world.camera.hfov_deg,
+            representation="events" if events else "intensity",
+            sensor=route_sensor(sensor, world),
             source={"kind": "sim", "world": world.name, "world_source": world.source,
-                    "seed": seed, "camera": [world.camera.width, world.camera.height]})
+                    "seed": seed, "camera": [world.camera.width, world.camera.height],
+                    "illuminance_lux": world.illuminance_lux})
         self.truth: list[tuple[float, float, float, float]] = []
 
     def add(self, frame, t: float, odometry, v: float, omega: float, *, truth) -> None:
@@ -70,6 +77,41 @@ class SimTeacher:
                 "length_m": round(route.length_m, 3), "true_length_m": round(length, 3),
                 "route_length_m": round(route.route_length_m, 3), "size_kb": round(kb, 1),
                 "kb_per_m": round(kb / length, 2) if length > 0 else None}
+
+
+def route_sensor(sensor, world: World) -> dict[str, Any]:
+    """The manifest's ``sensor`` table for a teach through ``sensor`` (None: the camera)."""
+    if getattr(sensor, "kind", "frames") == "events":
+        return {"kind": "events", "sensor": sensor.spec.name,
+                "width": sensor.spec.width, "height": sensor.spec.height,
+                "frames": sensor.frames.as_dict(), "preroll_s": sensor.preroll_s,
+                "spec": sensor.spec.as_dict()}
+    cam = world.camera
+    return {"kind": "frames", "profile": cam.profile, "width": cam.width, "height": cam.height}
+
+
+def route_event_options(route, given: dict[str, Any] | None) -> dict[str, Any]:
+    """The event sensor options of a repeat of an ``events`` route: the route's sensor and
+    frame settings, which ``given`` (the command line's) may repeat but not contradict
+    (a route of integrated frames cannot be matched against counts frames)."""
+    from ..events.frames import FrameSpec
+
+    rs = route.sensor or {}
+    frames = dict(rs.get("frames") or {})
+    frames.pop("size", None)
+    known = set(FrameSpec.__dataclass_fields__)
+    frames = {k: v for k, v in frames.items() if k in known}
+    taught = {"sensor": rs.get("sensor"), "representation": frames.pop("representation", None),
+              "binning": frames.pop("binning", None), "window_s": frames.pop("window_s", None)}
+    taught = {k: v for k, v in taught.items() if v is not None}
+    for k, v in (given or {}).items():
+        if k in taught and v != taught[k]:
+            raise InputError(f"route {route.folder} was taught with event {k} {taught[k]!r}; "
+                             f"the repeat asks for {v!r} (repeat with the route's settings)")
+    opts = {**taught, **(given or {})}
+    if frames:
+        opts["frame_overrides"] = frames
+    return opts
 
 
 # ---------------------------------------------------------------------------
@@ -119,7 +161,8 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
                    odometry_scale: float = 1.0, config: RepeatConfig | None = None,
                    seconds: float | None = None, lights_off_every: int | None = None,
                    camera=None, plot: bool = True,
-                   progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+                   progress: Callable[[int], None] | None = None, sensor: str = "frames",
+                   events: dict[str, Any] | None = None) -> dict[str, Any]:
     """Repeat the route in ``route_dir`` in ``world``; returns the summary dict.
 
     ``start_offset`` = (along m of true teach path, lateral m (+ left), yaw deg (+ left)) of
@@ -128,6 +171,9 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
     plus 20 s). ``lights_off_every``: switch off every n-th light. ``camera``: a camera
     profile name (``ideal``, ``webcam``, ``wide``; default the world's) or a
     :class:`~lowres_nav.sim.camera.CameraSpec` to render with instead of the world's.
+    ``sensor``: ``frames`` (the camera) or ``events`` (an event camera; ``events`` its
+    options as for :func:`~lowres_nav.sim.sensors.make_sensor`, by default the route's
+    own); it must be the sensor the route was taught with.
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -137,6 +183,16 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
         world = lights_off(world, lights_off_every)
     cfg = config if config is not None else RepeatConfig()
     route = load_route(route_dir, expect_size=(32, 24))
+    if sensor not in ("frames", "events"):
+        raise InputError(f"sensor must be frames or events, got {sensor!r}")
+    if route.sensor_kind != sensor:
+        taught = "an event camera" if route.sensor_kind == "events" else "a frame camera"
+        flag = "--sensor events" if route.sensor_kind == "events" else "--sensor frames"
+        raise InputError(f"route {route_dir} was taught with {taught} ({route.representation} "
+                         f"keyframes); repeat it with {flag}, or teach a new route with "
+                         f"--sensor {sensor}")
+    if sensor == "frames" and events:
+        raise InputError("event options need --sensor events")
     truth_path = Path(route_dir) / TEACH_TRUTH_TUM
     if not truth_path.is_file():
         raise InputError(f"{route_dir}: no {TEACH_TRUTH_TUM}; the simulator needs the teach's "
@@ -164,7 +220,19 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
     robot = DiffDriveRobot(DriveConfig(**world.drive), pose0, errors, rng_robot,
                            world.robot_radius_m, world)
     base = SimBase(robot)
-    renderer = Renderer(world, camera=camera, seed=int(rng_render.integers(2**31)))
+    render_seed = int(rng_render.integers(2**31))
+    if sensor == "events":
+        from ..sim.sensors import make_sensor
+
+        vision = make_sensor("events", world, render_seed, route_event_options(route, events))
+
+        def see(t, p):
+            return vision.capture(t, p)
+    else:
+        renderer = Renderer(world, camera=camera, seed=render_seed)
+
+        def see(t, p):
+            return renderer.render(p.x, p.y, p.theta)
     ctrl = RepeatController(route, cfg)
     log = RunLog(out, progress=progress, record_type=RepeatRecord)
     traj_f = open(out / "trajectory.csv", "w", newline="", encoding="utf-8")
@@ -177,7 +245,7 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
         for i in range(int(math.floor(limit_s / dt + 1e-9))):
             t = i * dt
             p = robot.true_pose
-            frame = renderer.render(p.x, p.y, p.theta)
+            frame = see(t, p)
             odo = base.odometry()
             rec = ctrl.step(frame, t, odo)
             log.write(rec)
@@ -225,6 +293,8 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
                          "yaw_deg": start_offset[2]},
         "odometry_scale": odometry_scale, "lights_off_every": lights_off_every,
         "camera": (world.camera if camera is None else camera).summary(),
+        "sensor": vision.summary() if sensor == "events" else {"kind": "frames"},
+        "illuminance_lux": world.illuminance_lux,
         "corrections": {"heading": cfg.heading_correction, "along": cfg.along_correction},
         "repeat_config": {f: getattr(cfg, f) for f in cfg.__dataclass_fields__},
         "stop_reason": stop_reason, "collisions": int(robot.collided),

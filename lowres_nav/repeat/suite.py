@@ -40,24 +40,30 @@ def _one(task: dict[str, Any]) -> list[dict[str, Any]]:
 
     cv2.setNumThreads(1)
     from ..sim.runner import run_sim
+    from ..sim.world import load_world, with_illuminance
     from .repeat import RepeatConfig
     from .sim import run_repeat_sim
 
     base = Path(task["out"])
     route = base / "route"
     t0 = time.perf_counter()
-    s = run_sim(task["world"], base / "teach", seed=task["seed"], plot=False, mapping=False,
-                teach=route, camera=task["camera"])
+    world = load_world(task["world"])
+    if task.get("illuminance_lux") is not None:
+        world = with_illuminance(world, task["illuminance_lux"])
+    sensor, events = task.get("sensor", "frames"), task.get("events")
+    s = run_sim(world, base / "teach", seed=task["seed"], plot=False, mapping=False,
+                teach=route, camera=task["camera"], sensor=sensor, events=events)
     rows = [{"world": task["world"], "seed": task["seed"], "scenario": "teach",
              "success": s["success"], "teach": s.get("teach"),
              "wall_s": round(time.perf_counter() - t0, 1)}]
     for j, name in enumerate(task["scenarios"]):
         offset, scale, corr, lights = SCENARIOS[name]
         t0 = time.perf_counter()
-        r = run_repeat_sim(task["world"], route, base / f"repeat{j}", seed=task["seed"],
+        r = run_repeat_sim(world, route, base / f"repeat{j}", seed=task["seed"],
                            start_offset=offset, odometry_scale=scale,
                            config=RepeatConfig.named(corr), lights_off_every=lights,
-                           camera=task["camera"], plot=task["plot"])
+                           camera=task["camera"], plot=task["plot"], sensor=sensor,
+                           events=events)
         rows.append({"world": task["world"], "seed": task["seed"], "scenario": name,
                      "stop_reason": r["stop_reason"], "collisions": r["collisions"],
                      **r["repeat"], "step_us_median": r["compute_us"]["median"],
@@ -110,16 +116,20 @@ def format_table(rows: list[dict[str, Any]]) -> str:
 
 def run_repeat_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: int = 5,
                      jobs: int = 2, scenarios: list[str] | None = None, plot: bool = False,
-                     camera: str | None = None, stream: TextIO | None = None) -> dict[str, Any]:
+                     camera: str | None = None, stream: TextIO | None = None,
+                     sensor: str = "frames", events: dict[str, Any] | None = None,
+                     illuminance_lux: float | None = None) -> dict[str, Any]:
     """Teach and repeat every world x seed through ``camera`` (a profile name; default each
-    world's own); returns rows, per-run results and timing."""
+    world's own) or, with ``sensor="events"``, an event camera (``events``: its options);
+    ``illuminance_lux`` relights every world; returns rows, per-run results and timing."""
     stream = stream if stream is not None else sys.stderr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(worlds) if worlds else list(REPEAT_WORLDS)
     scen = list(scenarios) if scenarios else list(SCENARIOS)
     tasks = [{"world": w, "seed": s, "out": str(out / "runs" / f"{w}-s{s}"), "scenarios": scen,
-              "plot": plot, "camera": camera} for w in names for s in range(seeds)]
+              "plot": plot, "camera": camera, "sensor": sensor, "events": events,
+              "illuminance_lux": illuminance_lux} for w in names for s in range(seeds)]
     t0 = time.perf_counter()
     results: list[dict[str, Any]] = []
     pool = mp.get_context("spawn").Pool(jobs) if jobs > 1 else None
@@ -148,6 +158,10 @@ def run_repeat_suite(out_dir: str | Path, *, worlds: list[str] | None = None, se
     kbpm = [r["teach"]["kb_per_m"] for r in teaches if r.get("teach")]
     table = format_table(table_rows)
     camera_note = camera or "each world's own"
+    if sensor == "events":
+        camera_note = f"event camera ({(events or {}).get('sensor') or 'davis346'})"
+    if illuminance_lux is not None:
+        camera_note += f", {illuminance_lux:g} lux"
     (out / "repeat_suite.md").write_text(
         f"# lowres-nav teach-and-repeat suite\n\n{len(names)} worlds x {seeds} seeds, camera: "
         f"{camera_note}, "
@@ -156,6 +170,7 @@ def run_repeat_suite(out_dir: str | Path, *, worlds: list[str] | None = None, se
         f"their goal); routes {min(kbpm, default=0):.1f}-{max(kbpm, default=0):.1f} KB per m.\n\n"
         f"{table}", encoding="utf-8")
     summary = {"rows": table_rows, "runs": results, "wall_seconds": wall, "seeds": seeds,
-               "worlds": names, "scenarios": scen, "camera": camera}
+               "worlds": names, "scenarios": scen, "camera": camera, "sensor": sensor,
+               "events": events, "illuminance_lux": illuminance_lux}
     write_json(out / "repeat_suite.json", summary)
     return summary

@@ -25,7 +25,10 @@ from ..metrics import downsample
 from .route import TEACH_CSV, Keyframe, KeyframeRule, Route
 
 #: image representations: name -> function (any-size frame) -> (24, 32) uint8
-ENCODERS: dict[str, Callable[[np.ndarray], np.ndarray]] = {"intensity": downsample}
+#: ("events": the event frame the navigator steps on, already 32x24 with the default
+#: ``bin`` binning; an ``area``-binned sensor-size one is area-downsampled like a picture)
+ENCODERS: dict[str, Callable[[np.ndarray], np.ndarray]] = {"intensity": downsample,
+                                                           "events": downsample}
 #: a command with |v| and |omega| below these counts as standing still (m/s, rad/s)
 STILL_V, STILL_OMEGA = 1e-3, 1e-3
 
@@ -44,7 +47,8 @@ class TeachRecorder:
 
     def __init__(self, folder: str | Path | None, rule: KeyframeRule | None = None, *,
                  representation: str = "intensity", hfov_deg: float = 64.0,
-                 source: dict[str, Any] | None = None) -> None:
+                 source: dict[str, Any] | None = None,
+                 sensor: dict[str, Any] | None = None) -> None:
         if representation not in ENCODERS:
             raise InputError(f"unknown image representation {representation!r} "
                              f"(known: {', '.join(ENCODERS)})")
@@ -52,6 +56,7 @@ class TeachRecorder:
         self.rule = rule if rule is not None else KeyframeRule()
         self.representation = representation
         self.encode = ENCODERS[representation]
+        self.sensor = sensor
         self.hfov_deg = float(hfov_deg)
         self.source = dict(source or {})
         self.keyframes: list[Keyframe] = []
@@ -134,7 +139,8 @@ class TeachRecorder:
         h, w = (imgs[0].shape if imgs else (24, 32))
         images = np.stack(imgs) if imgs else np.zeros((0, h, w), np.uint8)
         src = dict(self.source, frames=self._n)
-        return Route(kfs, images, self.rule, self.representation, self.hfov_deg, src)
+        return Route(kfs, images, self.rule, self.representation, self.hfov_deg, src,
+                     sensor=self.sensor)
 
     def finish(self) -> Route:
         """Write the route folder (and teach.csv); returns the route. Empty: InputError."""
@@ -179,7 +185,8 @@ class TeachingController:
         rec = self.navigator.step(frame, t)
         if odometry is not None:
             small = getattr(self.navigator, "last_image", None)
-            same = self.recorder.representation == "intensity" and small is not None
+            # the navigator's 32x24 image is the route's encoding of either representation
+            same = small is not None
             self.recorder.add(frame, t, odometry, rec.v, rec.omega,
                               encoded=small if same else None)
         return rec
@@ -260,3 +267,114 @@ def _commands(folder: Path, times: np.ndarray, odo, n: int
     v = np.append(ds / dt, 0.0)
     w = np.append(dth / dt, 0.0)
     return v, w, "odometry velocity"
+
+
+# ---------------------------------------------------------------------------
+# from an event recording
+# ---------------------------------------------------------------------------
+def _odometry_at(path: Path, times: np.ndarray):
+    """An ``odometry.csv``-style file (t,x,y,theta,...) interpolated at ``times`` (s)."""
+    from ..mapping.odometry import Path2D, _column, _interp, _read_csv
+
+    if not path.is_file():
+        raise InputError(f"odometry file not found: {path}")
+    header, body = _read_csv(path)
+    if not body:
+        raise InputError(f"{path}: no odometry rows")
+    t, x, y, th = (_column(path, header, body, c) for c in ("t", "x", "y", "theta"))
+    ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
+    if not ok.any():
+        raise InputError(f"{path}: no complete odometry row")
+    t, x, y, th = t[ok], x[ok], y[ok], np.unwrap(th[ok])
+    order = np.argsort(t, kind="stable")
+    t, x, y, th = t[order], x[order], y[order], th[order]
+    if t[-1] < times[0] or t[0] > times[-1]:
+        raise InputError(f"{path}: odometry times {t[0]:.3f}..{t[-1]:.3f} s do not overlap the "
+                         f"event frames' {times[0]:.3f}..{times[-1]:.3f} s (one clock for both)")
+    return Path2D(_interp(times, t, x), _interp(times, t, y), _interp(times, t, th))
+
+
+def teach_from_events(path: str | Path, out: str | Path, rule: KeyframeRule | None = None, *,
+                      odometry: str | Path | None = None, hfov_deg: float | None = None,
+                      fps: float | None = None, sensor_size: tuple[int, int] | None = None,
+                      bad_events: str = "error", frames=None) -> Route:
+    """An ``events`` route from an event recording (a file :func:`~lowres_nav.events.io.
+    read_events` reads, or a folder holding one, e.g. ``sim --sensor events --record``'s
+    ``sequence/``) and the odometry of the same drive.
+
+    Odometry: ``odometry`` (a CSV ``t,x,y,theta,...`` on the events' clock, s), else
+    ``odometry.csv`` beside the recording; without either this is an ``InputError``: a
+    route places its keyframes by odometry distance and replays the taught motion from
+    it, and an event stream alone has neither. Frame times: ``times.txt`` beside the
+    recording when there is one (the simulator's frame times), else ``fps`` (default 30)
+    from the first event. Each frame is the event frame of the stream up to that instant
+    (``frames``: a :class:`~lowres_nav.events.frames.FrameSpec`, default the simulator's),
+    exactly as the simulated event sensor gives it. Commands: the odometry's velocities.
+    ``hfov_deg``: the lens's field of view (default: the recording's ``events.json``
+    sidecar, else 64).
+    """
+    from ..events.core import US
+    from ..events.frames import EventFramer, FrameSpec
+    from ..sources import ODOMETRY_NAME, TIMES_NAME, open_source, read_times
+
+    path = Path(path)
+    source = open_source(path, sensor_size=sensor_size, bad_events=bad_events)
+    if source.kind != "events":
+        raise InputError(f"{path}: not an event recording")
+    stream = source.events
+    ev = stream.file.events
+    if len(ev) == 0:
+        raise InputError(f"{stream.path}: no events")
+    folder = stream.path.parent
+    odo_path = Path(odometry) if odometry is not None else folder / ODOMETRY_NAME
+    if odometry is None and not odo_path.is_file():
+        raise InputError(f"{stream.path}: no odometry for this recording (no {ODOMETRY_NAME} "
+                         "beside it; give --odometry FILE with t,x,y,theta): a route needs "
+                         "the drive's odometry to place its keyframes and replay its motion")
+    if (folder / TIMES_NAME).is_file() and fps is None:
+        times = np.asarray(read_times(folder / TIMES_NAME), dtype=float)
+        basis = TIMES_NAME
+    else:
+        rate = 30.0 if fps is None else float(fps)
+        if not (math.isfinite(rate) and rate > 0):
+            raise InputError(f"--fps must be a positive number, got {fps!r}")
+        stream.period_s = 1.0 / rate
+        times = stream.frame_ends().astype(float) / US
+        basis = f"{rate:g} Hz from the first event"
+    if len(times) < 2:
+        raise InputError(f"{stream.path}: fewer than two frame times")
+    odo = _odometry_at(odo_path, times)
+    cmd_v, cmd_w, cmd_source = _commands(folder if odometry is None else odo_path.parent,
+                                         times, odo, len(times))
+    meta = dict(getattr(stream.file, "meta", None) or {})
+    if frames is None and isinstance(meta.get("frames"), dict):  # the recording's own settings
+        known = set(FrameSpec.__dataclass_fields__)
+        given = {k: v for k, v in meta["frames"].items() if k in known}
+        if "size" in given:
+            given["size"] = tuple(given["size"])
+        try:
+            frames = FrameSpec(**given)
+        except (TypeError, ValueError):
+            frames = None
+    spec = (frames or FrameSpec()).check()
+    sens = meta.get("sensor") if isinstance(meta.get("sensor"), dict) else {}
+    hfov = float(hfov_deg if hfov_deg is not None else sens.get("hfov_deg", 64.0))
+    w, h = stream.file.sensor_size
+    rec = TeachRecorder(out, rule, representation="events", hfov_deg=hfov,
+                        sensor={"kind": "events", "sensor": sens.get("name", "recording"),
+                                "width": int(w), "height": int(h), "frames": spec.as_dict(),
+                                "preroll_s": 0.0},
+                        source={"kind": "event recording", "path": str(stream.path),
+                                "odometry": str(odo_path), "time_basis": basis,
+                                "commands": cmd_source, "events": int(len(ev))})
+    framer = EventFramer(spec, (w, h))
+    # the frame for the instant t holds the events up to it (as EventSensor.capture: +1 us)
+    ends = np.round(times * US).astype(np.int64) + 1
+    cuts = np.searchsorted(ev.t, ends, side="left")
+    start = 0
+    for i, (t_end, stop) in enumerate(zip(ends.tolist(), cuts.tolist())):
+        framer.push(ev[start:stop])
+        start = max(start, stop)
+        rec.add(framer.frame(t_end), float(times[i]), (odo.x[i], odo.y[i], odo.theta[i]),
+                cmd_v[i], cmd_w[i])
+    return rec.finish()

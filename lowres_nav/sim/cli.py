@@ -287,6 +287,10 @@ def _cmd_repeat(args) -> int:
     from .world import load_world
 
     world = load_world(args.world)
+    if args.illuminance is not None:
+        from .world import with_illuminance
+
+        world = with_illuminance(world, args.illuminance)
     if args.seconds is not None and not args.seconds > 0:
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
     out = Path(args.out) if args.out else Path(DEFAULT_OUT) / f"{world.name}-repeat-s{args.seed}"
@@ -295,7 +299,7 @@ def _cmd_repeat(args) -> int:
                        odometry_scale=args.odometry_error,
                        config=RepeatConfig.named(args.corrections), seconds=args.seconds,
                        lights_off_every=args.lights_off, camera=args.camera,
-                       plot=not args.no_plot)
+                       plot=not args.no_plot, sensor=args.sensor, events=event_options(args))
     print_repeat_summary(s, out)
     if s.get("repeat_png_note"):
         print(s["repeat_png_note"], file=sys.stderr)
@@ -316,7 +320,8 @@ def _cmd_repeat_suite(args) -> int:
                 raise UsageError(f"unknown world {w!r}; route worlds: {', '.join(REPEAT_WORLDS)}")
     out = Path(args.out) if args.out else Path("out/repeat-suite")
     res = run_repeat_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs,
-                           plot=not args.no_plot, camera=args.camera)
+                           plot=not args.no_plot, camera=args.camera, sensor=args.sensor,
+                           events=event_options(args), illuminance_lux=args.illuminance)
     print(format_table(res["rows"]), end="")
     print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'repeat_suite.md'}")
     return 0

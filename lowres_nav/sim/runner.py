@@ -232,7 +232,7 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         from ..baglog import BagLog
 
         bag = BagLog(log_bag, drive=drive)
-    teacher = _teacher(teach, world, seed) if teach is not None else None
+    teacher = _teacher(teach, world, seed, vision) if teach is not None else None
 
     lat_sq, head_sq, lat_max, lat_n = 0.0, 0.0, 0.0, 0
     end_detections: list[dict[str, Any]] = []
@@ -408,10 +408,10 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     return log.close(extra)
 
 
-def _teacher(folder: str | Path, world: World, seed: int):
+def _teacher(folder: str | Path, world: World, seed: int, vision=None):
     from ..repeat.sim import SimTeacher
 
-    return SimTeacher(folder, world, seed)
+    return SimTeacher(folder, world, seed, sensor=vision)
 
 
 # ---------------------------------------------------------------------------
