@@ -172,3 +172,67 @@ def test_aedat4_falls_back_to_dv_processing_without_the_aedat_decoder(tmp_path, 
     monkeypatch.setitem(__import__("sys").modules, "aedat", None)  # import aedat fails
     got = read_events(tmp_path / "w.aedat4")
     assert same(got.events, EVENTS) and got.sensor_size == (346, 260)
+
+
+# --- the bad-input list in every binary format, each error naming the file -------
+def _structured(path, t, x, y, p, size=(346, 260)):
+    np.save(path, np.rec.fromarrays([np.asarray(x, np.uint16), np.asarray(y, np.uint16),
+                                     np.asarray(p, np.int16), np.asarray(t, np.int64)],
+                                    names="x,y,p,t"))
+    path.with_suffix(".json").write_text(json.dumps({"width": size[0], "height": size[1]}))
+    return path
+
+
+@pytest.mark.parametrize("t, match", [
+    ([10, 20, 15, 30], r"u.npy: event 3: timestamp 15 us is earlier"),
+    ([10, -5, 20, 30], r"u.npy: event 2: negative timestamp"),
+])
+def test_npy_unsorted_or_negative_times_name_the_file_and_event(tmp_path, t, match):
+    path = _structured(tmp_path / "u.npy", t, [1, 2, 3, 4], [1, 1, 1, 1], [1, 0, 1, 0])
+    with pytest.raises(InputError, match=match):
+        read_events(path)
+    got = read_events(path, bad="drop")
+    assert sum(got.dropped.values()) == 1 and len(got.events) == 3
+    assert np.all(np.diff(got.events.t) >= 0) and got.events.t.min() >= 0
+
+
+def test_h5_records_are_checked_like_the_others(tmp_path):
+    h5py = pytest.importorskip("h5py")
+    path = tmp_path / "d.h5"
+    with h5py.File(path, "w") as f:
+        g = f.create_group("events")
+        g["x"] = np.array([1, 2, 500, 4], np.uint16)
+        g["y"] = np.array([1, 1, 1, 1], np.uint16)
+        g["t"] = np.array([10, 20, 30, 40], np.int64)
+        g["p"] = np.array([1, 0, 1, 0], np.uint8)
+        f.attrs["width"], f.attrs["height"] = 346, 260
+    with pytest.raises(InputError, match=r"d.h5: event 3: x=500 y=1 is outside the 346x260"):
+        read_events(path)
+    assert read_events(path, bad="drop").dropped == {"outside the sensor": 1}
+
+
+def test_text_outside_a_given_sensor_size_names_file_and_line(tmp_path):
+    path = write_text(tmp_path / "big.txt", ["0.1 1 2 1", "0.2 130 4 0"])
+    with pytest.raises(InputError, match=r"big.txt: line 3: x=130 y=4 is outside the 128x128"):
+        read_events(path, sensor_size=(128, 128))
+    assert read_events(path).sensor_size == (131, 5)  # no size given: the largest + 1
+
+
+def test_truncated_aedat4_is_a_clear_error(tmp_path):
+    dv = pytest.importorskip("dv_processing")
+    path = tmp_path / "full.aedat4"
+    writer = dv.io.MonoCameraWriter(str(path), dv.io.MonoCameraWriter.EventOnlyConfig(
+        "DVXplorer_test", (640, 480)))
+    for k in range(20):
+        store = dv.EventStore()
+        for i in range(500):
+            store.push_back(1000 * k + i, (7 * i) % 640, (3 * i) % 480, bool(i % 2))
+        writer.writeEvents(store)
+    del writer
+    raw = path.read_bytes()
+    assert len(read_events(path).events) == 10_000
+    for frac in (0.5, 0.99):  # cut mid-file and inside the last packet
+        cut = tmp_path / "cut.aedat4"
+        cut.write_bytes(raw[: int(len(raw) * frac)])
+        with pytest.raises(InputError, match=r"cut.aedat4: not a readable AEDAT4 file"):
+            read_events(cut)
