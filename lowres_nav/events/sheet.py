@@ -65,3 +65,51 @@ def event_sheet(stream, out_png: str | Path, tiles: int = 12, columns: int = 3,
     out_png = Path(out_png)
     cv2.imwrite(str(out_png), np.concatenate([header, sheet], axis=0))
     return out_png
+
+
+def main(argv=None) -> int:
+    """``python -m lowres_nav.events.sheet RECORDING OUT.png [--tiles N] [--columns N]
+    [--tile-height PX]``: the sheet of any recording ``replay`` reads (the same as
+    ``replay --plot``'s ``event_sheet.png``, with its size chosen)."""
+    import argparse
+    import sys
+
+    from ..errors import InputError
+
+    ap = argparse.ArgumentParser(prog="python -m lowres_nav.events.sheet",
+                                 description="contact sheet of an event recording")
+    ap.add_argument("recording", help="an event file or a folder holding one")
+    ap.add_argument("out", help="PNG to write")
+    ap.add_argument("--tiles", type=int, default=12)
+    ap.add_argument("--columns", type=int, default=3)
+    ap.add_argument("--tile-height", type=int, default=180)
+    ap.add_argument("--palette", type=int, metavar="N",
+                    help="store the PNG with an N-colour palette (small files for docs; "
+                         "needs Pillow, which matplotlib brings)")
+    args = ap.parse_args(argv)
+    from ..sources import open_source
+
+    try:
+        if args.tiles < 1 or args.columns < 1 or args.tile_height < 24:
+            raise InputError("--tiles and --columns must be >= 1, --tile-height >= 24")
+        source = open_source(Path(args.recording))
+        if source.kind != "events":
+            raise InputError(f"{args.recording}: not an event recording")
+        out = event_sheet(source.events, args.out, tiles=args.tiles, columns=args.columns,
+                          tile_height=args.tile_height)
+        if args.palette:
+            try:
+                from PIL import Image
+            except ImportError:
+                raise InputError("--palette needs Pillow (pip install 'lowres-nav[plot]')")
+            img = Image.open(out).convert("RGB").quantize(colors=max(2, min(256, args.palette)))
+            img.save(out, optimize=True)
+    except InputError as exc:
+        print(f"lowres-nav: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"event sheet -> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
