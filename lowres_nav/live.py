@@ -44,7 +44,7 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 
-from .errors import UsageError
+from .errors import InputError, UsageError
 from .sources.cameras import EndOfStream, SimCameraSource, open_camera
 
 EXIT_OK = 0
@@ -587,8 +587,15 @@ def cmd_run(args) -> int:
         if repeat:
             from .repeat import RepeatConfig, RepeatController, RepeatRecord, load_route
 
-            navigator = RepeatController(load_route(repeat, expect_size=(32, 24)),
-                                         RepeatConfig.named(args.corrections))
+            route = load_route(repeat, expect_size=(32, 24))
+            recording = getattr(source, "recording", None)
+            sees = "events" if getattr(recording, "kind", None) == "events" else "frames"
+            if route.sensor_kind != sees:  # event frames never match camera frames
+                raise InputError(f"route {repeat} was taught with "
+                                 f"{'an event camera' if sees == 'frames' else 'a frame camera'}"
+                                 f" ({route.representation} keyframes) but --camera "
+                                 f"{args.camera} gives {sees}")
+            navigator = RepeatController(route, RepeatConfig.named(args.corrections))
             record_type = RepeatRecord
         else:
             navigator = Navigator(config)

@@ -23,6 +23,15 @@ from ..config import NavigatorConfig
 #: NavigatorConfig fields that differ for event frames, and their values
 EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25}
 
+#: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
+#: "Teach and repeat on events"): the (yaw, lateral) filter reads a keyframe's image yaw as
+#: parallax with the camera frames' gain (0.29 rad/m); on event frames, after a turn in
+#: place, it explained a growing heading error as a lateral offset and steered the robot
+#: 0.2-0.3 m off the path (l-turn, ATE 0.047 and 0.085 m); without it the same routes
+#: repeat with 0.014 and 0.018 m. ``sim --repeat`` and the repeat suite use this unless
+#: ``--corrections`` is given.
+EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
+
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:
     """``base`` (default: the defaults) with :data:`EVENT_FRAME_OVERRIDES` applied."""

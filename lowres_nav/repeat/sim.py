@@ -182,6 +182,12 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
     if lights_off_every:
         world = lights_off(world, lights_off_every)
     cfg = config if config is not None else RepeatConfig()
+    repeat_overrides: dict[str, Any] = {}
+    if config is None and sensor == "events":  # measured for event frames (events/tuning.py)
+        from ..events.tuning import EVENT_REPEAT_OVERRIDES
+
+        repeat_overrides = dict(EVENT_REPEAT_OVERRIDES)
+        cfg = replace(cfg, **repeat_overrides)
     route = load_route(route_dir, expect_size=(32, 24))
     if sensor not in ("frames", "events"):
         raise InputError(f"sensor must be frames or events, got {sensor!r}")
@@ -295,8 +301,10 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
         "camera": (world.camera if camera is None else camera).summary(),
         "sensor": vision.summary() if sensor == "events" else {"kind": "frames"},
         "illuminance_lux": world.illuminance_lux,
-        "corrections": {"heading": cfg.heading_correction, "along": cfg.along_correction},
+        "corrections": {"heading": cfg.heading_correction, "along": cfg.along_correction,
+                        "lateral": cfg.lateral_correction},
         "repeat_config": {f: getattr(cfg, f) for f in cfg.__dataclass_fields__},
+        "repeat_overrides": repeat_overrides,
         "stop_reason": stop_reason, "collisions": int(robot.collided),
         "sim_seconds": _r(robot.t), "distance_m": _r(robot.distance_m, 3),
         "final_scale_estimate": _r(float(ctrl.x[1]), 5),

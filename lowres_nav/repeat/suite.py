@@ -61,7 +61,9 @@ def _one(task: dict[str, Any]) -> list[dict[str, Any]]:
         t0 = time.perf_counter()
         r = run_repeat_sim(world, route, base / f"repeat{j}", seed=task["seed"],
                            start_offset=offset, odometry_scale=scale,
-                           config=RepeatConfig.named(corr), lights_off_every=lights,
+                           # "full" as None: the sensor's own defaults (events/tuning.py)
+                           config=None if corr == "full" else RepeatConfig.named(corr),
+                           lights_off_every=lights,
                            camera=task["camera"], plot=task["plot"], sensor=sensor,
                            events=events)
         rows.append({"world": task["world"], "seed": task["seed"], "scenario": name,

@@ -71,9 +71,10 @@ def register(subparsers) -> None:
                          "right) and turned (deg, > 0 left); default 0,0,0")
     tr.add_argument("--odometry-error", type=float, default=1.0, metavar="SCALE",
                     help="repeat: the odometry reads SCALE times the true motion (e.g. 1.05)")
-    tr.add_argument("--corrections", default="full", choices=("full", "no-lateral", "heading",
-                                                              "replay"),
-                    help="repeat: which corrections run (default full; heading: no along-route "
+    tr.add_argument("--corrections", default=None, choices=("full", "no-lateral", "heading",
+                                                            "replay"),
+                    help="repeat: which corrections run (default full, with --sensor events "
+                         "no-lateral: docs/events.md; heading: no along-route "
                          "or lateral correction; replay: none)")
     tr.add_argument("--lights-off", type=int, metavar="N",
                     help="repeat: switch off every N-th ceiling light of the world")
@@ -297,7 +298,8 @@ def _cmd_repeat(args) -> int:
     s = run_repeat_sim(world, args.repeat, out, seed=args.seed,
                        start_offset=parse_start_offset(args.start_offset),
                        odometry_scale=args.odometry_error,
-                       config=RepeatConfig.named(args.corrections), seconds=args.seconds,
+                       config=None if args.corrections is None
+                       else RepeatConfig.named(args.corrections), seconds=args.seconds,
                        lights_off_every=args.lights_off, camera=args.camera,
                        plot=not args.no_plot, sensor=args.sensor, events=event_options(args))
     print_repeat_summary(s, out)

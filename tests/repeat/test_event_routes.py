@@ -129,3 +129,16 @@ def test_teach_from_events_without_odometry_is_a_one_line_error(event_teach, tmp
                str(tmp_path / "nope.csv")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and "odometry file not found" in err[-1]
+
+
+def test_live_repeat_refuses_a_route_of_the_other_sensor(event_teach, straight_route, tmp_path,
+                                                         capsys):
+    base, route = event_teach
+    events = base / "run" / "sequence" / "events.npy"
+    # an event route through a frame camera, and a camera route through an event stream
+    for cam, r in (("sim:straight", route), (str(events), straight_route)):
+        rc = main(["run", "--camera", cam, "--base", "sim", "--repeat", str(r), "--log",
+                   str(tmp_path / "log"), "--duration", "2", "--quiet"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and err[-1].startswith("lowres-nav: error: route "), err
+        assert "was taught with" in err[-1]
