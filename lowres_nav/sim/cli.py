@@ -267,7 +267,8 @@ def _cmd_run(args) -> int:
     lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"
     seen = "" if args.sensor == "frames" else (
         f" [events: {s['sensor']['events']} from {s['sensor']['sensor']['name']}]")
-    print(f"sim {world.name} seed {args.seed} ({world.camera.profile} camera){seen}: "
+    cam = "event camera" if args.sensor == "events" else f"{world.camera.profile} camera"
+    print(f"sim {world.name} seed {args.seed} ({cam}){seen}: "
           f"{'SUCCESS' if s['success'] else 'FAIL'} "
           f"({s['stop_reason']}) after {s['sim_seconds']} s; {s['distance_m']} m driven, "
           f"{s['collisions']} collision(s), lateral RMS {lat}, turns {s['turns_taken']}, "

@@ -87,6 +87,9 @@ def test_an_event_repeat_completes_on_the_route(event_teach, tmp_path, capsys):
     s = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert rc == 0 and "COMPLETED" in out, out
     assert s["sensor"]["kind"] == "events" and s["sensor"]["events"] > 0
+    # the event-frame repeat settings (events/tuning.py) unless --corrections is given
+    assert s["repeat_overrides"] == {"lateral_correction": False}
+    assert s["corrections"]["lateral"] is False
     assert s["repeat"]["ate_rmse_m"] < 0.05
 
 
