@@ -199,7 +199,9 @@ def _cmd_sim(args) -> int:
                   f"event frame {st['frame']:.2f}, navigator {st['navigator']:.2f}); "
                   f"{r['events_per_sim_s']:.0f} events per simulated s, "
                   f"{r['events_per_wall_s']:.0f} events/s generated; real-time factor "
-                  f"{r['realtime_factor']:.2f}")
+                  f"{r['realtime_factor']:.2f} (wall); this process's CPU time "
+                  f"{r['cpu_ms_per_frame']:.2f} ms per frame, {r['events_per_cpu_s']:.0f} "
+                  f"events per CPU s, real-time factor {r['realtime_factor_cpu']:.2f} (CPU)")
             return 0
         from .camera import PROFILES
 

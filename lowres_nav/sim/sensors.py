@@ -276,7 +276,10 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
 
     Returns events/s generated (per second of wall time and per simulated second),
     ms per navigator frame for render / pixels / frame / navigator, and the
-    real-time factor (simulated seconds per wall second; >= 1 is real time).
+    real-time factor (simulated seconds per wall second; >= 1 is real time); the same
+    per CPU second of this process (``cpu_ms_per_frame``, ``events_per_cpu_s``,
+    ``realtime_factor_cpu``): on a shared machine the wall figures include the time
+    other jobs held the core, the CPU ones do not.
     """
     import cv2
 
@@ -296,6 +299,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
         sensor.cost_s = dict.fromkeys(sensor.cost_s, 0.0)
         sensor.events_total = 0
         start = time.perf_counter()
+        cpu0 = time.process_time()
         for i in range(1, frames + 1):
             t = i / 30.0
             th = th0 + 0.15 * math.sin(2.0 * t)
@@ -305,6 +309,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
             nav.step(frame, t)
             nav_s += time.perf_counter() - n0
         elapsed = time.perf_counter() - start
+        cpu = time.process_time() - cpu0
     finally:
         cv2.setNumThreads(threads)
     sim_s = frames / 30.0
@@ -315,4 +320,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
             "events": sensor.events_total, "events_per_sim_s": sensor.events_total / sim_s,
             "events_per_wall_s": sensor.events_total / elapsed,
             "ms_per_frame": 1000.0 * elapsed / frames, "ms_per_stage": per,
-            "realtime_factor": sim_s / elapsed}
+            "realtime_factor": sim_s / elapsed,
+            # this process's CPU time: the cost on one core even when other jobs share it
+            "cpu_ms_per_frame": 1000.0 * cpu / frames, "events_per_cpu_s": sensor.events_total / cpu,
+            "realtime_factor_cpu": sim_s / cpu}
