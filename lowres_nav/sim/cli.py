@@ -75,9 +75,10 @@ def register(subparsers) -> None:
                          "right) and turned (deg, > 0 left); default 0,0,0")
     tr.add_argument("--odometry-error", type=float, default=1.0, metavar="SCALE",
                     help="repeat: the odometry reads SCALE times the true motion (e.g. 1.05)")
-    tr.add_argument("--corrections", default="full", choices=("full", "no-lateral", "heading",
-                                                              "replay"),
-                    help="repeat: which corrections run (default full; heading: no along-route "
+    tr.add_argument("--corrections", default=None, choices=("full", "no-lateral", "heading",
+                                                            "replay"),
+                    help="repeat: which corrections run (default full, with --sensor events "
+                         "no-lateral: docs/events.md; heading: no along-route "
                          "or lateral correction; replay: none)")
     tr.add_argument("--lights-off", type=int, metavar="N",
                     help="repeat: switch off every N-th ceiling light of the world")
@@ -211,7 +212,9 @@ def _cmd_sim(args) -> int:
                   f"event frame {st['frame']:.2f}, navigator {st['navigator']:.2f}); "
                   f"{r['events_per_sim_s']:.0f} events per simulated s, "
                   f"{r['events_per_wall_s']:.0f} events/s generated; real-time factor "
-                  f"{r['realtime_factor']:.2f}")
+                  f"{r['realtime_factor']:.2f} (wall); this process's CPU time "
+                  f"{r['cpu_ms_per_frame']:.2f} ms per frame, {r['events_per_cpu_s']:.0f} "
+                  f"events per CPU s, real-time factor {r['realtime_factor_cpu']:.2f} (CPU)")
             return 0
         from .camera import PROFILES
 
@@ -292,7 +295,8 @@ def _cmd_run(args) -> int:
     lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"
     seen = "" if args.sensor == "frames" else (
         f" [events: {s['sensor']['events']} from {s['sensor']['sensor']['name']}]")
-    print(f"sim {world.name} seed {args.seed} ({world.camera.profile} camera){seen}: "
+    cam = "event camera" if args.sensor == "events" else f"{world.camera.profile} camera"
+    print(f"sim {world.name} seed {args.seed} ({cam}){seen}: "
           f"{'SUCCESS' if s['success'] else 'FAIL'} "
           f"({s['stop_reason']}) after {s['sim_seconds']} s; {s['distance_m']} m driven, "
           f"{s['collisions']} collision(s), lateral RMS {lat}, turns {s['turns_taken']}, "
@@ -317,15 +321,20 @@ def _cmd_repeat(args) -> int:
     from .world import load_world
 
     world = load_world(args.world)
+    if args.illuminance is not None:
+        from .world import with_illuminance
+
+        world = with_illuminance(world, args.illuminance)
     if args.seconds is not None and not args.seconds > 0:
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
     out = Path(args.out) if args.out else Path(DEFAULT_OUT) / f"{world.name}-repeat-s{args.seed}"
     s = run_repeat_sim(world, args.repeat, out, seed=args.seed,
                        start_offset=parse_start_offset(args.start_offset),
                        odometry_scale=args.odometry_error,
-                       config=RepeatConfig.named(args.corrections), seconds=args.seconds,
+                       config=None if args.corrections is None
+                       else RepeatConfig.named(args.corrections), seconds=args.seconds,
                        lights_off_every=args.lights_off, camera=args.camera,
-                       plot=not args.no_plot)
+                       plot=not args.no_plot, sensor=args.sensor, events=event_options(args))
     print_repeat_summary(s, out)
     if s.get("repeat_png_note"):
         print(s["repeat_png_note"], file=sys.stderr)
@@ -354,7 +363,9 @@ def _cmd_repeat_suite(args) -> int:
         scenarios = [SCENARIO_KEYS[k] for k in keys]
     out = Path(args.out) if args.out else Path("out/repeat-suite")
     res = run_repeat_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs,
-                           plot=not args.no_plot, camera=args.camera, scenarios=scenarios)
+                           plot=not args.no_plot, camera=args.camera, scenarios=scenarios,
+                           sensor=args.sensor, events=event_options(args),
+                           illuminance_lux=args.illuminance)
     print(format_table(res["rows"]), end="")
     print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'repeat_suite.md'}")
     return 0

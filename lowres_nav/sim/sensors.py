@@ -6,7 +6,8 @@ the true pose, once per frame time:
 * :class:`FrameSensor` -- the world's camera, the renderer's image as it always was;
 * :class:`EventSensor` -- an event camera at its own resolution and field of view:
   the renderer gives the scene radiance (grey levels at exposure 1,
-  :meth:`Renderer.radiance`), the world's light level turns it into
+  :meth:`Renderer.radiance`), read as sRGB-encoded like the camera model does
+  (:func:`~lowres_nav.sim.camera.grey_to_linear`), the world's light level turns it into
   lux-equivalent, a :class:`~lowres_nav.events.sim.DvsArray` turns the stream of
   those into events, and the last ``window_s`` of events becomes the navigator's
   frame (:mod:`lowres_nav.events.frames`).
@@ -90,10 +91,11 @@ class EventSensor:
         # camera sits (same height and tilt); no camera noise, glare or lens of its own
         cam = replace(world.camera, width=spec.width, height=spec.height,
                       hfov_deg=spec.hfov_deg, noise_std=0.0, bloom_px=0.0, model="ideal",
+                      glare_fraction=0.0, motion_blur=False,
                       profile="event-sensor", lens="pinhole", k1=0.0, k2=0.0)
         self.renderer = Renderer(world, camera=cam, seed=seed)
-        #: grey level (at exposure 1) -> lux-equivalent at this world's light level
-        self.lux_per_grey = world.illuminance_lux / 255.0
+        #: linear radiance (1 = grey 255 at exposure 1) -> lux-equivalent at this light level
+        self.lux_per_linear = float(world.illuminance_lux)
         self.array = DvsArray(spec, noise_seed=seed)
         self.framer = EventFramer(self.frames, (spec.width, spec.height))
         self.last_events = Events.empty()
@@ -107,9 +109,13 @@ class EventSensor:
         return self.spec.width, self.spec.height
 
     def lux(self, x: float, y: float, theta: float) -> np.ndarray:
-        """The light on every pixel (lux-equivalent, (h, w) float32) from a pose."""
-        img = self.renderer.radiance(x, y, theta)
-        img *= np.float32(self.lux_per_grey)
+        """The light on every pixel (lux-equivalent, (h, w) float32) from a pose: the
+        world's grey levels as the camera model reads them (sRGB-encoded, so the same
+        linear radiance reaches both sensors), times the world's illuminance."""
+        # linear_radiance: the ideal model's linear atlas (grey_to_linear of the world's
+        # grey levels, sampled in linear light) times the world's radiance_scale
+        img = self.renderer.linear_radiance(x, y, theta)
+        img *= np.float32(self.lux_per_linear / self.world.radiance_scale)
         return img
 
     def capture(self, t: float, pose: Pose,
@@ -270,7 +276,10 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
 
     Returns events/s generated (per second of wall time and per simulated second),
     ms per navigator frame for render / pixels / frame / navigator, and the
-    real-time factor (simulated seconds per wall second; >= 1 is real time).
+    real-time factor (simulated seconds per wall second; >= 1 is real time); the same
+    per CPU second of this process (``cpu_ms_per_frame``, ``events_per_cpu_s``,
+    ``realtime_factor_cpu``): on a shared machine the wall figures include the time
+    other jobs held the core, the CPU ones do not.
     """
     import cv2
 
@@ -290,6 +299,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
         sensor.cost_s = dict.fromkeys(sensor.cost_s, 0.0)
         sensor.events_total = 0
         start = time.perf_counter()
+        cpu0 = time.process_time()
         for i in range(1, frames + 1):
             t = i / 30.0
             th = th0 + 0.15 * math.sin(2.0 * t)
@@ -299,6 +309,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
             nav.step(frame, t)
             nav_s += time.perf_counter() - n0
         elapsed = time.perf_counter() - start
+        cpu = time.process_time() - cpu0
     finally:
         cv2.setNumThreads(threads)
     sim_s = frames / 30.0
@@ -309,4 +320,7 @@ def benchmark_events(world: World | str = "straight", frames: int = 300, seed: i
             "events": sensor.events_total, "events_per_sim_s": sensor.events_total / sim_s,
             "events_per_wall_s": sensor.events_total / elapsed,
             "ms_per_frame": 1000.0 * elapsed / frames, "ms_per_stage": per,
-            "realtime_factor": sim_s / elapsed}
+            "realtime_factor": sim_s / elapsed,
+            # this process's CPU time: the cost on one core even when other jobs share it
+            "cpu_ms_per_frame": 1000.0 * cpu / frames, "events_per_cpu_s": sensor.events_total / cpu,
+            "realtime_factor_cpu": sim_s / cpu}
