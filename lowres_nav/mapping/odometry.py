@@ -256,18 +256,7 @@ def load_run_odometry(run_dir: str | Path, frame_t: np.ndarray) -> RunOdometry:
         return RunOdometry(raw, "trajectory.csv", truth)
     odo = run_dir / "odometry.csv"
     if odo.is_file():
-        header, body = _read_csv(odo)
-        if not body:
-            raise InputError(f"{odo}: no odometry rows")
-        t = _column(odo, header, body, "t")
-        x, y = _column(odo, header, body, "x"), _column(odo, header, body, "y")
-        th = _column(odo, header, body, "theta")
-        ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
-        if not ok.any():
-            raise InputError(f"{odo}: no complete odometry row")
-        t, x, y, th = t[ok], x[ok], y[ok], np.unwrap(th[ok])
-        order = np.argsort(t, kind="stable")
-        t, x, y, th = t[order], x[order], y[order], th[order]
+        t, x, y, th = read_odometry_samples(odo)
         if len(frame_t) and (t[-1] < frame_t[0] or t[0] > frame_t[-1]):
             if len(t) != len(frame_t):
                 raise InputError(f"{odo}: odometry times {t[0]:.3f}..{t[-1]:.3f} s do not overlap "
@@ -278,6 +267,22 @@ def load_run_odometry(run_dir: str | Path, frame_t: np.ndarray) -> RunOdometry:
         return RunOdometry(raw, "odometry.csv")
     raise InputError(f"{run_dir}: no odometry in this run folder (expected trajectory.csv or "
                      "odometry.csv beside frames.csv)")
+
+
+def read_odometry_samples(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The complete rows of an ``odometry.csv``-style file (columns ``t,x,y,theta``, s, m,
+    rad), in time order, the heading unwrapped; one-line errors for an empty file or one
+    without a complete row."""
+    header, body = _read_csv(path)
+    if not body:
+        raise InputError(f"{path}: no odometry rows")
+    t, x, y, th = (_column(path, header, body, c) for c in ("t", "x", "y", "theta"))
+    ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
+    if not ok.any():
+        raise InputError(f"{path}: no complete odometry row")
+    t, x, y, th = t[ok], x[ok], y[ok], np.unwrap(th[ok])
+    order = np.argsort(t, kind="stable")
+    return t[order], x[order], y[order], th[order]
 
 
 def _check_finite(p: Path2D, path: Path) -> None:

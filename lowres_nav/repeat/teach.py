@@ -274,20 +274,11 @@ def _commands(folder: Path, times: np.ndarray, odo, n: int
 # ---------------------------------------------------------------------------
 def _odometry_at(path: Path, times: np.ndarray):
     """An ``odometry.csv``-style file (t,x,y,theta,...) interpolated at ``times`` (s)."""
-    from ..mapping.odometry import Path2D, _column, _interp, _read_csv
+    from ..mapping.odometry import Path2D, _interp, read_odometry_samples
 
     if not path.is_file():
         raise InputError(f"odometry file not found: {path}")
-    header, body = _read_csv(path)
-    if not body:
-        raise InputError(f"{path}: no odometry rows")
-    t, x, y, th = (_column(path, header, body, c) for c in ("t", "x", "y", "theta"))
-    ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
-    if not ok.any():
-        raise InputError(f"{path}: no complete odometry row")
-    t, x, y, th = t[ok], x[ok], y[ok], np.unwrap(th[ok])
-    order = np.argsort(t, kind="stable")
-    t, x, y, th = t[order], x[order], y[order], th[order]
+    t, x, y, th = read_odometry_samples(path)
     if t[-1] < times[0] or t[0] > times[-1]:
         raise InputError(f"{path}: odometry times {t[0]:.3f}..{t[-1]:.3f} s do not overlap the "
                          f"event frames' {times[0]:.3f}..{times[-1]:.3f} s (one clock for both)")
