@@ -205,6 +205,7 @@ class Navigator:
         self._light_col_smooth: float | None = None
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
+        self._corridor_turn = 0.0  # rad commanded since this corridor began (start or turn)
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -489,6 +490,17 @@ class Navigator:
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
                     omega * self._homing_turn > 0:
                 omega = 0.0
+        # a corridor is straight: once the robot has settled in it (min_corridor_s of
+        # driving, which leaves it free to line up after a start or a turn), lights or a
+        # view that would turn it further than corridor_max_turn_rad from that heading are
+        # the next corridor's, seen through an opening ahead (a wide lens sees them early)
+        if self._corridor_s < cfg.min_corridor_s:
+            self._corridor_turn = 0.0
+        else:
+            self._corridor_turn += self._last_omega * self._dt
+        limit = cfg.corridor_max_turn_rad
+        if limit > 0.0 and abs(self._corridor_turn) >= limit and omega * self._corridor_turn > 0:
+            omega = 0.0
         omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
         return self.mode, event, v, omega, False
 
@@ -656,6 +668,7 @@ class Navigator:
     def _finish_turn(self, p: "Percepts", mode: str, event: str):
         self.set_home(p.img)
         self._corridor_s = 0.0
+        self._corridor_turn = 0.0
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None

@@ -81,6 +81,24 @@ def test_homing_never_steers_far_from_the_home_heading():
     assert min(omegas) < 0
 
 
+def test_centering_never_turns_far_from_the_settled_corridor_heading():
+    cfg = NavigatorConfig(light_smoothing=1.0)
+    nav = Navigator(cfg)
+    settle = int(cfg.min_corridor_s / DT) + 2
+    free = [nav.decide(P(light_col=5.0))[3] for _ in range(settle)]  # lining up: not limited
+    assert min(free) > 0.0
+    turned = 0.0
+    for _ in range(300):  # the next corridor's lights, far left, insist on turning left
+        omega = nav.decide(P(light_col=5.0))[3]
+        turned += omega * DT
+    limit, frame = cfg.corridor_max_turn_rad, cfg.omega_max * DT  # the integral starts at
+    assert limit - 3 * frame <= turned <= limit + frame + 1e-9  # min_corridor_s, +-frames
+    assert omega == 0.0
+    assert nav.decide(P(light_col=25.0))[3] < 0.0  # turning back is always allowed
+    off = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_max_turn_rad=0.0))
+    assert all(off.decide(P(light_col=5.0))[3] > 0.0 for _ in range(settle + 300))
+
+
 def test_end_of_corridor_needs_divergence_and_short_ttc():
     cfg = ABSOLUTE
     nav = Navigator(cfg)
