@@ -355,7 +355,8 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        ctrl = RepeatController(route)
+        ctrl = RepeatController(route, kernel=kernel)
+        ctrl.warm_up()
         nav = make_navigator(kernel)
         per_block = math.ceil(frames / blocks)
         floor_ns, nav_ns, rep_ns = [], [], []

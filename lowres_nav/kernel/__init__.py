@@ -63,3 +63,16 @@ def warm_up() -> dict[str, float]:
     percepts.compile_all()
     t2 = time.perf_counter()
     return {"import_s": t1 - t0, "compile_or_load_s": t2 - t1}
+
+
+def warm_up_repeat() -> dict[str, float]:
+    """As :func:`warm_up` for the repeat controller's compiled matcher."""
+    if not numba_available():
+        return {"import_s": 0.0, "compile_or_load_s": 0.0}
+    t0 = time.perf_counter()
+    from . import repeat
+
+    t1 = time.perf_counter()
+    repeat.compile_all()
+    t2 = time.perf_counter()
+    return {"import_s": t1 - t0, "compile_or_load_s": t2 - t1}

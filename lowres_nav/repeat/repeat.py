@@ -43,7 +43,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .. import metrics
 from ..errors import ConfigError
+from ..kernel import resolve as resolve_kernel
 from .controller import PIController
 from .match import ShiftBank, best_shift, focal_px, normalise, shift_scores, vote_shift
 from .route import Route
@@ -170,7 +172,8 @@ class RepeatController:
 
     needs_odometry = True
 
-    def __init__(self, route: Route, config: RepeatConfig | None = None) -> None:
+    def __init__(self, route: Route, config: RepeatConfig | None = None,
+                 kernel: str = "auto") -> None:
         self.route = route
         self.config = cfg = config if config is not None else RepeatConfig()
         if len(route.keyframes) < 2:
@@ -182,6 +185,17 @@ class RepeatController:
         self._keys = np.stack([normalise(im, cfg.patch_px).ravel() for im in route.images])
         self._keys_sq = self._keys * self._keys
         self._key_img = self._keys.reshape(len(route.keyframes), h, w)
+        #: the matching's implementation, as the navigator's ``kernel`` key picks it:
+        #: "numba" (lowres_nav.kernel.repeat: downsampling, normalisation and the shift
+        #: correlations compiled) or "numpy" (match.py, the reference)
+        self.kernel = resolve_kernel(kernel)
+        self._matcher = None
+        if self.kernel == "numba":
+            from ..kernel.repeat import RepeatMatcher
+
+            self._matcher = RepeatMatcher(route.images, cfg.patch_px, cfg.max_shift_px)
+            if self.encode is metrics.downsample:  # the kernel's is equal, bit for bit
+                self.encode = self._matcher.downsample
         kf = route.keyframes
         self.route_m = route.route_coords()
         self.turn = route.turn_flags()
@@ -205,6 +219,15 @@ class RepeatController:
                                integral_limit=cfg.integral_limit)
         self._n = n
         self.reset()
+
+    def warm_up(self) -> dict[str, float]:
+        """Compile or load the compiled matcher now (seconds spent), not on the first
+        frame; nothing to do on the numpy path."""
+        if self._matcher is None:
+            return {"import_s": 0.0, "compile_or_load_s": 0.0}
+        from ..kernel import warm_up_repeat
+
+        return warm_up_repeat()
 
     def reset(self) -> None:
         """Start again at the beginning of the route."""
@@ -251,9 +274,13 @@ class RepeatController:
         hi = int(np.searchsorted(self.route_m, s + half, side="right"))
         k = self.segment_at(s)
         lo, hi = min(lo, k - 1), max(hi, k + 1)
-        live = normalise(img, cfg.patch_px)
-        scores = shift_scores(live, self._keys[lo:hi], self._keys_sq[lo:hi], self.bank)
-        profile = scores.max(axis=1)
+        if self._matcher is not None:
+            scores, profile = self._matcher.match(img, lo, hi)
+            live = self._matcher.live
+        else:
+            live = normalise(img, cfg.patch_px)
+            scores = shift_scores(live, self._keys[lo:hi], self._keys_sq[lo:hi], self.bank)
+            profile = scores.max(axis=1)
         # 3. along-route correction ----------------------------------------------
         match_k, match_score, z, updated = self._along_update(profile, lo)
         # 4. heading -----------------------------------------------------------------
