@@ -162,7 +162,8 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
                    seconds: float | None = None, lights_off_every: int | None = None,
                    camera=None, plot: bool = True,
                    progress: Callable[[int], None] | None = None, sensor: str = "frames",
-                   events: dict[str, Any] | None = None) -> dict[str, Any]:
+                   events: dict[str, Any] | None = None, kernel: str = "auto"
+                   ) -> dict[str, Any]:
     """Repeat the route in ``route_dir`` in ``world``; returns the summary dict.
 
     ``start_offset`` = (along m of true teach path, lateral m (+ left), yaw deg (+ left)) of
@@ -173,7 +174,8 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
     :class:`~lowres_nav.sim.camera.CameraSpec` to render with instead of the world's.
     ``sensor``: ``frames`` (the camera) or ``events`` (an event camera; ``events`` its
     options as for :func:`~lowres_nav.sim.sensors.make_sensor`, by default the route's
-    own); it must be the sensor the route was taught with.
+    own); it must be the sensor the route was taught with. ``kernel``: the controller's
+    matcher (``auto``, ``numba``, ``numpy``; see :class:`RepeatController`).
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -239,7 +241,8 @@ def run_repeat_sim(world: World | str | Path, route_dir: str | Path, out_dir: st
 
         def see(t, p):
             return renderer.render(p.x, p.y, p.theta)
-    ctrl = RepeatController(route, cfg)
+    ctrl = RepeatController(route, cfg, kernel=kernel)
+    ctrl.warm_up()  # the matcher's compile or cache load is not the first frame's step time
     log = RunLog(out, progress=progress, record_type=RepeatRecord)
     traj_f = open(out / "trajectory.csv", "w", newline="", encoding="utf-8")
     traj = csv.writer(traj_f)
