@@ -467,7 +467,7 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
         per_block = math.ceil(frames / blocks)
         floor_ns, frame_ns, step_ns = [], [], []
         perf = time.perf_counter_ns
-        framer = EventFramer(spec, rec.sensor_size)
+        framer = EventFramer(spec, rec.sensor_size, kernel=kernel)
         k = 0
         for _ in range(blocks):
             for i in range(per_block):
@@ -479,7 +479,7 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
             for i in range(per_block):
                 j = k % n_frames
                 if j == 0:
-                    framer = EventFramer(spec, rec.sensor_size)
+                    framer = EventFramer(spec, rec.sensor_size, kernel=kernel)
                     nav.reset()
                 t_a = perf()
                 framer.push(chunks[j])

@@ -224,10 +224,14 @@ class EventFramer:
     """Makes the navigator's frames from a stream pushed chunk by chunk, in time order.
 
     Window representations draw the last ``window_s`` (a :class:`SlidingWindow`);
-    ``integrated`` keeps its leaky sum per cell across frames.
+    ``integrated`` keeps its leaky sum per cell across frames. ``kernel`` (``auto``,
+    ``numba``, ``numpy``: the navigator's rule, :func:`lowres_nav.kernel.resolve`) picks
+    the implementation of ``integrated``: the compiled one (lowres_nav.kernel._events_jit,
+    tested against this numpy code) or this numpy code; the window representations are
+    numpy either way.
     """
 
-    def __init__(self, spec: FrameSpec, sensor: tuple[int, int]) -> None:
+    def __init__(self, spec: FrameSpec, sensor: tuple[int, int], kernel: str = "auto") -> None:
         self.spec = spec.check()
         self.sensor = (int(sensor[0]), int(sensor[1]))
         self.window = SlidingWindow(spec.window_us)
@@ -237,17 +241,39 @@ class EventFramer:
         self._state = np.zeros(w * h)
         self._state_t: int | None = None  # µs the state refers to
         self._per_cell = (self.sensor[0] * self.sensor[1]) / float(w * h)
+        from ..kernel import resolve
+
+        #: "numba" when the integrated frames are made by the compiled kernel
+        self.kernel = resolve(kernel) if self.integrated else "numpy"
+        self._jit = None
+        if self.kernel == "numba":
+            from ..kernel import _events_jit
+
+            self._jit = _events_jit
+            self._scratch = np.zeros(w * h)
+            self._img = np.empty(w * h, np.uint8)
 
     def push(self, events: Events) -> None:
         if not len(events):
             return
-        self.window.add(events)
-        if not self.integrated:
+        if not self.integrated:  # (the integrated frame never reads the window)
+            self.window.add(events)
             return
         tau = self.spec.decay_s * US
         t_new = int(events.t[-1])
         if self._state_t is not None:
             self._state *= math.exp(-(t_new - self._state_t) / tau)
+        if self._jit is not None:
+            w, h = self._grid
+            decay = np.exp(-(t_new - events.t).astype(np.float64) / tau)
+            bad = self._jit.push_integrated(self._state, self._scratch, decay, events.x,
+                                            events.y, events.on, self.spec.contrast,
+                                            self.sensor[0], self.sensor[1], w, h)
+            if bad >= 0:
+                raise ValueError(f"event outside the {self.sensor[0]}x{self.sensor[1]} sensor "
+                                 f"at ({int(events.x[bad])}, {int(events.y[bad])})")
+            self._state_t = t_new
+            return
         weight = np.exp(-(t_new - events.t).astype(np.float64) / tau)
         weight *= np.where(events.on, self.spec.contrast, -self.spec.contrast)
         cells = _cells(events, self.sensor, self._grid)
@@ -260,6 +286,14 @@ class EventFramer:
             return navigator_frame(self.window.window(t_end_us), t_end_us, self.spec,
                                    self.sensor)
         w, h = self._grid
+        if self._jit is not None:
+            decay = 1.0
+            if self._state_t is not None and t_end_us > self._state_t:
+                decay = math.exp(-(t_end_us - self._state_t) / (self.spec.decay_s * US))
+            self._jit.integrated_frame(self._state, self._per_cell, decay,
+                                       self.spec.full_scale_ln, self.spec.min_scale_ln,
+                                       self._img)
+            return self._img.reshape(h, w).copy()
         value = self._state / self._per_cell
         if self._state_t is not None and t_end_us > self._state_t:
             value = value * math.exp(-(t_end_us - self._state_t) / (self.spec.decay_s * US))

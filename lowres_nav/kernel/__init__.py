@@ -52,7 +52,8 @@ def make_kernel(config):
 
 def warm_up() -> dict[str, float]:
     """Compile (or load from the on-disk cache) every kernel a navigator may call, on
-    synthetic frames, before a live loop's first camera frame. Returns seconds spent:
+    synthetic frames (and the event framer's, on synthetic events), before a live loop's
+    first camera frame. Returns seconds spent:
     ``{"import_s", "compile_or_load_s"}``. A no-op returning zeros without numba."""
     if not numba_available():
         return {"import_s": 0.0, "compile_or_load_s": 0.0}
@@ -61,8 +62,24 @@ def warm_up() -> dict[str, float]:
 
     t1 = time.perf_counter()
     percepts.compile_all()
+    _compile_events()
     t2 = time.perf_counter()
     return {"import_s": t1 - t0, "compile_or_load_s": t2 - t1}
+
+
+def _compile_events() -> None:
+    """The event framer's compiled entry points (lowres_nav.kernel._events_jit), on a few
+    synthetic events of the types the readers and the simulator give."""
+    import numpy as np
+
+    from ..events.core import Events
+    from ..events.frames import EventFramer, FrameSpec
+
+    framer = EventFramer(FrameSpec(), (64, 48), kernel="numba")
+    n = 8
+    framer.push(Events(np.arange(n, dtype=np.int64), np.arange(n, dtype=np.uint16),
+                       np.arange(n, dtype=np.uint16), np.arange(n) % 2 == 0))
+    framer.frame(n + 1)
 
 
 def warm_up_repeat() -> dict[str, float]:
