@@ -261,12 +261,11 @@ class EventFramer:
             return
         tau = self.spec.decay_s * US
         t_new = int(events.t[-1])
-        if self._state_t is not None:
-            self._state *= math.exp(-(t_new - self._state_t) / tau)
+        leak = 1.0 if self._state_t is None else math.exp(-(t_new - self._state_t) / tau)
         if self._jit is not None:
             w, h = self._grid
             decay = np.exp(-(t_new - events.t).astype(np.float64) / tau)
-            bad = self._jit.push_integrated(self._state, self._scratch, decay, events.x,
+            bad = self._jit.push_integrated(self._state, leak, self._scratch, decay, events.x,
                                             events.y, events.on, self.spec.contrast,
                                             self.sensor[0], self.sensor[1], w, h)
             if bad >= 0:
@@ -274,6 +273,8 @@ class EventFramer:
                                  f"at ({int(events.x[bad])}, {int(events.y[bad])})")
             self._state_t = t_new
             return
+        if self._state_t is not None:
+            self._state *= leak
         weight = np.exp(-(t_new - events.t).astype(np.float64) / tau)
         weight *= np.where(events.on, self.spec.contrast, -self.spec.contrast)
         cells = _cells(events, self.sensor, self._grid)

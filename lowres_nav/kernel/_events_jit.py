@@ -6,7 +6,8 @@ path):
 
 * :func:`push_integrated` -- ``EventFramer.push``: each event's signed weight (its
   decay from ``np.exp``, as the reference computes it) summed per cell in event order
-  into a zeroed scratch (as ``np.bincount`` does), then added to the state: equal.
+  into a zeroed scratch (as ``np.bincount`` does), then added to the decayed state:
+  equal.
 * :func:`integrated_frame` -- ``EventFramer.frame``: the 98th percentile of the non-zero
   magnitudes with numpy's default (linear) interpolation, written out step by step, and
   the same float64 expression for the grey levels, so the frame is equal for equal
@@ -24,8 +25,9 @@ from . import _jit  # noqa: F401  (sets numba's cache folder when the install is
 
 
 @njit(cache=True, nogil=True)
-def push_integrated(state, scratch, decay, x, y, on, contrast, sw, sh, w, h):
-    """Add events (x/y uint16 px, on bool) into ``state`` (flat (w*h,) float64) on a
+def push_integrated(state, leak, scratch, decay, x, y, on, contrast, sw, sh, w, h):
+    """``state`` (flat (w*h,) float64) times ``leak`` (its decay since the last push), plus
+    the events (x/y uint16 px, on bool) on a
     ``w`` x ``h`` grid over a ``sw`` x ``sh`` sensor, each weighted by ``+-contrast *
     decay`` (``decay``: each event's exp(-(t_new - t) / tau), from numpy as the
     reference computes it). ``scratch``: (w*h,) float64. Returns -1, or the index of the
@@ -38,7 +40,7 @@ def push_integrated(state, scratch, decay, x, y, on, contrast, sw, sh, w, h):
         cell = ((np.int64(y[i]) * h) // sh) * w + (np.int64(x[i]) * w) // sw
         scratch[cell] += wgt
     for i in range(state.shape[0]):
-        state[i] += scratch[i]
+        state[i] = state[i] * leak + scratch[i]
     return -1
 
 
