@@ -335,10 +335,12 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     Frames (BGR at ``size``) are held in memory; the odometry fed to the controller
     advances the route's mean keyframe spacing per frame in a straight line, so the
     controller walks the route (and starts again at its end). Three interleaved passes
-    as in :func:`run_profile`: floor, navigator step, repeat step.
+    as in :func:`run_profile`: floor, navigator step, repeat step; with the compiled
+    matcher a fourth, in the same blocks, times the numpy controller's step.
     """
     from firmware_bridge.base import Odometry
 
+    from .errors import ConfigError
     from .repeat import RepeatController, load_route
 
     route_dir = Path(route_dir)
@@ -355,11 +357,16 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        ctrl = RepeatController(route, kernel=kernel)
+        try:
+            ctrl = RepeatController(route, kernel=kernel)
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from None
         ctrl.warm_up()
+        ref = RepeatController(route, kernel="numpy") if ctrl.kernel != "numpy" else None
         nav = make_navigator(kernel)
         per_block = math.ceil(frames / blocks)
-        floor_ns, nav_ns, rep_ns = [], [], []
+        floor_ns, nav_ns, rep_ns, ref_ns = [], [], [], []
+        k_ref, x_ref = 0, 0.0
         perf = time.perf_counter_ns
         k_nav = k_rep = 0
         x = 0.0
@@ -388,11 +395,22 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                 rep_ns.append(perf() - t0)
                 x += per_frame_m
                 k_rep += 1
+            for i in range(per_block if ref is not None else 0):  # the numpy controller
+                j = k_ref % n
+                if j == 0:
+                    ref.reset()
+                    x_ref = 0.0
+                odo = Odometry(k_ref * dt, x_ref, 0.0, 0.0)
+                t0 = perf()
+                ref.step(data[j], k_ref * dt, odo)
+                ref_ns.append(perf() - t0)
+                x_ref += per_frame_m
+                k_ref += 1
     finally:
         cv2.setNumThreads(threads)
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
     floor, navs, reps = us(floor_ns), us(nav_ns), us(rep_ns)
-    return {"route": str(route_dir), "keyframes": len(route.keyframes),
+    result = {"route": str(route_dir), "keyframes": len(route.keyframes), "kernel": ctrl.kernel,
             "source": str(source) if source is not None else "rendered along the route",
             "frames_in_memory": n, "steps_per_pass": len(rep_ns), "size": f"{size[0]}x{size[1]}",
             "rate_hz": rate, "opencv_threads": 1,
@@ -403,12 +421,20 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
             "ratio_repeat_to_floor": _pct(reps, 50) / _pct(floor, 50),
             "fps_one_core": 1e6 / _pct(reps, 50),
             "cpu_share_pct_at_rate": 100.0 * _pct(reps, 50) * 1e-6 * rate}
+    if ref_ns:
+        refs = us(ref_ns)
+        result["numpy_path"] = {"median_us": _pct(refs, 50), "p99_us": _pct(refs, 99),
+                                "ratio_to_floor": _pct(refs, 50) / _pct(floor, 50),
+                                "ratio_to_kernel": _pct(refs, 50) / _pct(reps, 50),
+                                "fps_one_core": 1e6 / _pct(refs, 50)}
+    return result
 
 
 def format_repeat_table(r: dict[str, Any]) -> str:
     lines = [f"lowres-nav profile --repeat: {r['steps_per_pass']} steps per pass on "
              f"{r['frames_in_memory']} frames ({r['source']}), {r['size']} BGR, route of "
-             f"{r['keyframes']} keyframes, OpenCV on 1 thread", "",
+             f"{r['keyframes']} keyframes, OpenCV on 1 thread, matcher on the "
+             f"{r.get('kernel', 'numpy')} path", "",
              f"{'step':<34}{'median us':>11}{'p99 us':>10}"]
     for label, key in (("repeat step (RepeatController)", "repeat_step"),
                        ("navigator step (Navigator)", "navigator_step"),
@@ -418,6 +444,12 @@ def format_repeat_table(r: dict[str, Any]) -> str:
                   f"repeat / floor = {r['ratio_repeat_to_floor']:.2f}",
               f"frames per second on one core: {r['fps_one_core']:,.0f}; CPU share at "
               f"{r['rate_hz']:g} Hz: {r['cpu_share_pct_at_rate']:.2f} % of one core"]
+    ref = r.get("numpy_path")
+    if ref:
+        lines.append(f"numpy controller (same blocks): median {ref['median_us']:.1f} us, p99 "
+                     f"{ref['p99_us']:.1f} us; repeat / floor = {ref['ratio_to_floor']:.2f}; "
+                     f"{ref['fps_one_core']:,.0f} frames/s; numpy / kernel = "
+                     f"{ref['ratio_to_kernel']:.2f}")
     return "\n".join(lines)
 
 
@@ -460,15 +492,20 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     nav.warm_up()
+    # the path asked for and, when it is the kernel, the numpy path in the same blocks
+    paths = [{"kernel": nav.kernel, "nav": nav, "framing": [], "total": []}]
+    if nav.kernel != "numpy":
+        paths.append({"kernel": "numpy", "nav": Navigator(event_navigator_config(), kernel="numpy"),
+                      "framing": [], "total": []})
     camera = load_frames(default_source(), size)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         per_block = math.ceil(frames / blocks)
-        floor_ns, frame_ns, step_ns = [], [], []
+        floor_ns = []
         perf = time.perf_counter_ns
-        framer = EventFramer(spec, rec.sensor_size, kernel=kernel)
-        k = 0
+        for p in paths:
+            p["framer"], p["k"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"]), 0
         for _ in range(blocks):
             for i in range(per_block):
                 f = camera[i % len(camera)]
@@ -476,36 +513,53 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
                 cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
                            interpolation=cv2.INTER_AREA)
                 floor_ns.append(perf() - t_a)
-            for i in range(per_block):
-                j = k % n_frames
-                if j == 0:
-                    framer = EventFramer(spec, rec.sensor_size, kernel=kernel)
-                    nav.reset()
-                t_a = perf()
-                framer.push(chunks[j])
-                img = framer.frame(ends[j])
-                t_b = perf()
-                nav.step(img, k / rate)
-                t_c = perf()
-                frame_ns.append(t_b - t_a)
-                step_ns.append(t_c - t_a)
-                k += 1
+            for p in paths:
+                path_nav, frame_ns, step_ns = p["nav"], p["framing"], p["total"]
+                k = p["k"]
+                for i in range(per_block):
+                    j = k % n_frames
+                    if j == 0:
+                        p["framer"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"])
+                        path_nav.reset()
+                    framer = p["framer"]
+                    t_a = perf()
+                    framer.push(chunks[j])
+                    img = framer.frame(ends[j])
+                    t_b = perf()
+                    path_nav.step(img, k / rate)
+                    t_c = perf()
+                    frame_ns.append(t_b - t_a)
+                    step_ns.append(t_c - t_a)
+                    k += 1
+                p["k"] = k
     finally:
         cv2.setNumThreads(threads)
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
-    floor, framing, total = us(floor_ns), us(frame_ns), us(step_ns)
+    floor = us(floor_ns)
+    framing, total = us(paths[0]["framing"]), us(paths[0]["total"])
     med = _pct(total, 50)
-    return {"events": str(path), "sensor": f"{rec.width}x{rec.height}",
-            "events_per_frame": len(ev) / n_frames, "frame_periods": n_frames,
-            "steps_per_pass": len(step_ns), "rate_hz": rate, "kernel": nav.kernel,
-            "representation": spec.representation, "binning": spec.binning,
-            "event_framing": {"median_us": _pct(framing, 50), "p99_us": _pct(framing, 99)},
-            "navigator_step": {"median_us": _pct(total - framing, 50),
-                               "p99_us": _pct(total - framing, 99)},
-            "event_path": {"median_us": med, "p99_us": _pct(total, 99)},
-            "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
-            "ratio_event_path_to_floor": med / _pct(floor, 50),
-            "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
+    result = {"events": str(path), "sensor": f"{rec.width}x{rec.height}",
+              "events_per_frame": len(ev) / n_frames, "frame_periods": n_frames,
+              "steps_per_pass": len(total), "rate_hz": rate, "kernel": nav.kernel,
+              "representation": spec.representation, "binning": spec.binning,
+              "event_framing": {"median_us": _pct(framing, 50), "p99_us": _pct(framing, 99)},
+              "navigator_step": {"median_us": _pct(total - framing, 50),
+                                 "p99_us": _pct(total - framing, 99)},
+              "event_path": {"median_us": med, "p99_us": _pct(total, 99)},
+              "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
+              "ratio_event_path_to_floor": med / _pct(floor, 50),
+              "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
+    if len(paths) > 1:
+        framing_r, total_r = us(paths[1]["framing"]), us(paths[1]["total"])
+        med_r = _pct(total_r, 50)
+        result["numpy_path"] = {
+            "event_framing": {"median_us": _pct(framing_r, 50), "p99_us": _pct(framing_r, 99)},
+            "navigator_step": {"median_us": _pct(total_r - framing_r, 50),
+                               "p99_us": _pct(total_r - framing_r, 99)},
+            "event_path": {"median_us": med_r, "p99_us": _pct(total_r, 99)},
+            "ratio_event_path_to_floor": med_r / _pct(floor, 50),
+            "ratio_to_kernel": med_r / med, "fps_one_core": 1e6 / med_r}
+    return result
 
 
 def format_events_table(r: dict[str, Any]) -> str:
@@ -522,4 +576,14 @@ def format_events_table(r: dict[str, Any]) -> str:
     lines += ["", f"event path / floor = {r['ratio_event_path_to_floor']:.2f}; frames per second "
                   f"on one core: {r['fps_one_core']:,.0f}; CPU share at {r['rate_hz']:g} Hz: "
                   f"{r['cpu_share_pct_at_rate']:.2f} % of one core"]
+    ref = r.get("numpy_path")
+    if ref:
+        lines += ["", "numpy path (same blocks):"]
+        for label, key in (("events -> frame (EventFramer)", "event_framing"),
+                           ("navigator step", "navigator_step"),
+                           ("event path (both)", "event_path")):
+            lines.append(f"{label:<34}{ref[key]['median_us']:>11.1f}{ref[key]['p99_us']:>10.1f}")
+        lines.append(f"event path / floor = {ref['ratio_event_path_to_floor']:.2f}; "
+                     f"{ref['fps_one_core']:,.0f} frames/s; numpy / kernel = "
+                     f"{ref['ratio_to_kernel']:.2f}")
     return "\n".join(lines)

@@ -120,3 +120,16 @@ def test_real_recording():
     cuts = np.searchsorted(ev.t, t0 + period * np.arange(n + 1))
     chunks = [ev[cuts[k]:cuts[k + 1]] for k in range(n)]
     _run(FrameSpec(), rec.sensor_size, chunks, [t0 + period * (k + 1) for k in range(n)])
+
+
+def test_profile_times_both_event_paths_in_one_run():
+    from lowres_nav.profile import run_events_profile
+
+    folder = shared_data_or_skip("events_dvs128_building")
+    r = run_events_profile(folder / "building_events.txt", frames=30)
+    assert r["kernel"] == "numba"
+    ref = r["numpy_path"]
+    assert ref["event_path"]["median_us"] >= ref["event_framing"]["median_us"] > 0
+    assert np.isfinite(ref["ratio_to_kernel"])
+    assert "numpy_path" not in run_events_profile(folder / "building_events.txt", frames=12,
+                                                  kernel="numpy")

@@ -181,3 +181,15 @@ def test_closed_loop_repeat_numba_against_numpy(short_route, tmp_path):
     r_np, r_nb = s_np["repeat"], s_nb["repeat"]
     assert r_np["completed"] and r_nb["completed"]
     assert r_nb["ate_rmse_m"] == pytest.approx(r_np["ate_rmse_m"], abs=2e-3)
+
+
+def test_profile_times_both_controllers_in_one_run(short_route, capsys):
+    from lowres_nav.cli import main
+    from lowres_nav.profile import run_repeat_profile
+
+    r = run_repeat_profile(short_route, frames=30)
+    assert r["kernel"] == "numba" and r["numpy_path"]["median_us"] > 0
+    assert np.isfinite(r["numpy_path"]["ratio_to_kernel"])
+    assert "numpy_path" not in run_repeat_profile(short_route, frames=12, kernel="numpy")
+    assert main(["profile", "--repeat", str(short_route), "--frames", "12"]) == 0
+    assert "numpy controller (same blocks)" in capsys.readouterr().out
