@@ -142,3 +142,35 @@ def match_frame(img, patch, keys, key_col_energy, lo, hi, max_shift, live, score
     :func:`window_scores` against keyframes lo..hi-1."""
     normalise(img, patch, live)
     window_scores(live, keys, key_col_energy, lo, hi, max_shift, scores, profile)
+
+
+@njit(cache=True, nogil=True)
+def along_search(profile, turn, route_m, lo, s, sig2, prior_weight):
+    """The search of RepeatController._along_update over a window's ``profile`` (best
+    score per keyframe lo..lo+K-1): (j, refine, usable mean) with ``j`` the keyframe
+    (window index) of the highest score minus ``prior_weight`` (distance from ``s`` /
+    sigma)^2 among those not turning in place (``turn``), -1 when there is none;
+    ``refine`` whether both neighbours are usable too (the parabolic refinement); the
+    mean of the usable scores (summed in index order: numpy's mean sums pairwise, so
+    it agrees to rounding)."""
+    k = profile.shape[0]
+    best = -np.inf
+    j = -1
+    total = 0.0
+    count = 0
+    for i in range(k):
+        if turn[lo + i]:
+            continue
+        v = profile[i]
+        total += v
+        count += 1
+        if prior_weight > 0:
+            d = route_m[lo + i] - s
+            v = v - prior_weight * (d * d / sig2)
+        if j < 0 or v > best:
+            best = v
+            j = i
+    if j < 0:
+        return -1, False, math.nan
+    refine = 0 < j < k - 1 and not turn[lo + j - 1] and not turn[lo + j + 1]
+    return j, refine, total / count

@@ -31,6 +31,7 @@ class RepeatMatcher:
         self._profile = np.empty(len(imgs))
 
     downsample = staticmethod(downsample)
+    along_search = staticmethod(R.along_search)
 
     def match(self, img: np.ndarray, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
         """(scores (hi - lo, n_shifts), profile (hi - lo,)) of the 24x32 uint8 ``img``
@@ -51,4 +52,6 @@ def compile_all() -> None:
     images = rng.integers(0, 256, (4, 24, 32), dtype=np.uint8)
     m = RepeatMatcher(images, 5, 8)
     frame = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
-    m.match(m.downsample(frame), 0, 4)
+    _, profile = m.match(m.downsample(frame), 0, 4)
+    m.along_search(profile, np.array([False, True, False, False]), np.arange(4.0), 0, 1.0,
+                   0.1, 0.02)

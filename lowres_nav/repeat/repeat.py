@@ -47,7 +47,8 @@ from .. import metrics
 from ..errors import ConfigError
 from ..kernel import resolve as resolve_kernel
 from .controller import PIController
-from .match import ShiftBank, best_shift, focal_px, normalise, shift_scores, vote_shift
+from .match import (ShiftBank, best_shift, focal_px, normalise, parabolic_peak, shift_scores,
+                    vote_shift)
 from .route import Route
 from .teach import ENCODERS
 
@@ -414,30 +415,35 @@ class RepeatController:
 
     def _along_update(self, profile: np.ndarray, lo: int) -> tuple[int, float, float, bool]:
         cfg = self.config
-        usable = ~self.turn[lo:lo + len(profile)]
-        if not usable.any():
-            return -1, math.nan, math.nan, False
-        masked = np.where(usable, profile, -np.inf)
-        if cfg.along_prior_weight > 0:  # prefer matches the odometry prediction expects
-            sig2 = float(self.P[0, 0]) + cfg.measure_sigma_m ** 2
-            dist2 = (self.route_m[lo:lo + len(profile)] - self.x[0]) ** 2 / sig2
-            masked = masked - cfg.along_prior_weight * dist2
-        j = int(np.argmax(masked))
+        sig2 = float(self.P[0, 0]) + cfg.measure_sigma_m ** 2
+        if self._matcher is not None:  # the same search, compiled
+            j, refine, usable_mean = self._matcher.along_search(
+                profile, self.turn, self.route_m, lo, float(self.x[0]), sig2,
+                cfg.along_prior_weight)
+            if j < 0:
+                return -1, math.nan, math.nan, False
+        else:
+            usable = ~self.turn[lo:lo + len(profile)]
+            if not usable.any():
+                return -1, math.nan, math.nan, False
+            masked = np.where(usable, profile, -np.inf)
+            if cfg.along_prior_weight > 0:  # prefer matches the odometry prediction expects
+                dist2 = (self.route_m[lo:lo + len(profile)] - self.x[0]) ** 2 / sig2
+                masked = masked - cfg.along_prior_weight * dist2
+            j = int(np.argmax(masked))
+            # sub-keyframe refinement between neighbours that are both usable
+            refine = 0 < j < len(profile) - 1 and usable[j - 1] and usable[j + 1]
+            usable_mean = float(profile[usable].mean())
         score = float(profile[j])
         kk = lo + j
-        # sub-keyframe refinement between neighbours that are both usable
-        frac = 0.0
-        if 0 < j < len(profile) - 1 and usable[j - 1] and usable[j + 1]:
-            from .match import parabolic_peak
-
-            frac = parabolic_peak(profile, j)
+        frac = parabolic_peak(profile, j) if refine else 0.0
         if frac >= 0:
             z = self.route_m[kk] + frac * (self.route_m[min(kk + 1, self._n - 1)] - self.route_m[kk])
         else:
             z = self.route_m[kk] + frac * (self.route_m[kk] - self.route_m[max(kk - 1, 0)])
         if not cfg.along_correction:
             return kk, score, math.nan, False
-        contrast = score - float(profile[usable].mean())
+        contrast = score - usable_mean
         if score < cfg.along_min_score or contrast < cfg.along_min_contrast:
             return kk, score, float(z), False
         R = cfg.measure_sigma_m ** 2
