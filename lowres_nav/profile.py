@@ -50,7 +50,8 @@ def register(subparsers) -> None:
                    help="camera rate for the CPU-share column (default %(default)s)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
-                   help="the navigator's percepts: the fused numba kernel, the numpy reference, "
+                   help="the navigator's percepts (and with --repeat the repeat matcher, with "
+                        "--events the event framer): the numba kernel, the numpy reference, "
                         "or auto (numba when installed; default). With the kernel, the numpy "
                         "path's step is timed too, in the same interleaved blocks")
     p.add_argument("--repeat", metavar="ROUTE_DIR",
