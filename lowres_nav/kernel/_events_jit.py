@@ -33,12 +33,20 @@ def push_integrated(state, leak, scratch, decay, x, y, on, contrast, sw, sh, w, 
     reference computes it). ``scratch``: (w*h,) float64. Returns -1, or the index of the
     first event outside the sensor (the state is then left as it was)."""
     scratch[:] = 0.0
+    # each sensor column's and row's cell (the reference's (x * w) // sw), looked up: no
+    # integer division per event
+    col = np.empty(sw, np.int64)
+    for c in range(sw):
+        col[c] = (c * w) // sw
+    row = np.empty(sh, np.int64)
+    for r in range(sh):
+        row[r] = ((r * h) // sh) * w
     for i in range(x.shape[0]):
-        if x[i] >= sw or y[i] >= sh:
+        xi, yi = np.int64(x[i]), np.int64(y[i])
+        if xi >= sw or yi >= sh:
             return i
         wgt = decay[i] * (contrast if on[i] else -contrast)
-        cell = ((np.int64(y[i]) * h) // sh) * w + (np.int64(x[i]) * w) // sw
-        scratch[cell] += wgt
+        scratch[row[yi] + col[xi]] += wgt
     for i in range(state.shape[0]):
         state[i] = state[i] * leak + scratch[i]
     return -1
