@@ -602,7 +602,8 @@ def cmd_run(args) -> int:
                                  f"{'an event camera' if sees == 'frames' else 'a frame camera'}"
                                  f" ({route.representation} keyframes) but --camera "
                                  f"{args.camera} gives {sees}")
-            navigator = RepeatController(route, RepeatConfig.named(args.corrections))
+            navigator = RepeatController(route, RepeatConfig.named(args.corrections),
+                                         kernel=config.kernel)  # the navigator config's rule
             record_type = RepeatRecord
         else:
             navigator = Navigator(config)

@@ -190,6 +190,8 @@ class RepeatController:
         #: "numba" (lowres_nav.kernel.repeat: downsampling, normalisation and the shift
         #: correlations compiled) or "numpy" (match.py, the reference)
         self.kernel = resolve_kernel(kernel)
+        if cfg.patch_px // 2 >= min(h, w):  # the compiled normalisation reflects the border
+            self.kernel = "numpy"  # once; a patch wider than the image goes to cv2.blur
         self._matcher = None
         if self.kernel == "numba":
             from ..kernel.repeat import RepeatMatcher
