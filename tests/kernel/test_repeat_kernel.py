@@ -111,6 +111,10 @@ def test_controller_picks_the_kernel(short_route, monkeypatch):
     assert RepeatController(route, kernel="numpy").kernel == "numpy"
     with pytest.raises(ConfigError, match="kernel"):
         RepeatController(route, kernel="cuda")
+    from lowres_nav.repeat import RepeatConfig
+
+    # a patch wider than the image: cv2.blur reflects more than once, the kernel does not
+    assert RepeatController(route, RepeatConfig(patch_px=49), kernel="numba").kernel == "numpy"
     monkeypatch.setattr(kernel, "numba_available", lambda: False)
     ctrl = RepeatController(route)
     assert ctrl.kernel == "numpy" and ctrl.warm_up()["compile_or_load_s"] == 0.0
