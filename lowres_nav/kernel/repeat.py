@@ -47,11 +47,19 @@ class RepeatMatcher:
 
 
 def compile_all() -> None:
-    """Compile (or load) the matcher's entry points on a synthetic route."""
+    """Compile (or load) the matcher's entry points on a synthetic route, and the
+    downsampling for every frame type a controller is given (gray and BGR, writable and
+    read-only: each array type is compiled separately)."""
     rng = np.random.default_rng(0)
     images = rng.integers(0, 256, (4, 24, 32), dtype=np.uint8)
     m = RepeatMatcher(images, 5, 8)
-    frame = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
-    _, profile = m.match(m.downsample(frame), 0, 4)
+    frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8),
+              rng.integers(0, 256, (240, 320), dtype=np.uint8)]
+    for f in frames[:2]:
+        f = f.copy()
+        f.setflags(write=False)
+        frames.append(f)
+    for f in frames:
+        _, profile = m.match(m.downsample(f), 0, 4)
     m.along_search(profile, np.array([False, True, False, False]), np.arange(4.0), 0, 1.0,
                    0.1, 0.02)
