@@ -54,14 +54,14 @@ APPROACHES = {"straight": (1.0, 24.0), "l-turn": (1.0, 15.0), "night": (1.0, 15.
 STOP_SHORT_M = 0.3  # the drive ends this far from the wall
 
 FRAMES = {
-    "integrated 0.5 s (phase 2 default)": FrameSpec(),
+    "integrated 0.5 s (phase 2 default)": FrameSpec(decay_s=0.5),
     "integrated 0.25 s": FrameSpec(decay_s=0.25),
     "integrated 0.2 s": FrameSpec(decay_s=0.2),
     "integrated 0.15 s": FrameSpec(decay_s=0.15),
     "integrated 0.1 s": FrameSpec(decay_s=0.1),
-    "integrated 0.5 s, contrast 0.125": FrameSpec(contrast=0.125),
+    "integrated 0.5 s, contrast 0.125": FrameSpec(decay_s=0.5, contrast=0.125),
     "integrated 0.25 s, fixed 1 ln": FrameSpec(decay_s=0.25, full_scale_ln=1.0),
-    "integrated 0.5 s, fixed 2 ln": FrameSpec(full_scale_ln=2.0),
+    "integrated 0.5 s, fixed 2 ln": FrameSpec(decay_s=0.5, full_scale_ln=2.0),
 }
 
 
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     names = [n.strip() for n in args.frames.split(";")] if args.frames else list(FRAMES)
     grid = parse_settings(args.settings)
-    print("| world | frames | navigator overrides | TTC last 2 m (s) | rank corr. | false ends at (m) | end at (m) | ratio needed last 2 m | ratio of a false end (after 2 s / 5 s) |")
+    print("| world | frames | navigator overrides | TTC last 2 m (s) | rank corr. | false ends at (m) | end at (m) | ratio needed last 2 m | ratio of a false end (after min_corridor_s / 5 s) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for world in args.worlds.split(","):
         for name in names:
