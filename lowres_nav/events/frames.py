@@ -70,7 +70,7 @@ class FrameSpec:
     window_s: float = 0.05
     size: tuple[int, int] = WORK_SIZE
     min_scale: float = 4.0
-    decay_s: float = 0.2  # integrated: time constant of the leak, s (0.5 until phase 3)
+    decay_s: float = 0.5  # integrated: time constant of the leak, s
     contrast: float = 0.25  # integrated: ln units one event stands for (the threshold)
     min_scale_ln: float = 0.3  # integrated: the smallest full-scale value, ln units
     full_scale_ln: float = 0.0  # integrated: a fixed full scale, ln units (0: adaptive)

@@ -20,14 +20,8 @@ from dataclasses import replace
 
 from ..config import NavigatorConfig
 
-#: NavigatorConfig fields that differ for event frames, and their values (phase 3, with the
-#: 0.2 s leak of FrameSpec.decay_s; benchmarks/event_ttc.py and docs/events.md "Phase 3"):
-#: end ratio 0.29 (open loop on the approaches of straight, l-turn and night the end wall
-#: needs at most 0.237 and a false end comes at 0.290 or more: l-turn 6 m out, marginal); obstacle ratio 0.12 (0.2
-#: stopped `night` 8.8 m short of its wall with an end_close_wall in closed loop); 6 s of
-#: driving before an end (the corridor TTC's first samples, taken while the robot leaves
-#: the pre-roll and accelerates, are 2-3 times the later ones: false ends 2-4 s in)
-EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.29, "collision_ttc_ratio": 0.12, "min_corridor_s": 6.0}
+#: NavigatorConfig fields that differ for event frames, and their values
+EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25}
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
 #: "Teach and repeat on events"): the (yaw, lateral) filter reads a keyframe's image yaw as
