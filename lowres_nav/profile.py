@@ -372,6 +372,23 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
         k_nav = k_rep = 0
         x = 0.0
         dt = 1.0 / rate
+
+        def repeat_block(controller, k: int, x: float, out: list) -> tuple[int, float]:
+            """Time ``per_block`` repeat steps, driving along the route at a constant
+            speed from frame ``k`` at ``x`` m (restarting at the route's first frame)."""
+            for _ in range(per_block):
+                j = k % n
+                if j == 0:
+                    controller.reset()
+                    x = 0.0
+                odo = Odometry(k * dt, x, 0.0, 0.0)
+                t0 = perf()
+                controller.step(data[j], k * dt, odo)
+                out.append(perf() - t0)
+                x += per_frame_m
+                k += 1
+            return k, x
+
         for _ in range(blocks):
             for i in range(per_block):
                 f = data[i % n]
@@ -385,28 +402,9 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                 nav.step(f, k_nav * dt)
                 nav_ns.append(perf() - t0)
                 k_nav += 1
-            for i in range(per_block):
-                j = k_rep % n
-                if j == 0:
-                    ctrl.reset()
-                    x = 0.0
-                odo = Odometry(k_rep * dt, x, 0.0, 0.0)
-                t0 = perf()
-                ctrl.step(data[j], k_rep * dt, odo)
-                rep_ns.append(perf() - t0)
-                x += per_frame_m
-                k_rep += 1
-            for i in range(per_block if ref is not None else 0):  # the numpy controller
-                j = k_ref % n
-                if j == 0:
-                    ref.reset()
-                    x_ref = 0.0
-                odo = Odometry(k_ref * dt, x_ref, 0.0, 0.0)
-                t0 = perf()
-                ref.step(data[j], k_ref * dt, odo)
-                ref_ns.append(perf() - t0)
-                x_ref += per_frame_m
-                k_ref += 1
+            k_rep, x = repeat_block(ctrl, k_rep, x, rep_ns)
+            if ref is not None:  # the numpy controller, in the same block
+                k_ref, x_ref = repeat_block(ref, k_ref, x_ref, ref_ns)
     finally:
         cv2.setNumThreads(threads)
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731

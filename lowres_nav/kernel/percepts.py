@@ -165,12 +165,9 @@ class FusedPercepts:
         return self.out.tolist()
 
 
-def compile_all() -> None:
-    """Run every compiled entry point once on synthetic frames of each type a navigator
-    is given (gray and BGR, writable and read-only, as from a ROS message's buffer; each
-    array type is compiled separately): with the on-disk cache warm this loads the
-    machine code, cold it compiles it. The configuration does not change the types."""
-    gray_formula(3)
+def warm_up_frames() -> list[np.ndarray]:
+    """Synthetic 320x240 frames of every array type a camera may give (BGR and gray,
+    writable and read-only): numba compiles each type separately."""
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8),
               rng.integers(0, 256, (240, 320), dtype=np.uint8)]
@@ -178,6 +175,16 @@ def compile_all() -> None:
         f = f.copy()
         f.setflags(write=False)
         frames.append(f)
+    return frames
+
+
+def compile_all() -> None:
+    """Run every compiled entry point once on synthetic frames of each type a navigator
+    is given (gray and BGR, writable and read-only, as from a ROS message's buffer; each
+    array type is compiled separately): with the on-disk cache warm this loads the
+    machine code, cold it compiles it. The configuration does not change the types."""
+    gray_formula(3)
+    frames = warm_up_frames()
     k = FusedPercepts(NavigatorConfig())
     for i, f in enumerate(frames):
         img = k.downsample(f)

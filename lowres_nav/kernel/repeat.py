@@ -9,7 +9,7 @@ import numpy as np
 
 from ..repeat.match import normalise
 from . import _repeat_jit as R
-from .percepts import downsample
+from .percepts import downsample, warm_up_frames
 
 
 class RepeatMatcher:
@@ -53,13 +53,7 @@ def compile_all() -> None:
     rng = np.random.default_rng(0)
     images = rng.integers(0, 256, (4, 24, 32), dtype=np.uint8)
     m = RepeatMatcher(images, 5, 8)
-    frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8),
-              rng.integers(0, 256, (240, 320), dtype=np.uint8)]
-    for f in frames[:2]:
-        f = f.copy()
-        f.setflags(write=False)
-        frames.append(f)
-    for f in frames:
+    for f in warm_up_frames():
         _, profile = m.match(m.downsample(f), 0, 4)
     m.along_search(profile, np.array([False, True, False, False]), np.arange(4.0), 0, 1.0,
                    0.1, 0.02)
