@@ -46,6 +46,8 @@ from lowres_nav.sim.robot import Pose
 from lowres_nav.sim.sensors import EventSensor
 from lowres_nav.sim.world import load_world
 
+from event_frames import spearman  # beside this script (benchmarks/)
+
 FPS = 30.0
 SPEED = 0.4  # m/s
 
@@ -144,16 +146,6 @@ def sustained(ratio: np.ndarray, n: int) -> np.ndarray:
     for i in range(n - 1, len(r)):
         out[i] = r[i - n + 1:i + 1].max()
     return out
-
-
-def spearman(a, b) -> float:
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    ok = np.isfinite(a) & np.isfinite(b)
-    if ok.sum() < 5:
-        return math.nan
-    ra = np.argsort(np.argsort(a[ok]))
-    rb = np.argsort(np.argsort(b[ok]))
-    return float(np.corrcoef(ra, rb)[0, 1])
 
 
 def score(world: str, frames: np.ndarray, cfg: NavigatorConfig) -> dict:

@@ -258,14 +258,7 @@ class Navigator:
         """Process one camera frame taken at time ``t`` (s); return the record."""
         if self._kernel is not None:
             return self._step_fused(frame, t)
-        t_start = time.perf_counter_ns()
-        marks = self.stage_marks
-        if marks is not None:  # profiling: lap() records the end of each stage
-            marks.clear()
-            marks.append(t_start)
-            lap = self._lap
-        else:
-            lap = _no_lap
+        t_start, lap = self._start_step()
         cfg = self.config
         img = metrics.downsample(frame)
         lap()
@@ -316,14 +309,7 @@ class Navigator:
     def _step_fused(self, frame: np.ndarray, t: float) -> FrameRecord:
         """:meth:`step` with every percept from the fused kernel (lowres_nav.kernel): the
         same percepts as the numpy path, in two compiled calls."""
-        t_start = time.perf_counter_ns()
-        marks = self.stage_marks
-        if marks is not None:
-            marks.clear()
-            marks.append(t_start)
-            lap = self._lap
-        else:
-            lap = _no_lap
+        t_start, lap = self._start_step()
         kernel = self._kernel
         img = kernel.downsample(frame)
         lap()
@@ -339,6 +325,17 @@ class Navigator:
         return self._decide_and_record(
             img, t, t_start, lap, h, int(n_light), None if light_col != light_col else light_col,
             jeffrey, sad_m, sad_z, sad_p, int(shift), ttc, ttc_median, tex, xl, yl, pl, xr, yr, pr)
+
+    def _start_step(self):
+        """The step's start time (ns) and its stage timer: when profiling (``stage_marks``
+        set), ``lap()`` records the end of each stage; otherwise it does nothing."""
+        t_start = time.perf_counter_ns()
+        marks = self.stage_marks
+        if marks is None:
+            return t_start, _no_lap
+        marks.clear()
+        marks.append(t_start)
+        return t_start, self._lap
 
     def _frame_interval(self, t: float) -> None:
         """The frame interval's estimate, robust to repeated or missing timestamps."""

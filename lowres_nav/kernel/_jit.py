@@ -86,6 +86,17 @@ def _area_round(total, fy, fx):
 
 
 @njit(cache=True, nogil=True)
+def _block_row(col, out, r, fy, fx):
+    """Output row ``r`` of the area average from ``col``, the column sums of its ``fy``
+    source rows: each cell sums ``fx`` of them and rounds as OpenCV does."""
+    for c in range(W):
+        total = 0
+        for x in range(c * fx, c * fx + fx):
+            total += col[x]
+        out[r, c] = _area_round(total, fy, fx)
+
+
+@njit(cache=True, nogil=True)
 def downsample_gray(src, out):
     """Area average of a gray frame whose sides are whole multiples of 32x24."""
     h, w = src.shape
@@ -97,11 +108,7 @@ def downsample_gray(src, out):
             row = src[y]
             for x in range(w):
                 col[x] += np.uint32(row[x])
-        for c in range(W):
-            total = 0
-            for x in range(c * fx, c * fx + fx):
-                total += col[x]
-            out[r, c] = _area_round(total, fy, fx)
+        _block_row(col, out, r, fy, fx)
 
 
 @njit(cache=True, nogil=True)
@@ -140,11 +147,7 @@ def downsample_bgr(src, out, cb, cg, cr, shift):
                 for x in range(w):
                     col[x] += (np.uint32(row[4 * x]) * cb + np.uint32(row[4 * x + 1]) * cg
                                + np.uint32(row[4 * x + 2]) * cr + rnd) >> sh
-        for c in range(W):
-            total = 0
-            for x in range(c * fx, c * fx + fx):
-                total += col[x]
-            out[r, c] = _area_round(total, fy, fx)
+        _block_row(col, out, r, fy, fx)
 
 
 # ---------------------------------------------------------------------------
