@@ -43,12 +43,15 @@ import numpy as np
 from ..errors import InputError
 from ..runlog import read_frames_csv, read_json
 from .landmarks import DRIVING_MODES, SIDES, Landmark, PeakParams, landmarks_from_frames
-from .odometry import Path2D, correct_heading, load_run_odometry, write_corrected_trajectory, wrap
+from .odometry import (Path2D, correct_heading, correct_heading_axes, load_run_odometry,
+                       write_corrected_trajectory, wrap)
 from .topomap import build_map, draw_map, save_png, strip_lookahead
 
 MAP_JSON = "map.json"
 MAP_PNG = "map.png"
 MATCHES_CSV = "landmark_matches.csv"
+#: how the map corrects the odometry: the corridor-axis method (default) or the commands
+ODOMETRY_METHODS = ("corridors", "commands")
 
 
 # ---------------------------------------------------------------------------
@@ -246,8 +249,12 @@ def _write_matches(path: Path, rows: list[dict[str, Any]]) -> None:
 def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_truth: Any = None,
              corridor_half_width: float = 1.0, lookahead_m: float | None = None,
              hfov_deg: float = 64.0, params: PeakParams | None = None,
-             match_tol_m: float = 1.0, fill_trajectory: bool = True) -> dict[str, Any]:
+             match_tol_m: float = 1.0, fill_trajectory: bool = True,
+             odometry: str = "corridors") -> dict[str, Any]:
     """Build ``map.json`` and ``map.png`` of a run folder into ``out_dir`` (default the run folder).
+
+    ``odometry``: ``corridors`` (:func:`~lowres_nav.mapping.odometry.correct_heading_axes`,
+    the default) or ``commands`` (:func:`~lowres_nav.mapping.odometry.correct_heading`).
 
     Returns the dict to merge into summary.json: ``map`` (files and counts),
     and with ground truth ``landmarks`` (per-side table) and ``odometry``
@@ -264,13 +271,20 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
         raise InputError(f"{run_dir / 'frames.csv'}: frame times go backwards")
     landmarks = landmarks_from_frames(frames, params)
     odo = load_run_odometry(run_dir, t)
-    corrected = correct_heading(t, mode, frames["omega"], odo.raw)
+    if odometry == "corridors":
+        corrected = correct_heading_axes(t, mode, odo.raw)
+    elif odometry == "commands":
+        corrected = correct_heading(t, mode, frames["omega"], odo.raw)
+    else:
+        raise InputError(f"odometry correction must be one of {', '.join(ODOMETRY_METHODS)}, "
+                         f"got {odometry!r}")
     look = (float(lookahead_m) if lookahead_m is not None else
             strip_lookahead(corridor_half_width, hfov_deg, _strip_fraction(run_dir)))
     gt = load_ground_truth(ground_truth, run_dir)
     title = f"{run_dir.resolve().name}: {len(landmarks)} landmarks"
     tmap = build_map(t, mode, corrected, odo.raw, landmarks, corridor_half_width=corridor_half_width,
                      lookahead_m=look, meta={"title": title, "odometry_source": odo.source,
+                                             "odometry_correction": odometry,
                                              "peak_params": params.as_dict(),
                                              "hfov_deg": hfov_deg})
     tmap.save(out / MAP_JSON)
@@ -278,6 +292,7 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
     filled = write_corrected_trajectory(run_dir, corrected) if fill_trajectory else False
     result: dict[str, Any] = {"map": {
         "ok": True, "json": MAP_JSON, "png": MAP_PNG, "odometry_source": odo.source,
+        "odometry_correction": odometry,
         "nodes": len(tmap.nodes), "links": len(tmap.links), "cells": len(tmap.cells),
         "junctions": len(tmap.junctions()),
         "landmarks_left": len(tmap.landmarks("left")), "landmarks_right": len(tmap.landmarks("right")),

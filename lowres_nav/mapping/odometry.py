@@ -91,90 +91,112 @@ def correct_heading(t, mode, omega, raw: Path2D,
     return Path2D(x, y, theta)
 
 
+def _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m, turn_rad_per_m):
+    """Runs ``[a, b)`` of driving intervals at least ``min_stretch_m`` long, cut where
+    the odometry heading turns faster than ``turn_rad_per_m`` over the metre of path
+    around an interval (a turn made while the navigator was in a driving mode is not
+    a corridor)."""
+    n1 = len(ds)
+    drive = np.array([m in driving_modes for m in mode[:n1]], dtype=bool)
+    runs = []
+    i = 0
+    while i < n1:
+        if not drive[i]:
+            i += 1
+            continue
+        j = i
+        while j < n1 and drive[j]:
+            j += 1
+        runs.append((i, j))
+        i = j
+    out = []
+    for i, j in runs:
+        k = np.arange(i, j)
+        if turn_rad_per_m > 0:
+            lo = np.clip(np.searchsorted(dist, dist[k] - 0.5), i, j)
+            hi = np.clip(np.searchsorted(dist, dist[k + 1] + 0.5), i, j)
+            span = np.maximum(dist[hi] - dist[lo], 0.5)
+            straight = np.abs(th[hi] - th[lo]) <= turn_rad_per_m * span
+        else:
+            straight = np.ones(len(k), dtype=bool)
+        a = None
+        for kk, ok in zip(k, straight):
+            if ok and a is None:
+                a = kk
+            elif not ok and a is not None:
+                out.append((a, kk))
+                a = None
+        if a is not None:
+            out.append((a, j))
+    return [(a, b) for a, b in out if dist[b] - dist[a] >= min_stretch_m]
+
+
 def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
-                         angle_step_rad: float = math.pi / 2,
-                         driving_modes: tuple[str, ...] = CORRECTED_MODES,
-                         drift: bool = False, settle_m: float = 2.0) -> Path2D:
+                         angle_step_rad: float = math.pi / 2, settle_m: float = 2.0,
+                         axis_window_m: float = 3.0, turn_rad_per_m: float = 0.8,
+                         driving_modes: tuple[str, ...] = CORRECTED_MODES) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
-    Corridors are straight and meet at few angles (multiples of ``angle_step_rad``,
-    90 degrees in a grid of corridors). The path is cut into *stretches*: runs of
-    driving frames (``centering``/``homing``) at least ``min_stretch_m`` long. While
-    the navigator follows a corridor the robot's mean heading is the corridor's axis.
-    The first stretch keeps the odometry (which starts at the true pose) and its mean
-    heading is the first axis; each next axis is the previous one plus the odometry's
-    rotation between the two stretches (end of one to start of the next) rounded to a
-    multiple of ``angle_step_rad``, and the odometry heading on that stretch is
-    shifted by a constant so its mean is the axis: the heading error that turns and
-    drift accumulated is dropped, the short-term wiggles (true) are kept. Between
-    stretches (turns, stops, short drives) the shift goes linearly from one
-    stretch's to the next's. Distances are the odometry's; with no stretch the raw
-    path is returned.
+    What a corridor gives: while the navigator follows one (``centering`` /
+    ``homing``), its centring keeps the robot on the corridor's centre line, so the
+    robot's heading there *is* the corridor's axis, and the axes of a building are
+    few and meet at ``angle_step_rad`` (90 degrees). The wheel odometry's heading
+    error, by contrast, grows without bound (unequal wheel radii make it drift at a
+    steady rate per metre; wheel slip adds a random walk); its distances and its
+    short-term heading changes are good.
+
+    The path is cut into *stretches*: runs of driving intervals at least
+    ``min_stretch_m`` long in which the odometry heading turns less than
+    ``turn_rad_per_m`` per metre. On a stretch, past its first ``settle_m`` (where
+    the robot may still be swinging onto the centre line after a turn or from an
+    off-centre start), the corrected heading is the stretch's axis; over those first
+    ``settle_m`` it follows the odometry's heading changes relative to the end of
+    the settling. The first stretch's axis is the mean odometry heading over the
+    ``axis_window_m`` after its settling (the odometry starts at the true pose and
+    has had little time to drift); each next axis is the previous one plus the
+    odometry's rotation between the two (end of one, settled start of the next)
+    rounded to a multiple of ``angle_step_rad``. Between stretches (turns, stops,
+    short drives) the heading correction goes linearly from one stretch's to the
+    next's; before the first it grows from zero. Distances are the odometry's; with
+    no stretch the raw path is returned.
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
     if not (len(mode) == len(raw) == n):
         raise ValueError("t, mode and the odometry must have one entry per frame")
-    if n < 2:
-        return Path2D(raw.x.copy(), raw.y.copy(), raw.theta.copy())
-    dx, dy = np.diff(raw.x), np.diff(raw.y)
     th = _unwrap(np.asarray(raw.theta, dtype=float))
-    mid_odo = th[:-1] + 0.5 * np.diff(th)
+    if n < 2:
+        return Path2D(raw.x.copy(), raw.y.copy(), th)
+    dx, dy = np.diff(raw.x), np.diff(raw.y)
+    mids = th[:-1] + 0.5 * np.diff(th)  # odometry heading per interval
     ds = np.hypot(dx, dy)
-    ds = np.where(dx * np.cos(mid_odo) + dy * np.sin(mid_odo) < 0, -ds, ds)
-    drive = np.array([m in driving_modes for m in mode[:-1]], dtype=bool)
-    # stretches of driving intervals [a, b) long enough
-    stretches = []
-    i = 0
-    while i < n - 1:
-        if drive[i]:
-            j = i
-            while j < n - 1 and drive[j]:
-                j += 1
-            if np.abs(ds[i:j]).sum() >= min_stretch_m:
-                stretches.append((i, j))
-            i = j
-        else:
-            i += 1
+    ds = np.where(dx * np.cos(mids) + dy * np.sin(mids) < 0, -ds, ds)
+    dist = np.concatenate(([0.0], np.cumsum(np.abs(ds))))
+    stretches = _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m,
+                                   turn_rad_per_m)
     if not stretches:
         return Path2D(raw.x.copy(), raw.y.copy(), th)
-    a0, b0 = stretches[0]
-    # the wheel odometry's heading drifts at a steady rate per metre (unequal wheel
-    # radii): on a stretch the true heading holds the axis, so the rate is the
-    # length-weighted mean slope of the odometry heading over the stretches
-    dist = np.concatenate(([0.0], np.cumsum(np.abs(ds))))
-    slopes, weights = [], []
-    for a, b in stretches:
-        # past the first settle_m of a stretch: the navigator has aligned the robot
-        a2 = int(np.searchsorted(dist, dist[a] + settle_m))
-        if a2 < b and dist[b] - dist[a2] >= 2.0 * min_stretch_m:
-            slopes.append(np.polyfit(dist[a2:b + 1], th[a2:b + 1], 1)[0])
-            weights.append(dist[b] - dist[a2])
-    rate = float(np.average(slopes, weights=weights)) if slopes and drift else 0.0
-    th = th - rate * dist
-    # the first stretch keeps the odometry (it starts at the true pose); its mean
-    # heading is the first corridor's axis
-    mids = th[:-1] + 0.5 * np.diff(th)  # per interval
-    axes = [float(np.mean(mids[a0:b0]))]
-    for (a_prev, b_prev), (a, _) in zip(stretches[:-1], stretches[1:]):
-        rot = th[a] - th[b_prev]
-        axes.append(axes[-1] + angle_step_rad * round(rot / angle_step_rad))
-    # each later stretch: the odometry heading shifted so its mean is the axis (the
-    # heading error accumulated in turns and drift is dropped, the wiggles are kept)
-    offs = [0.0] + [axes[k] - float(np.mean(mids[a:b])) for k, (a, b) in
-                    enumerate(stretches) if k > 0]
-    offset = np.empty(n - 1)
-    offset[:a0] = 0.0
+    corr = np.empty(n - 1)  # corrected minus odometry heading, per interval
+    axis = 0.0
     for k, (a, b) in enumerate(stretches):
-        offset[a:b] = offs[k]
-        if k + 1 < len(stretches):
-            a_next = stretches[k + 1][0]
-            f = (np.arange(b, a_next) - b + 0.5) / max(1, a_next - b)
-            offset[b:a_next] = offs[k] + f * (offs[k + 1] - offs[k])
+        settled = min(b - 1, int(np.searchsorted(dist, dist[a] + settle_m)))
+        if k == 0:
+            w_end = min(b, int(np.searchsorted(dist, dist[settled] + axis_window_m)))
+            axis = float(np.mean(mids[settled:max(w_end, settled + 1)]))
         else:
-            offset[b:] = offs[k]
-    heading = mids + offset
-    theta = np.concatenate(([th[0]], th[1:] + offset))
+            rot = mids[settled] - mids[stretches[k - 1][1] - 1]
+            axis += angle_step_rad * round(rot / angle_step_rad)
+        corr[settled:b] = axis - mids[settled:b]
+        corr[a:settled] = corr[settled]
+    a0 = stretches[0][0]
+    corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
+    for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
+        if a_next > b:
+            f = (np.arange(b, a_next) - b + 0.5) / (a_next - b)
+            corr[b:a_next] = corr[b - 1] + f * (corr[a_next] - corr[b - 1])
+    corr[stretches[-1][1]:] = corr[stretches[-1][1] - 1]
+    heading = mids + corr
+    theta = np.concatenate(([th[0]], heading))  # frame i+1: the heading of interval i
     x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(heading))))
     y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(heading))))
     return Path2D(x, y, theta)

@@ -37,17 +37,6 @@ def register(subparsers) -> None:
     e.add_argument("--sequence", required=True, metavar="DIR")
     e.add_argument("--labels", choices=("truth", "odometry"), default="truth",
                    help="labels to score against (default: the true poses, in the simulator)")
-    m = sub.add_parser("map", help="merge route runs into one network map (JSON, PNG)")
-    m.add_argument("runs", nargs="+", metavar="RUN_DIR", help="sim --route run folders")
-    m.add_argument("--out", required=True, metavar="NET.json")
-    m.add_argument("--merge", type=float, default=2.5, metavar="M",
-                   help="places closer than this are one node, m (default 2.5)")
-    m.add_argument("--plot", metavar="OUT.png", help="also draw the map (needs matplotlib)")
-    pl = sub.add_parser("plan", help="instructions from node FROM to node TO of a network map")
-    pl.add_argument("net", metavar="NET.json")
-    pl.add_argument("start", type=int, metavar="FROM")
-    pl.add_argument("goal", type=int, metavar="TO")
-    pl.add_argument("--plot", metavar="OUT.png", help="draw the map with the planned route")
     p.set_defaults(func=_cmd_route)
 
 
@@ -56,7 +45,7 @@ def _cmd_route(args) -> int:
     from .data import load_sequence
 
     if args.route_command is None:
-        raise UsageError("route needs an action: train, select, eval, map or plan")
+        raise UsageError("route needs an action: train, select or eval (the network map is lowres-nav map, planning lowres-nav map plan)")
     if args.route_command == "train":
         if args.prototypes < 1:
             raise UsageError("--prototypes must be at least 1")
@@ -76,42 +65,6 @@ def _cmd_route(args) -> int:
         fit = _accuracy(model.predict_many(seq.frames), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
               f"frames, labels {counts}; training accuracy {fit:.3f}")
-        return 0
-    if args.route_command == "map":
-        import json
-
-        from .netmap import build_network
-
-        if not args.merge > 0:
-            raise UsageError("--merge must be > 0")
-        net = build_network(args.runs, args.merge)
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(net, indent=1), encoding="utf-8")
-        kinds = [n["kind"] for n in net["nodes"]]
-        print(f"network map -> {out}: {len(net['nodes'])} nodes ({kinds.count('junction')} "
-              f"junctions, {kinds.count('corner')} corners), {len(net['edges'])} edges from "
-              f"{len(args.runs)} runs")
-        if args.plot:
-            from .plot import draw_network
-
-            draw_network(net, args.plot)
-            print(f"figure -> {args.plot}")
-        return 0
-    if args.route_command == "plan":
-        from .netmap import load_network, plan
-
-        net = load_network(args.net)
-        r = plan(net, args.start, args.goal)
-        if args.plot:
-            from .plot import draw_network
-
-            draw_network(net, args.plot, route=r["nodes"],
-                         title=f"network map: {args.start} -> {args.goal}: "
-                               f"{','.join(a[0].upper() for a in r['instructions'])}")
-        print(f"route {args.start} -> {args.goal}: {','.join(a[0].upper() for a in r['instructions']) or '(no junction)'}"
-              f"  ({' '.join(r['instructions']) or '-'}; nodes {' '.join(map(str, r['nodes']))}, "
-              f"{r['length_m']} m)")
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)

@@ -8,8 +8,13 @@ from typing import Any
 
 def draw_network(net: dict[str, Any], out_png: str | Path, route: list[int] | None = None,
                  title: str = "") -> Path:
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        from ..errors import UsageError
 
+        raise UsageError("drawing the network map needs matplotlib: pip install "
+                         "'lowres-nav[plot]'") from None
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 

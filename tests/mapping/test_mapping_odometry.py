@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from lowres_nav.errors import InputError
-from lowres_nav.mapping.odometry import Path2D, correct_heading, load_run_odometry
+from lowres_nav.mapping.odometry import (Path2D, correct_heading, correct_heading_axes,
+                                      load_run_odometry)
 
 DT = 1.0 / 30.0
 
@@ -112,3 +113,113 @@ def test_trajectory_csv_gives_odometry_and_truth(tmp_path):
 def test_no_odometry_is_a_one_line_error(tmp_path):
     with pytest.raises(InputError, match="no odometry"):
         load_run_odometry(tmp_path, np.arange(3) / 30)
+
+
+# ---------------------------------------------------------------------------
+# the corridor-axis correction (the maps' default)
+# ---------------------------------------------------------------------------
+def _corridor_drive(legs, drift_per_m=0.0, walk_std=0.0, turn_scale=1.0, wiggle=0.0,
+                    curve_m=0.0, step=0.02, seed=0):
+    """A robot following straight corridors [(axis_deg, length_m)] joined by turns.
+
+    The true heading holds the corridor axis plus a wiggle of amplitude ``wiggle`` rad
+    (period 3 m: the centring's weave, lateral motion of a few cm); turns are in place
+    (``turning``) or, with ``curve_m`` > 0, driven in a ``centering`` arc that long.
+    The odometry's distances are exact; its heading drifts by ``drift_per_m`` rad per
+    metre, takes a random walk of ``walk_std`` rad per step, reads turns
+    ``turn_scale`` times their size."""
+    rng = np.random.default_rng(seed)
+    x = y = ox = oy = s = 0.0
+    rows = []
+
+    def move(th_true, mode, err):
+        nonlocal x, y, ox, oy, s
+        x += step * math.cos(th_true)
+        y += step * math.sin(th_true)
+        s += step
+        err += drift_per_m * step + rng.normal(0.0, walk_std) if walk_std else drift_per_m * step
+        ox += step * math.cos(th_true + err)
+        oy += step * math.sin(th_true + err)
+        rows.append((x, y, th_true, ox, oy, th_true + err, mode))
+        return err
+
+    err = 0.0
+    axis = math.radians(legs[0][0])
+    for k, (hd, length) in enumerate(legs):
+        if k:
+            d = math.remainder(math.radians(hd) - axis, 2 * math.pi)
+            if curve_m > 0:
+                n = int(round(curve_m / step))
+                for j in range(1, n + 1):
+                    err += (turn_scale - 1.0) * d / n
+                    err = move(axis + d * j / n, "centering", err)
+            else:
+                for j in range(1, 41):
+                    err += (turn_scale - 1.0) * d / 40
+                    rows.append((x, y, axis + d * j / 40, ox, oy, axis + d * j / 40 + err,
+                                 "turning"))
+            axis += d
+        for i in range(int(round(length / step))):
+            err = move(axis + wiggle * math.sin(2 * math.pi * i * step / 3.0), "centering", err)
+    t = np.arange(len(rows)) * DT
+    mode = np.array([r[6] for r in rows], dtype=object)
+    truth = Path2D(*(np.array([r[k] for r in rows]) for k in (0, 1, 2)))
+    raw = Path2D(*(np.array([r[k] for r in rows]) for k in (3, 4, 5)))
+    return t, mode, truth, raw
+
+
+def _mean_error(p, truth):
+    return float(np.mean(np.hypot(p.x - truth.x, p.y - truth.y)))
+
+
+def test_corridor_axes_remove_turn_errors_exactly():
+    t, mode, truth, raw = _corridor_drive([(0, 10.0), (90, 10.0), (180, 6.0)], turn_scale=85 / 90)
+    corr = correct_heading_axes(t, mode, raw)
+    assert raw.final_error(truth) > 1.0
+    assert corr.final_error(truth) < 0.02 and _mean_error(corr, truth) < 0.01
+    assert corr.theta[-1] == pytest.approx(math.pi, abs=1e-3)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_corridor_axes_beat_raw_under_drift_random_walk_and_turn_errors(seed):
+    # about the simulator's odometry: 0.008 rad/m drift, a random walk of 0.014 rad per
+    # sqrt(m), turns read 3 % long; what is left is the first axis' estimate (the mean
+    # odometry heading 2-5 m into the run, which has drifted by then)
+    t, mode, truth, raw = _corridor_drive([(0, 15.0), (90, 10.0), (180, 8.0)],
+                                          drift_per_m=0.008, walk_std=0.002, turn_scale=1.03,
+                                          wiggle=0.02, seed=seed)
+    corr = correct_heading_axes(t, mode, raw)
+    assert raw.final_error(truth) > 1.5 and _mean_error(raw, truth) > 0.4
+    assert corr.final_error(truth) < 0.3 * raw.final_error(truth)
+    assert _mean_error(corr, truth) < 0.7 * _mean_error(raw, truth)
+    assert abs(corr.theta[-1] - truth.theta[-1]) < 0.07
+    assert corr.length() == pytest.approx(raw.length(), rel=1e-9)  # distances are the odometry's
+
+
+def test_corridor_axes_on_a_single_corridor_with_drift():
+    # one corridor: nothing to snap, but the heading while centred is the axis; the
+    # axis itself is the odometry's mean heading 2-5 m in, 0.035 rad off by then
+    t, mode, truth, raw = _corridor_drive([(0, 25.0)], drift_per_m=0.01, wiggle=0.02)
+    corr = correct_heading_axes(t, mode, raw)
+    assert raw.final_error(truth) > 2.5
+    assert corr.final_error(truth) < 0.35 * raw.final_error(truth)
+    assert _mean_error(corr, truth) < 0.5 * _mean_error(raw, truth)
+    assert np.ptp(corr.theta[300:]) < 1e-9  # past the settling: one heading, the axis
+
+
+def test_a_turn_driven_in_a_driving_mode_is_not_a_corridor():
+    # the 90 deg turn is a 1 m arc in 'centering' with the odometry reading it 5 % short:
+    # it is cut out of the stretches and snapped like an in-place turn
+    t, mode, truth, raw = _corridor_drive([(0, 10.0), (90, 10.0)], turn_scale=0.95, curve_m=1.0)
+    corr = correct_heading_axes(t, mode, raw)
+    assert raw.final_error(truth) > 0.6
+    assert corr.final_error(truth) < 0.1
+    assert corr.theta[-1] == pytest.approx(math.pi / 2, abs=1e-3)
+    uncut = correct_heading_axes(t, mode, raw, turn_rad_per_m=0.0)  # one stretch: no snap
+    assert uncut.final_error(truth) > 0.5
+
+
+def test_corridor_axes_without_a_stretch_give_the_raw_path():
+    t, mode, truth, raw = _corridor_drive([(0, 0.5)], drift_per_m=0.05)
+    corr = correct_heading_axes(t, mode, raw)
+    assert np.allclose(corr.x, raw.x) and np.allclose(corr.y, raw.y)

@@ -42,5 +42,5 @@ def test_route_cli_errors(tmp_path, capsys):
                  str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("lowres-nav: error: ") and err.count("\n") == 1
-    assert main(["route", "plan", str(tmp_path / "none.json"), "0", "1"]) == 2
+    assert main(["map", "plan", str(tmp_path / "none.json"), "0", "1"]) == 2
     json.dumps({})  # keep the import used if the asserts above change
