@@ -43,7 +43,7 @@ junction passed the instruction is the turn from the arriving to the leaving dir
 
 File: JSON ``{"format": "lowres-nav-network", "version": 2, "axis_rad", "nodes": [{"id",
 "name", "kind", "x", "y", "directions", "seen"}], "edges": [{"from", "to", "leave",
-"arrive", "length_m", "runs", "landmarks": [{"side", "at_m", "seen"}]}], "sources"}``.
+"arrive", "length_m", "traversals", "landmarks": [{"side", "at_m", "seen"}]}], "sources"}``.
 """
 
 from __future__ import annotations
@@ -181,16 +181,31 @@ def build_network(run_dirs: list[str | Path], merge_m: float = 2.5,
         nodes.append({"x": x, "y": y, "seen": 1, "directions": set(), "used": False})
         return len(nodes) - 1
 
-    edges: dict[tuple[int, int], dict[str, Any]] = {}
+    # pass 1: the places of every run become nodes
+    visits = []
     for run in runs:
-        p, s = run.path, run.s
-        idx = [0] + run.places + [len(p.x) - 1]
+        idx = [0] + run.places + [len(run.path.x) - 1]
         used = [False] + run.used + [False]
-        ids = [node_at(float(p.x[i]), float(p.y[i])) for i in idx]
+        ids = [node_at(float(run.path.x[i]), float(run.path.y[i])) for i in idx]
         for k, u in zip(ids, used):
             nodes[k]["used"] |= u
+        visits.append(list(zip(idx, ids)))
+    # pass 2: each other pass of a run through a node's place (a place of another run,
+    # or of its own earlier or later) splits its edge there: a straight pass through a
+    # junction, with the direction it came and left by
+    for run, run_visits in zip(runs, visits):
+        own = list(run_visits)
+        for k in range(len(nodes)):
+            for i in _passes(run.path, nodes[k]["x"], nodes[k]["y"], merge_m):
+                if not any(k2 == k and abs(run.s[i] - run.s[i2]) <= 2 * merge_m
+                           for i2, k2 in own):
+                    run_visits.append((i, k))
+        run_visits.sort()
+    edges: dict[tuple[int, int], dict[str, Any]] = {}
+    for run, run_visits in zip(runs, visits):
+        p, s = run.path, run.s
         lm_s = [(float(s[i]), side, i) for i, side in run.landmarks]
-        for (i0, a), (i1, b) in zip(zip(idx[:-1], ids[:-1]), zip(idx[1:], ids[1:])):
+        for (i0, a), (i1, b) in zip(run_visits[:-1], run_visits[1:]):
             if a == b or s[i1] - s[i0] < 0.5:
                 continue
             j0 = min(i1, int(np.searchsorted(s, s[i0] + 1.0)))
@@ -200,12 +215,12 @@ def build_network(run_dirs: list[str | Path], merge_m: float = 2.5,
             nodes[b]["directions"].add(_opposite(arrive))
             length = float(s[i1] - s[i0])
             seen = [(q - s[i0], side) for q, side, i in lm_s if i0 <= i < i1]
-            key = (a, b) if (a, b) in edges or (b, a) not in edges else (b, a)
-            forward = key == (a, b)
-            e = edges.setdefault(key, {"from": a, "to": b, "leave": leave, "arrive": arrive,
-                                       "lengths": [], "runs": [], "landmarks": []})
+            forward = (b, a) not in edges
+            e = edges.setdefault((a, b) if forward else (b, a),
+                                 {"from": a, "to": b, "leave": leave, "arrive": arrive,
+                                  "lengths": [], "traversals": 0, "landmarks": []})
             e["lengths"].append(length)
-            e["runs"].append(run.source)
+            e["traversals"] += 1
             for at, side in seen:
                 if not forward:  # driven the other way: measured from the other end, mirrored
                     at, side = length - at, ("right" if side == "left" else "left")
@@ -232,12 +247,31 @@ def build_network(run_dirs: list[str | Path], merge_m: float = 2.5,
         length = float(np.mean(e["lengths"]))
         out_edges.append({"from": e["from"], "to": e["to"], "leave": e["leave"],
                           "arrive": e["arrive"], "length_m": round(length, 3),
-                          "runs": len(e["runs"]),
+                          "traversals": e["traversals"],
                           "landmarks": [{"side": lm["side"], "at_m": round(lm["at_m"], 2),
                                          "seen": lm["seen"]}
                                         for lm in sorted(e["landmarks"], key=lambda m: m["at_m"])]})
     return {"format": FORMAT, "version": VERSION, "axis_rad": round(axis, 5),
             "nodes": out_nodes, "edges": out_edges, "sources": [r.source for r in runs]}
+
+
+def _passes(path: Path2D, x: float, y: float, radius: float) -> list[int]:
+    """Frames where ``path`` passes nearest to (x, y), one per visit within ``radius``."""
+    d = np.hypot(path.x - x, path.y - y)
+    near = d <= radius
+    out = []
+    i, n = 0, len(d)
+    while i < n:
+        if not near[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and near[j]:
+            j += 1
+        if 0 < i and j < n:  # entered and left again: a pass (not the run's own start/end)
+            out.append(i + int(np.argmin(d[i:j])))
+        i = j
+    return out
 
 
 def _add_landmark(lms: list[dict[str, Any]], at: float, side: str, tol: float) -> None:

@@ -29,11 +29,12 @@ def draw_network(net: dict[str, Any], out_png: str | Path, route: list[int] | No
         xs = [nodes[k]["x"] for k in route]
         ys = [nodes[k]["y"] for k in route]
         ax.plot(xs, ys, color="tab:red", lw=3, alpha=0.6, zorder=2, label="planned route")
-    style = {"junction": ("o", "tab:blue"), "corner": ("s", "tab:green"), "node": ("^", "k")}
+    style = {"junction": ("o", "tab:blue"), "corner": ("s", "tab:green"),
+             "end": ("v", "k"), "node": ("^", "0.4")}
     for n in net["nodes"]:
         m, c = style.get(n["kind"], ("o", "k"))
         ax.plot(n["x"], n["y"], m, color=c, ms=9, zorder=3)
-        ax.text(n["x"] + 0.4, n["y"] + 0.4, str(n["id"]), fontsize=9, zorder=4)
+        ax.text(n["x"] + 0.4, n["y"] + 0.4, n.get("name", str(n["id"])), fontsize=9, zorder=4)
     for kind, (m, c) in style.items():
         ax.plot([], [], m, color=c, label=kind)
     ax.set_aspect("equal")

@@ -80,7 +80,7 @@ def test_two_route_runs_through_one_junction_give_one_node(tmp_path):
     assert math.hypot(j["x"] - 10.0, j["y"]) < 0.2
     assert j["directions"] == ["north", "west"]
     assert sorted(e["length_m"] for e in net["edges"]) == pytest.approx([8.0, 10.0], abs=0.1)
-    assert all(e["runs"] == 2 for e in net["edges"])
+    assert all(e["traversals"] == 2 for e in net["edges"])
     out = save_network(net, tmp_path / "net.json")
     net2 = load_network(out)
     end = [n["id"] for n in net2["nodes"] if n["kind"] != "junction" and n["id"] != 0][0]
@@ -99,7 +99,7 @@ def test_plain_runs_turning_both_ways_at_one_place_make_a_t_junction(tmp_path):
     j = by_name["J0"]
     assert j["directions"] == ["north", "west", "south"] and j["seen"] == 2
     assert math.hypot(j["x"] - 10.0, j["y"]) < 0.2
-    shared = [e for e in net["edges"] if e["runs"] == 2]
+    shared = [e for e in net["edges"] if e["traversals"] == 2]
     assert len(shared) == 1 and shared[0]["length_m"] == pytest.approx(10.0, abs=0.05)
     north = min(net["nodes"], key=lambda n: -n["y"])["name"]
     south = min(net["nodes"], key=lambda n: n["y"])["name"]
@@ -109,13 +109,29 @@ def test_plain_runs_turning_both_ways_at_one_place_make_a_t_junction(tmp_path):
     assert r["length_m"] == pytest.approx(13.0, abs=0.1)
 
 
+def test_a_straight_pass_through_another_runs_turn_splits_the_edge(tmp_path):
+    # run A turns left at (10, 0); run B drives straight past it to (18, 0): B's visit
+    # adds "east" to the node, which becomes a T without any instruction used
+    _write_run(tmp_path / "turn", _drive([(0, 10.0), (90, 6.0)]))
+    _write_run(tmp_path / "straight", _drive([(0, 18.0)]))
+    net = build_network([tmp_path / "turn", tmp_path / "straight"])
+    j = [n for n in net["nodes"] if n["kind"] == "junction"]
+    assert len(j) == 1 and j[0]["directions"] == ["east", "north", "west"]
+    assert sorted(e["length_m"] for e in net["edges"]) == pytest.approx([6.0, 8.0, 10.0],
+                                                                         abs=0.1)
+    far = max(net["nodes"], key=lambda n: n["x"])["name"]
+    up = max(net["nodes"], key=lambda n: n["y"])["name"]
+    assert plan(net, far, up)["instructions"] == ["right"]
+
+
 def test_one_plain_run_with_a_corner_and_a_dead_end(tmp_path):
     # 10 m east, corner left, 8 m north, dead end: back, 4 m south
     _write_run(tmp_path / "r", _drive([(0, 10.0), (90, 8.0), (270, 4.0)]))
     net = build_network([tmp_path / "r"])
     kinds = sorted(n["kind"] for n in net["nodes"])
-    # start (end kind), the corner, the dead end, the run's end (mid-corridor, one way)
-    assert kinds == ["corner", "end", "end", "end"]
+    # the start and the dead end are ends; the run's last frame, (10, 4), lies on the
+    # corridor it drove north along before: passed both ways, a mid-corridor node
+    assert kinds == ["corner", "end", "end", "node"]
     dead = [n for n in net["nodes"] if n["kind"] == "end" and n["y"] > 6][0]
     assert dead["directions"] == ["south"]
 

@@ -1,0 +1,75 @@
+"""Raw against corrected odometry over simulator run folders: the table of docs/mapping.md.
+
+``python -m lowres_nav.mapping.compare DIR [DIR ...]`` reads every run folder below each
+DIR that has ``frames.csv`` and a ``trajectory.csv`` with the true poses (what ``lowres-nav
+sim`` writes, e.g. ``sim --suite --out OUT`` -> ``OUT/runs/*``) and prints, per run, the
+final and the mean position error (m) against the truth of the raw wheel odometry, the
+command-based correction (``correct_heading``, the 2008 method) and the corridor-axis
+correction (``correct_heading_axes``, the maps' default), with corridor / raw ratios, and
+how many runs the corridor method beats raw on both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..runlog import read_frames_csv
+from .odometry import Path2D, correct_heading, correct_heading_axes, load_run_odometry
+
+
+def _errors(p: Path2D, truth: Path2D) -> tuple[float, float]:
+    return p.final_error(truth), float(np.mean(np.hypot(p.x - truth.x, p.y - truth.y)))
+
+
+def compare_run(run_dir: Path) -> dict | None:
+    """Errors of the three paths of one sim run folder; None when it has no truth."""
+    if not (run_dir / "frames.csv").is_file() or not (run_dir / "trajectory.csv").is_file():
+        return None
+    fr = read_frames_csv(run_dir / "frames.csv")
+    odo = load_run_odometry(run_dir, fr["t"])
+    if odo.truth is None:
+        return None
+    paths = {"raw": odo.raw,
+             "commands": correct_heading(fr["t"], fr["mode"], fr["omega"], odo.raw),
+             "corridors": correct_heading_axes(fr["t"], fr["mode"], odo.raw)}
+    return {"run": run_dir.name, **{k: _errors(p, odo.truth) for k, p in paths.items()}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m lowres_nav.mapping.compare",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("dirs", nargs="+", metavar="DIR", help="a run folder or a folder of them")
+    a = ap.parse_args(argv)
+    rows = []
+    for d in map(Path, a.dirs):
+        cands = [d] if (d / "frames.csv").is_file() else sorted(
+            p.parent for p in d.glob("**/trajectory.csv"))
+        rows += [r for r in map(compare_run, cands) if r is not None]
+    if not rows:
+        print("no sim run folders with true poses found", file=sys.stderr)
+        return 2
+    print("| run | raw final / mean (m) | commands | corridors | corridors / raw |")
+    print("|---|---|---|---|---|")
+    wins = 0
+    for r in rows:
+        (rf, rm), (cf, cm), (af, am) = r["raw"], r["commands"], r["corridors"]
+        win = af < rf and am < rm
+        wins += win
+        print(f"| {r['run']} | {rf:.2f} / {rm:.2f} | {cf:.2f} / {cm:.2f} | "
+              f"{'**' if win else ''}{af:.2f} / {am:.2f}{'**' if win else ''} | "
+              f"{af / rf:.2f} / {am / rm:.2f} |")
+    ratios = np.array([(r["corridors"][0] / r["raw"][0], r["corridors"][1] / r["raw"][1])
+                       for r in rows])
+    print(f"\ncorridors beat raw on final and mean error in {wins} of {len(rows)} runs; "
+          f"ratio corridors / raw: final median {np.median(ratios[:, 0]):.2f} (worst "
+          f"{ratios[:, 0].max():.2f}), mean median {np.median(ratios[:, 1]):.2f} (worst "
+          f"{ratios[:, 1].max():.2f})")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
