@@ -26,8 +26,9 @@ def _errors(p: Path2D, truth: Path2D) -> tuple[float, float]:
 
 
 def compare_run(run_dir: Path) -> dict | None:
-    """Errors of the three paths of one sim run folder; None when it has no truth."""
-    if not (run_dir / "frames.csv").is_file() or not (run_dir / "trajectory.csv").is_file():
+    """Errors of the three paths of one finished sim run folder (it has summary.json);
+    None when it has no truth or is not finished."""
+    if not all((run_dir / f).is_file() for f in ("frames.csv", "trajectory.csv", "summary.json")):
         return None
     fr = read_frames_csv(run_dir / "frames.csv")
     odo = load_run_odometry(run_dir, fr["t"])

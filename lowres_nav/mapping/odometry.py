@@ -134,6 +134,7 @@ def _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m, turn_ra
 def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          angle_step_rad: float = math.pi / 2, settle_m: float = 2.0,
                          axis_window_m: float = 3.0, turn_rad_per_m: float = 0.8,
+                         start_turn_rad: float = 0.35,
                          driving_modes: tuple[str, ...] = CORRECTED_MODES) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
@@ -151,9 +152,14 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     the robot may still be swinging onto the centre line after a turn or from an
     off-centre start), the corrected heading is the stretch's axis; over those first
     ``settle_m`` it follows the odometry's heading changes relative to the end of
-    the settling. The first stretch's axis is the mean odometry heading over the
-    ``axis_window_m`` after its settling (the odometry starts at the true pose and
-    has had little time to drift); each next axis is the previous one plus the
+    the settling. The first stretch's axis is the mean odometry heading over its
+    first ``axis_window_m`` (the odometry starts at the true pose: it is freshest
+    there; the wheel slip's random walk makes every later window worse), or, when
+    the odometry turned by ``start_turn_rad`` or more before the first stretch (a
+    start facing a wall), over the ``axis_window_m`` past its settling; this first
+    axis is the one error left, a rotation of the whole path about the start (the
+    robot's misalignment and weave over the window, the odometry's drift by its
+    end). Each next axis is the previous one plus the
     odometry's rotation between the two (end of one, settled start of the next)
     rounded to a multiple of ``angle_step_rad``. Between stretches (turns, stops,
     short drives) the heading correction goes linearly from one stretch's to the
@@ -181,8 +187,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     for k, (a, b) in enumerate(stretches):
         settled = min(b - 1, int(np.searchsorted(dist, dist[a] + settle_m)))
         if k == 0:
-            w_end = min(b, int(np.searchsorted(dist, dist[settled] + axis_window_m)))
-            axis = float(np.mean(mids[settled:max(w_end, settled + 1)]))
+            # the axis window: from the start of the run's first drive when the robot
+            # has not turned before it (the odometry is freshest there), else past the
+            # settling after the turn
+            w0 = a if abs(th[a] - th[0]) < start_turn_rad else settled
+            w_end = min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m)))
+            axis = float(np.mean(mids[w0:max(w_end, w0 + 1)]))
         else:
             rot = mids[settled] - mids[stretches[k - 1][1] - 1]
             axis += angle_step_rad * round(rot / angle_step_rad)

@@ -184,26 +184,26 @@ def test_corridor_axes_remove_turn_errors_exactly():
 def test_corridor_axes_beat_raw_under_drift_random_walk_and_turn_errors(seed):
     # about the simulator's odometry: 0.008 rad/m drift, a random walk of 0.014 rad per
     # sqrt(m), turns read 3 % long; what is left is the first axis' estimate (the mean
-    # odometry heading 2-5 m into the run, which has drifted by then)
+    # odometry heading over the first 3 m, which has drifted by then)
     t, mode, truth, raw = _corridor_drive([(0, 15.0), (90, 10.0), (180, 8.0)],
                                           drift_per_m=0.008, walk_std=0.002, turn_scale=1.03,
                                           wiggle=0.02, seed=seed)
     corr = correct_heading_axes(t, mode, raw)
     assert raw.final_error(truth) > 1.5 and _mean_error(raw, truth) > 0.4
-    assert corr.final_error(truth) < 0.3 * raw.final_error(truth)
-    assert _mean_error(corr, truth) < 0.7 * _mean_error(raw, truth)
+    assert corr.final_error(truth) < 0.25 * raw.final_error(truth)
+    assert _mean_error(corr, truth) < 0.5 * _mean_error(raw, truth)
     assert abs(corr.theta[-1] - truth.theta[-1]) < 0.07
     assert corr.length() == pytest.approx(raw.length(), rel=1e-9)  # distances are the odometry's
 
 
 def test_corridor_axes_on_a_single_corridor_with_drift():
     # one corridor: nothing to snap, but the heading while centred is the axis; the
-    # axis itself is the odometry's mean heading 2-5 m in, 0.035 rad off by then
+    # axis itself is the odometry's mean heading over the first 3 m, drifted by then
     t, mode, truth, raw = _corridor_drive([(0, 25.0)], drift_per_m=0.01, wiggle=0.02)
     corr = correct_heading_axes(t, mode, raw)
     assert raw.final_error(truth) > 2.5
-    assert corr.final_error(truth) < 0.35 * raw.final_error(truth)
-    assert _mean_error(corr, truth) < 0.5 * _mean_error(raw, truth)
+    assert corr.final_error(truth) < 0.2 * raw.final_error(truth)
+    assert _mean_error(corr, truth) < 0.3 * _mean_error(raw, truth)
     assert np.ptp(corr.theta[300:]) < 1e-9  # past the settling: one heading, the axis
 
 
