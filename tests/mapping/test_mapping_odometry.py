@@ -223,3 +223,34 @@ def test_corridor_axes_without_a_stretch_give_the_raw_path():
     t, mode, truth, raw = _corridor_drive([(0, 0.5)], drift_per_m=0.05)
     corr = correct_heading_axes(t, mode, raw)
     assert np.allclose(corr.x, raw.x) and np.allclose(corr.y, raw.y)
+
+
+def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
+    import csv
+
+    from lowres_nav.mapping.compare import main as compare_main
+    from lowres_nav.navigator import FrameRecord
+
+    t, mode, truth, raw = _corridor_drive([(0, 12.0), (90, 8.0)], drift_per_m=0.01)
+    run = tmp_path / "runs" / "w-s0"
+    run.mkdir(parents=True)
+    cols = FrameRecord.fields()
+    with open(run / "frames.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for i in range(len(t)):
+            row = {c: "" for c in cols}
+            row.update(index=i, t=t[i], mode=mode[i], omega=0.0, v=0.4)
+            w.writerow([row[c] for c in cols])
+    with open(run / "trajectory.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(("index", "t", "x", "y", "theta", "odom_x", "odom_y", "odom_theta"))
+        for i in range(len(t)):
+            w.writerow((i, t[i], truth.x[i], truth.y[i], truth.theta[i], raw.x[i], raw.y[i],
+                        raw.theta[i]))
+    assert compare_main([str(tmp_path / "runs")]) == 2  # no summary.json: not a finished run
+    capsys.readouterr()
+    (run / "summary.json").write_text("{}")
+    assert compare_main([str(tmp_path / "runs")]) == 0
+    out = capsys.readouterr().out
+    assert "| w-s0 |" in out and "beat raw on final and mean error in 1 of 1 runs" in out
