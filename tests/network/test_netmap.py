@@ -203,9 +203,10 @@ def test_map_cli_merges_several_runs(tmp_path, capsys):
     assert main(["map", *runs]) == 2  # several runs need --out
     err = capsys.readouterr().err
     assert err.startswith("lowres-nav: error: with several run folders, --out DIR")
-    assert main(["map", *runs, "--out", str(tmp_path / "net")]) == 0
+    assert main(["map", *runs, "--out", str(tmp_path / "net"), "--plot"]) == 0
     assert "network: 4 nodes (1 junctions, 0 corners, 3 ends), 3 edges from 2 runs" in \
         capsys.readouterr().out
+    assert (tmp_path / "net" / "network.png").stat().st_size > 1000
     net = load_network(tmp_path / "net" / "network.json")
     assert [n["name"] for n in net["nodes"] if n["kind"] == "junction"] == ["J0"]
     assert main(["map", runs[0], str(tmp_path / "nothing")]) == 2
