@@ -45,7 +45,8 @@ def _cmd_route(args) -> int:
     from .data import load_sequence
 
     if args.route_command is None:
-        raise UsageError("route needs an action: train, select or eval (the network map is lowres-nav map, planning lowres-nav map plan)")
+        raise UsageError("route needs an action: train, select or eval (the network map is "
+                         "lowres-nav map RUN_DIR..., planning lowres-nav map plan)")
     if args.route_command == "train":
         if args.prototypes < 1:
             raise UsageError("--prototypes must be at least 1")

@@ -18,8 +18,10 @@ The run's first and last frames are places too.
 
 **Merging.** Places of all runs closer than ``merge_m`` (in the corrected odometry frame:
 runs that start from the same pose, as every ``sim`` run of a world does, share it) are one
-node, at the mean position. Consecutive places along a run are joined by a corridor
-*edge*: its length is the mean corrected path length over the runs that drove it, its
+node, at the mean position. Then every other pass of a run within ``merge_m`` of a node (a
+run driving straight through a place where another run, or itself at another time, turned,
+used an instruction, started or stopped) is a visit of that node too. Consecutive visits
+along a run are joined by a corridor *edge*: its length is the mean corrected path length over the runs that drove it, its
 compass direction at each end comes from the corrected heading 1 m after leaving / before
 arriving, snapped to the map's axes (``east`` = the first run's first corridor), and its
 landmarks are the run's door detections
@@ -33,9 +35,8 @@ angles; ``end`` with one (a dead end, or a run's start or end facing one way); `
 otherwise (two opposite directions: a run started or stopped mid-corridor). Each node has a
 ``name``: ``J0, J1, ...`` for junctions, ``C..`` corners, ``E..`` ends, ``N..`` others.
 
-A straight pass through a junction by the reactive navigator leaves no trace in a plain
-run (it neither turns nor uses an instruction there): such a junction appears only once
-some run turns at it or a route run passes it.
+A junction that every run drove straight through, none with a route instruction, leaves
+no trace (no run turned or used an instruction there): it is not in the map.
 
 **Planning** (:func:`plan`): the shortest path by length between two nodes; at every
 junction passed the instruction is the turn from the arriving to the leaving direction
