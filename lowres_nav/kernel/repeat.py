@@ -1,6 +1,8 @@
 """The repeat controller's side of the kernel: :class:`RepeatMatcher` holds the route's
-normalised keyframes in the layout the compiled matcher (:mod:`._repeat_jit`) reads, so
-that a repeat step's matching is one compiled call after the fused downsampling.
+normalised keyframes in the layout the compiled matcher (:mod:`._repeat_jit`) reads, and
+:class:`RepeatStepKernel` the controller's filter state, configuration and per-keyframe
+tables in the arrays the compiled step (:mod:`._repeat_step_jit`) updates, so that a
+repeat step is the fused downsampling and one compiled call.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ import numpy as np
 
 from ..repeat.match import normalise
 from . import _repeat_jit as R
+from . import _repeat_step_jit as J
 from .percepts import downsample, warm_up_frames
 
 
@@ -44,6 +47,108 @@ class RepeatMatcher:
         R.match_frame(img, self.patch, self.keys, self.key_col_energy, lo, hi,
                       self.max_shift, self.live, scores, profile)
         return scores, profile
+
+
+class RepeatStepKernel:
+    """The compiled per-frame state update of one :class:`~lowres_nav.repeat.RepeatController`
+    (its ``ncc`` shift; ``votes`` stays Python).
+
+    :meth:`load` copies the controller's state (as its ``reset`` leaves it) into
+    :attr:`state` and points the controller's ``x``, ``P``, ``lat_x`` and ``lat_P`` at
+    views of it; :meth:`step` runs the compiled step, leaving the record's numbers in
+    :attr:`out`; :meth:`sync` writes the scalar state back to the controller's
+    attributes (once the route has ended or been lost, when the Python step takes over).
+    """
+
+    def __init__(self, ctrl) -> None:
+        cfg = ctrl.config
+        m: RepeatMatcher = ctrl._matcher
+        self.matcher = m
+        prm = np.zeros(J.N_PRM)
+        prm[J.C_HEADING] = cfg.heading_correction
+        prm[J.C_ALONG] = cfg.along_correction
+        prm[J.C_LATERAL] = cfg.lateral_correction
+        prm[J.C_IN_TURNS] = cfg.correct_in_turns
+        prm[J.C_ESTIMATE_SCALE] = cfg.estimate_scale
+        prm[J.C_MAX_SHIFT], prm[J.C_PATCH] = cfg.max_shift_px, cfg.patch_px
+        prm[J.C_FOCAL] = ctrl.focal
+        prm[J.C_WINDOW_MIN], prm[J.C_WINDOW_MAX] = cfg.window_min_m, cfg.window_max_m
+        prm[J.C_MIN_SCORE], prm[J.C_MIN_CONTRAST] = cfg.along_min_score, cfg.along_min_contrast
+        prm[J.C_PRIOR_WEIGHT] = cfg.along_prior_weight
+        # the squares as the reference computes them (x ** 2 in Python)
+        prm[J.C_MEASURE_VAR] = cfg.measure_sigma_m ** 2
+        prm[J.C_ALONG_NOISE2] = cfg.along_noise_m ** 2
+        prm[J.C_SCALE_NOISE2] = cfg.scale_noise ** 2
+        q = cfg.lateral_process_noise
+        prm[J.C_LAT_Q0_2], prm[J.C_LAT_Q1_2] = q[0] ** 2, q[1] ** 2
+        prm[J.C_PARALLAX], prm[J.C_LAT_GAIN] = cfg.parallax_rad_per_m, cfg.lateral_gain_rad_per_m
+        prm[J.C_LAT_MAX], prm[J.C_DEADBAND] = cfg.lateral_max_rad, cfg.lateral_deadband_m
+        prm[J.C_IMAGE_YAW_VAR] = cfg.image_yaw_sigma_rad ** 2
+        prm[J.C_LOST_SCORE], prm[J.C_LOST_AFTER] = cfg.lost_score, cfg.lost_after_s
+        prm[J.C_END_MARGIN], prm[J.C_END_M] = cfg.end_margin_m, ctrl.end_m
+        pi = ctrl.pi
+        prm[J.C_KP], prm[J.C_KI] = pi.kp, pi.ki
+        prm[J.C_OUTPUT_LIMIT], prm[J.C_INTEGRAL_LIMIT] = pi.output_limit, pi.integral_limit
+        self.prm = prm
+        seg = np.empty((J.N_SEG, len(ctrl.route_m)))
+        seg[J.G_ROUTE_M], seg[J.G_V], seg[J.G_W] = ctrl.route_m, ctrl.seg_v, ctrl.seg_w
+        seg[J.G_DS], seg[J.G_DTH] = ctrl.seg_ds, ctrl.seg_dth
+        seg[J.G_PER_UNIT], seg[J.G_TURN] = ctrl.per_unit, ctrl.turn
+        self.seg = seg
+        self.state = np.zeros(J.N_STATE)
+        self.out = np.zeros(J.N_OUT)
+
+    def load(self, ctrl) -> None:
+        """State <- the controller's attributes; then its x, P, lat_x, lat_P are views."""
+        st = self.state
+        st[J.S_X:J.S_X + 2] = ctrl.x
+        st[J.S_P:J.S_P + 4] = np.asarray(ctrl.P, dtype=np.float64).ravel()
+        st[J.S_LAT:J.S_LAT + 2] = ctrl.lat_x
+        st[J.S_LP:J.S_LP + 4] = np.asarray(ctrl.lat_P, dtype=np.float64).ravel()
+        st[J.S_ODOM_M] = ctrl.odom_m
+        st[J.S_DS_ODO], st[J.S_DTH_ODO] = ctrl._ds_odo, ctrl._dth_odo
+        prev = ctrl._prev_odo
+        st[J.S_HAVE_PREV] = prev is not None
+        st[J.S_PREV_X:J.S_PREV_TH + 1] = prev if prev is not None else (0.0, 0.0, 0.0)
+        st[J.S_HAVE_PREV_T] = ctrl._prev_t is not None
+        st[J.S_PREV_T] = ctrl._prev_t if ctrl._prev_t is not None else 0.0
+        st[J.S_LOST_S] = ctrl._lost_s
+        pi = ctrl.pi
+        st[J.S_PI_INTEGRAL], st[J.S_PI_P] = pi.integral, pi.p_term
+        st[J.S_PI_I], st[J.S_PI_OUT] = pi.i_term, pi.output
+        ctrl.x = st[J.S_X:J.S_X + 2]
+        ctrl.P = st[J.S_P:J.S_P + 4].reshape(2, 2)
+        ctrl.lat_x = st[J.S_LAT:J.S_LAT + 2]
+        ctrl.lat_P = st[J.S_LP:J.S_LP + 4].reshape(2, 2)
+
+    def sync(self, ctrl) -> None:
+        """The controller's scalar attributes <- the state."""
+        st = self.state
+        ctrl.odom_m = float(st[J.S_ODOM_M])
+        ctrl._ds_odo, ctrl._dth_odo = float(st[J.S_DS_ODO]), float(st[J.S_DTH_ODO])
+        ctrl._prev_odo = (tuple(float(v) for v in st[J.S_PREV_X:J.S_PREV_TH + 1])
+                          if st[J.S_HAVE_PREV] else None)
+        ctrl._prev_t = float(st[J.S_PREV_T]) if st[J.S_HAVE_PREV_T] else None
+        ctrl._lost_s = float(st[J.S_LOST_S])
+        pi = ctrl.pi
+        pi.integral, pi.p_term = float(st[J.S_PI_INTEGRAL]), float(st[J.S_PI_P])
+        pi.i_term, pi.output = float(st[J.S_PI_I]), float(st[J.S_PI_OUT])
+
+    def step(self, img: np.ndarray, t: float, odometry) -> list:
+        """One compiled step on the frame's working image ``img`` (24x32 uint8, as the
+        controller's encoder gives it); returns :attr:`out` as a list of floats (the
+        O_* order)."""
+        if not (img.flags.c_contiguous and img.dtype == np.uint8):
+            img = np.ascontiguousarray(img, dtype=np.uint8)
+        m = self.matcher
+        if odometry is None:
+            J.repeat_step(img, float(t), False, 0.0, 0.0, 0.0, self.state, self.prm, self.seg,
+                          m.keys, m.key_col_energy, m.live, m._scores, m._profile, self.out)
+        else:
+            J.repeat_step(img, float(t), True, float(odometry.x), float(odometry.y),
+                          float(odometry.theta), self.state, self.prm, self.seg, m.keys,
+                          m.key_col_energy, m.live, m._scores, m._profile, self.out)
+        return self.out.tolist()
 
 
 def compile_all() -> None:

@@ -36,6 +36,7 @@ The controller never sees the simulator's truth: only frames, times and odometry
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 import time
@@ -54,6 +55,7 @@ from .teach import ENCODERS
 
 DRIVE, TURN, LOST, END = "drive", "turn", "lost", "end"
 REPEAT_MODES = (DRIVE, TURN, LOST, END)
+_EVENTS = ("", "route_end", "lost")  # the compiled step's event codes
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,7 +200,9 @@ class RepeatController:
 
             self._matcher = RepeatMatcher(route.images, cfg.patch_px, cfg.max_shift_px)
             if self.encode is metrics.downsample:  # the kernel's is equal, bit for bit
-                self.encode = self._matcher.downsample
+                # (into one working image, reused: a step does not keep it)
+                self.encode = functools.partial(self._matcher.downsample,
+                                                out=np.empty((h, w), np.uint8))
         kf = route.keyframes
         self.route_m = route.route_coords()
         self.turn = route.turn_flags()
@@ -221,6 +225,15 @@ class RepeatController:
         self.pi = PIController(cfg.kp, cfg.ki, output_limit=cfg.omega_correction_max,
                                integral_limit=cfg.integral_limit)
         self._n = n
+        #: on the kernel, the whole per-frame state update is compiled too
+        #: (lowres_nav.kernel.repeat.RepeatStepKernel; the ``ncc`` shift only): the
+        #: filter state then lives in its arrays, ``x``, ``P``, ``lat_x`` and ``lat_P``
+        #: being views of them, and the Python step below is the reference it mirrors
+        self._fused = None
+        if self._matcher is not None and cfg.shift_method == "ncc":
+            from ..kernel.repeat import RepeatStepKernel
+
+            self._fused = RepeatStepKernel(self)
         self.reset()
 
     def warm_up(self) -> dict[str, float]:
@@ -249,6 +262,8 @@ class RepeatController:
         self._lost_s = 0.0
         self.finished = ""
         self.pi.reset()
+        if self._fused is not None:
+            self._fused.load(self)
 
     # ------------------------------------------------------------------
     def segment_at(self, s: float) -> int:
@@ -257,6 +272,8 @@ class RepeatController:
         return min(max(k, 1), self._n - 1)
 
     def step(self, frame: np.ndarray, t: float, odometry) -> RepeatRecord:
+        if self._fused is not None and not self.finished:
+            return self._step_compiled(frame, t, odometry)
         t0 = time.perf_counter_ns()
         cfg = self.config
         dt = 0.0 if self._prev_t is None else max(0.0, t - self._prev_t)
@@ -340,6 +357,28 @@ class RepeatController:
             self.odom_m, float(self.x[1]), match_k, match_score, z, updated, off_prev,
             heading_score, yaw_err, lateral, heading_err, self.pi.p_term, self.pi.i_term, v_rep, w_rep, v, omega,
             self._lost_s, self.finished, (time.perf_counter_ns() - t0) / 1000.0)
+        self.index += 1
+        return rec
+
+    def _step_compiled(self, frame: np.ndarray, t: float, odometry) -> RepeatRecord:
+        """:meth:`step` on the kernel: the same numbers from one compiled call."""
+        t0 = time.perf_counter_ns()
+        (mode, event, seg, along, sigma, odom, scale, match_k, match_score, match_z, updated,
+         offset, heading_score, yaw_err, lateral, heading_err, p_term, i_term, v_rep, w_rep,
+         v, omega, lost_s, best) = self._fused.step(self.encode(frame), t, odometry)
+        event = _EVENTS[int(event)]
+        if event:
+            self._fused.sync(self)  # the Python step takes over from here
+            cfg = self.config
+            self.finished = ("route end" if event == "route_end" else
+                             f"lost route: best match score {best:.2f} below "
+                             f"{cfg.lost_score:g} for {lost_s:.1f} s near {along:.2f} m of "
+                             f"{self.end_m:.2f} m")
+        rec = RepeatRecord(
+            self.index, t, REPEAT_MODES[int(mode)], event, int(seg), along, sigma, odom, scale,
+            int(match_k), match_score, match_z, updated != 0.0, offset, heading_score, yaw_err,
+            lateral, heading_err, p_term, i_term, v_rep, w_rep, v, omega, lost_s,
+            self.finished, (time.perf_counter_ns() - t0) / 1000.0)
         self.index += 1
         return rec
 
@@ -462,6 +501,8 @@ class RepeatController:
                 ) -> tuple[float | None, float, float]:
         """(robot yaw relative to keyframe k, rad (None if unreliable), score, shift px)."""
         j = k - lo
+        if not 0 <= j < len(scores):  # s rounded onto the window's last keyframe
+            return None, math.nan, math.nan
         row = scores[j]
         if self.config.shift_method == "votes":
             d, _share = vote_shift(live, self._key_img[k], self.bank)
