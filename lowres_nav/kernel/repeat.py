@@ -151,13 +151,45 @@ class RepeatStepKernel:
         return self.out.tolist()
 
 
+def synthetic_route(rng: np.random.Generator, n: int = 6, turns: int = 1):
+    """A :class:`~lowres_nav.repeat.route.Route` of ``n`` random 24x32 keyframes, about
+    0.1 m apart with small random rotations, ``turns`` of its segments turns in place
+    (for the warm-up and the kernel's tests on random inputs)."""
+    from ..repeat.route import Keyframe, KeyframeRule, Route
+
+    rule = KeyframeRule()
+    turn_at = set(rng.choice(np.arange(1, n), size=min(turns, n - 1), replace=False).tolist())
+    kfs, x, y, th, along, route_m = [], 0.0, 0.0, 0.0, 0.0, 0.0
+    for i in range(n):
+        if i == 0:
+            ds = dth = 0.0
+        elif i in turn_at:
+            ds, dth = float(rng.uniform(-0.01, 0.01)), float(rng.choice([-1, 1]) * 0.175)
+        else:
+            ds, dth = float(rng.uniform(0.05, 0.15)), float(rng.normal(0.0, 0.03))
+        x, y, th = x + ds * np.cos(th), y + ds * np.sin(th), th + dth
+        along += abs(ds)
+        route_m += abs(ds) + rule.rotation_weight_m_per_rad * abs(dth)
+        dur = float(rng.uniform(0.2, 0.5)) if i else 0.0
+        kfs.append(Keyframe(i, 0.3 * i, x, y, th, along, route_m, ds, dth, dur, dur,
+                            ds / dur if dur else 0.0, dth / dur if dur else 0.0, 8 * i))
+    images = rng.integers(0, 256, (n, 24, 32), dtype=np.uint8)
+    return Route(kfs, images, rule)
+
+
 def compile_all() -> None:
-    """Compile (or load) the matcher's entry points on a synthetic route, and the
-    downsampling for every frame type a controller is given (gray and BGR, writable and
-    read-only: each array type is compiled separately)."""
-    rng = np.random.default_rng(0)
-    images = rng.integers(0, 256, (4, 24, 32), dtype=np.uint8)
-    m = RepeatMatcher(images, 5, 8)
+    """Compile (or load) the matcher's and the compiled step's entry points: a
+    controller on a synthetic route steps on every frame type it may be given (gray and
+    BGR, writable and read-only: each array type is compiled separately), with and
+    without odometry, to the route's end."""
+    from firmware_bridge.base import Odometry
+
+    from ..repeat import RepeatController
+
+    ctrl = RepeatController(synthetic_route(np.random.default_rng(0)), kernel="numba")
+    for i, f in enumerate(warm_up_frames() * 4):
+        ctrl.step(f, i / 30.0, None if i == 1 else Odometry(i / 30.0, 0.1 * i, 0.0, 0.0))
+    m = ctrl._matcher  # the matcher's own entry points (the votes shift calls them)
     for f in warm_up_frames():
         _, profile = m.match(m.downsample(f), 0, 4)
     m.along_search(profile, np.array([False, True, False, False]), np.arange(4.0), 0, 1.0,
