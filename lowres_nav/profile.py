@@ -11,11 +11,20 @@ memory (so disk and decoding do not count), in interleaved blocks of
 and prints median and p99 µs per stage, frames per second on one core, the
 CPU share at a camera rate, the step/floor ratio, and how much the stage
 timers themselves cost. OpenCV is pinned to one thread for the run.
+
+``--realtime`` times as a robot's control loop would run: the process pinned to
+one core, SCHED_FIFO (when permitted; a one-line note and normal scheduling
+otherwise), the garbage collector frozen and disabled during the timed passes,
+and the passes cut into short blocks with a pause after each (see
+:func:`timing_conditions`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -57,6 +66,13 @@ def register(subparsers) -> None:
     p.add_argument("--repeat", metavar="ROUTE_DIR",
                    help="time the teach-and-repeat controller's step on this route instead "
                         "(frames: --source, default rendered along the route's sim teach)")
+    p.add_argument("--realtime", action="store_true",
+                   help="time as a control loop runs: pinned to one core, SCHED_FIFO (root or "
+                        "CAP_SYS_NICE; otherwise a note and normal scheduling), the garbage "
+                        "collector frozen and off while timing, blocks of at most "
+                        f"{REALTIME_BLOCK} steps with a {REALTIME_PAUSE_S * 1e3:g} ms pause "
+                        "after each (keeps the kernel's RT throttling away and the machine "
+                        "responsive)")
     p.add_argument("--events", metavar="EVENT_FILE",
                    help="time the event path instead: events -> the navigator's frame (the "
                         "default integrated representation) -> Navigator.step, per frame, on "
@@ -126,6 +142,102 @@ def _pct(values: np.ndarray, q: float) -> float:
     return float(np.percentile(values, q)) if values.size else math.nan
 
 
+def _dist(values: np.ndarray) -> dict[str, float]:
+    """Median, p99, p99.9 and max (µs) of one pass, and p99 / median."""
+    med = _pct(values, 50)
+    p99 = _pct(values, 99)
+    return {"median_us": med, "p99_us": p99, "p999_us": _pct(values, 99.9),
+            "max_us": float(values.max()) if values.size else math.nan,
+            "p99_over_median": p99 / med if med > 0 else math.nan}
+
+
+# ---------------------------------------------------------------------------
+# timing conditions (--realtime)
+# ---------------------------------------------------------------------------
+#: with --realtime, no pass runs more than this many steps back to back ...
+REALTIME_BLOCK = 1000
+#: ... and each pass is followed by this pause (s): the RT task gives the core back
+#: well inside the kernel's RT throttling budget (95 % of each second by default)
+REALTIME_PAUSE_S = 0.05
+#: SCHED_FIFO priority asked for (1..99; above every normal task, below the kernel's
+#: own RT threads at 99)
+REALTIME_PRIORITY = 10
+
+
+@contextlib.contextmanager
+def timing_conditions(realtime: bool, warn=None):
+    """The conditions of the timed passes; yields a dict describing them (it goes into
+    the results as ``timing``) with a ``pause()`` to call after each pass.
+
+    Without ``realtime``: nothing changes, ``pause`` does nothing. With it: the process
+    pinned to one core (the highest-numbered it may use: CPU 0 takes more of the
+    machine's interrupts), SCHED_FIFO at :data:`REALTIME_PRIORITY` (when it is not
+    permitted, the note goes to ``warn`` and the run goes on with normal scheduling),
+    the garbage collector frozen (``gc.freeze``: what exists is never scanned) and
+    disabled; ``pause`` sleeps :data:`REALTIME_PAUSE_S`. Everything is restored on exit.
+    """
+    warn = warn if warn is not None else (lambda msg: print(msg, file=sys.stderr))
+    info: dict[str, Any] = {"realtime": bool(realtime), "cpu": None, "policy": "SCHED_OTHER",
+                            "gc": "on", "notes": []}
+    if not realtime:
+        yield info, (lambda: None)
+        return
+
+    def note(msg: str) -> None:
+        info["notes"].append(msg)
+        warn(f"lowres-nav profile: {msg}")
+
+    old_affinity = old_policy = old_param = None
+    try:
+        old_affinity = os.sched_getaffinity(0)
+        cpu = max(old_affinity)
+        os.sched_setaffinity(0, {cpu})
+        info["cpu"] = cpu
+    except (AttributeError, OSError) as exc:
+        note(f"could not pin to one core ({exc}): timing on any core")
+        old_affinity = None
+    try:
+        old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+        info["policy"] = f"SCHED_FIFO priority {REALTIME_PRIORITY}"
+    except (AttributeError, OSError) as exc:
+        reason = "not permitted (needs root or CAP_SYS_NICE)" if isinstance(
+            exc, PermissionError) else str(exc)
+        note(f"SCHED_FIFO {reason}: timing with normal scheduling")
+        old_policy = None
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    info["gc"] = "frozen and disabled while timing"
+    try:
+        yield info, (lambda: time.sleep(REALTIME_PAUSE_S))
+    finally:
+        if was_enabled:
+            gc.enable()
+        gc.unfreeze()
+        if old_policy is not None:
+            os.sched_setscheduler(0, old_policy, old_param)
+        if old_affinity is not None:
+            os.sched_setaffinity(0, old_affinity)
+
+
+def _passes(frames: int, blocks: int, realtime: bool) -> tuple[int, int]:
+    """(blocks, steps per pass in a block) for ``frames`` steps a pass; with
+    ``realtime`` no block longer than :data:`REALTIME_BLOCK`."""
+    if realtime:
+        blocks = max(blocks, math.ceil(frames / REALTIME_BLOCK))
+    return blocks, math.ceil(frames / blocks)
+
+
+def _load_note() -> str:
+    try:
+        one, five, _ = os.getloadavg()
+        return f"{one:.2f} (1 min), {five:.2f} (5 min)"
+    except OSError:
+        return "unknown"
+
+
 def make_navigator(kernel: str = "auto") -> Navigator:
     """A default navigator on the ``kernel`` path, warmed up (compiled or loaded)."""
     from .errors import ConfigError
@@ -140,9 +252,11 @@ def make_navigator(kernel: str = "auto") -> Navigator:
 
 def run_profile(source: Path | str | None = None, frames: int = 3000,
                 size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
+                blocks: int = 6, kernel: str = "auto", realtime: bool = False
+                ) -> dict[str, Any]:
     """Measure and return the profile as a dict (see module docstring). On the kernel
-    path a fourth pass times the numpy path's plain step in the same blocks."""
+    path a fourth pass times the numpy path's plain step in the same blocks.
+    ``realtime``: see :func:`timing_conditions`."""
     if frames < blocks:
         raise UsageError(f"--frames must be at least {blocks}")
     src = default_source() if source is None else source
@@ -153,9 +267,10 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
     stage_names = step_stages + (COMMAND_STAGE,)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
+    load_before = _load_note()
     try:
         drive = DriveConfig()
-        per_block = math.ceil(frames / blocks)
+        blocks, per_block = _passes(frames, blocks, realtime)
         floor_ns, plain_ns, staged_total_ns, ref_ns = [], [], [], []
         stage_ns = [[] for _ in stage_names]
         nav_staged.stage_marks = []
@@ -164,39 +279,45 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         n = len(data)
         perf = time.perf_counter_ns
         k_plain = k_staged = k_ref = 0
-        for _ in range(blocks):
-            for i in range(per_block):  # the floor
-                f = data[i % n]
-                t0 = perf()
-                cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                           interpolation=cv2.INTER_AREA)
-                floor_ns.append(perf() - t0)
-            for i in range(per_block):  # plain step + command encoding
-                f = data[k_plain % n]
-                t0 = perf()
-                rec = nav_plain.step(f, k_plain * dt)
-                _encode(rec.v, rec.omega, drive)
-                plain_ns.append(perf() - t0)
-                k_plain += 1
-            for i in range(per_block):  # step with stage timers
-                f = data[k_staged % n]
-                t0 = perf()
-                rec = nav_staged.step(f, k_staged * dt)
-                t1 = perf()
-                _encode(rec.v, rec.omega, drive)
-                t2 = perf()
-                staged_total_ns.append(t2 - t0)
-                for j in range(len(step_stages)):
-                    stage_ns[j].append(marks[j + 1] - marks[j])
-                stage_ns[-1].append(t2 - t1)
-                k_staged += 1
-            for i in range(per_block if nav_ref is not None else 0):  # the numpy path
-                f = data[k_ref % n]
-                t0 = perf()
-                rec = nav_ref.step(f, k_ref * dt)
-                _encode(rec.v, rec.omega, drive)
-                ref_ns.append(perf() - t0)
-                k_ref += 1
+        with timing_conditions(realtime) as (timing, pause):
+            for _ in range(blocks):
+                for i in range(per_block):  # the floor
+                    f = data[i % n]
+                    t0 = perf()
+                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
+                               interpolation=cv2.INTER_AREA)
+                    floor_ns.append(perf() - t0)
+                pause()
+                for i in range(per_block):  # plain step + command encoding
+                    f = data[k_plain % n]
+                    t0 = perf()
+                    rec = nav_plain.step(f, k_plain * dt)
+                    _encode(rec.v, rec.omega, drive)
+                    plain_ns.append(perf() - t0)
+                    k_plain += 1
+                pause()
+                for i in range(per_block):  # step with stage timers
+                    f = data[k_staged % n]
+                    t0 = perf()
+                    rec = nav_staged.step(f, k_staged * dt)
+                    t1 = perf()
+                    _encode(rec.v, rec.omega, drive)
+                    t2 = perf()
+                    staged_total_ns.append(t2 - t0)
+                    for j in range(len(step_stages)):
+                        stage_ns[j].append(marks[j + 1] - marks[j])
+                    stage_ns[-1].append(t2 - t1)
+                    k_staged += 1
+                pause()
+                for i in range(per_block if nav_ref is not None else 0):  # the numpy path
+                    f = data[k_ref % n]
+                    t0 = perf()
+                    rec = nav_ref.step(f, k_ref * dt)
+                    _encode(rec.v, rec.omega, drive)
+                    ref_ns.append(perf() - t0)
+                    k_ref += 1
+                if nav_ref is not None:
+                    pause()
     finally:
         cv2.setNumThreads(threads)
 
@@ -211,21 +332,50 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         "source": str(src), "frames_in_memory": n, "steps_per_pass": len(plain_ns),
         "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
         "kernel": nav_plain.kernel,
+        "timing": _timing_summary(timing, blocks, per_block, load_before),
         "stages": stages,
-        "total": {"median_us": total_med, "p99_us": _pct(plain, 99)},
+        "total": _dist(plain),
         "total_with_stage_timers": {"median_us": _pct(staged, 50), "p99_us": _pct(staged, 99)},
         "stage_timer_overhead_pct": 100.0 * (_pct(staged, 50) / total_med - 1.0),
-        "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
+        "floor_gray_resize": _dist(floor),
         "ratio_step_to_floor": total_med / _pct(floor, 50),
         "fps_one_core": 1e6 / total_med,
         "cpu_share_pct_at_rate": 100.0 * total_med * 1e-6 * rate,
     }
     if ref_ns:
         ref = us(ref_ns)
-        result["numpy_path"] = {"median_us": _pct(ref, 50), "p99_us": _pct(ref, 99),
-                                "ratio_to_floor": _pct(ref, 50) / _pct(floor, 50),
+        result["numpy_path"] = {**_dist(ref), "ratio_to_floor": _pct(ref, 50) / _pct(floor, 50),
                                 "ratio_to_kernel": _pct(ref, 50) / total_med}
     return result
+
+
+def _timing_summary(timing: dict[str, Any], blocks: int, per_block: int,
+                    load_before: str) -> dict[str, Any]:
+    return {**timing, "blocks": blocks, "steps_per_block": per_block,
+            "load_average_before": load_before, "load_average_after": _load_note()}
+
+
+def format_timing(r: dict[str, Any]) -> str:
+    """One line: how the passes were timed, and the load average around them."""
+    tm = r.get("timing") or {}
+    if tm.get("realtime"):
+        how = (f"--realtime: CPU {tm['cpu'] if tm['cpu'] is not None else 'any'}, "
+               f"{tm['policy']}, gc {tm['gc']}, ")
+    else:
+        how = "normal scheduling, gc on, "
+    return (f"timing: {how}{tm.get('blocks', '?')} blocks of {tm.get('steps_per_block', '?')} "
+            f"steps a pass; load average {tm.get('load_average_before', '?')} before, "
+            f"{tm.get('load_average_after', '?')} after")
+
+
+def format_tail(label: str, d: dict[str, float], width: int = 34) -> str:
+    """``label  p50  p99  p99.9  max  p99/p50`` (µs)."""
+    return (f"{label:<{width}}{d['median_us']:>9.1f}{d['p99_us']:>9.1f}{d['p999_us']:>9.1f}"
+            f"{d['max_us']:>10.1f}{d['p99_over_median']:>9.2f}")
+
+
+def tail_header(width: int = 34) -> str:
+    return f"{'':<{width}}{'p50 us':>9}{'p99 us':>9}{'p99.9 us':>9}{'max us':>10}{'p99/p50':>9}"
 
 
 def _encode(v: float, omega: float, drive: DriveConfig) -> tuple[bytes, bytes]:
@@ -262,6 +412,12 @@ def format_table(r: dict[str, Any]) -> str:
         lines.append(f"numpy path (same blocks): median {ref['median_us']:.1f} us, p99 "
                      f"{ref['p99_us']:.1f} us; step / floor = {ref['ratio_to_floor']:.2f}; "
                      f"numpy / kernel = {ref['ratio_to_kernel']:.2f}")
+    lines += ["", "tails (target p99 <= 2 x median):", tail_header(),
+              format_tail("step + command encoding", r["total"]),
+              format_tail("floor (cv2 gray + area resize)", r["floor_gray_resize"])]
+    if ref:
+        lines.append(format_tail("numpy path", ref))
+    lines.append(format_timing(r))
     return "\n".join(lines)
 
 
@@ -278,7 +434,8 @@ def _cmd_profile(args) -> int:
         source = Path(source)
     if args.events:
         print("profiling the event path ...", file=sys.stderr)
-        result = run_events_profile(args.events, args.frames, args.rate, kernel=args.kernel)
+        result = run_events_profile(args.events, args.frames, args.rate, kernel=args.kernel,
+                                    realtime=args.realtime)
         print(format_events_table(result))
         if args.json:
             from .runlog import write_json
@@ -288,7 +445,7 @@ def _cmd_profile(args) -> int:
     if args.repeat:
         print("profiling the repeat step ...", file=sys.stderr)
         result = run_repeat_profile(args.repeat, source, args.frames, size, args.rate,
-                                    kernel=args.kernel)
+                                    kernel=args.kernel, realtime=args.realtime)
         print(format_repeat_table(result))
         if args.json:
             from .runlog import write_json
@@ -296,7 +453,8 @@ def _cmd_profile(args) -> int:
             write_json(Path(args.json), result)
         return 0
     print("profiling ...", file=sys.stderr)
-    result = run_profile(source, args.frames, size, args.rate, kernel=args.kernel)
+    result = run_profile(source, args.frames, size, args.rate, kernel=args.kernel,
+                         realtime=args.realtime)
     print(format_table(result))
     if args.json:
         from .runlog import write_json
@@ -330,14 +488,18 @@ def _route_frames(route_dir: Path, route, limit: int) -> list[np.ndarray]:
 
 def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                        size: tuple[int, int] = (320, 240), rate: float = 30.0,
-                       blocks: int = 6, kernel: str = "auto") -> dict[str, Any]:
-    """Median / p99 of ``RepeatController.step`` against the navigator's step and the floor.
+                       blocks: int = 6, kernel: str = "auto", realtime: bool = False
+                       ) -> dict[str, Any]:
+    """``RepeatController.step`` timed as :func:`run_profile` times the navigator's.
 
     Frames (BGR at ``size``) are held in memory; the odometry fed to the controller
     advances the route's mean keyframe spacing per frame in a straight line, so the
-    controller walks the route (and starts again at its end). Three interleaved passes
-    as in :func:`run_profile`: floor, navigator step, repeat step; with the compiled
-    matcher a fourth, in the same blocks, times the numpy controller's step.
+    controller walks the route (and starts again at its end). Interleaved passes in
+    each block: the floor, the navigator's step, the repeat step, the repeat step with
+    its stage timers (``stage_marks``), each step followed by the command encoding as
+    in :func:`run_profile`; on the kernel two more in the same blocks: the controller
+    with the compiled matcher but the Python state update (the step before it was
+    compiled) and the numpy controller.
     """
     from firmware_bridge.base import Odometry
 
@@ -357,25 +519,42 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     per_frame_m = route.route_length_m / max(n, 1)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
+    load_before = _load_note()
     try:
         try:
             ctrl = RepeatController(route, kernel=kernel)
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
         ctrl.warm_up()
-        ref = RepeatController(route, kernel="numpy") if ctrl.kernel != "numpy" else None
+        staged = RepeatController(route, kernel=kernel)
+        staged.stage_marks = []
+        stage_names = staged.stages + (COMMAND_STAGE,)
+        # the same blocks also time the paths the kernel replaces
+        others: dict[str, RepeatController] = {}
+        if ctrl._fused is not None:
+            half = RepeatController(route, kernel=kernel)
+            half._fused = None  # the compiled matcher, the Python state update
+            half.reset()
+            others["python_filters_path"] = half
+        if ctrl.kernel != "numpy":
+            others["numpy_path"] = RepeatController(route, kernel="numpy")
         nav = make_navigator(kernel)
-        per_block = math.ceil(frames / blocks)
-        floor_ns, nav_ns, rep_ns, ref_ns = [], [], [], []
-        k_ref, x_ref = 0, 0.0
+        drive = DriveConfig()
+        blocks, per_block = _passes(frames, blocks, realtime)
+        floor_ns, nav_ns, rep_ns, staged_ns = [], [], [], []
+        stage_ns = [[] for _ in stage_names]
+        other_ns: dict[str, list[int]] = {name: [] for name in others}
+        walk = {id(c): [0, 0.0] for c in (ctrl, staged, *others.values())}  # frame k, x m
         perf = time.perf_counter_ns
-        k_nav = k_rep = 0
-        x = 0.0
+        k_nav = 0
         dt = 1.0 / rate
 
-        def repeat_block(controller, k: int, x: float, out: list) -> tuple[int, float]:
-            """Time ``per_block`` repeat steps, driving along the route at a constant
-            speed from frame ``k`` at ``x`` m (restarting at the route's first frame)."""
+        def repeat_block(controller, out: list, stages: list | None = None) -> None:
+            """Time ``per_block`` repeat steps (+ command encoding), driving along the
+            route at a constant speed (restarting at the route's first frame)."""
+            state = walk[id(controller)]
+            k, x = state
+            marks = controller.stage_marks
             for _ in range(per_block):
                 j = k % n
                 if j == 0:
@@ -383,72 +562,116 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                     x = 0.0
                 odo = Odometry(k * dt, x, 0.0, 0.0)
                 t0 = perf()
-                controller.step(data[j], k * dt, odo)
-                out.append(perf() - t0)
+                rec = controller.step(data[j], k * dt, odo)
+                t1 = perf()
+                _encode(rec.v, rec.omega, drive)
+                t2 = perf()
+                out.append(t2 - t0)
+                if stages is not None and len(marks) == len(stages):  # a complete step
+                    for i in range(len(stages) - 1):
+                        stages[i].append(marks[i + 1] - marks[i])
+                    stages[-1].append(t2 - t1)
                 x += per_frame_m
                 k += 1
-            return k, x
+            state[:] = k, x
 
-        for _ in range(blocks):
-            for i in range(per_block):
-                f = data[i % n]
-                t0 = perf()
-                cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                           interpolation=cv2.INTER_AREA)
-                floor_ns.append(perf() - t0)
-            for i in range(per_block):
-                f = data[k_nav % n]
-                t0 = perf()
-                nav.step(f, k_nav * dt)
-                nav_ns.append(perf() - t0)
-                k_nav += 1
-            k_rep, x = repeat_block(ctrl, k_rep, x, rep_ns)
-            if ref is not None:  # the numpy controller, in the same block
-                k_ref, x_ref = repeat_block(ref, k_ref, x_ref, ref_ns)
+        with timing_conditions(realtime) as (timing, pause):
+            for _ in range(blocks):
+                for i in range(per_block):
+                    f = data[i % n]
+                    t0 = perf()
+                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
+                               interpolation=cv2.INTER_AREA)
+                    floor_ns.append(perf() - t0)
+                pause()
+                for i in range(per_block):
+                    f = data[k_nav % n]
+                    t0 = perf()
+                    rec = nav.step(f, k_nav * dt)
+                    _encode(rec.v, rec.omega, drive)
+                    nav_ns.append(perf() - t0)
+                    k_nav += 1
+                pause()
+                repeat_block(ctrl, rep_ns)
+                pause()
+                repeat_block(staged, staged_ns, stage_ns)
+                pause()
+                for name, other in others.items():
+                    repeat_block(other, other_ns[name])
+                    pause()
     finally:
         cv2.setNumThreads(threads)
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
-    floor, navs, reps = us(floor_ns), us(nav_ns), us(rep_ns)
+    floor, navs, reps, stg = us(floor_ns), us(nav_ns), us(rep_ns), us(staged_ns)
+    med = _pct(reps, 50)
     result = {"route": str(route_dir), "keyframes": len(route.keyframes), "kernel": ctrl.kernel,
-            "source": str(source) if source is not None else "rendered along the route",
-            "frames_in_memory": n, "steps_per_pass": len(rep_ns), "size": f"{size[0]}x{size[1]}",
-            "rate_hz": rate, "opencv_threads": 1,
-            "repeat_step": {"median_us": _pct(reps, 50), "p99_us": _pct(reps, 99)},
-            "navigator_step": {"median_us": _pct(navs, 50), "p99_us": _pct(navs, 99)},
-            "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
-            "ratio_repeat_to_navigator": _pct(reps, 50) / _pct(navs, 50),
-            "ratio_repeat_to_floor": _pct(reps, 50) / _pct(floor, 50),
-            "fps_one_core": 1e6 / _pct(reps, 50),
-            "cpu_share_pct_at_rate": 100.0 * _pct(reps, 50) * 1e-6 * rate}
-    if ref_ns:
-        refs = us(ref_ns)
-        result["numpy_path"] = {"median_us": _pct(refs, 50), "p99_us": _pct(refs, 99),
-                                "ratio_to_floor": _pct(refs, 50) / _pct(floor, 50),
-                                "ratio_to_kernel": _pct(refs, 50) / _pct(reps, 50),
-                                "fps_one_core": 1e6 / _pct(refs, 50)}
+              "compiled_step": ctrl._fused is not None,
+              "source": str(source) if source is not None else "rendered along the route",
+              "frames_in_memory": n, "steps_per_pass": len(rep_ns),
+              "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
+              "timing": _timing_summary(timing, blocks, per_block, load_before),
+              "stages": [{"stage": name, "median_us": _pct(us(v), 50), "p99_us": _pct(us(v), 99)}
+                         for name, v in zip(stage_names, stage_ns)],
+              "repeat_step": _dist(reps),
+              "repeat_step_with_stage_timers": {"median_us": _pct(stg, 50),
+                                                "p99_us": _pct(stg, 99)},
+              "stage_timer_overhead_pct": 100.0 * (_pct(stg, 50) / med - 1.0),
+              "navigator_step": _dist(navs),
+              "floor_gray_resize": _dist(floor),
+              "ratio_repeat_to_navigator": med / _pct(navs, 50),
+              "ratio_repeat_to_floor": med / _pct(floor, 50),
+              "fps_one_core": 1e6 / med,
+              "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
+    for name, vals in other_ns.items():
+        v = us(vals)
+        result[name] = {**_dist(v), "ratio_to_floor": _pct(v, 50) / _pct(floor, 50),
+                        "ratio_to_kernel": _pct(v, 50) / med, "fps_one_core": 1e6 / _pct(v, 50)}
     return result
 
 
 def format_repeat_table(r: dict[str, Any]) -> str:
+    what = ("matching and state update compiled" if r.get("compiled_step") else
+            f"matcher on the {r.get('kernel', 'numpy')} path")
     lines = [f"lowres-nav profile --repeat: {r['steps_per_pass']} steps per pass on "
              f"{r['frames_in_memory']} frames ({r['source']}), {r['size']} BGR, route of "
-             f"{r['keyframes']} keyframes, OpenCV on 1 thread, matcher on the "
-             f"{r.get('kernel', 'numpy')} path", "",
-             f"{'step':<34}{'median us':>11}{'p99 us':>10}"]
+             f"{r['keyframes']} keyframes, OpenCV on 1 thread, {what}", "",
+             f"{'stage of the repeat step':<34}{'median us':>11}{'p99 us':>10}{'share':>8}"]
+    staged = r["repeat_step_with_stage_timers"]["median_us"]
+    for st in r["stages"]:
+        share = 100.0 * st["median_us"] / staged if staged else math.nan
+        lines.append(f"{st['stage']:<34}{st['median_us']:>11.1f}{st['p99_us']:>10.1f}"
+                     f"{share:>7.1f}%")
+    lines += ["-" * 63,
+              f"{'total (stage timers on)':<34}{staged:>11.1f}"
+              f"{r['repeat_step_with_stage_timers']['p99_us']:>10.1f}", "",
+              f"{'each + command encoding':<34}{'median us':>11}{'p99 us':>10}"]
     for label, key in (("repeat step (RepeatController)", "repeat_step"),
                        ("navigator step (Navigator)", "navigator_step"),
                        ("floor (cv2 gray + area resize)", "floor_gray_resize")):
         lines.append(f"{label:<34}{r[key]['median_us']:>11.1f}{r[key]['p99_us']:>10.1f}")
     lines += ["", f"repeat / navigator = {r['ratio_repeat_to_navigator']:.2f}, "
-                  f"repeat / floor = {r['ratio_repeat_to_floor']:.2f}",
+                  f"repeat / floor = {r['ratio_repeat_to_floor']:.2f} (target <= 2)",
               f"frames per second on one core: {r['fps_one_core']:,.0f}; CPU share at "
-              f"{r['rate_hz']:g} Hz: {r['cpu_share_pct_at_rate']:.2f} % of one core"]
-    ref = r.get("numpy_path")
-    if ref:
-        lines.append(f"numpy controller (same blocks): median {ref['median_us']:.1f} us, p99 "
-                     f"{ref['p99_us']:.1f} us; repeat / floor = {ref['ratio_to_floor']:.2f}; "
-                     f"{ref['fps_one_core']:,.0f} frames/s; numpy / kernel = "
-                     f"{ref['ratio_to_kernel']:.2f}")
+              f"{r['rate_hz']:g} Hz: {r['cpu_share_pct_at_rate']:.2f} % of one core",
+              f"stage timers change the median by {r['stage_timer_overhead_pct']:+.1f} % "
+              f"(measured with and without them in interleaved blocks)"]
+    for key, label, short in (
+            ("python_filters_path", "compiled matcher, Python state update", "python"),
+            ("numpy_path", "numpy controller", "numpy")):
+        ref = r.get(key)
+        if ref:
+            lines.append(f"{label} (same blocks): median {ref['median_us']:.1f} us, p99 "
+                         f"{ref['p99_us']:.1f} us; repeat / floor = {ref['ratio_to_floor']:.2f}; "
+                         f"{ref['fps_one_core']:,.0f} frames/s; {short} / kernel = "
+                         f"{ref['ratio_to_kernel']:.2f}")
+    lines += ["", "tails (target p99 <= 2 x median):", tail_header(),
+              format_tail("repeat step", r["repeat_step"]),
+              format_tail("navigator step", r["navigator_step"]),
+              format_tail("floor (cv2 gray + area resize)", r["floor_gray_resize"])]
+    for key in ("python_filters_path", "numpy_path"):
+        if r.get(key):
+            lines.append(format_tail(key.replace("_", " "), r[key]))
+    lines.append(format_timing(r))
     return "\n".join(lines)
 
 
@@ -456,8 +679,8 @@ def format_repeat_table(r: dict[str, Any]) -> str:
 # the event path
 # ---------------------------------------------------------------------------
 def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int = 6,
-                       kernel: str = "auto", size: tuple[int, int] = (320, 240)
-                       ) -> dict[str, Any]:
+                       kernel: str = "auto", size: tuple[int, int] = (320, 240),
+                       realtime: bool = False) -> dict[str, Any]:
     """Median / p99 per navigator frame of the event path: pushing the frame period's
     events into an :class:`~lowres_nav.events.frames.EventFramer` (default
     :class:`~lowres_nav.events.frames.FrameSpec`) and making the frame, then
@@ -499,38 +722,42 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
     camera = load_frames(default_source(), size)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
+    load_before = _load_note()
     try:
-        per_block = math.ceil(frames / blocks)
+        blocks, per_block = _passes(frames, blocks, realtime)
         floor_ns = []
         perf = time.perf_counter_ns
         for p in paths:
             p["framer"], p["k"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"]), 0
-        for _ in range(blocks):
-            for i in range(per_block):
-                f = camera[i % len(camera)]
-                t_a = perf()
-                cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                           interpolation=cv2.INTER_AREA)
-                floor_ns.append(perf() - t_a)
-            for p in paths:
-                path_nav, frame_ns, step_ns = p["nav"], p["framing"], p["total"]
-                k = p["k"]
+        with timing_conditions(realtime) as (timing, pause):
+            for _ in range(blocks):
                 for i in range(per_block):
-                    j = k % n_frames
-                    if j == 0:
-                        p["framer"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"])
-                        path_nav.reset()
-                    framer = p["framer"]
+                    f = camera[i % len(camera)]
                     t_a = perf()
-                    framer.push(chunks[j])
-                    img = framer.frame(ends[j])
-                    t_b = perf()
-                    path_nav.step(img, k / rate)
-                    t_c = perf()
-                    frame_ns.append(t_b - t_a)
-                    step_ns.append(t_c - t_a)
-                    k += 1
-                p["k"] = k
+                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
+                               interpolation=cv2.INTER_AREA)
+                    floor_ns.append(perf() - t_a)
+                pause()
+                for p in paths:
+                    path_nav, frame_ns, step_ns = p["nav"], p["framing"], p["total"]
+                    k = p["k"]
+                    for i in range(per_block):
+                        j = k % n_frames
+                        if j == 0:
+                            p["framer"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"])
+                            path_nav.reset()
+                        framer = p["framer"]
+                        t_a = perf()
+                        framer.push(chunks[j])
+                        img = framer.frame(ends[j])
+                        t_b = perf()
+                        path_nav.step(img, k / rate)
+                        t_c = perf()
+                        frame_ns.append(t_b - t_a)
+                        step_ns.append(t_c - t_a)
+                        k += 1
+                    p["k"] = k
+                    pause()
     finally:
         cv2.setNumThreads(threads)
     us = lambda a: np.asarray(a, dtype=np.float64) / 1000.0  # noqa: E731
@@ -544,8 +771,9 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
               "event_framing": {"median_us": _pct(framing, 50), "p99_us": _pct(framing, 99)},
               "navigator_step": {"median_us": _pct(total - framing, 50),
                                  "p99_us": _pct(total - framing, 99)},
-              "event_path": {"median_us": med, "p99_us": _pct(total, 99)},
-              "floor_gray_resize": {"median_us": _pct(floor, 50), "p99_us": _pct(floor, 99)},
+              "event_path": _dist(total),
+              "floor_gray_resize": _dist(floor),
+              "timing": _timing_summary(timing, blocks, per_block, load_before),
               "ratio_event_path_to_floor": med / _pct(floor, 50),
               "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
     if len(paths) > 1:
@@ -555,7 +783,7 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
             "event_framing": {"median_us": _pct(framing_r, 50), "p99_us": _pct(framing_r, 99)},
             "navigator_step": {"median_us": _pct(total_r - framing_r, 50),
                                "p99_us": _pct(total_r - framing_r, 99)},
-            "event_path": {"median_us": med_r, "p99_us": _pct(total_r, 99)},
+            "event_path": _dist(total_r),
             "ratio_event_path_to_floor": med_r / _pct(floor, 50),
             "ratio_to_kernel": med_r / med, "fps_one_core": 1e6 / med_r}
     return result
@@ -585,4 +813,10 @@ def format_events_table(r: dict[str, Any]) -> str:
         lines.append(f"event path / floor = {ref['ratio_event_path_to_floor']:.2f}; "
                      f"{ref['fps_one_core']:,.0f} frames/s; numpy / kernel = "
                      f"{ref['ratio_to_kernel']:.2f}")
+    lines += ["", "tails (target p99 <= 2 x median):", tail_header(),
+              format_tail("event path", r["event_path"]),
+              format_tail("floor (cv2 gray + area resize)", r["floor_gray_resize"])]
+    if ref:
+        lines.append(format_tail("numpy event path", ref["event_path"]))
+    lines.append(format_timing(r))
     return "\n".join(lines)

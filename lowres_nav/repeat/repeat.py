@@ -56,6 +56,11 @@ from .teach import ENCODERS
 DRIVE, TURN, LOST, END = "drive", "turn", "lost", "end"
 REPEAT_MODES = (DRIVE, TURN, LOST, END)
 _EVENTS = ("", "route_end", "lost")  # the compiled step's event codes
+#: names of the intervals between consecutive ``RepeatController.stage_marks``: the
+#: Python step, and the step on the kernel
+STEP_STAGES = ("downsampling", "matching", "along-route correction",
+               "heading, lateral and PI", "stops and record")
+KERNEL_STAGES = ("downsampling", "matching and filters (compiled)", "record")
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,7 +239,24 @@ class RepeatController:
             from ..kernel.repeat import RepeatStepKernel
 
             self._fused = RepeatStepKernel(self)
+        #: when a list (``lowres-nav profile``), each step leaves in it its start and the
+        #: end of each of :attr:`stages` (perf_counter_ns)
+        self.stage_marks: list[int] | None = None
         self.reset()
+
+    @property
+    def stages(self) -> tuple[str, ...]:
+        """Names of the intervals between consecutive ``stage_marks`` on this path."""
+        return KERNEL_STAGES if self._fused is not None else STEP_STAGES
+
+    def _lap(self) -> None:
+        if self.stage_marks is not None:
+            self.stage_marks.append(time.perf_counter_ns())
+
+    def _start_marks(self, t0: int) -> None:
+        if self.stage_marks is not None:
+            self.stage_marks.clear()
+            self.stage_marks.append(t0)
 
     def warm_up(self) -> dict[str, float]:
         """Compile or load the compiled matcher now (seconds spent), not on the first
@@ -275,10 +297,12 @@ class RepeatController:
         if self._fused is not None and not self.finished:
             return self._step_compiled(frame, t, odometry)
         t0 = time.perf_counter_ns()
+        self._start_marks(t0)
         cfg = self.config
         dt = 0.0 if self._prev_t is None else max(0.0, t - self._prev_t)
         self._prev_t = t
         img = self.encode(frame)
+        self._lap()
         if self.finished:
             return self._stopped(t, t0, "")
         # 1. odometry prediction -------------------------------------------------
@@ -301,8 +325,10 @@ class RepeatController:
             live = normalise(img, cfg.patch_px)
             scores = shift_scores(live, self._keys[lo:hi], self._keys_sq[lo:hi], self.bank)
             profile = scores.max(axis=1)
+        self._lap()
         # 3. along-route correction ----------------------------------------------
         match_k, match_score, z, updated = self._along_update(profile, lo)
+        self._lap()
         # 4. heading -----------------------------------------------------------------
         s = self.x[0]
         k = self.segment_at(s)
@@ -334,6 +360,7 @@ class RepeatController:
         else:
             correction = 0.0
             self.pi.p_term = 0.0
+        self._lap()
         # 5. replay --------------------------------------------------------------
         v_rep, w_rep = float(self.seg_v[k]), float(self.seg_w[k])
         v, omega = v_rep, w_rep + correction
@@ -358,14 +385,19 @@ class RepeatController:
             heading_score, yaw_err, lateral, heading_err, self.pi.p_term, self.pi.i_term, v_rep, w_rep, v, omega,
             self._lost_s, self.finished, (time.perf_counter_ns() - t0) / 1000.0)
         self.index += 1
+        self._lap()
         return rec
 
     def _step_compiled(self, frame: np.ndarray, t: float, odometry) -> RepeatRecord:
         """:meth:`step` on the kernel: the same numbers from one compiled call."""
         t0 = time.perf_counter_ns()
+        self._start_marks(t0)
+        img = self.encode(frame)
+        self._lap()
         (mode, event, seg, along, sigma, odom, scale, match_k, match_score, match_z, updated,
          offset, heading_score, yaw_err, lateral, heading_err, p_term, i_term, v_rep, w_rep,
-         v, omega, lost_s, best) = self._fused.step(self.encode(frame), t, odometry)
+         v, omega, lost_s, best) = self._fused.step(img, t, odometry)
+        self._lap()
         event = _EVENTS[int(event)]
         if event:
             self._fused.sync(self)  # the Python step takes over from here
@@ -380,6 +412,7 @@ class RepeatController:
             lateral, heading_err, p_term, i_term, v_rep, w_rep, v, omega, lost_s,
             self.finished, (time.perf_counter_ns() - t0) / 1000.0)
         self.index += 1
+        self._lap()
         return rec
 
     # ------------------------------------------------------------------
