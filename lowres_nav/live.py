@@ -33,6 +33,7 @@ integrated from the commands it was sent.
 
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import sys
@@ -710,12 +711,15 @@ def _warm_up(navigator, stream) -> None:
     navigator (teach) are looked through; those without one have nothing to warm."""
     nav = getattr(navigator, "navigator", navigator)
     warm = getattr(nav, "warm_up", None)
-    if warm is None:
-        return
-    spent = warm()
-    if stream is not None and getattr(nav, "kernel", "numpy") == "numba":
-        print(f"lowres-nav: percepts on the numba kernel, ready in "
-              f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s", file=stream)
+    if warm is not None:
+        spent = warm()
+        if stream is not None and getattr(nav, "kernel", "numpy") == "numba":
+            print(f"lowres-nav: percepts on the numba kernel, ready in "
+                  f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s", file=stream)
+    # what the imports and the warm-up made (some 115,000 objects with numba loaded) is
+    # never scanned by the garbage collector again: a full collection in the loop took
+    # 110 ms with them, 0.01 ms without (docs/performance.md)
+    gc.freeze()
 
 
 def _finish_teach(recorder) -> dict[str, Any]:

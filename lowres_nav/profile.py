@@ -178,9 +178,13 @@ def timing_conditions(realtime: bool, warn=None):
     """
     warn = warn if warn is not None else (lambda msg: print(msg, file=sys.stderr))
     info: dict[str, Any] = {"realtime": bool(realtime), "cpu": None, "policy": "SCHED_OTHER",
-                            "gc": "on", "notes": []}
+                            "gc": "on", "notes": [], "load_average_before": _load_note()}
     if not realtime:
-        yield info, (lambda: None)
+        info["host_jitter"] = host_jitter()
+        try:
+            yield info, (lambda: None)
+        finally:
+            info["load_average_after"] = _load_note()
         return
 
     def note(msg: str) -> None:
@@ -211,8 +215,10 @@ def timing_conditions(realtime: bool, warn=None):
     gc.disable()
     info["gc"] = "frozen and disabled while timing"
     try:
+        info["host_jitter"] = host_jitter()
         yield info, (lambda: time.sleep(REALTIME_PAUSE_S))
     finally:
+        info["load_average_after"] = _load_note()
         if was_enabled:
             gc.enable()
         gc.unfreeze()
@@ -220,6 +226,29 @@ def timing_conditions(realtime: bool, warn=None):
             os.sched_setscheduler(0, old_policy, old_param)
         if old_affinity is not None:
             os.sched_setaffinity(0, old_affinity)
+
+
+def host_jitter(seconds: float = 0.2, threshold_us: float = 20.0) -> dict[str, float]:
+    """The host's own interruptions, under the current conditions: a loop that does
+    nothing but read the clock for ``seconds``; every gap between two readings over
+    ``threshold_us`` is time the process did not have (an interrupt, a scheduler
+    slice given to another task, the hypervisor running something else)."""
+    perf = time.perf_counter_ns
+    thr = int(threshold_us * 1000)
+    gaps = []
+    last = start = perf()
+    end = start + int(seconds * 1e9)
+    while last < end:
+        now = perf()
+        if now - last > thr:
+            gaps.append(now - last)
+        last = now
+    g = np.asarray(gaps, dtype=np.float64) / 1000.0
+    span = (last - start) / 1e9
+    return {"seconds": span, "threshold_us": threshold_us, "gaps_per_s": g.size / span,
+            "lost_pct": 100.0 * g.sum() / 1e6 / span,
+            "median_us": float(np.median(g)) if g.size else 0.0,
+            "max_us": float(g.max()) if g.size else 0.0}
 
 
 def _passes(frames: int, blocks: int, realtime: bool) -> tuple[int, int]:
@@ -267,7 +296,6 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
     stage_names = step_stages + (COMMAND_STAGE,)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    load_before = _load_note()
     try:
         drive = DriveConfig()
         blocks, per_block = _passes(frames, blocks, realtime)
@@ -332,7 +360,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         "source": str(src), "frames_in_memory": n, "steps_per_pass": len(plain_ns),
         "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
         "kernel": nav_plain.kernel,
-        "timing": _timing_summary(timing, blocks, per_block, load_before),
+        "timing": _timing_summary(timing, blocks, per_block),
         "stages": stages,
         "total": _dist(plain),
         "total_with_stage_timers": {"median_us": _pct(staged, 50), "p99_us": _pct(staged, 99)},
@@ -349,10 +377,8 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
     return result
 
 
-def _timing_summary(timing: dict[str, Any], blocks: int, per_block: int,
-                    load_before: str) -> dict[str, Any]:
-    return {**timing, "blocks": blocks, "steps_per_block": per_block,
-            "load_average_before": load_before, "load_average_after": _load_note()}
+def _timing_summary(timing: dict[str, Any], blocks: int, per_block: int) -> dict[str, Any]:
+    return {**timing, "blocks": blocks, "steps_per_block": per_block}
 
 
 def format_timing(r: dict[str, Any]) -> str:
@@ -363,9 +389,16 @@ def format_timing(r: dict[str, Any]) -> str:
                f"{tm['policy']}, gc {tm['gc']}, ")
     else:
         how = "normal scheduling, gc on, "
-    return (f"timing: {how}{tm.get('blocks', '?')} blocks of {tm.get('steps_per_block', '?')} "
+    line = (f"timing: {how}{tm.get('blocks', '?')} blocks of {tm.get('steps_per_block', '?')} "
             f"steps a pass; load average {tm.get('load_average_before', '?')} before, "
             f"{tm.get('load_average_after', '?')} after")
+    hj = tm.get("host_jitter")
+    if hj:
+        line += (f"\nhost jitter under these conditions (a loop reading the clock for "
+                 f"{hj['seconds']:.1f} s): {hj['gaps_per_s']:.0f} gaps > {hj['threshold_us']:g} us "
+                 f"a second, {hj['lost_pct']:.2f} % of the time, median {hj['median_us']:.0f} us, "
+                 f"largest {hj['max_us']:.0f} us")
+    return line
 
 
 def format_tail(label: str, d: dict[str, float], width: int = 34) -> str:
@@ -519,7 +552,6 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
     per_frame_m = route.route_length_m / max(n, 1)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    load_before = _load_note()
     try:
         try:
             ctrl = RepeatController(route, kernel=kernel)
@@ -609,7 +641,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
               "source": str(source) if source is not None else "rendered along the route",
               "frames_in_memory": n, "steps_per_pass": len(rep_ns),
               "size": f"{size[0]}x{size[1]}", "rate_hz": rate, "opencv_threads": 1,
-              "timing": _timing_summary(timing, blocks, per_block, load_before),
+              "timing": _timing_summary(timing, blocks, per_block),
               "stages": [{"stage": name, "median_us": _pct(us(v), 50), "p99_us": _pct(us(v), 99)}
                          for name, v in zip(stage_names, stage_ns)],
               "repeat_step": _dist(reps),
@@ -722,7 +754,6 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
     camera = load_frames(default_source(), size)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    load_before = _load_note()
     try:
         blocks, per_block = _passes(frames, blocks, realtime)
         floor_ns = []
@@ -773,7 +804,7 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
                                  "p99_us": _pct(total - framing, 99)},
               "event_path": _dist(total),
               "floor_gray_resize": _dist(floor),
-              "timing": _timing_summary(timing, blocks, per_block, load_before),
+              "timing": _timing_summary(timing, blocks, per_block),
               "ratio_event_path_to_floor": med / _pct(floor, 50),
               "fps_one_core": 1e6 / med, "cpu_share_pct_at_rate": 100.0 * med * 1e-6 * rate}
     if len(paths) > 1:
