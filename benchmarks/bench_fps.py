@@ -122,19 +122,42 @@ print(json.dumps({"import_and_construct_s": t1 - t0, "warm_up_s": t2 - t1,
 """
 
 
+_STARTUP_REPEAT = """
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from firmware_bridge.base import Odometry
+from lowres_nav.kernel.repeat import synthetic_route
+from lowres_nav.repeat import RepeatController
+ctrl = RepeatController(synthetic_route(np.random.default_rng(1), 40), kernel=sys.argv[1])
+t1 = time.perf_counter()
+spent = ctrl.warm_up()
+t2 = time.perf_counter()
+frame = np.full((240, 320, 3), 90, np.uint8)
+ctrl.step(frame, 0.0, Odometry(0.0, 0.0, 0.0, 0.0))
+t3 = time.perf_counter()
+ctrl.step(frame, 1 / 30, Odometry(1 / 30, 0.01, 0.0, 0.0))
+t4 = time.perf_counter()
+print(json.dumps({"import_and_construct_s": t1 - t0, "warm_up_s": t2 - t1,
+                  "warm_up_detail": spent, "first_step_s": t3 - t2, "second_step_s": t4 - t3}))
+"""
+
+
 def startup(kernel: str) -> dict:
     """Cold start (an empty numba cache: every kernel compiled) and warm start (the cache
     written by the cold one loaded), each in a fresh interpreter: import, warm_up(), then
-    the first and second step on a 320x240 frame."""
+    the first and second step on a 320x240 frame; for the navigator, then (a cache of
+    its own) for a repeat controller on a synthetic 40-keyframe route."""
     import subprocess
 
     out = {}
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        for name in ("cold", "warm"):
-            run = subprocess.run([sys.executable, "-c", _STARTUP, kernel], env=env, check=True,
-                                 capture_output=True, text=True, cwd=str(REPO))
-            out[name] = json.loads(run.stdout.strip().splitlines()[-1])
+    for who, script in (("navigator", _STARTUP), ("repeat", _STARTUP_REPEAT)):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            for name in ("cold", "warm"):
+                run = subprocess.run([sys.executable, "-c", script, kernel], env=env,
+                                     check=True, capture_output=True, text=True, cwd=str(REPO))
+                out[f"{who} {name}"] = json.loads(run.stdout.strip().splitlines()[-1])
     return out
 
 
@@ -147,14 +170,15 @@ def main(argv=None) -> int:
     ap.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
                     help="the navigator's percepts (default: numba when installed)")
     ap.add_argument("--startup", action="store_true",
-                    help="only measure cold and warm start (fresh interpreters, an empty "
-                         "numba cache, then the cache it wrote)")
+                    help="only measure cold and warm start of the navigator and of a repeat "
+                         "controller (fresh interpreters, an empty numba cache, then the "
+                         "cache it wrote)")
     ap.add_argument("--json", help="write all results here")
     args = ap.parse_args(argv)
     if args.startup:
         res = startup(args.kernel)
         for name, r in res.items():
-            print(f"{name} start: import + Navigator() {r['import_and_construct_s']:.2f} s, "
+            print(f"{name} start: import + construct {r['import_and_construct_s']:.2f} s, "
                   f"warm_up() {r['warm_up_s']:.2f} s, then first step "
                   f"{r['first_step_s'] * 1e3:.2f} ms, second {r['second_step_s'] * 1e3:.2f} ms")
         if args.json:

@@ -209,7 +209,7 @@ def timing_conditions(realtime: bool, warn=None):
             exc, PermissionError) else str(exc)
         note(f"SCHED_FIFO {reason}: timing with normal scheduling")
         old_policy = None
-    was_enabled = gc.isenabled()
+    was_enabled, was_frozen = gc.isenabled(), gc.get_freeze_count() > 0
     gc.collect()
     gc.freeze()
     gc.disable()
@@ -221,7 +221,8 @@ def timing_conditions(realtime: bool, warn=None):
         info["load_average_after"] = _load_note()
         if was_enabled:
             gc.enable()
-        gc.unfreeze()
+        if not was_frozen:  # a freeze made before (the live loop's) stays
+            gc.unfreeze()
         if old_policy is not None:
             os.sched_setscheduler(0, old_policy, old_param)
         if old_affinity is not None:

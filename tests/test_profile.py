@@ -65,3 +65,84 @@ def test_profile_event_path(tmp_path, capsys):
     assert data["sensor"] == "128x128" and data["events_per_frame"] > 100
     assert data["event_path"]["median_us"] >= data["event_framing"]["median_us"] > 0
     assert main(["profile", "--events", str(tmp_path / "none.txt")]) == 2
+
+
+class _FakeSched:
+    """Stands in for os.sched_* (the tests never ask for SCHED_FIFO): records the calls;
+    ``deny`` makes SCHED_FIFO a PermissionError, as for a user without CAP_SYS_NICE."""
+
+    def __init__(self, monkeypatch, deny: bool):
+        import os
+
+        self.calls, self.deny = [], deny
+        self.affinity = {0, 1}
+        monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(self.affinity))
+        monkeypatch.setattr(os, "sched_setaffinity", self._set_affinity)
+        monkeypatch.setattr(os, "sched_getscheduler", lambda pid: os.SCHED_OTHER)
+        monkeypatch.setattr(os, "sched_getparam", lambda pid: os.sched_param(0))
+        monkeypatch.setattr(os, "sched_setscheduler", self._set_scheduler)
+
+    def _set_affinity(self, pid, cpus):
+        self.calls.append(("affinity", set(cpus)))
+
+    def _set_scheduler(self, pid, policy, param):
+        import os
+
+        if self.deny and policy == os.SCHED_FIFO:
+            raise PermissionError(1, "Operation not permitted")
+        self.calls.append(("scheduler", policy, param.sched_priority))
+
+
+@pytest.mark.parametrize("deny", [False, True], ids=["fifo-granted", "fifo-denied"])
+def test_realtime_conditions_are_set_and_restored(monkeypatch, deny):
+    import gc
+    import os
+
+    from lowres_nav.profile import REALTIME_PRIORITY, timing_conditions
+
+    fake = _FakeSched(monkeypatch, deny)
+    notes = []
+    frozen_before = gc.get_freeze_count()
+    with timing_conditions(True, warn=notes.append) as (info, pause):
+        assert not gc.isenabled() and gc.get_freeze_count() > 0  # frozen and off
+        assert info["cpu"] == 1 and fake.calls[0] == ("affinity", {1})
+        assert info["host_jitter"]["gaps_per_s"] >= 0.0
+    assert gc.isenabled() and gc.get_freeze_count() == frozen_before
+    assert fake.calls[-1] == ("affinity", {0, 1})  # restored
+    if deny:
+        assert info["policy"] == "SCHED_OTHER"
+        assert notes == ["lowres-nav profile: SCHED_FIFO not permitted (needs root or "
+                         "CAP_SYS_NICE): timing with normal scheduling"]
+    else:
+        assert info["policy"] == f"SCHED_FIFO priority {REALTIME_PRIORITY}" and not notes
+        assert ("scheduler", os.SCHED_FIFO, REALTIME_PRIORITY) in fake.calls
+        assert fake.calls[-2] == ("scheduler", os.SCHED_OTHER, 0)  # back to normal
+    assert info["load_average_after"]
+
+
+def test_without_realtime_nothing_changes(monkeypatch):
+    import gc
+
+    from lowres_nav.profile import timing_conditions
+
+    fake = _FakeSched(monkeypatch, deny=False)
+    with timing_conditions(False) as (info, pause):
+        assert gc.isenabled()
+        pause()
+    assert fake.calls == [] and info["policy"] == "SCHED_OTHER" and not info["realtime"]
+
+
+def test_profile_realtime_cli_reports_tails(monkeypatch, capsys, tmp_path):
+    _FakeSched(monkeypatch, deny=True)
+    out = tmp_path / "rt.json"
+    assert main(["profile", "--frames", "12", "--realtime", "--json", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "lowres-nav profile: SCHED_FIFO not permitted" in cap.err
+    for words in ("tails (target p99 <= 2 x median)", "p99.9 us", "step + command encoding",
+                  "timing: --realtime: CPU 1, SCHED_OTHER", "host jitter", "load average"):
+        assert words in cap.out
+    data = json.loads(out.read_text())
+    for key in ("total", "floor_gray_resize"):
+        d = data[key]
+        assert d["median_us"] <= d["p99_us"] <= d["p999_us"] <= d["max_us"]
+    assert data["timing"]["realtime"] and data["timing"]["cpu"] == 1

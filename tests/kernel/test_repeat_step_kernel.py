@@ -230,3 +230,27 @@ def test_config_replace_keeps_equality():
     for corrections in ("full", "heading", "no-lateral", "replay"):
         cfg = replace(RepeatConfig.named(corrections), lost_after_s=1.0)
         _run_both(7, cfg, 10, 1, 60)
+
+
+def test_profile_reports_the_repeat_step_by_stage(short_route, capsys):
+    """`profile --repeat` reports the repeat step as it reports the navigator's: stages,
+    stage-timer cost, tails; the step before it was compiled and the numpy controller
+    in the same blocks."""
+    from lowres_nav.cli import main
+    from lowres_nav.profile import COMMAND_STAGE, run_repeat_profile
+    from lowres_nav.repeat.repeat import KERNEL_STAGES, STEP_STAGES
+
+    r = run_repeat_profile(short_route, frames=30)
+    assert r["compiled_step"] and [s["stage"] for s in r["stages"]] == list(
+        KERNEL_STAGES + (COMMAND_STAGE,))
+    assert all(s["median_us"] > 0 for s in r["stages"])
+    for key in ("python_filters_path", "numpy_path"):
+        assert r[key]["median_us"] > 0 and r[key]["p999_us"] >= r[key]["p99_us"]
+    r = run_repeat_profile(short_route, frames=12, kernel="numpy")
+    assert [s["stage"] for s in r["stages"]] == list(STEP_STAGES + (COMMAND_STAGE,))
+    assert "numpy_path" not in r and "python_filters_path" not in r
+    assert main(["profile", "--repeat", str(short_route), "--frames", "12"]) == 0
+    out = capsys.readouterr().out
+    for words in ("matching and filters (compiled)", "compiled matcher, Python state update",
+                  "python / kernel", "numpy / kernel", "stage timers change", "p99.9 us"):
+        assert words in out
