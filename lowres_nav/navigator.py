@@ -139,6 +139,7 @@ class Navigator:
             from .kernel import make_kernel
 
             self._kernel = make_kernel(cfg)
+            self._open_side = self._kernel.open_side  # the compiled one (same decisions)
         else:
             self._kernel = None
         self._strip = max(2, int(round(metrics.WIDTH * cfg.strip_fraction)))

@@ -176,6 +176,37 @@ def entropy(hist, total):
 
 
 @njit(cache=True, nogil=True)
+def set_home(img, home, home_sm, home_ln, hist):
+    """Navigator.set_home's tables: ``home`` <- img, and per grey level the smoothed count
+    and its log from the reference's tables (so equal to SMOOTHED_TABLE.take(hist))."""
+    home[:, :] = img
+    histogram(img, hist)
+    for i in range(hist.shape[0]):
+        home_sm[i] = SMOOTHED[hist[i]]
+        home_ln[i] = LN_SMOOTHED[hist[i]]
+
+
+@njit(cache=True, nogil=True)
+def open_side(img, hist):
+    """Navigator._open_side: +1 (left) when the left half's histogram has at least the
+    entropy of the right half's, else -1. The entropies are :func:`entropy`'s (1e-12 of
+    the reference's), so the two can only disagree on halves within 1e-12 bits."""
+    h, w = img.shape
+    half = w // 2
+    hist[:] = 0
+    for r in range(h):
+        for c in range(half):
+            hist[img[r, c]] += 1
+    left = entropy(hist, h * half)
+    hist[:] = 0
+    for r in range(h):
+        for c in range(half, w):
+            hist[img[r, c]] += 1
+    right = entropy(hist, h * (w - half))
+    return 1.0 if left >= right else -1.0
+
+
+@njit(cache=True, nogil=True)
 def jeffrey(hist, home_sm, home_ln, total):
     """Nats, to the home histogram (its smoothed counts and their logs)."""
     s = 0.0

@@ -138,6 +138,7 @@ class FusedPercepts:
         self.keep = np.zeros((h, w), np.bool_)
         #: the last frame's percepts, in the order of OUTPUTS
         self.out = np.zeros(K.N_OUT)
+        self._hist = np.zeros(256, np.int64)  # scratch of set_home and open_side
         self._args = (self.home, self.home_sm, self.home_ln, self.past, self.state,
                       self.strip_sm, self.strip_ln, ip, fp, self.work, self.keep, self.out)
 
@@ -146,11 +147,15 @@ class FusedPercepts:
         self.state[:] = 0
 
     def set_home(self, img: np.ndarray) -> None:
-        """Store a 24x32 frame as home (as Navigator.set_home does for the numpy path)."""
-        self.home[:] = img
-        hist = np.bincount(img.ravel(), minlength=256)
-        self.home_sm[:] = metrics.SMOOTHED_TABLE.take(hist)
-        self.home_ln[:] = metrics.LN_SMOOTHED_TABLE.take(hist)
+        """Store a 24x32 frame as home (as Navigator.set_home does for the numpy path),
+        compiled: it runs on the rare frames a corridor or homing starts, when numpy's
+        code would be cold in the CPU's caches (measured 60 us then, against 5 warm)."""
+        K.set_home(_working(img), self.home, self.home_sm, self.home_ln, self._hist)
+
+    def open_side(self, img: np.ndarray) -> float:
+        """Navigator._open_side, compiled (the numpy one took 110-250 us on the frames
+        that call it, cold in the caches; 23 us warm)."""
+        return K.open_side(_working(img), self._hist)
 
     def downsample(self, frame: np.ndarray) -> np.ndarray:
         """A new (24, 32) uint8 working image of ``frame`` (see :func:`downsample`)."""
@@ -163,6 +168,13 @@ class FusedPercepts:
             img = np.ascontiguousarray(img, dtype=np.uint8)
         K.frame_percepts(img, -1 if apex is None else apex, *self._args)
         return self.out.tolist()
+
+
+def _working(img: np.ndarray) -> np.ndarray:
+    """``img`` as the compiled functions take it: C-contiguous uint8."""
+    if img.flags.c_contiguous and img.dtype == np.uint8:
+        return img
+    return np.ascontiguousarray(img, dtype=np.uint8)
 
 
 def warm_up_frames() -> list[np.ndarray]:
@@ -190,4 +202,5 @@ def compile_all() -> None:
         img = k.downsample(f)
         if i == 0:
             k.set_home(img)
+            k.open_side(img)
         k.percepts(img, None if i % 2 else 14)

@@ -104,6 +104,42 @@ def test_entropy_and_jeffrey(img, home):
     assert close(K.jeffrey(hist, sm, lnh, 768.0), ref)
 
 
+@settings(max_examples=80, deadline=None)
+@given(views)
+def test_set_home_tables_are_the_references(img):
+    k = P.FusedPercepts(NavigatorConfig())
+    k.set_home(img)
+    hist = metrics.histogram(img)
+    assert np.array_equal(k.home, img)
+    assert np.array_equal(k.home_sm, metrics.SMOOTHED_TABLE.take(hist))
+    assert np.array_equal(k.home_ln, metrics.LN_SMOOTHED_TABLE.take(hist))
+
+
+def _ref_open_side(img):
+    from lowres_nav.navigator import Navigator
+
+    return Navigator._open_side(img)
+
+
+@settings(max_examples=120, deadline=None)
+@given(views)
+def test_open_side_decides_as_the_reference(img):
+    """The compiled entropies are 1e-12 of the reference's: the side is the same unless
+    the halves' entropies are that close (no such view was found); a mirrored view and
+    a view with identical halves decide as the reference does (the tie goes left)."""
+    k = P.FusedPercepts(NavigatorConfig())
+    for view in (img, np.ascontiguousarray(img[:, ::-1]), np.hstack([img[:, :16]] * 2)):
+        assert k.open_side(view) == _ref_open_side(view)
+    assert k.open_side(img[:, ::-1]) == _ref_open_side(img[:, ::-1])  # a strided view
+
+
+def test_open_side_on_real_frames():
+    k = P.FusedPercepts(NavigatorConfig())
+    frames = real_views()
+    assert len(frames) > 100
+    assert [k.open_side(f) for f in frames] == [_ref_open_side(f) for f in frames]
+
+
 # ---------------------------------------------------------------------- lights
 LIGHT_CONFIGS = [
     NavigatorConfig(),
