@@ -718,7 +718,7 @@ def _warm_up(navigator, stream) -> None:
                   f"{spent['import_s'] + spent['compile_or_load_s']:.2f} s", file=stream)
     # what the imports and the warm-up made (some 115,000 objects with numba loaded) is
     # never scanned by the garbage collector again: a full collection in the loop took
-    # 110 ms with them, 0.01 ms without (docs/performance.md)
+    # 110 ms with them, 0.004 ms without (docs/performance.md)
     gc.freeze()
 
 

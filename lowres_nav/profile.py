@@ -59,7 +59,7 @@ def register(subparsers) -> None:
                    help="camera rate for the CPU-share column (default %(default)s)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
-                   help="the navigator's percepts (and with --repeat the repeat matcher, with "
+                   help="the navigator's percepts (and with --repeat the repeat step, with "
                         "--events the event framer): the numba kernel, the numpy reference, "
                         "or auto (numba when installed; default). With the kernel, the numpy "
                         "path's step is timed too, in the same interleaved blocks")
@@ -268,6 +268,18 @@ def _load_note() -> str:
         return "unknown"
 
 
+def floor_pass(frames: list[np.ndarray], steps: int, out: list[int]) -> None:
+    """The floor, ``steps`` times: OpenCV's gray conversion + area resize of the BGR
+    ``frames`` in turn, alone; each one's ns appended to ``out``."""
+    perf = time.perf_counter_ns
+    n = len(frames)
+    for i in range(steps):
+        f = frames[i % n]
+        t0 = perf()
+        cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24), interpolation=cv2.INTER_AREA)
+        out.append(perf() - t0)
+
+
 def make_navigator(kernel: str = "auto") -> Navigator:
     """A default navigator on the ``kernel`` path, warmed up (compiled or loaded)."""
     from .errors import ConfigError
@@ -310,12 +322,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
         k_plain = k_staged = k_ref = 0
         with timing_conditions(realtime) as (timing, pause):
             for _ in range(blocks):
-                for i in range(per_block):  # the floor
-                    f = data[i % n]
-                    t0 = perf()
-                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                               interpolation=cv2.INTER_AREA)
-                    floor_ns.append(perf() - t0)
+                floor_pass(data, per_block, floor_ns)
                 pause()
                 for i in range(per_block):  # plain step + command encoding
                     f = data[k_plain % n]
@@ -610,12 +617,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
 
         with timing_conditions(realtime) as (timing, pause):
             for _ in range(blocks):
-                for i in range(per_block):
-                    f = data[i % n]
-                    t0 = perf()
-                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                               interpolation=cv2.INTER_AREA)
-                    floor_ns.append(perf() - t0)
+                floor_pass(data, per_block, floor_ns)
                 pause()
                 for i in range(per_block):
                     f = data[k_nav % n]
@@ -763,12 +765,7 @@ def run_events_profile(path, frames: int = 3000, rate: float = 30.0, blocks: int
             p["framer"], p["k"] = EventFramer(spec, rec.sensor_size, kernel=p["kernel"]), 0
         with timing_conditions(realtime) as (timing, pause):
             for _ in range(blocks):
-                for i in range(per_block):
-                    f = camera[i % len(camera)]
-                    t_a = perf()
-                    cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (32, 24),
-                               interpolation=cv2.INTER_AREA)
-                    floor_ns.append(perf() - t_a)
+                floor_pass(camera, per_block, floor_ns)
                 pause()
                 for p in paths:
                     path_nav, frame_ns, step_ns = p["nav"], p["framing"], p["total"]

@@ -102,12 +102,19 @@ def test_realtime_conditions_are_set_and_restored(monkeypatch, deny):
 
     fake = _FakeSched(monkeypatch, deny)
     notes = []
-    frozen_before = gc.get_freeze_count()
+    gc.unfreeze()  # (an in-process `run` earlier in the session froze its objects)
     with timing_conditions(True, warn=notes.append) as (info, pause):
         assert not gc.isenabled() and gc.get_freeze_count() > 0  # frozen and off
         assert info["cpu"] == 1 and fake.calls[0] == ("affinity", {1})
         assert info["host_jitter"]["gaps_per_s"] >= 0.0
-    assert gc.isenabled() and gc.get_freeze_count() == frozen_before
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    gc.freeze()  # a freeze made before (as `run` makes after its warm-up) stays
+    frozen = gc.get_freeze_count()
+    with timing_conditions(True, warn=notes.append):
+        pass
+    assert gc.isenabled() and gc.get_freeze_count() >= frozen > 0
+    gc.unfreeze()
+    notes = notes[:len(notes) // 2]
     assert fake.calls[-1] == ("affinity", {0, 1})  # restored
     if deny:
         assert info["policy"] == "SCHED_OTHER"

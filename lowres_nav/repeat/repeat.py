@@ -374,8 +374,7 @@ class RepeatController:
         if self.x[0] >= self.end_m - cfg.end_margin_m:
             self.finished, mode, event = "route end", END, "route_end"
         elif self._lost_s >= cfg.lost_after_s:
-            self.finished = (f"lost route: best match score {best:.2f} below {cfg.lost_score:g} "
-                             f"for {self._lost_s:.1f} s near {s:.2f} m of {self.end_m:.2f} m")
+            self.finished = self._lost_message(best, self._lost_s, s)
             mode, event = LOST, "lost"
         if self.finished:
             v = omega = 0.0
@@ -401,11 +400,8 @@ class RepeatController:
         event = _EVENTS[int(event)]
         if event:
             self._fused.sync(self)  # the Python step takes over from here
-            cfg = self.config
             self.finished = ("route end" if event == "route_end" else
-                             f"lost route: best match score {best:.2f} below "
-                             f"{cfg.lost_score:g} for {lost_s:.1f} s near {along:.2f} m of "
-                             f"{self.end_m:.2f} m")
+                             self._lost_message(best, lost_s, along))
         rec = RepeatRecord(
             self.index, t, REPEAT_MODES[int(mode)], event, int(seg), along, sigma, odom, scale,
             int(match_k), match_score, match_z, updated != 0.0, offset, heading_score, yaw_err,
@@ -414,6 +410,10 @@ class RepeatController:
         self.index += 1
         self._lap()
         return rec
+
+    def _lost_message(self, best: float, lost_s: float, s: float) -> str:
+        return (f"lost route: best match score {best:.2f} below {self.config.lost_score:g} "
+                f"for {lost_s:.1f} s near {s:.2f} m of {self.end_m:.2f} m")
 
     # ------------------------------------------------------------------
     def _odometry_increment(self, odometry, k: int) -> float:
