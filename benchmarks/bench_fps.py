@@ -25,6 +25,7 @@ a ratio or a median taken in one run, with the compared things interleaved.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import statistics
@@ -83,6 +84,7 @@ def long_run(frames: list[np.ndarray], n: int, kernel: str = "auto") -> dict:
     cv2.setNumThreads(1)
     nav = Navigator(kernel=kernel)
     nav.warm_up()
+    gc.freeze()  # as `lowres-nav run` does after its warm-up
     samples = []
     with tempfile.TemporaryDirectory() as tmp:
         with RunLog(tmp) as log:
