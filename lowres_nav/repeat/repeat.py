@@ -36,6 +36,7 @@ The controller never sees the simulator's truth: only frames, times and odometry
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 import time
@@ -54,6 +55,12 @@ from .teach import ENCODERS
 
 DRIVE, TURN, LOST, END = "drive", "turn", "lost", "end"
 REPEAT_MODES = (DRIVE, TURN, LOST, END)
+_EVENTS = ("", "route_end", "lost")  # the compiled step's event codes
+#: names of the intervals between consecutive ``RepeatController.stage_marks``: the
+#: Python step, and the step on the kernel
+STEP_STAGES = ("downsampling", "matching", "along-route correction",
+               "heading, lateral and PI", "stops and record")
+KERNEL_STAGES = ("downsampling", "matching and filters (compiled)", "record")
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,7 +205,9 @@ class RepeatController:
 
             self._matcher = RepeatMatcher(route.images, cfg.patch_px, cfg.max_shift_px)
             if self.encode is metrics.downsample:  # the kernel's is equal, bit for bit
-                self.encode = self._matcher.downsample
+                # (into one working image, reused: a step does not keep it)
+                self.encode = functools.partial(self._matcher.downsample,
+                                                out=np.empty((h, w), np.uint8))
         kf = route.keyframes
         self.route_m = route.route_coords()
         self.turn = route.turn_flags()
@@ -221,7 +230,33 @@ class RepeatController:
         self.pi = PIController(cfg.kp, cfg.ki, output_limit=cfg.omega_correction_max,
                                integral_limit=cfg.integral_limit)
         self._n = n
+        #: on the kernel, the whole per-frame state update is compiled too
+        #: (lowres_nav.kernel.repeat.RepeatStepKernel; the ``ncc`` shift only): the
+        #: filter state then lives in its arrays, ``x``, ``P``, ``lat_x`` and ``lat_P``
+        #: being views of them, and the Python step below is the reference it mirrors
+        self._fused = None
+        if self._matcher is not None and cfg.shift_method == "ncc":
+            from ..kernel.repeat import RepeatStepKernel
+
+            self._fused = RepeatStepKernel(self)
+        #: when a list (``lowres-nav profile``), each step leaves in it its start and the
+        #: end of each of :attr:`stages` (perf_counter_ns)
+        self.stage_marks: list[int] | None = None
         self.reset()
+
+    @property
+    def stages(self) -> tuple[str, ...]:
+        """Names of the intervals between consecutive ``stage_marks`` on this path."""
+        return KERNEL_STAGES if self._fused is not None else STEP_STAGES
+
+    def _lap(self) -> None:
+        if self.stage_marks is not None:
+            self.stage_marks.append(time.perf_counter_ns())
+
+    def _start_marks(self, t0: int) -> None:
+        if self.stage_marks is not None:
+            self.stage_marks.clear()
+            self.stage_marks.append(t0)
 
     def warm_up(self) -> dict[str, float]:
         """Compile or load the compiled matcher now (seconds spent), not on the first
@@ -249,6 +284,8 @@ class RepeatController:
         self._lost_s = 0.0
         self.finished = ""
         self.pi.reset()
+        if self._fused is not None:
+            self._fused.load(self)
 
     # ------------------------------------------------------------------
     def segment_at(self, s: float) -> int:
@@ -257,11 +294,15 @@ class RepeatController:
         return min(max(k, 1), self._n - 1)
 
     def step(self, frame: np.ndarray, t: float, odometry) -> RepeatRecord:
+        if self._fused is not None and not self.finished:
+            return self._step_compiled(frame, t, odometry)
         t0 = time.perf_counter_ns()
+        self._start_marks(t0)
         cfg = self.config
         dt = 0.0 if self._prev_t is None else max(0.0, t - self._prev_t)
         self._prev_t = t
         img = self.encode(frame)
+        self._lap()
         if self.finished:
             return self._stopped(t, t0, "")
         # 1. odometry prediction -------------------------------------------------
@@ -284,8 +325,10 @@ class RepeatController:
             live = normalise(img, cfg.patch_px)
             scores = shift_scores(live, self._keys[lo:hi], self._keys_sq[lo:hi], self.bank)
             profile = scores.max(axis=1)
+        self._lap()
         # 3. along-route correction ----------------------------------------------
         match_k, match_score, z, updated = self._along_update(profile, lo)
+        self._lap()
         # 4. heading -----------------------------------------------------------------
         s = self.x[0]
         k = self.segment_at(s)
@@ -317,6 +360,7 @@ class RepeatController:
         else:
             correction = 0.0
             self.pi.p_term = 0.0
+        self._lap()
         # 5. replay --------------------------------------------------------------
         v_rep, w_rep = float(self.seg_v[k]), float(self.seg_w[k])
         v, omega = v_rep, w_rep + correction
@@ -330,8 +374,7 @@ class RepeatController:
         if self.x[0] >= self.end_m - cfg.end_margin_m:
             self.finished, mode, event = "route end", END, "route_end"
         elif self._lost_s >= cfg.lost_after_s:
-            self.finished = (f"lost route: best match score {best:.2f} below {cfg.lost_score:g} "
-                             f"for {self._lost_s:.1f} s near {s:.2f} m of {self.end_m:.2f} m")
+            self.finished = self._lost_message(best, self._lost_s, s)
             mode, event = LOST, "lost"
         if self.finished:
             v = omega = 0.0
@@ -341,7 +384,36 @@ class RepeatController:
             heading_score, yaw_err, lateral, heading_err, self.pi.p_term, self.pi.i_term, v_rep, w_rep, v, omega,
             self._lost_s, self.finished, (time.perf_counter_ns() - t0) / 1000.0)
         self.index += 1
+        self._lap()
         return rec
+
+    def _step_compiled(self, frame: np.ndarray, t: float, odometry) -> RepeatRecord:
+        """:meth:`step` on the kernel: the same numbers from one compiled call."""
+        t0 = time.perf_counter_ns()
+        self._start_marks(t0)
+        img = self.encode(frame)
+        self._lap()
+        (mode, event, seg, along, sigma, odom, scale, match_k, match_score, match_z, updated,
+         offset, heading_score, yaw_err, lateral, heading_err, p_term, i_term, v_rep, w_rep,
+         v, omega, lost_s, best) = self._fused.step(img, t, odometry)
+        self._lap()
+        event = _EVENTS[int(event)]
+        if event:
+            self._fused.sync(self)  # the Python step takes over from here
+            self.finished = ("route end" if event == "route_end" else
+                             self._lost_message(best, lost_s, along))
+        rec = RepeatRecord(
+            self.index, t, REPEAT_MODES[int(mode)], event, int(seg), along, sigma, odom, scale,
+            int(match_k), match_score, match_z, updated != 0.0, offset, heading_score, yaw_err,
+            lateral, heading_err, p_term, i_term, v_rep, w_rep, v, omega, lost_s,
+            self.finished, (time.perf_counter_ns() - t0) / 1000.0)
+        self.index += 1
+        self._lap()
+        return rec
+
+    def _lost_message(self, best: float, lost_s: float, s: float) -> str:
+        return (f"lost route: best match score {best:.2f} below {self.config.lost_score:g} "
+                f"for {lost_s:.1f} s near {s:.2f} m of {self.end_m:.2f} m")
 
     # ------------------------------------------------------------------
     def _odometry_increment(self, odometry, k: int) -> float:
@@ -462,6 +534,8 @@ class RepeatController:
                 ) -> tuple[float | None, float, float]:
         """(robot yaw relative to keyframe k, rad (None if unreliable), score, shift px)."""
         j = k - lo
+        if not 0 <= j < len(scores):  # s rounded onto the window's last keyframe
+            return None, math.nan, math.nan
         row = scores[j]
         if self.config.shift_method == "votes":
             d, _share = vote_shift(live, self._key_img[k], self.bank)
