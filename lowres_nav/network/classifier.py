@@ -10,17 +10,29 @@ there, so a 90 degree turn is labelled ``left`` from 0.5 m before it. (``rule =
 "bearing"`` uses the bearing to the point ``lookahead_m`` ahead instead.) Frames
 with less than ``lookahead_m`` of path after them are not labelled.
 
-Model (:class:`RouteModel`): each frame is pooled to 16x12 (2x2 means), normalised to
-zero mean and unit variance, and a softmax-linear classifier (3 x 192 weights + 3
-biases, class-balanced, L2-regularised, full-batch gradient descent in numpy) predicts
-``left`` / ``forward`` / ``right``. For route selection the model also keeps
-``prototypes`` k-means centres of the 8x6-pooled normalised frames. Everything is
-stored as float16: about 1.9 KB per route with 8 prototypes.
+Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
+place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
+into segments of equal progress (odometry path length plus ``rot_m_per_rad`` per radian
+turned, so an in-place turn gets segments of its own), never across a change of label,
+with turn runs given ``turn_weight`` times their share; each prototype is the mean place
+code (the frame pooled to 8x6, zero mean, unit variance) of its segment's frames, and
+carries that segment's action and how many teach frames it spanned. No frame is stored,
+only the segment means. :meth:`RouteModel.predict` (what the follower calls, once a frame)
+reads the current image alone: the action of the nearest prototype, with as confidence
+the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` (``sigma``: the teach frames'
+median distance to their own prototype) that prototypes of that action hold.
+``predict_many(frames, prior=True)`` adds a temporal prior along the route instead (a
+left-to-right hidden Markov filter over the prototypes: stay, or move on by one or two
+at the rate the teach run moved on); measured, it is *less* reliable (a run of frames
+that resembles a later place pulls it there and it cannot come back; see
+docs/networks.md), so it is not what the follower uses.
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (1), uint16 frame
-width, height (32, 24), uint16 pool, uint16 number of prototypes, float32 lookahead
-m and threshold deg (what it was labelled with), then float16 weights (3 x 192),
-biases (3), prototypes (k x 48); then a uint32 CRC-32 of everything before it.
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 frame
+width, height (32, 24), uint16 pool of the place code (4), uint16 ``k``, float32
+lookahead m and threshold deg (what it was labelled with), float32 code scale, sigma,
+tau; then int8 prototypes (k x 48, times the scale), uint8 actions (k), uint16 teach
+frames per prototype (k); then a uint32 CRC-32 of everything before it. With ``k`` =
+120 (the default cap): 6 162 bytes.
 """
 
 from __future__ import annotations
@@ -37,9 +49,13 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 1
+VERSION = 2
 FRAME_W, FRAME_H = 32, 24
-_HEADER = struct.Struct("<8sHHHHHff")
+_HEADER = struct.Struct("<8sHHHHHfffff")
+CODE_POOL = 4
+LL_FLOOR = 10.0  # the least log-likelihood of one frame at one prototype
+PRUNE = 1e-3  # belief below this fraction of the peak is dropped
+CODE_DIM = (FRAME_W // CODE_POOL) * (FRAME_H // CODE_POOL)  # 48
 
 
 # ---------------------------------------------------------------------------
@@ -116,41 +132,104 @@ def place_codes(frames: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 @dataclass
 class RouteModel:
-    weights: np.ndarray  # (3, d)
-    bias: np.ndarray  # (3,)
-    prototypes: np.ndarray  # (k, 48)
-    pool: int = 2
+    prototypes: np.ndarray  # (k, 48) place codes in route order
+    actions: np.ndarray  # (k,) index into CLASSES
+    dwell: np.ndarray  # (k,) teach frames per prototype
+    sigma: float  # median distance of teach frames to their own prototype
+    tau: float = 4.0  # emission temperature (x sigma)
     lookahead_m: float = 0.5
     threshold_deg: float = 15.0
 
-    def probabilities(self, frames: np.ndarray) -> np.ndarray:
-        z = features(frames, self.pool) @ self.weights.T.astype(np.float32) + self.bias
-        z -= z.max(axis=1, keepdims=True)
-        e = np.exp(z)
-        return e / e.sum(axis=1, keepdims=True)
+    def __post_init__(self) -> None:
+        self.prototypes = np.asarray(self.prototypes, np.float32)
+        self.actions = np.asarray(self.actions, np.int64)
+        self.dwell = np.asarray(self.dwell, np.int64)
+        k = len(self.prototypes)
+        # per frame: move on by one prototype with probability 1/dwell (0.85 of it) or two
+        self._advance = np.clip(1.0 / np.maximum(self.dwell, 1), 0.005, 0.9)
+        self._start = np.zeros(k)
+        self._start[:min(3, k)] = 1.0 / min(3, k)  # a start a little off the teach start
+        self.reset()
+
+    def reset(self) -> None:
+        """Start the temporal prior again at the route's start."""
+        self._belief = self._start.copy()
+
+    def _distances2(self, frames: np.ndarray) -> np.ndarray:
+        c = place_codes(frames)
+        return ((c[:, None, :] - self.prototypes[None]) ** 2).sum(-1)
+
+    def _filter(self, d2: np.ndarray) -> np.ndarray:
+        """One step of the left-to-right filter; returns the new belief."""
+        b, a = self._belief, self._advance
+        nb = b * (1.0 - a)
+        nb[1:] += 0.85 * b[:-1] * a[:-1]
+        nb[2:] += 0.15 * b[:-2] * a[:-2]
+        nb[-1] += 0.85 * b[-1] * a[-1] + 0.15 * (b[-2:] * a[-2:]).sum()  # the end holds
+        # robust emission: a frame unlike every nearby prototype (a person, a glare)
+        # weighs at most exp(-LL_FLOOR), so one bad frame cannot throw the belief away
+        ll = np.maximum(-(d2 - d2.min()) / (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR)
+        nb = nb * np.exp(ll)
+        total = nb.sum()
+        if not total > 0.0 or not math.isfinite(total):  # lost: restart from the evidence
+            nb = np.exp(ll)
+            total = nb.sum()
+        nb = nb / total
+        # forget dust: mass far below the peak would otherwise let a run of frames that
+        # happen to resemble a distant place pull the belief there (frames are correlated)
+        nb[nb < PRUNE * nb.max()] = 0.0
+        self._belief = nb / nb.sum()
+        return self._belief
+
+    def _action(self, belief: np.ndarray) -> tuple[int, float]:
+        k = int(self.actions[int(np.argmax(belief))])
+        return k, float(belief[self.actions == k].sum())
 
     def predict(self, img: np.ndarray) -> tuple[str, float]:
-        """(action, confidence 0-1) for one 24x32 frame."""
-        p = self.probabilities(_check_frame(img)[None])[0]
-        k = int(np.argmax(p))
-        return CLASSES[k], float(p[k])
+        """(action, confidence 0-1) for one 24x32 frame, from that frame alone: the
+        nearest prototype's action; the confidence is the share of the weight
+        ``exp(-d^2 / (2 (tau sigma)^2))`` over all prototypes that has that action."""
+        d2 = self._distances2(_check_frame(img)[None])[0]
+        w = np.exp(np.maximum(-(d2 - d2.min()) / (2.0 * (self.tau * self.sigma) ** 2),
+                              -LL_FLOOR))
+        k = int(self.actions[int(np.argmin(d2))])
+        return CLASSES[k], float(w[self.actions == k].sum() / w.sum())
 
-    def predict_many(self, frames: np.ndarray) -> list[str]:
-        return [CLASSES[k] for k in np.argmax(self.probabilities(frames), axis=1)]
+    def states(self, frames: np.ndarray, prior: bool = False) -> np.ndarray:
+        """Most probable prototype per frame of a traversal from its start (``prior``
+        False: the nearest prototype to each frame alone)."""
+        d2 = self._distances2(frames)
+        if not prior:
+            return np.argmin(d2, axis=1)
+        self.reset()
+        out = np.array([int(np.argmax(self._filter(row))) for row in d2], dtype=np.int64)
+        self.reset()
+        return out
+
+    def predict_many(self, frames: np.ndarray, prior: bool = False) -> list[str]:
+        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior)]
+
+    def frame_distances(self, frames: np.ndarray) -> np.ndarray:
+        """Per frame, the distance of its place code to the nearest prototype."""
+        return np.sqrt(self._distances2(frames).min(axis=1))
 
     def place_distance(self, frames: np.ndarray) -> float:
         """Mean distance of the frames' place codes to the nearest prototype (lower:
         the sequence looks more like this route)."""
-        c = place_codes(frames)
-        d = ((c[:, None, :] - self.prototypes[None].astype(np.float32)) ** 2).sum(-1)
-        return float(np.sqrt(d.min(axis=1)).mean())
+        return float(self.frame_distances(frames).mean())
 
     # -- file ------------------------------------------------------------------
+    def _scale(self) -> float:
+        m = float(np.abs(self.prototypes).max()) if len(self.prototypes) else 1.0
+        return max(m, 1e-6) / 127.0
+
     def to_bytes(self) -> bytes:
-        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, self.pool, len(self.prototypes),
-                            self.lookahead_m, self.threshold_deg)
-        body = b"".join(np.asarray(a, dtype="<f2").tobytes()
-                        for a in (self.weights, self.bias, self.prototypes))
+        scale = self._scale()
+        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_POOL, len(self.prototypes),
+                            self.lookahead_m, self.threshold_deg, scale, self.sigma, self.tau)
+        q = np.clip(np.round(self.prototypes / scale), -127, 127).astype("<i1")
+        body = (q.tobytes() + self.actions.astype("<u1").tobytes()
+                + np.clip(self.dwell, 0, 65535).astype("<u2").tobytes())
         data = head + body
         return data + struct.pack("<I", zlib.crc32(data))
 
@@ -165,23 +244,30 @@ class RouteModel:
             raise InputError(f"{source}: not a lowres-nav route model")
         if struct.unpack("<I", data[-4:])[0] != zlib.crc32(data[:-4]):
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
-        _, ver, w, h, pool, k, look, thr = _HEADER.unpack_from(data)
+        ver = struct.unpack_from("<H", data, 8)[0]
         if ver != VERSION:
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"{VERSION}")
-        if (w, h) != (FRAME_W, FRAME_H) or pool != 2:
+                             f"{VERSION} (train it again with lowres-nav route train)")
+        _, _, w, h, pool, k, look, thr, scale, sigma, tau = _HEADER.unpack_from(data)
+        if (w, h) != (FRAME_W, FRAME_H) or pool != CODE_POOL:
             raise InputError(f"{source}: route model is for {w}x{h} frames (pool {pool}); "
                              f"this navigator works on {FRAME_W}x{FRAME_H}")
-        d = (FRAME_W // pool) * (FRAME_H // pool)
-        need = _HEADER.size + 2 * (3 * d + 3 + 48 * k) + 4
-        if len(data) != need:
+        need = _HEADER.size + k * (CODE_DIM + 1 + 2) + 4
+        if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
-        body = np.frombuffer(data[_HEADER.size:-4], dtype="<f2").astype(np.float32)
-        wts, b, protos = body[:3 * d], body[3 * d:3 * d + 3], body[3 * d + 3:]
-        if not np.all(np.isfinite(body)):
-            raise InputError(f"{source}: route model is corrupt (non-finite weights)")
-        return cls(wts.reshape(3, d), b, protos.reshape(k, 48), pool, float(look), float(thr))
+        if not all(math.isfinite(v) for v in (scale, sigma, tau)) or \
+                min(scale, sigma, tau) <= 0:
+            raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
+        o = _HEADER.size
+        q = np.frombuffer(data, "<i1", k * CODE_DIM, o).reshape(k, CODE_DIM)
+        o += k * CODE_DIM
+        acts = np.frombuffer(data, "<u1", k, o)
+        dwell = np.frombuffer(data, "<u2", k, o + k)
+        if acts.max() >= len(CLASSES):
+            raise InputError(f"{source}: route model is corrupt (action {int(acts.max())})")
+        return cls(q.astype(np.float32) * np.float32(scale), acts.copy(), dwell.copy(),
+                   float(sigma), float(tau), float(look), float(thr))
 
 
 def load_model(path: str | Path) -> RouteModel:
@@ -193,38 +279,90 @@ def load_model(path: str | Path) -> RouteModel:
     return RouteModel.from_bytes(data, str(p))
 
 
-def train(frames: np.ndarray, labels: list[str], *, prototypes: int = 8, l2: float = 1e-3,
-          iterations: int = 400, lr: float = 0.5, seed: int = 0,
-          lookahead_m: float = 0.5, threshold_deg: float = 15.0) -> RouteModel:
-    """Fit the softmax-linear classifier on labelled frames (``""`` labels skipped)."""
-    keep = [i for i, lab in enumerate(labels) if lab]
+def action_scores(pred: list[str], labels: list[str]) -> dict:
+    """Accuracy over the labelled frames, per-class recall, balanced accuracy (mean recall
+    over the classes present), turn recall (left and right frames) and the accuracy of
+    always answering ``forward`` on the same frames."""
+    pairs = [(p, lab) for p, lab in zip(pred, labels) if lab]
+    if not pairs:
+        nan = float("nan")
+        return {"accuracy": nan, "balanced": nan, "turn_recall": nan, "always_forward": nan,
+                "frames": 0, "turn_frames": 0, "recall": {}}
+    recall = {}
+    for c in CLASSES:
+        hits = [p == lab for p, lab in pairs if lab == c]
+        if hits:
+            recall[c] = sum(hits) / len(hits)
+    turns = [p == lab for p, lab in pairs if lab != "forward"]
+    return {"accuracy": sum(p == lab for p, lab in pairs) / len(pairs),
+            "balanced": sum(recall.values()) / len(recall),
+            "turn_recall": sum(turns) / len(turns) if turns else float("nan"),
+            "always_forward": sum(lab == "forward" for _, lab in pairs) / len(pairs),
+            "frames": len(pairs), "turn_frames": len(turns), "recall": recall}
+
+
+def route_progress(odom: np.ndarray, rot_m_per_rad: float = 1.0) -> np.ndarray:
+    """Progress along a run: odometry path length plus ``rot_m_per_rad`` per radian
+    turned (an in-place turn advances too), starting at 0."""
+    o = np.asarray(odom, dtype=float)
+    step = np.hypot(np.diff(o[:, 0]), np.diff(o[:, 1]))
+    turn = np.abs(np.diff(np.unwrap(o[:, 2])))
+    return np.concatenate([[0.0], np.cumsum(step + rot_m_per_rad * turn)])
+
+
+def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None, *,
+          prototypes: int = 120, rot_m_per_rad: float = 1.0, turn_weight: float = 2.0,
+          tau: float = 4.0, lookahead_m: float = 0.5,
+          threshold_deg: float = 15.0) -> RouteModel:
+    """Cut the labelled teach frames into at most ``prototypes`` segments along the
+    route and keep each segment's mean place code and action (``""`` labels skipped).
+    ``odom`` (n, 3) gives the progress (:func:`route_progress`); without it every
+    frame is one unit of progress."""
+    frames = np.asarray(frames)
+    if len(frames) != len(labels):
+        raise InputError(f"route train: {len(frames)} frames but {len(labels)} labels")
+    keep = np.array([i for i, lab in enumerate(labels) if lab], dtype=np.int64)
     if len(keep) < 10:
         raise InputError(f"route train: only {len(keep)} labelled frames (need at least 10)")
-    frames = np.asarray(frames)[keep]
-    y = np.array([CLASSES.index(labels[i]) for i in keep])
-    x = features(frames)
-    n, d = x.shape
-    onehot = np.eye(3, dtype=np.float32)[y]
-    counts = np.bincount(y, minlength=3).astype(np.float32)
-    cw = np.where(counts > 0, n / (3.0 * np.maximum(counts, 1.0)), 0.0)  # balanced
-    sw = cw[y][:, None]
-    w = np.zeros((3, d), np.float32)
-    b = np.log(np.maximum(counts, 1.0) / n).astype(np.float32) * 0.0
-    for _ in range(iterations):
-        z = x @ w.T + b
-        z -= z.max(axis=1, keepdims=True)
-        p = np.exp(z)
-        p /= p.sum(axis=1, keepdims=True)
-        g = (p - onehot) * sw / n
-        w -= lr * (g.T @ x + l2 * w)
-        b -= lr * g.sum(axis=0)
-    rng = np.random.default_rng(seed)
-    codes = place_codes(frames if len(frames) else np.zeros((1, FRAME_H, FRAME_W)))
-    k = min(prototypes, len(codes))
-    centres = codes[rng.choice(len(codes), k, replace=False)]
-    for _ in range(20):
-        a = np.argmin(((codes[:, None] - centres[None]) ** 2).sum(-1), axis=1)
-        for c in range(k):
-            if np.any(a == c):
-                centres[c] = codes[a == c].mean(axis=0)
-    return RouteModel(w, b, centres.astype(np.float32), 2, lookahead_m, threshold_deg)
+    if prototypes < 2:
+        raise InputError("route train: need at least 2 prototypes")
+    prog = (route_progress(odom, rot_m_per_rad) if odom is not None
+            else np.arange(len(frames), dtype=float))
+    runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
+    start = 0
+    for j in range(1, len(keep) + 1):
+        if j == len(keep) or labels[keep[j]] != labels[keep[start]]:
+            runs.append((labels[keep[start]], keep[start:j]))
+            start = j
+    weight = np.array([(turn_weight if lab != "forward" else 1.0) *
+                       max(prog[ix[-1]] - prog[ix[0]], 1e-6) for lab, ix in runs])
+    share = weight / weight.sum()
+    # at least one segment per run; the rest by share (largest remainders), within the cap
+    if len(runs) > prototypes:
+        raise InputError(f"route train: {len(runs)} label runs, more than {prototypes} "
+                         "prototypes")
+    extra = prototypes - len(runs)
+    want = share * extra
+    n_seg = 1 + np.floor(want).astype(int)
+    left = extra - int(np.floor(want).sum())
+    n_seg[np.argsort(-(want - np.floor(want)))[:left]] += 1
+    codes = place_codes(frames[keep])
+    pos = {int(i): r for r, i in enumerate(keep)}
+    protos, acts, dwell, resid = [], [], [], []
+    for (lab, ix), n in zip(runs, n_seg):
+        n = int(min(n, len(ix)))
+        edges = np.linspace(prog[ix[0]], prog[ix[-1]], n + 1)
+        part = np.clip(np.searchsorted(edges, prog[ix], side="right") - 1, 0, n - 1)
+        for seg in range(n):
+            members = ix[part == seg]
+            if len(members) == 0:
+                continue
+            c = codes[[pos[int(i)] for i in members]]
+            centre = c.mean(axis=0)
+            protos.append(centre)
+            acts.append(CLASSES.index(lab))
+            dwell.append(len(members))
+            resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
+    sigma = max(float(np.median(resid)), 1e-3)
+    return RouteModel(np.stack(protos), np.array(acts), np.array(dwell), sigma, tau,
+                      lookahead_m, threshold_deg)

@@ -27,8 +27,8 @@ def register(subparsers) -> None:
                    help="compare the heading there (default) or the bearing to the point")
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
-    t.add_argument("--prototypes", type=int, default=8, metavar="K",
-                   help="place prototypes kept for route selection (default 8)")
+    t.add_argument("--prototypes", type=int, default=120, metavar="K",
+                   help="place prototypes along the route (default 120: 6,162 bytes)")
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
@@ -58,8 +58,8 @@ def _cmd_route(args) -> int:
     if args.route_command is None:
         raise UsageError("route needs an action: train, select, eval, map or plan")
     if args.route_command == "train":
-        if args.prototypes < 1:
-            raise UsageError("--prototypes must be at least 1")
+        if not 2 <= args.prototypes <= 1000:
+            raise UsageError("--prototypes must be 2..1000")
         seq = load_sequence(args.teach_dir)
         poses = seq.odom if args.labels == "odometry" else seq.truth
         if poses is None:
@@ -67,7 +67,7 @@ def _cmd_route(args) -> int:
                              "truth")
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
-        model = train(seq.frames, labels, prototypes=args.prototypes,
+        model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -128,12 +128,14 @@ def _cmd_route(args) -> int:
                          "odometry")
     labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
                            model.threshold_deg)
-    pred = model.predict_many(seq.frames)
-    acc = _accuracy(pred, labels)
-    per = {c: _accuracy([p for p, lab in zip(pred, labels) if lab == c], [c] * labels.count(c))
-           for c in ("left", "forward", "right")}
-    print(f"accuracy {acc:.3f} over {sum(1 for lab in labels if lab)} labelled frames "
-          f"(recall: " + ", ".join(f"{c} {v:.3f}" for c, v in per.items()) + ")")
+    from .classifier import action_scores
+
+    for prior, what in ((True, "with the temporal prior"), (False, "current image alone")):
+        sc = action_scores(model.predict_many(seq.frames, prior=prior), labels)
+        print(f"{what}: accuracy {sc['accuracy']:.3f}, balanced {sc['balanced']:.3f}, turn "
+              f"recall {sc['turn_recall']:.3f} ({sc['turn_frames']} turn frames), always "
+              f"forward {sc['always_forward']:.3f}, over {sc['frames']} labelled frames "
+              f"(recall: " + ", ".join(f"{c} {sc['recall'][c]:.3f}" for c in sc["recall"]) + ")")
     return 0
 
 

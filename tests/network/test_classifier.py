@@ -59,36 +59,78 @@ def test_right_turn_threshold_and_lookahead_are_configurable():
         label_actions(x, y, th, 0.0, 15.0)
 
 
-def _toy(rng, n=300):
-    """Frames whose bright bar sits left / centre / right by class."""
-    frames = rng.integers(40, 60, (n, 24, 32)).astype(np.uint8)
-    labels = []
-    for i in range(n):
-        c = i % 3
-        col = (4, 14, 24)[c]
-        frames[i, :, col:col + 4] = 200
-        labels.append(("left", "forward", "right")[c])
-    return frames, labels
+def _toy_route(rng, n_place=12, per=40):
+    """A constructed route: ``n_place`` places one after another, each a bright bar at its
+    own column and height, ``per`` noisy frames each, driven east at 1 cm a frame; the
+    labels say ``left`` at place 4, ``right`` at place 8, ``forward`` elsewhere."""
+    frames, labels = [], []
+    for p in range(n_place):
+        for _ in range(per):
+            f = rng.integers(40, 60, (24, 32)).astype(np.uint8)
+            col, row = (p * 5) % 28, (p * 7) % 16
+            f[row:row + 8, col:col + 4] = 200
+            frames.append(f)
+            labels.append("left" if p == 4 else ("right" if p == 8 else "forward"))
+    n = len(frames)
+    odom = np.stack([np.arange(n) * 0.01, np.zeros(n), np.zeros(n)], axis=1)
+    return np.stack(frames), labels, odom
 
 
-def test_train_predicts_and_round_trips(tmp_path, rng):
-    frames, labels = _toy(rng)
-    model = train(frames, labels)
-    assert model.predict_many(frames) == labels
+def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, rng):
+    frames, labels, odom = _toy_route(rng)
+    model = train(frames, labels, odom, prototypes=24)
+    assert len(model.prototypes) == 24
+    # every label run is one segment or more, in route order, none across a label change
+    assert list(model.actions[:2]) == [1, 1] and set(model.actions) == {0, 1, 2}
+    fresh, _, _ = _toy_route(np.random.default_rng(7))  # a second traversal: new noise
+    assert model.predict_many(fresh) == labels
+    assert model.predict_many(fresh, prior=True) == labels
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size and size <= 6200
+    assert size == path.stat().st_size == 38 + 24 * 51 + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
-    assert back.predict_many(frames) == labels
-    a, conf = back.predict(frames[0])
-    assert a == "left" and 0.33 < conf <= 1.0
-    assert back.place_distance(frames) == pytest.approx(model.place_distance(frames), rel=1e-3)
+    assert back.predict_many(fresh) == labels
+    a, conf = back.predict(fresh[4 * 40 + 3])
+    assert a == "left" and 0.5 < conf <= 1.0
+    assert back.place_distance(fresh) == pytest.approx(model.place_distance(fresh), rel=0.05)
+    # the default cap keeps a route model within the reference's 6.2 KB
+    big = train(*_toy_route(rng, n_place=40, per=20))
+    assert len(big.to_bytes()) <= 6200
+
+
+def test_the_temporal_prior_keeps_route_order(rng):
+    """Two places that look the same (1 and 6) but lead to different actions: from the
+    image alone the second one is confused with the first; the prior along the route
+    tells them apart."""
+    frames, labels, odom = _toy_route(rng, n_place=10)
+    frames[6 * 40:7 * 40] = frames[1 * 40:2 * 40]
+    labels = ["left" if 6 * 40 <= i < 7 * 40 else ("forward" if lab else lab)
+              for i, lab in enumerate(labels)]
+    model = train(frames, labels, odom, prototypes=20)
+    fresh = frames.copy()
+    alone = model.predict_many(fresh)
+    with_prior = model.predict_many(fresh, prior=True)
+    place6 = slice(6 * 40, 7 * 40)
+    place1 = slice(1 * 40, 2 * 40)
+    assert with_prior[place6] == ["left"] * 40 and with_prior[place1] == ["forward"] * 40
+    assert alone[place6] != ["left"] * 40 or alone[place1] != ["forward"] * 40
+
+
+def test_action_scores_report_the_always_forward_baseline():
+    from lowres_nav.network.classifier import action_scores
+
+    labels = ["forward"] * 8 + ["left", "left", ""]
+    sc = action_scores(["forward"] * 11, labels)
+    assert sc["accuracy"] == pytest.approx(0.8) and sc["always_forward"] == pytest.approx(0.8)
+    assert sc["turn_recall"] == 0.0 and sc["balanced"] == pytest.approx(0.5)
+    sc = action_scores(["forward"] * 8 + ["left", "right", "left"], labels)
+    assert sc["turn_recall"] == 0.5 and sc["frames"] == 10 and sc["turn_frames"] == 2
 
 
 def test_corrupt_and_wrong_size_models(tmp_path, rng):
-    frames, labels = _toy(rng)
-    data = bytearray(train(frames, labels).to_bytes())
+    frames, labels, odom = _toy_route(rng)
+    data = bytearray(train(frames, labels, odom, prototypes=24).to_bytes())
     bad = tmp_path / "bad.model"
     flipped = bytearray(data)
     flipped[40] ^= 0xFF
@@ -107,6 +149,19 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
     bad.write_bytes(bytes(other) + struct.pack("<I", zlib.crc32(bytes(other))))
     with pytest.raises(InputError, match="64x48"):
         load_model(bad)
+    # an old (version 1) model: told to train again
+    old = bytearray(data[:-4])
+    struct.pack_into("<H", old, 8, 1)
+    old_path = tmp_path / "old.model"
+    old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
+    with pytest.raises(InputError, match="version 1.*train it again"):
+        load_model(old_path)
+    # truncated (checksum recomputed): the size does not match the header
+    short = bytearray(data[:-4 - 51])
+    bad.write_bytes(bytes(short) + struct.pack("<I", zlib.crc32(bytes(short))))
+    with pytest.raises(InputError, match="corrupt"):
+        load_model(bad)
+    bad.write_bytes(bytes(other) + struct.pack("<I", zlib.crc32(bytes(other))))
     with pytest.raises(InputError, match="32x24"):
         RouteModel.from_bytes(bytes(data)).predict(np.zeros((48, 64), np.uint8))
     # the CLI: one line, exit 2
