@@ -1,0 +1,192 @@
+"""The per-route classifier measurements, offline (``python -m lowres_nav.network.learnbench
+REC_DIR``).
+
+``REC_DIR`` holds, per route NAME, the recorded runs ``NAME-s0`` (the teach run) and
+``NAME-second`` (the second traversal: another seed, start moved 0.3 m and turned 5 deg),
+as ``lowres-nav sim --route ... --record --record-size 32x24`` writes them, and optionally
+classifier-alone runs ``NAME-alone-s*`` (``sim --route-model NAME.model --route-junctions
+N``, no instruction list). For every route:
+
+* a model trained on the teach run's *odometry* labels (0.5 m, 15 deg), scored on the
+  second traversal against labels made by the same rule from its *true* poses: accuracy,
+  balanced accuracy (mean per-class recall), turn recall and the accuracy of always
+  answering ``forward`` on the same frames; from the current image alone (what the follower
+  uses) and with the temporal prior; and a model trained on true-pose labels;
+* the ceiling of any place -> action model: each second-traversal frame given the teach
+  label of the teach frame nearest in true pose;
+* route selection among all the routes' models: per window of N consecutive frames of
+  every second traversal (N = 1: the reference's per-frame style), the model whose
+  prototypes are nearest on average; windows where the true place is also on another
+  route's teach path (within 0.5 m and 30 deg of it) are counted apart (shared), since
+  no image tells those routes apart there;
+* classifier-alone runs: completed when the branches taken (simulator truth) begin with
+  the teach run's and nothing was hit.
+
+Writes ``REC_DIR/learnbench.json`` and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .classifier import action_scores, label_actions, train
+from .data import load_sequence
+
+WINDOWS = (1, 30, 150)
+
+
+def _labels(poses: np.ndarray) -> list[str]:
+    return label_actions(poses[:, 0], poses[:, 1], poses[:, 2])
+
+
+def ceiling(teach_truth: np.ndarray, teach_labels: list[str],
+            second_truth: np.ndarray) -> list[str]:
+    """Per second-traversal frame, the teach label of the teach frame nearest in true pose
+    (position + 0.5 m per rad of heading), searched forward from the last match."""
+    j, out = 0, []
+    for x, y, th in second_truth:
+        lo, hi = max(0, j - 50), min(len(teach_truth), j + 400)
+        seg = teach_truth[lo:hi]
+        dth = np.abs(np.remainder(seg[:, 2] - th + math.pi, 2 * math.pi) - math.pi)
+        j = lo + int(np.argmin(np.hypot(seg[:, 0] - x, seg[:, 1] - y) + 0.5 * dth))
+        out.append(teach_labels[j] or "forward")
+    return out
+
+
+def shared_frames(truth: np.ndarray, others: list[np.ndarray], radius: float = 0.5,
+                  max_dth: float = math.radians(30)) -> np.ndarray:
+    """Per frame: is the pose also on one of the ``others`` teach paths (same place,
+    same heading)?"""
+    out = np.zeros(len(truth), bool)
+    for o in others:
+        for i, (x, y, th) in enumerate(truth):
+            if out[i]:
+                continue
+            near = np.hypot(o[:, 0] - x, o[:, 1] - y) <= radius
+            if near.any():
+                dth = np.abs(np.remainder(o[near, 2] - th + math.pi, 2 * math.pi) - math.pi)
+                out[i] = bool((dth <= max_dth).any())
+    return out
+
+
+def selection(models: dict[str, Any], seconds: dict[str, Any],
+              shared: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Per window size: correct / windows, over all windows and over the windows whose
+    frames are mostly on this route alone."""
+    names = list(models)
+    res: dict[str, Any] = {}
+    dist = {n: np.stack([models[m].frame_distances(seconds[n].frames) for m in names])
+            for n in seconds}
+    for w in WINDOWS:
+        tot = ok = tot_x = ok_x = 0
+        for n, d in dist.items():
+            steps = range(0, d.shape[1] - w + 1, max(1, w // 2))
+            for a in steps:
+                pick = names[int(np.argmin(d[:, a:a + w].mean(axis=1)))]
+                right = pick == n
+                tot += 1
+                ok += right
+                if shared[n][a:a + w].mean() < 0.5:
+                    tot_x += 1
+                    ok_x += right
+        res[str(w)] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
+                       "exclusive_windows": tot_x, "exclusive_correct": ok_x,
+                       "exclusive_accuracy": ok_x / max(1, tot_x)}
+    res["whole"] = {n: names[int(np.argmin(d.mean(axis=1)))] for n, d in dist.items()}
+    return res
+
+
+def alone_runs(rec: Path, name: str, taught: list[str]) -> list[dict[str, Any]]:
+    out = []
+    for d in sorted(rec.glob(f"{name}-alone-s*")):
+        try:
+            s = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        taken = s.get("route", {}).get("taken", [])
+        out.append({"run": d.name, "taken": taken, "collisions": s.get("collisions", 0),
+                    "completed": taken[:len(taught)] == taught and s.get("collisions", 0) == 0})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("rec", metavar="REC_DIR")
+    ap.add_argument("--routes", default="campus-1,campus-2,campus-3,wards-1,wards-2")
+    ap.add_argument("--teach-suffix", default="s0", help="teach run folder NAME-SUFFIX")
+    args = ap.parse_args(argv)
+    rec = Path(args.rec)
+    names = [n for n in args.routes.split(",")
+             if (rec / f"{n}-{args.teach_suffix}").is_dir() and (rec / f"{n}-second").is_dir()]
+    models, seconds, teach_truth, rows = {}, {}, {}, {}
+    for n in names:
+        teach = load_sequence(rec / f"{n}-{args.teach_suffix}")
+        second = load_sequence(rec / f"{n}-second")
+        odom_labels = _labels(teach.odom)
+        m = train(teach.frames, odom_labels, teach.odom)
+        size = m.save(rec / f"{n}.model")
+        mt = train(teach.frames, _labels(teach.truth), teach.truth)
+        truth_labels = _labels(second.truth)
+        summ = json.loads((rec / f"{n}-{args.teach_suffix}" / "summary.json").read_text())
+        taught = summ["route"]["taken"]
+        sec = json.loads((rec / f"{n}-second" / "summary.json").read_text())["route"]
+        rows[n] = {
+            "model_bytes": size, "prototypes": len(m.prototypes),
+            "teach_taken": taught, "teach_completed": summ["route"]["completed"],
+            "second_taken": sec["taken"], "second_completed": sec["completed"],
+            "image": action_scores(m.predict_many(second.frames), truth_labels),
+            "prior": action_scores(m.predict_many(second.frames, prior=True), truth_labels),
+            "truth_trained": action_scores(mt.predict_many(second.frames), truth_labels),
+            "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
+                                     truth_labels),
+            "alone": alone_runs(rec, n, taught)}
+        models[n], seconds[n], teach_truth[n] = m, second, teach.truth
+    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
+              for n in names}
+    sel = selection(models, seconds, shared)
+    for n in names:
+        rows[n]["shared_frames"] = float(shared[n].mean())
+    result = {"routes": rows, "selection": sel}
+    (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    print(format_md(result))
+    return 0
+
+
+def format_md(r: dict[str, Any]) -> str:
+    f = "{:.3f}".format
+    lines = ["| route | teach / second taken | accuracy | balanced | turn recall (frames) | "
+             "always forward | with prior: acc / turn | truth-label model: acc / turn | "
+             "ceiling: acc / turn | model | classifier alone |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n, a in r["routes"].items():
+        im, pr, tt, ce = a["image"], a["prior"], a["truth_trained"], a["ceiling"]
+        al = a["alone"]
+        alone = (f"{sum(x['completed'] for x in al)} / {len(al)}" if al else "-")
+        lines.append(
+            f"| {n} | {','.join(x[0].upper() for x in a['teach_taken'])} / "
+            f"{','.join(x[0].upper() for x in a['second_taken'])} | {f(im['accuracy'])} | "
+            f"{f(im['balanced'])} | {f(im['turn_recall'])} ({im['turn_frames']}) | "
+            f"{f(im['always_forward'])} | {f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
+            f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | {f(ce['accuracy'])} / "
+            f"{f(ce['turn_recall'])} | {a['model_bytes']} B | {alone} |")
+    lines += ["", "| window (frames) | route selection, all windows | windows on one route only |",
+              "|---|---|---|"]
+    for w in WINDOWS:
+        s = r["selection"][str(w)]
+        lines.append(f"| {w} | {f(s['accuracy'])} ({s['correct']} / {s['windows']}) | "
+                     f"{f(s['exclusive_accuracy'])} ({s['exclusive_correct']} / "
+                     f"{s['exclusive_windows']}) |")
+    whole = r["selection"]["whole"]
+    lines.append(f"\nWhole second traversals: {sum(k == v for k, v in whole.items())} / "
+                 f"{len(whole)} selected right ({', '.join(f'{k} -> {v}' for k, v in whole.items())}).")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
