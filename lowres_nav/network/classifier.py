@@ -15,24 +15,33 @@ place, so the model keeps ``k`` place prototypes in route order. The teach run i
 into segments of equal progress (odometry path length plus ``rot_m_per_rad`` per radian
 turned, so an in-place turn gets segments of its own), never across a change of label,
 with turn runs given ``turn_weight`` times their share; each prototype is the mean place
-code (the frame pooled to 8x6, zero mean, unit variance) of its segment's frames, and
-carries that segment's action and how many teach frames it spanned. No frame is stored,
-only the segment means. :meth:`RouteModel.predict` (what the follower calls, once a frame)
-reads the current image alone: the action of the nearest prototype, with as confidence
-the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` (``sigma``: the teach frames'
-median distance to their own prototype) that prototypes of that action hold.
-``predict_many(frames, prior=True)`` adds a temporal prior along the route instead (a
-left-to-right hidden Markov filter over the prototypes: stay, or move on by one or two
-at the rate the teach run moved on); measured, it is *less* reliable (a run of frames
-that resembles a later place pulls it there and it cannot come back; see
-docs/networks.md), so it is not what the follower uses.
+code of its segment's frames and carries that segment's action and its progress. The
+place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
+the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, the 90
+together at zero mean and unit variance: the gradients carry the wall edges and the
+floor-wall boundary that place a junction. No frame is stored, only the segment means.
+
+Prediction (:meth:`RouteModel.predict`, once a frame, as the follower calls it): nearest
+prototype with a temporal prior along the route: the search is held to a window of the
+prototypes around the last match (``back`` behind, ``ahead`` ahead: the robot moves on
+along the route), and it jumps to the nearest prototype of the whole route only when,
+over the last ``relocalise_frames`` frames, the window's best was on average more than
+``relocalise_sigma`` sigma (the teach frames' median distance to their own prototype)
+worse than it (lost, or started elsewhere). The action is that of the matched prototype;
+its confidence the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` over the window
+that prototypes of that action hold. :meth:`reset` starts again at the route's start;
+``predict_many(frames, prior=False)`` is the current image alone (nearest prototype).
+:meth:`RouteModel.junction_action` answers what the teach run did *at this junction*: the
+first turn among the prototypes from ``behind_m`` before to ``ahead_m`` after the matched
+one (the per-frame label turns only 0.5 m before the turn, and the follower asks at the
+junction's centre, where the match can be a prototype or two early).
 
 File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 frame
-width, height (32, 24), uint16 pool of the place code (4), uint16 ``k``, float32
-lookahead m and threshold deg (what it was labelled with), float32 code scale, sigma,
-tau; then int8 prototypes (k x 48, times the scale), uint8 actions (k), uint16 teach
-frames per prototype (k); then a uint32 CRC-32 of everything before it. With ``k`` =
-120 (the default cap): 6 162 bytes.
+width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
+float32 lookahead m and threshold deg (what it was labelled with), float32 code scale,
+sigma, tau; then the prototypes as 4-bit codes (two a byte, low nibble first; value
+``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 progress in cm (k); then a
+uint32 CRC-32 of everything before it. With ``k`` = 120 (the default cap): 6 046 bytes.
 """
 
 from __future__ import annotations
@@ -52,10 +61,9 @@ MAGIC = b"LRNROUTE"
 VERSION = 2
 FRAME_W, FRAME_H = 32, 24
 _HEADER = struct.Struct("<8sHHHHHfffff")
-CODE_POOL = 4
-LL_FLOOR = 10.0  # the least log-likelihood of one frame at one prototype
-PRUNE = 1e-3  # belief below this fraction of the peak is dropped
-CODE_DIM = (FRAME_W // CODE_POOL) * (FRAME_H // CODE_POOL)  # 48
+CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
+CODE_DIM = 48 + 42
+LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
 # ---------------------------------------------------------------------------
@@ -108,23 +116,20 @@ def _normalise(f: np.ndarray) -> np.ndarray:
     return f / (f.std(axis=-1, keepdims=True) + 1e-3)
 
 
-def features(frames: np.ndarray, pool: int = 2) -> np.ndarray:
-    """(n, 24, 32) frames -> (n, 192) normalised 16x12 pooled features."""
+def place_codes(frames: np.ndarray) -> np.ndarray:
+    """(n, 90) place codes: the 8x6 pooled frame and the 7x6 pooled magnitude of the
+    horizontal gradient of the 16x12 pooled frame, together at zero mean, unit variance."""
     a = np.asarray(frames, dtype=np.float32)
     if a.ndim == 2:
         a = a[None]
     if a.shape[1:] != (FRAME_H, FRAME_W):
         raise InputError(f"route model: frames must be {FRAME_W}x{FRAME_H} grey, got "
                          f"{a.shape[2]}x{a.shape[1]}")
-    return _normalise(_pool(a, pool).reshape(len(a), -1))
-
-
-def place_codes(frames: np.ndarray) -> np.ndarray:
-    """(n, 48) normalised 8x6 pooled frames (for route selection)."""
-    a = np.asarray(frames, dtype=np.float32)
-    if a.ndim == 2:
-        a = a[None]
-    return _normalise(_pool(a, 4).reshape(len(a), -1))
+    n = len(a)
+    coarse = _pool(a, 4).reshape(n, -1)
+    grad = np.abs(np.diff(_pool(a, 2), axis=2))[:, :, :14]  # (n, 12, 14)
+    grad = _pool(grad, 2).reshape(n, -1)  # (n, 42)
+    return _normalise(np.concatenate([coarse, grad], axis=1))
 
 
 # ---------------------------------------------------------------------------
@@ -132,81 +137,85 @@ def place_codes(frames: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 @dataclass
 class RouteModel:
-    prototypes: np.ndarray  # (k, 48) place codes in route order
+    prototypes: np.ndarray  # (k, 90) place codes in route order
     actions: np.ndarray  # (k,) index into CLASSES
-    dwell: np.ndarray  # (k,) teach frames per prototype
+    progress: np.ndarray  # (k,) m along the route (path + rot_m_per_rad per rad turned)
     sigma: float  # median distance of teach frames to their own prototype
-    tau: float = 4.0  # emission temperature (x sigma)
+    tau: float = 2.0  # confidence weights: exp(-d^2 / (2 (tau sigma)^2))
     lookahead_m: float = 0.5
     threshold_deg: float = 15.0
+    #: the along-route search window: prototypes behind / ahead of the last match
+    back: int = 3
+    ahead: int = 8
+    relocalise_frames: int = 30
+    relocalise_sigma: float = 0.75
 
     def __post_init__(self) -> None:
         self.prototypes = np.asarray(self.prototypes, np.float32)
         self.actions = np.asarray(self.actions, np.int64)
-        self.dwell = np.asarray(self.dwell, np.int64)
-        k = len(self.prototypes)
-        # per frame: move on by one prototype with probability 1/dwell (0.85 of it) or two
-        self._advance = np.clip(1.0 / np.maximum(self.dwell, 1), 0.005, 0.9)
-        self._start = np.zeros(k)
-        self._start[:min(3, k)] = 1.0 / min(3, k)  # a start a little off the teach start
+        self.progress = np.asarray(self.progress, np.float64)
         self.reset()
 
     def reset(self) -> None:
         """Start the temporal prior again at the route's start."""
-        self._belief = self._start.copy()
+        self._cur = 0
+        self._gaps: list[float] = []
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
         return ((c[:, None, :] - self.prototypes[None]) ** 2).sum(-1)
 
-    def _filter(self, d2: np.ndarray) -> np.ndarray:
-        """One step of the left-to-right filter; returns the new belief."""
-        b, a = self._belief, self._advance
-        nb = b * (1.0 - a)
-        nb[1:] += 0.85 * b[:-1] * a[:-1]
-        nb[2:] += 0.15 * b[:-2] * a[:-2]
-        nb[-1] += 0.85 * b[-1] * a[-1] + 0.15 * (b[-2:] * a[-2:]).sum()  # the end holds
-        # robust emission: a frame unlike every nearby prototype (a person, a glare)
-        # weighs at most exp(-LL_FLOOR), so one bad frame cannot throw the belief away
-        ll = np.maximum(-(d2 - d2.min()) / (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR)
-        nb = nb * np.exp(ll)
-        total = nb.sum()
-        if not total > 0.0 or not math.isfinite(total):  # lost: restart from the evidence
-            nb = np.exp(ll)
-            total = nb.sum()
-        nb = nb / total
-        # forget dust: mass far below the peak would otherwise let a run of frames that
-        # happen to resemble a distant place pull the belief there (frames are correlated)
-        nb[nb < PRUNE * nb.max()] = 0.0
-        self._belief = nb / nb.sum()
-        return self._belief
+    def _track(self, d2: np.ndarray) -> tuple[int, int, int]:
+        """One frame of the along-route search: (match, window start, window end)."""
+        k = len(self.prototypes)
+        lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
+        j = lo + int(np.argmin(d2[lo:hi]))
+        g = int(np.argmin(d2))
+        self._gaps.append(math.sqrt(d2[j]) - math.sqrt(d2[g]))
+        if len(self._gaps) > self.relocalise_frames:
+            del self._gaps[0]
+        if len(self._gaps) == self.relocalise_frames and \
+                sum(self._gaps) / len(self._gaps) > self.relocalise_sigma * self.sigma:
+            j, self._gaps = g, []  # lost (or started elsewhere): the best of the route
+            lo, hi = max(0, j - self.back), min(k, j + self.ahead + 1)
+        self._cur = j
+        return j, lo, hi
 
-    def _action(self, belief: np.ndarray) -> tuple[int, float]:
-        k = int(self.actions[int(np.argmax(belief))])
-        return k, float(belief[self.actions == k].sum())
+    def _confidence(self, d2: np.ndarray, j: int, lo: int, hi: int) -> float:
+        w = np.exp(np.maximum(-(d2[lo:hi] - d2[lo:hi].min()) /
+                              (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
+        return float(w[self.actions[lo:hi] == self.actions[j]].sum() / w.sum())
 
     def predict(self, img: np.ndarray) -> tuple[str, float]:
-        """(action, confidence 0-1) for one 24x32 frame, from that frame alone: the
-        nearest prototype's action; the confidence is the share of the weight
-        ``exp(-d^2 / (2 (tau sigma)^2))`` over all prototypes that has that action."""
+        """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
+        along the route carries over from the previous call; :meth:`reset` restarts)."""
         d2 = self._distances2(_check_frame(img)[None])[0]
-        w = np.exp(np.maximum(-(d2 - d2.min()) / (2.0 * (self.tau * self.sigma) ** 2),
-                              -LL_FLOOR))
-        k = int(self.actions[int(np.argmin(d2))])
-        return CLASSES[k], float(w[self.actions == k].sum() / w.sum())
+        j, lo, hi = self._track(d2)
+        return CLASSES[int(self.actions[j])], self._confidence(d2, j, lo, hi)
 
-    def states(self, frames: np.ndarray, prior: bool = False) -> np.ndarray:
-        """Most probable prototype per frame of a traversal from its start (``prior``
-        False: the nearest prototype to each frame alone)."""
+    def junction_action(self, behind_m: float = 0.3, ahead_m: float = 1.2) -> str:
+        """What the teach run did at the place of the last match: the first ``left`` or
+        ``right`` among the prototypes from ``behind_m`` before to ``ahead_m`` after it
+        (in progress), else ``forward``."""
+        p = self.progress[self._cur]
+        near = np.nonzero((self.progress >= p - behind_m) & (self.progress <= p + ahead_m))[0]
+        for i in near:
+            if CLASSES[int(self.actions[i])] != "forward":
+                return CLASSES[int(self.actions[i])]
+        return "forward"
+
+    def states(self, frames: np.ndarray, prior: bool = True) -> np.ndarray:
+        """The matched prototype per frame of a traversal from its start (``prior``
+        False: the nearest prototype to each frame alone). Leaves the search reset."""
         d2 = self._distances2(frames)
         if not prior:
             return np.argmin(d2, axis=1)
         self.reset()
-        out = np.array([int(np.argmax(self._filter(row))) for row in d2], dtype=np.int64)
+        out = np.array([self._track(row)[0] for row in d2], dtype=np.int64)
         self.reset()
         return out
 
-    def predict_many(self, frames: np.ndarray, prior: bool = False) -> list[str]:
+    def predict_many(self, frames: np.ndarray, prior: bool = True) -> list[str]:
         return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior)]
 
     def frame_distances(self, frames: np.ndarray) -> np.ndarray:
@@ -221,17 +230,21 @@ class RouteModel:
     # -- file ------------------------------------------------------------------
     def _scale(self) -> float:
         m = float(np.abs(self.prototypes).max()) if len(self.prototypes) else 1.0
-        return max(m, 1e-6) / 127.0
+        return max(m, 1e-6) / 7.0
 
     def to_bytes(self) -> bytes:
         scale = self._scale()
-        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_POOL, len(self.prototypes),
+        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
                             self.lookahead_m, self.threshold_deg, scale, self.sigma, self.tau)
-        q = np.clip(np.round(self.prototypes / scale), -127, 127).astype("<i1")
-        body = (q.tobytes() + self.actions.astype("<u1").tobytes()
-                + np.clip(self.dwell, 0, 65535).astype("<u2").tobytes())
-        data = head + body
+        q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
+        packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
+        cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
+        data = head + packed.tobytes() + self.actions.astype("<u1").tobytes() + cm.tobytes()
         return data + struct.pack("<I", zlib.crc32(data))
+
+    def quantised(self) -> "RouteModel":
+        """The model as its file stores it (4-bit codes, cm progress)."""
+        return RouteModel.from_bytes(self.to_bytes())
 
     def save(self, path: str | Path) -> int:
         data = self.to_bytes()
@@ -248,11 +261,15 @@ class RouteModel:
         if ver != VERSION:
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
                              f"{VERSION} (train it again with lowres-nav route train)")
-        _, _, w, h, pool, k, look, thr, scale, sigma, tau = _HEADER.unpack_from(data)
-        if (w, h) != (FRAME_W, FRAME_H) or pool != CODE_POOL:
-            raise InputError(f"{source}: route model is for {w}x{h} frames (pool {pool}); "
-                             f"this navigator works on {FRAME_W}x{FRAME_H}")
-        need = _HEADER.size + k * (CODE_DIM + 1 + 2) + 4
+        _, _, w, h, code, k, look, thr, scale, sigma, tau = _HEADER.unpack_from(data)
+        if (w, h) != (FRAME_W, FRAME_H):
+            raise InputError(f"{source}: route model is for {w}x{h} frames; this navigator "
+                             f"works on {FRAME_W}x{FRAME_H}")
+        if code != CODE_ID:
+            raise InputError(f"{source}: route model uses place code {code}, this "
+                             f"lowres-nav knows {CODE_ID}")
+        half = CODE_DIM // 2
+        need = _HEADER.size + k * (half + 1 + 2) + 4
         if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
@@ -260,13 +277,16 @@ class RouteModel:
                 min(scale, sigma, tau) <= 0:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
         o = _HEADER.size
-        q = np.frombuffer(data, "<i1", k * CODE_DIM, o).reshape(k, CODE_DIM)
-        o += k * CODE_DIM
+        packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
+        q = np.empty((k, CODE_DIM), np.float32)
+        q[:, 0::2] = packed & 0x0F
+        q[:, 1::2] = packed >> 4
+        o += k * half
         acts = np.frombuffer(data, "<u1", k, o)
-        dwell = np.frombuffer(data, "<u2", k, o + k)
+        cm = np.frombuffer(data, "<u2", k, o + k)
         if acts.max() >= len(CLASSES):
             raise InputError(f"{source}: route model is corrupt (action {int(acts.max())})")
-        return cls(q.astype(np.float32) * np.float32(scale), acts.copy(), dwell.copy(),
+        return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    float(sigma), float(tau), float(look), float(thr))
 
 
@@ -312,12 +332,12 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = 1.0) -> np.ndarray:
 
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None, *,
           prototypes: int = 120, rot_m_per_rad: float = 1.0, turn_weight: float = 2.0,
-          tau: float = 4.0, lookahead_m: float = 0.5,
+          tau: float = 2.0, lookahead_m: float = 0.5,
           threshold_deg: float = 15.0) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3) gives the progress (:func:`route_progress`); without it every
-    frame is one unit of progress."""
+    frame is one cm of progress. Returns the model as its file stores it."""
     frames = np.asarray(frames)
     if len(frames) != len(labels):
         raise InputError(f"route train: {len(frames)} frames but {len(labels)} labels")
@@ -327,7 +347,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
     if prototypes < 2:
         raise InputError("route train: need at least 2 prototypes")
     prog = (route_progress(odom, rot_m_per_rad) if odom is not None
-            else np.arange(len(frames), dtype=float))
+            else np.arange(len(frames), dtype=float) * 0.01)
     runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
     start = 0
     for j in range(1, len(keep) + 1):
@@ -348,7 +368,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
     n_seg[np.argsort(-(want - np.floor(want)))[:left]] += 1
     codes = place_codes(frames[keep])
     pos = {int(i): r for r, i in enumerate(keep)}
-    protos, acts, dwell, resid = [], [], [], []
+    protos, acts, where, resid = [], [], [], []
     for (lab, ix), n in zip(runs, n_seg):
         n = int(min(n, len(ix)))
         edges = np.linspace(prog[ix[0]], prog[ix[-1]], n + 1)
@@ -361,8 +381,9 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
             centre = c.mean(axis=0)
             protos.append(centre)
             acts.append(CLASSES.index(lab))
-            dwell.append(len(members))
+            where.append(float(prog[members].mean()))
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
-    return RouteModel(np.stack(protos), np.array(acts), np.array(dwell), sigma, tau,
-                      lookahead_m, threshold_deg)
+    model = RouteModel(np.stack(protos), np.array(acts), np.array(where), sigma, tau,
+                       lookahead_m, threshold_deg)
+    return model.quantised()  # predict with what the file holds

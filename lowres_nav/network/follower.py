@@ -214,7 +214,10 @@ class RouteFollower:
         return None
 
     def _model_action(self) -> str:
-        """No instruction list: the model's majority action over the last frames."""
+        """No instruction list: what the route model says the teach run did at this
+        place (its ``junction_action``), else the majority action of its last frames."""
+        if hasattr(self.model, "junction_action"):
+            return self.model.junction_action()
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)

@@ -82,15 +82,20 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert len(model.prototypes) == 24
     # every label run is one segment or more, in route order, none across a label change
     assert list(model.actions[:2]) == [1, 1] and set(model.actions) == {0, 1, 2}
+    assert np.all(np.diff(model.progress) > 0)  # in route order
     fresh, _, _ = _toy_route(np.random.default_rng(7))  # a second traversal: new noise
     assert model.predict_many(fresh) == labels
     assert model.predict_many(fresh, prior=True) == labels
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size == 38 + 24 * 51 + 4
+    assert size == path.stat().st_size == 38 + 24 * (45 + 1 + 2) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
+    assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
     assert back.predict_many(fresh) == labels
+    back.reset()
+    for f in fresh[:4 * 40 + 3]:
+        back.predict(f)
     a, conf = back.predict(fresh[4 * 40 + 3])
     assert a == "left" and 0.5 < conf <= 1.0
     assert back.place_distance(fresh) == pytest.approx(model.place_distance(fresh), rel=0.05)
@@ -100,21 +105,38 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
 
 
 def test_the_temporal_prior_keeps_route_order(rng):
-    """Two places that look the same (1 and 6) but lead to different actions: from the
-    image alone the second one is confused with the first; the prior along the route
-    tells them apart."""
-    frames, labels, odom = _toy_route(rng, n_place=10)
-    frames[6 * 40:7 * 40] = frames[1 * 40:2 * 40]
-    labels = ["left" if 6 * 40 <= i < 7 * 40 else ("forward" if lab else lab)
+    """Two places that look the same (1 and 12) but lead to different actions: from the
+    image alone they are confused; the search along the route tells them apart."""
+    frames, labels, odom = _toy_route(rng, n_place=16)
+    frames[12 * 40:13 * 40] = frames[1 * 40:2 * 40]
+    labels = ["left" if 12 * 40 <= i < 13 * 40 else ("forward" if lab else lab)
               for i, lab in enumerate(labels)]
-    model = train(frames, labels, odom, prototypes=20)
-    fresh = frames.copy()
-    alone = model.predict_many(fresh)
+    model = train(frames, labels, odom, prototypes=32)
+    fresh, _, _ = _toy_route(np.random.default_rng(3), n_place=16)
+    fresh[12 * 40:13 * 40] = fresh[1 * 40:2 * 40]
+    alone = model.predict_many(fresh, prior=False)
     with_prior = model.predict_many(fresh, prior=True)
-    place6 = slice(6 * 40, 7 * 40)
-    place1 = slice(1 * 40, 2 * 40)
-    assert with_prior[place6] == ["left"] * 40 and with_prior[place1] == ["forward"] * 40
-    assert alone[place6] != ["left"] * 40 or alone[place1] != ["forward"] * 40
+    place12, place1 = slice(12 * 40, 13 * 40), slice(1 * 40, 2 * 40)
+    assert with_prior[place12] == ["left"] * 40 and with_prior[place1] == ["forward"] * 40
+    assert alone[place12] != ["left"] * 40 or alone[place1] != ["forward"] * 40
+    # what the teach run did at the place: the turn from just before it
+    model.reset()
+    for f in fresh[:12 * 40 - 10]:
+        model.predict(f)
+    assert model.junction_action() == "left"
+    model.reset()
+    for f in fresh[:1 * 40 + 20]:
+        model.predict(f)
+    assert model.junction_action() == "forward"
+
+
+def test_the_search_finds_the_route_again_after_a_start_elsewhere(rng):
+    frames, labels, odom = _toy_route(rng, n_place=16)
+    model = train(frames, labels, odom, prototypes=32)
+    fresh, _, _ = _toy_route(np.random.default_rng(5), n_place=16)
+    late = fresh[10 * 40:]  # starts at place 10, not at the route's start
+    states = model.states(late)
+    assert model.actions[states[-1]] == 1 and states[-1] >= 28  # found: the last places
 
 
 def test_action_scores_report_the_always_forward_baseline():
