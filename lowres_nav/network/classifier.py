@@ -41,7 +41,7 @@ width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint1
 float32 lookahead m and threshold deg (what it was labelled with), float32 code scale,
 sigma, tau; then the prototypes as 4-bit codes (two a byte, low nibble first; value
 ``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 progress in cm (k); then a
-uint32 CRC-32 of everything before it. With ``k`` = 120 (the default cap): 6 046 bytes.
+uint32 CRC-32 of everything before it. With ``k`` = 120 (the default cap): 5 802 bytes.
 """
 
 from __future__ import annotations

@@ -119,28 +119,31 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("rec", metavar="REC_DIR")
     ap.add_argument("--routes", default="campus-1,campus-2,campus-3,wards-1,wards-2")
-    ap.add_argument("--teach-suffix", default="s0", help="teach run folder NAME-SUFFIX")
+    ap.add_argument("--teach", default="", metavar="NAME=SUFFIX,...",
+                    help="teach run folder NAME-SUFFIX for these routes (default NAME-s0)")
     args = ap.parse_args(argv)
     rec = Path(args.rec)
+    teach_of = {n: "s0" for n in args.routes.split(",")}
+    teach_of.update(dict(kv.split("=", 1) for kv in args.teach.split(",") if "=" in kv))
     names = [n for n in args.routes.split(",")
-             if (rec / f"{n}-{args.teach_suffix}").is_dir() and (rec / f"{n}-second").is_dir()]
+             if (rec / f"{n}-{teach_of[n]}").is_dir() and (rec / f"{n}-second").is_dir()]
     models, seconds, teach_truth, rows = {}, {}, {}, {}
     for n in names:
-        teach = load_sequence(rec / f"{n}-{args.teach_suffix}")
+        teach = load_sequence(rec / f"{n}-{teach_of[n]}")
         second = load_sequence(rec / f"{n}-second")
         odom_labels = _labels(teach.odom)
         m = train(teach.frames, odom_labels, teach.odom)
         size = m.save(rec / f"{n}.model")
         mt = train(teach.frames, _labels(teach.truth), teach.truth)
         truth_labels = _labels(second.truth)
-        summ = json.loads((rec / f"{n}-{args.teach_suffix}" / "summary.json").read_text())
+        summ = json.loads((rec / f"{n}-{teach_of[n]}" / "summary.json").read_text())
         taught = summ["route"]["taken"]
         sec = json.loads((rec / f"{n}-second" / "summary.json").read_text())["route"]
         rows[n] = {
-            "model_bytes": size, "prototypes": len(m.prototypes),
+            "teach": f"{n}-{teach_of[n]}", "model_bytes": size, "prototypes": len(m.prototypes),
             "teach_taken": taught, "teach_completed": summ["route"]["completed"],
             "second_taken": sec["taken"], "second_completed": sec["completed"],
-            "image": action_scores(m.predict_many(second.frames), truth_labels),
+            "image": action_scores(m.predict_many(second.frames, prior=False), truth_labels),
             "prior": action_scores(m.predict_many(second.frames, prior=True), truth_labels),
             "truth_trained": action_scores(mt.predict_many(second.frames), truth_labels),
             "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
