@@ -12,8 +12,7 @@ with less than ``lookahead_m`` of path after them are not labelled.
 
 Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
 place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
-into segments of equal progress (odometry path length plus ``rot_m_per_rad`` per radian
-turned, so an in-place turn gets segments of its own), never across a change of label,
+into segments of equal progress (odometry path length plus 1 m per radian turned, so an in-place turn gets segments of its own), never across a change of label,
 with turn runs given ``turn_weight`` times their share; each prototype is the mean place
 code of its segment's frames and carries that segment's action and its progress. The
 place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
@@ -21,20 +20,24 @@ the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, t
 together at zero mean and unit variance: the gradients carry the wall edges and the
 floor-wall boundary that place a junction. No frame is stored, only the segment means.
 
-Prediction (:meth:`RouteModel.predict`, once a frame, as the follower calls it): nearest
-prototype with a temporal prior along the route: the search is held to a window of the
-prototypes around the last match (``back`` behind, ``ahead`` ahead: the robot moves on
-along the route), and it jumps to the nearest prototype of the whole route only when,
-over the last ``relocalise_frames`` frames, the window's best was on average more than
-``relocalise_sigma`` sigma (the teach frames' median distance to their own prototype)
-worse than it (lost, or started elsewhere). The action is that of the matched prototype;
-its confidence the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` over the window
-that prototypes of that action hold. :meth:`reset` starts again at the route's start;
-``predict_many(frames, prior=False)`` is the current image alone (nearest prototype).
-:meth:`RouteModel.junction_action` answers what the teach run did *at this junction*: the
-first turn among the prototypes from ``behind_m`` before to ``ahead_m`` after the matched
-one (the per-frame label turns only 0.5 m before the turn, and the follower asks at the
-junction's centre, where the match can be a prototype or two early).
+Prediction (:meth:`RouteModel.predict`, once a frame, as the follower calls it, with the
+wheel odometry): the nearest prototype among those within ``window_m`` (1 m) of the
+odometry's progress since the start. The place along the route comes from the odometry,
+and the action from the image matched there: from 32x24 frames of a network of look-alike
+corridors, images alone do not keep the place (measured: lost by more than 2 m on 26-37 %
+of a second traversal's frames; with the odometry window never, median error 0.15 m).
+Without odometry, ``predict(img)`` holds the search to a window of prototypes around the
+last match (``back`` behind, ``ahead`` ahead, moving at most ``max_rate`` prototypes a
+frame) and jumps to the best of the whole route when, over ``relocalise_frames`` frames,
+the window's best was on average more than ``relocalise_sigma`` sigma worse (sigma: the
+teach frames' median distance to their own prototype). ``predict_many(frames,
+prior=False)`` is the current image alone (nearest prototype of the whole route). The
+confidence is the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` over the searched
+prototypes that those with the chosen action hold. :meth:`reset` starts again at the
+route's start. :meth:`RouteModel.junction_action` answers what the teach run did *at this
+junction*: the first turn among the prototypes from ``behind_m`` before to ``ahead_m``
+after the matched one (the per-frame label turns only 0.5 m before the turn, and the
+follower asks at the junction's centre, where the match can be a prototype or two early).
 
 File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 frame
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
@@ -63,6 +66,7 @@ FRAME_W, FRAME_H = 32, 24
 _HEADER = struct.Struct("<8sHHHHHfffff")
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
+ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
 LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
@@ -139,7 +143,7 @@ def place_codes(frames: np.ndarray) -> np.ndarray:
 class RouteModel:
     prototypes: np.ndarray  # (k, 90) place codes in route order
     actions: np.ndarray  # (k,) index into CLASSES
-    progress: np.ndarray  # (k,) m along the route (path + rot_m_per_rad per rad turned)
+    progress: np.ndarray  # (k,) m along the route (path + ROT_M_PER_RAD per rad turned)
     sigma: float  # median distance of teach frames to their own prototype
     tau: float = 2.0  # confidence weights: exp(-d^2 / (2 (tau sigma)^2))
     lookahead_m: float = 0.5
@@ -149,6 +153,9 @@ class RouteModel:
     ahead: int = 8
     relocalise_frames: int = 30
     relocalise_sigma: float = 0.75
+    max_rate: float = 0.25  # prototypes a frame
+    #: with odometry: the search window around the odometry's progress, m
+    window_m: float = 1.0
 
     def __post_init__(self) -> None:
         self.prototypes = np.asarray(self.prototypes, np.float32)
@@ -159,14 +166,40 @@ class RouteModel:
     def reset(self) -> None:
         """Start the temporal prior again at the route's start."""
         self._cur = 0
+        self._pos = 0.0
         self._gaps: list[float] = []
+        self._odo = 0.0  # progress from the odometry since the start
+        self._last_odom: tuple[float, float, float] | None = None
+
+    def _odometry(self, odom) -> None:
+        x, y, th = (float(v) for v in odom)
+        if self._last_odom is not None:
+            px, py, pth = self._last_odom
+            self._odo += math.hypot(x - px, y - py) + \
+                ROT_M_PER_RAD * abs(math.remainder(th - pth, 2 * math.pi))
+        self._last_odom = (x, y, th)
+
+    def _track_odometry(self, d2: np.ndarray) -> tuple[int, int, int]:
+        """One frame of the search with odometry: the nearest prototype among those
+        within ``window_m`` of the odometry's progress along the route."""
+        centre = self._odo
+        near = np.abs(self.progress - centre) <= self.window_m
+        if not near.any():
+            near[int(np.argmin(np.abs(self.progress - centre)))] = True
+        idx = np.nonzero(near)[0]
+        j = int(idx[np.argmin(d2[idx])])
+        self._cur = j
+        return j, int(idx[0]), int(idx[-1]) + 1
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
         return ((c[:, None, :] - self.prototypes[None]) ** 2).sum(-1)
 
     def _track(self, d2: np.ndarray) -> tuple[int, int, int]:
-        """One frame of the along-route search: (match, window start, window end)."""
+        """One frame of the along-route search: (match, window start, window end). The
+        window's best pulls the position along at most ``max_rate`` prototypes a frame
+        (several times the teach run's pace), so a few frames that happen to look like
+        a later place cannot carry it away."""
         k = len(self.prototypes)
         lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
         j = lo + int(np.argmin(d2[lo:hi]))
@@ -176,21 +209,29 @@ class RouteModel:
             del self._gaps[0]
         if len(self._gaps) == self.relocalise_frames and \
                 sum(self._gaps) / len(self._gaps) > self.relocalise_sigma * self.sigma:
-            j, self._gaps = g, []  # lost (or started elsewhere): the best of the route
-            lo, hi = max(0, j - self.back), min(k, j + self.ahead + 1)
-        self._cur = j
-        return j, lo, hi
+            self._pos, self._gaps = float(g), []  # lost (or started elsewhere)
+        else:
+            self._pos += max(-self.max_rate, min(self.max_rate, j - self._pos))
+        self._cur = int(round(self._pos))
+        lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
+        return self._cur, lo, hi
 
     def _confidence(self, d2: np.ndarray, j: int, lo: int, hi: int) -> float:
         w = np.exp(np.maximum(-(d2[lo:hi] - d2[lo:hi].min()) /
                               (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
         return float(w[self.actions[lo:hi] == self.actions[j]].sum() / w.sum())
 
-    def predict(self, img: np.ndarray) -> tuple[str, float]:
+    def predict(self, img: np.ndarray, odom=None) -> tuple[str, float]:
         """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
-        along the route carries over from the previous call; :meth:`reset` restarts)."""
+        along the route carries over from the previous call; :meth:`reset` restarts).
+        ``odom`` (x, y, theta), when given on every frame, holds the search to the
+        odometry's progress along the route."""
         d2 = self._distances2(_check_frame(img)[None])[0]
-        j, lo, hi = self._track(d2)
+        if odom is not None:
+            self._odometry(odom)
+            j, lo, hi = self._track_odometry(d2)
+        else:
+            j, lo, hi = self._track(d2)
         return CLASSES[int(self.actions[j])], self._confidence(d2, j, lo, hi)
 
     def junction_action(self, behind_m: float = 0.3, ahead_m: float = 1.2) -> str:
@@ -204,23 +245,42 @@ class RouteModel:
                 return CLASSES[int(self.actions[i])]
         return "forward"
 
-    def states(self, frames: np.ndarray, prior: bool = True) -> np.ndarray:
+    def states(self, frames: np.ndarray, prior: bool = True,
+               odom: np.ndarray | None = None) -> np.ndarray:
         """The matched prototype per frame of a traversal from its start (``prior``
-        False: the nearest prototype to each frame alone). Leaves the search reset."""
+        False: the nearest prototype to each frame alone; ``odom`` (n, 3): the search
+        held to the odometry's progress). Leaves the search reset."""
         d2 = self._distances2(frames)
         if not prior:
             return np.argmin(d2, axis=1)
         self.reset()
-        out = np.array([self._track(row)[0] for row in d2], dtype=np.int64)
+        if odom is not None:
+            out = []
+            for row, pose in zip(d2, np.asarray(odom, dtype=float)):
+                self._odometry(pose)
+                out.append(self._track_odometry(row)[0])
+        else:
+            out = [self._track(row)[0] for row in d2]
         self.reset()
-        return out
+        return np.array(out, dtype=np.int64)
 
-    def predict_many(self, frames: np.ndarray, prior: bool = True) -> list[str]:
-        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior)]
+    def predict_many(self, frames: np.ndarray, prior: bool = True,
+                     odom: np.ndarray | None = None) -> list[str]:
+        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior, odom)]
 
-    def frame_distances(self, frames: np.ndarray) -> np.ndarray:
-        """Per frame, the distance of its place code to the nearest prototype."""
-        return np.sqrt(self._distances2(frames).min(axis=1))
+    def frame_distances(self, frames: np.ndarray,
+                        odom: np.ndarray | None = None) -> np.ndarray:
+        """Per frame, the distance of its place code to the nearest prototype (``odom``
+        (n, 3) of the traversal from its start: the nearest within ``window_m`` of the
+        frame's odometry progress along the route)."""
+        d2 = self._distances2(frames)
+        if odom is None:
+            return np.sqrt(d2.min(axis=1))
+        prog = route_progress(np.asarray(odom, dtype=float))
+        near = np.abs(self.progress[None, :] - prog[:, None]) <= self.window_m
+        empty = ~near.any(axis=1)  # beyond the route's end: its last prototype
+        near[empty, -1] = True
+        return np.sqrt(np.where(near, d2, np.inf).min(axis=1))
 
     def place_distance(self, frames: np.ndarray) -> float:
         """Mean distance of the frames' place codes to the nearest prototype (lower:
@@ -321,7 +381,7 @@ def action_scores(pred: list[str], labels: list[str]) -> dict:
             "frames": len(pairs), "turn_frames": len(turns), "recall": recall}
 
 
-def route_progress(odom: np.ndarray, rot_m_per_rad: float = 1.0) -> np.ndarray:
+def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np.ndarray:
     """Progress along a run: odometry path length plus ``rot_m_per_rad`` per radian
     turned (an in-place turn advances too), starting at 0."""
     o = np.asarray(odom, dtype=float)
@@ -331,7 +391,7 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = 1.0) -> np.ndarray:
 
 
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None, *,
-          prototypes: int = 120, rot_m_per_rad: float = 1.0, turn_weight: float = 2.0,
+          prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
           threshold_deg: float = 15.0) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
@@ -346,7 +406,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
         raise InputError(f"route train: only {len(keep)} labelled frames (need at least 10)")
     if prototypes < 2:
         raise InputError("route train: need at least 2 prototypes")
-    prog = (route_progress(odom, rot_m_per_rad) if odom is not None
+    prog = (route_progress(odom) if odom is not None
             else np.arange(len(frames), dtype=float) * 0.01)
     runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
     start = 0

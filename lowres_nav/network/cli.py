@@ -73,7 +73,7 @@ def _cmd_route(args) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)
         counts = {c: labels.count(c) for c in ("left", "forward", "right")}
-        fit = _accuracy(model.predict_many(seq.frames), labels)
+        fit = _accuracy(model.predict_many(seq.frames, odom=poses), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
               f"frames, labels {counts}; training accuracy {fit:.3f}")
         return 0
@@ -115,7 +115,10 @@ def _cmd_route(args) -> int:
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)
-        scores = [(load_model(m).place_distance(seq.frames), m) for m in args.models]
+        # each frame against the model's prototypes near its odometry progress from the
+        # sequence's start (the route's place), mean distance over the sequence
+        scores = [(float(load_model(m).frame_distances(seq.frames, seq.odom).mean()), m)
+                  for m in args.models]
         for d, m in sorted(scores):
             print(f"{d:8.4f}  {m}")
         print(f"selected: {min(scores)[1]}")
@@ -130,8 +133,12 @@ def _cmd_route(args) -> int:
                            model.threshold_deg)
     from .classifier import action_scores
 
-    for prior, what in ((True, "with the temporal prior"), (False, "current image alone")):
-        sc = action_scores(model.predict_many(seq.frames, prior=prior), labels)
+    runs = (("image at the odometry's place (what the follower uses)",
+             dict(odom=seq.odom)),
+            ("image search along the route, no odometry", dict(prior=True)),
+            ("current image alone", dict(prior=False)))
+    for what, how in runs:
+        sc = action_scores(model.predict_many(seq.frames, **how), labels)
         print(f"{what}: accuracy {sc['accuracy']:.3f}, balanced {sc['balanced']:.3f}, turn "
               f"recall {sc['turn_recall']:.3f} ({sc['turn_frames']} turn frames), always "
               f"forward {sc['always_forward']:.3f}, over {sc['frames']} labelled frames "

@@ -423,7 +423,7 @@ class RouteFollower:
         img = self.nav.last_image
         action, conf = "", math.nan
         if self.model is not None:
-            action, conf = self.model.predict(img)
+            action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
         driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn

@@ -76,13 +76,15 @@ def shared_frames(truth: np.ndarray, others: list[np.ndarray], radius: float = 0
 
 
 def selection(models: dict[str, Any], seconds: dict[str, Any],
-              shared: dict[str, np.ndarray]) -> dict[str, Any]:
+              shared: dict[str, np.ndarray], odometry: bool) -> dict[str, Any]:
     """Per window size: correct / windows, over all windows and over the windows whose
-    frames are mostly on this route alone."""
+    frames are mostly on this route alone. ``odometry``: each frame compared with the
+    prototypes near its odometry progress from the traversal's start."""
     names = list(models)
     res: dict[str, Any] = {}
-    dist = {n: np.stack([models[m].frame_distances(seconds[n].frames) for m in names])
-            for n in seconds}
+    dist = {n: np.stack([models[m].frame_distances(
+        seconds[n].frames, seconds[n].odom if odometry else None) for m in names])
+        for n in seconds}
     for w in WINDOWS:
         tot = ok = tot_x = ok_x = 0
         for n, d in dist.items():
@@ -143,16 +145,20 @@ def main(argv: list[str] | None = None) -> int:
             "teach": f"{n}-{teach_of[n]}", "model_bytes": size, "prototypes": len(m.prototypes),
             "teach_taken": taught, "teach_completed": summ["route"]["completed"],
             "second_taken": sec["taken"], "second_completed": sec["completed"],
+            "odometry": action_scores(m.predict_many(second.frames, odom=second.odom),
+                                      truth_labels),
             "image": action_scores(m.predict_many(second.frames, prior=False), truth_labels),
             "prior": action_scores(m.predict_many(second.frames, prior=True), truth_labels),
-            "truth_trained": action_scores(mt.predict_many(second.frames), truth_labels),
+            "truth_trained": action_scores(mt.predict_many(second.frames, odom=second.odom),
+                                           truth_labels),
             "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
                                      truth_labels),
             "alone": alone_runs(rec, n, taught)}
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
     shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
               for n in names}
-    sel = selection(models, seconds, shared)
+    sel = {"image": selection(models, seconds, shared, False),
+           "odometry": selection(models, seconds, shared, True)}
     for n in names:
         rows[n]["shared_frames"] = float(shared[n].mean())
     result = {"routes": rows, "selection": sel}
@@ -164,30 +170,33 @@ def main(argv: list[str] | None = None) -> int:
 def format_md(r: dict[str, Any]) -> str:
     f = "{:.3f}".format
     lines = ["| route | teach / second taken | accuracy | balanced | turn recall (frames) | "
-             "always forward | with prior: acc / turn | truth-label model: acc / turn | "
-             "ceiling: acc / turn | model | classifier alone |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "always forward | image alone: acc / turn | image search, no odometry: acc / "
+             "turn | truth-label model: acc / turn | ceiling: acc / turn | model | "
+             "classifier alone |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, a in r["routes"].items():
-        im, pr, tt, ce = a["image"], a["prior"], a["truth_trained"], a["ceiling"]
+        od, im, pr, tt, ce = (a["odometry"], a["image"], a["prior"], a["truth_trained"],
+                              a["ceiling"])
         al = a["alone"]
         alone = (f"{sum(x['completed'] for x in al)} / {len(al)}" if al else "-")
         lines.append(
             f"| {n} | {','.join(x[0].upper() for x in a['teach_taken'])} / "
-            f"{','.join(x[0].upper() for x in a['second_taken'])} | {f(im['accuracy'])} | "
-            f"{f(im['balanced'])} | {f(im['turn_recall'])} ({im['turn_frames']}) | "
-            f"{f(im['always_forward'])} | {f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
+            f"{','.join(x[0].upper() for x in a['second_taken'])} | {f(od['accuracy'])} | "
+            f"{f(od['balanced'])} | {f(od['turn_recall'])} ({od['turn_frames']}) | "
+            f"{f(od['always_forward'])} | {f(im['accuracy'])} / {f(im['turn_recall'])} | "
+            f"{f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
             f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | {f(ce['accuracy'])} / "
             f"{f(ce['turn_recall'])} | {a['model_bytes']} B | {alone} |")
-    lines += ["", "| window (frames) | route selection, all windows | windows on one route only |",
-              "|---|---|---|"]
-    for w in WINDOWS:
-        s = r["selection"][str(w)]
-        lines.append(f"| {w} | {f(s['accuracy'])} ({s['correct']} / {s['windows']}) | "
-                     f"{f(s['exclusive_accuracy'])} ({s['exclusive_correct']} / "
-                     f"{s['exclusive_windows']}) |")
-    whole = r["selection"]["whole"]
-    lines.append(f"\nWhole second traversals: {sum(k == v for k, v in whole.items())} / "
-                 f"{len(whole)} selected right ({', '.join(f'{k} -> {v}' for k, v in whole.items())}).")
+    lines += ["", "| selection by | window (frames) | all windows | windows on one route only |",
+              "|---|---|---|---|"]
+    for how in ("image", "odometry"):
+        for w in WINDOWS:
+            s = r["selection"][how][str(w)]
+            lines.append(f"| {how} | {w} | {f(s['accuracy'])} ({s['correct']} / "
+                         f"{s['windows']}) | {f(s['exclusive_accuracy'])} "
+                         f"({s['exclusive_correct']} / {s['exclusive_windows']}) |")
+        whole = r["selection"][how]["whole"]
+        lines.append(f"| {how} | whole traversal | {sum(k == v for k, v in whole.items())} / "
+                     f"{len(whole)} | |")
     return "\n".join(lines) + "\n"
 
 

@@ -84,19 +84,22 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert list(model.actions[:2]) == [1, 1] and set(model.actions) == {0, 1, 2}
     assert np.all(np.diff(model.progress) > 0)  # in route order
     fresh, _, _ = _toy_route(np.random.default_rng(7))  # a second traversal: new noise
-    assert model.predict_many(fresh) == labels
-    assert model.predict_many(fresh, prior=True) == labels
+    assert model.predict_many(fresh, prior=False) == labels
+    assert model.predict_many(fresh, odom=odom) == labels
+    # the search without odometry moves on at a limited rate: a few frames late at a change
+    searched = model.predict_many(fresh, prior=True)
+    assert np.mean([a == b for a, b in zip(searched, labels)]) > 0.9
     path = tmp_path / "r.model"
     size = model.save(path)
     assert size == path.stat().st_size == 38 + 24 * (45 + 1 + 2) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
     assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
-    assert back.predict_many(fresh) == labels
+    assert back.predict_many(fresh, prior=False) == labels
     back.reset()
-    for f in fresh[:4 * 40 + 3]:
-        back.predict(f)
-    a, conf = back.predict(fresh[4 * 40 + 3])
+    for f, p in zip(fresh[:4 * 40 + 3], odom):
+        back.predict(f, p)
+    a, conf = back.predict(fresh[4 * 40 + 3], odom[4 * 40 + 3])
     assert a == "left" and 0.5 < conf <= 1.0
     assert back.place_distance(fresh) == pytest.approx(model.place_distance(fresh), rel=0.05)
     # the default cap keeps a route model within the reference's 6.2 KB
@@ -117,7 +120,8 @@ def test_the_temporal_prior_keeps_route_order(rng):
     alone = model.predict_many(fresh, prior=False)
     with_prior = model.predict_many(fresh, prior=True)
     place12, place1 = slice(12 * 40, 13 * 40), slice(1 * 40, 2 * 40)
-    assert with_prior[place12] == ["left"] * 40 and with_prior[place1] == ["forward"] * 40
+    late = slice(12 * 40 + 10, 13 * 40)  # the search moves on at a limited rate
+    assert with_prior[late] == ["left"] * 30 and with_prior[place1] == ["forward"] * 40
     assert alone[place12] != ["left"] * 40 or alone[place1] != ["forward"] * 40
     # what the teach run did at the place: the turn from just before it
     model.reset()
@@ -128,6 +132,30 @@ def test_the_temporal_prior_keeps_route_order(rng):
     for f in fresh[:1 * 40 + 20]:
         model.predict(f)
     assert model.junction_action() == "forward"
+
+
+def test_the_odometry_window_tells_look_alike_places_apart(rng):
+    """Places 1 and 12 look the same; with the odometry's progress the model matches each
+    frame only against the prototypes near its place along the route, so the look-alike
+    ahead is never taken, also one frame at a time (as the follower asks)."""
+    frames, labels, odom = _toy_route(rng, n_place=16)
+    frames[12 * 40:13 * 40] = frames[1 * 40:2 * 40]
+    labels = ["left" if 12 * 40 <= i < 13 * 40 else ("forward" if lab else lab)
+              for i, lab in enumerate(labels)]
+    model = train(frames, labels, odom, prototypes=32)
+    fresh, _, _ = _toy_route(np.random.default_rng(4), n_place=16)
+    fresh[12 * 40:13 * 40] = fresh[1 * 40:2 * 40]
+    # the second traversal's odometry reads 3 % long: still within the window
+    odo2 = odom * np.array([1.03, 1.0, 1.0])
+    pred = model.predict_many(fresh, odom=odo2)
+    assert pred[12 * 40 + 20:13 * 40] == ["left"] * 20 and "left" not in pred[:12 * 40 - 30]
+    model.reset()
+    one = [model.predict(f, tuple(p))[0] for f, p in zip(fresh, odo2)]
+    assert one == pred
+    # per-frame distances near the odometry's place: the right route fits better than a
+    # route whose frames at the same progress are other places
+    other = train(frames[::-1].copy(), labels[::-1], odom, prototypes=32)
+    assert model.frame_distances(fresh, odo2).mean() < other.frame_distances(fresh, odo2).mean()
 
 
 def test_the_search_finds_the_route_again_after_a_start_elsewhere(rng):
