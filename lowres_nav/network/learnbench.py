@@ -22,6 +22,13 @@ N``, no instruction list). For every route:
 * classifier-alone runs: completed when the branches taken (simulator truth) begin with
   the teach run's and nothing was hit.
 
+``--record`` first drives and records the runs that are missing (teach: seed 0; second
+traversal: seed 1, start moved 0.3 m left and turned 5 deg, no jitter; one at a time),
+``--alone SEEDS`` then drives each route by its model alone with those seeds (after
+``--teach``'s run). ``--turn-limit-off`` runs them with ``corridor_max_turn_rad = 0``:
+with main's 0.35 rad the follower's routes fail (campus-1 seed 0 missed its left turn and
+collided; the offset second traversals collided in the first 30 s).
+
 Writes ``REC_DIR/learnbench.json`` and prints a Markdown table.
 """
 
@@ -39,6 +46,31 @@ from .classifier import action_scores, label_actions, train
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
+#: the bench's routes and two more on campus (4 junctions each)
+ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
+SECONDS = 320.0
+
+
+def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
+           model_path: Path | None, turn_limit_off: bool) -> None:
+    from dataclasses import replace
+
+    from ..config import NavigatorConfig
+    from ..sim.runner import run_sim
+    from .bench import ROUTES as BENCH, _world
+    from .classifier import load_model
+    from .follower import parse_route
+
+    world, route = {**BENCH, **ROUTES}[name]
+    cfg = NavigatorConfig()
+    if turn_limit_off:
+        cfg = replace(cfg, corridor_max_turn_rad=0.0)
+    kw: dict[str, Any] = {"route": parse_route(route)}
+    if model_path is not None:  # no instruction list: the model chooses
+        kw = {"route": None, "route_model": load_model(model_path),
+              "route_junctions": len(parse_route(route))}
+    run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
+            mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
 
 
 def _labels(poses: np.ndarray) -> list[str]:
@@ -120,11 +152,24 @@ def alone_runs(rec: Path, name: str, taught: list[str]) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("rec", metavar="REC_DIR")
-    ap.add_argument("--routes", default="campus-1,campus-2,campus-3,wards-1,wards-2")
+    ap.add_argument("--routes", default="campus-1,campus-2,campus-3,campus-4,campus-5,"
+                    "wards-1,wards-2")
     ap.add_argument("--teach", default="", metavar="NAME=SUFFIX,...",
                     help="teach run folder NAME-SUFFIX for these routes (default NAME-s0)")
+    ap.add_argument("--record", action="store_true",
+                    help="first drive and record the teach and second runs that are missing")
+    ap.add_argument("--alone", default="", metavar="S,S",
+                    help="drive each route by its model alone with these seeds")
+    ap.add_argument("--turn-limit-off", action="store_true",
+                    help="drive with corridor_max_turn_rad = 0 (see above)")
     args = ap.parse_args(argv)
     rec = Path(args.rec)
+    if args.record:
+        for n in args.routes.split(","):
+            for kind, seed, offset in (("s0", 0, False), ("second", 1, True)):
+                if not (rec / f"{n}-{kind}" / "summary.json").is_file():
+                    _drive(n, rec / f"{n}-{kind}", seed, offset=offset, record=True,
+                           model_path=None, turn_limit_off=args.turn_limit_off)
     teach_of = {n: "s0" for n in args.routes.split(",")}
     teach_of.update(dict(kv.split("=", 1) for kv in args.teach.split(",") if "=" in kv))
     names = [n for n in args.routes.split(",")
@@ -154,6 +199,10 @@ def main(argv: list[str] | None = None) -> int:
             "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
                                      truth_labels),
             "alone": alone_runs(rec, n, taught)}
+        for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
+            _drive(n, rec / f"{n}-alone-s{seed}", seed, offset=False, record=False,
+                   model_path=rec / f"{n}.model", turn_limit_off=args.turn_limit_off)
+        rows[n]["alone"] = alone_runs(rec, n, taught)
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
     shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
               for n in names}
