@@ -16,9 +16,11 @@ N``, no instruction list). For every route:
   label of the teach frame nearest in true pose;
 * route selection among all the routes' models: per window of N consecutive frames of
   every second traversal (N = 1: the reference's per-frame style), the model whose
-  prototypes are nearest on average; windows where the true place is also on another
-  route's teach path (within 0.5 m and 30 deg of it) are counted apart (shared), since
-  no image tells those routes apart there;
+  prototypes are nearest on average (by image over the whole route, or by image among
+  the prototypes near the frame's odometry progress); and at every frame, the model
+  chosen from all frames since the traversal's start ("from start"). Windows (frames)
+  where the true place is also on another route's teach path (within 0.5 m and 30 deg
+  of it) are counted apart (shared), since nothing tells those routes apart there;
 * classifier-alone runs: completed when the branches taken (simulator truth) begin with
   the teach run's and nothing was hit.
 
@@ -133,6 +135,22 @@ def selection(models: dict[str, Any], seconds: dict[str, Any],
                        "exclusive_windows": tot_x, "exclusive_correct": ok_x,
                        "exclusive_accuracy": ok_x / max(1, tot_x)}
     res["whole"] = {n: names[int(np.argmin(d.mean(axis=1)))] for n, d in dist.items()}
+    # at every frame, the route chosen from all the evidence since the traversal's start
+    tot = ok = tot_x = ok_x = 0
+    per: dict[str, Any] = {}
+    for n, d in dist.items():
+        cum = np.cumsum(d, axis=1) / np.arange(1, d.shape[1] + 1)
+        right = np.array([names[k] == n for k in np.argmin(cum, axis=0)])
+        own = ~shared[n]
+        per[n] = {"frames": int(len(right)), "correct": int(right.sum()),
+                  "own_frames": int(own.sum()), "own_correct": int(right[own].sum())}
+        tot += len(right)
+        ok += int(right.sum())
+        tot_x += int(own.sum())
+        ok_x += int(right[own].sum())
+    res["from_start"] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
+                         "exclusive_windows": tot_x, "exclusive_correct": ok_x,
+                         "exclusive_accuracy": ok_x / max(1, tot_x), "per_route": per}
     return res
 
 
@@ -154,6 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("rec", metavar="REC_DIR")
     ap.add_argument("--routes", default="campus-1,campus-2,campus-3,campus-4,campus-5,"
                     "wards-1,wards-2")
+    ap.add_argument("--select", default="", metavar="NAME,...",
+                    help="route selection only among these routes (default: all measured; "
+                         "a second traversal that left its taught route is no test of it)")
     ap.add_argument("--teach", default="", metavar="NAME=SUFFIX,...",
                     help="teach run folder NAME-SUFFIX for these routes (default NAME-s0)")
     ap.add_argument("--record", action="store_true",
@@ -206,8 +227,11 @@ def main(argv: list[str] | None = None) -> int:
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
     shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
               for n in names}
-    sel = {"image": selection(models, seconds, shared, False),
-           "odometry": selection(models, seconds, shared, True)}
+    chosen = [n for n in (args.select.split(",") if args.select else names) if n in names]
+    sub = {n: models[n] for n in chosen}
+    tested = {n: seconds[n] for n in chosen}
+    sel = {"routes": chosen, "image": selection(sub, tested, shared, False),
+           "odometry": selection(sub, tested, shared, True)}
     for n in names:
         rows[n]["shared_frames"] = float(shared[n].mean())
     result = {"routes": rows, "selection": sel}
@@ -235,7 +259,9 @@ def format_md(r: dict[str, Any]) -> str:
             f"{f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
             f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | {f(ce['accuracy'])} / "
             f"{f(ce['turn_recall'])} | {a['model_bytes']} B | {alone} |")
-    lines += ["", "| selection by | window (frames) | all windows | windows on one route only |",
+    lines += ["", f"Route selection among {len(r['selection']['routes'])} routes "
+              f"({', '.join(r['selection']['routes'])}):", "",
+              "| selection by | window (frames) | all windows | windows on one route only |",
               "|---|---|---|---|"]
     for how in ("image", "odometry"):
         for w in WINDOWS:
@@ -243,6 +269,11 @@ def format_md(r: dict[str, Any]) -> str:
             lines.append(f"| {how} | {w} | {f(s['accuracy'])} ({s['correct']} / "
                          f"{s['windows']}) | {f(s['exclusive_accuracy'])} "
                          f"({s['exclusive_correct']} / {s['exclusive_windows']}) |")
+        fs = r["selection"][how]["from_start"]
+        lines.append(f"| {how} | every frame, evidence from the start | "
+                     f"{f(fs['accuracy'])} ({fs['correct']} / {fs['windows']}) | "
+                     f"{f(fs['exclusive_accuracy'])} ({fs['exclusive_correct']} / "
+                     f"{fs['exclusive_windows']}) |")
         whole = r["selection"][how]["whole"]
         lines.append(f"| {how} | whole traversal | {sum(k == v for k, v in whole.items())} / "
                      f"{len(whole)} | |")
