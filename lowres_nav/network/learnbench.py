@@ -225,14 +225,14 @@ def main(argv: list[str] | None = None) -> int:
                    model_path=rec / f"{n}.model", turn_limit_off=args.turn_limit_off)
         rows[n]["alone"] = alone_runs(rec, n, taught)
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
-    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
-              for n in names}
     chosen = [n for n in (args.select.split(",") if args.select else names) if n in names]
+    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in chosen if o != n])
+              for n in chosen}
     sub = {n: models[n] for n in chosen}
     tested = {n: seconds[n] for n in chosen}
     sel = {"routes": chosen, "image": selection(sub, tested, shared, False),
            "odometry": selection(sub, tested, shared, True)}
-    for n in names:
+    for n in chosen:
         rows[n]["shared_frames"] = float(shared[n].mean())
     result = {"routes": rows, "selection": sel}
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
