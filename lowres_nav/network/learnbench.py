@@ -154,7 +154,13 @@ def selection(models: dict[str, Any], seconds: dict[str, Any],
     return res
 
 
-def alone_runs(rec: Path, name: str, taught: list[str]) -> list[dict[str, Any]]:
+def alone_runs(rec: Path, name: str, taught: list[str],
+               junctions: int | None = None) -> list[dict[str, Any]]:
+    """Classifier-alone runs of a route: completed when the branches taken (truth) begin
+    with the taught ones (the first ``junctions``, as many as the run was told to pass)
+    and nothing was hit."""
+    if junctions is not None:
+        taught = taught[:junctions]
     out = []
     for d in sorted(rec.glob(f"{name}-alone-s*")):
         try:
@@ -218,12 +224,14 @@ def main(argv: list[str] | None = None) -> int:
             "truth_trained": action_scores(mt.predict_many(second.frames, odom=second.odom),
                                            truth_labels),
             "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
-                                     truth_labels),
-            "alone": alone_runs(rec, n, taught)}
+                                     truth_labels)}
         for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
             _drive(n, rec / f"{n}-alone-s{seed}", seed, offset=False, record=False,
                    model_path=rec / f"{n}.model", turn_limit_off=args.turn_limit_off)
-        rows[n]["alone"] = alone_runs(rec, n, taught)
+        from .bench import ROUTES as BENCH
+
+        instructions = {**BENCH, **ROUTES}.get(n, ("", ""))[1].split(",")
+        rows[n]["alone"] = alone_runs(rec, n, taught, len(instructions))
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
     chosen = [n for n in (args.select.split(",") if args.select else names) if n in names]
     shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in chosen if o != n])

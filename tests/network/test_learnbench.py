@@ -43,3 +43,6 @@ def test_alone_runs_are_completed_when_they_repeat_the_taught_branches(tmp_path)
                                                     "collisions": hits}))
     runs = alone_runs(tmp_path, "r", ["left", "right"])
     assert [r["completed"] for r in runs] == [True, False, False]
+    # told to pass one junction: only the first taught branch counts
+    runs = alone_runs(tmp_path, "r", ["left", "right"], junctions=1)
+    assert [r["completed"] for r in runs] == [True, True, False]
