@@ -43,8 +43,9 @@ File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 f
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
 float32 lookahead m and threshold deg (what it was labelled with), float32 code scale,
 sigma, tau; then the prototypes as 4-bit codes (two a byte, low nibble first; value
-``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 progress in cm (k); then a
-uint32 CRC-32 of everything before it. With ``k`` = 120 (the default cap): 5 802 bytes.
+``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path along the route in cm
+(k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of everything before it.
+With ``k`` = 120 (the default cap): 5 922 bytes.
 """
 
 from __future__ import annotations
@@ -143,7 +144,11 @@ def place_codes(frames: np.ndarray) -> np.ndarray:
 class RouteModel:
     prototypes: np.ndarray  # (k, 90) place codes in route order
     actions: np.ndarray  # (k,) index into CLASSES
-    progress: np.ndarray  # (k,) m along the route (path + ROT_M_PER_RAD per rad turned)
+    #: (k,) m of odometry path along the route (turns in place add nothing: a run that
+    #: turns more or less than the teach run, e.g. at a corner it took for a junction,
+    #: keeps its place; the turn's prototypes share the place and the image tells them)
+    progress: np.ndarray
+    heading: np.ndarray  # (k,) rad, the teach odometry's mean heading over the segment
     sigma: float  # median distance of teach frames to their own prototype
     tau: float = 2.0  # confidence weights: exp(-d^2 / (2 (tau sigma)^2))
     lookahead_m: float = 0.5
@@ -154,13 +159,15 @@ class RouteModel:
     relocalise_frames: int = 30
     relocalise_sigma: float = 0.75
     max_rate: float = 0.25  # prototypes a frame
-    #: with odometry: the search window around the odometry's progress, m
+    #: with odometry: the search window around the odometry's progress, m, and heading
     window_m: float = 1.0
+    window_rad: float = math.radians(40.0)
 
     def __post_init__(self) -> None:
         self.prototypes = np.asarray(self.prototypes, np.float32)
         self.actions = np.asarray(self.actions, np.int64)
         self.progress = np.asarray(self.progress, np.float64)
+        self.heading = np.asarray(self.heading, np.float64)
         self.reset()
 
     def reset(self) -> None:
@@ -175,28 +182,32 @@ class RouteModel:
         x, y, th = (float(v) for v in odom)
         if self._last_odom is not None:
             px, py, pth = self._last_odom
-            self._odo += math.hypot(x - px, y - py) + \
-                ROT_M_PER_RAD * abs(math.remainder(th - pth, 2 * math.pi))
+            self._odo += math.hypot(x - px, y - py)  # path length: see ``progress``
         self._last_odom = (x, y, th)
 
-    def _track_odometry(self, d2: np.ndarray) -> tuple[int, int, int]:
+    def _track_odometry(self, d2: np.ndarray) -> tuple[int, np.ndarray]:
         """One frame of the search with odometry: the nearest prototype among those
-        within ``window_m`` of the odometry's progress along the route."""
-        centre = self._odo
-        near = np.abs(self.progress - centre) <= self.window_m
+        within ``window_m`` of the odometry's path along the route and ``window_rad`` of
+        its heading (an in-place turn: the turn's prototypes by heading); with none that
+        near in heading, those near in path."""
+        near = np.abs(self.progress - self._odo) <= self.window_m
         if not near.any():
-            near[int(np.argmin(np.abs(self.progress - centre)))] = True
+            near[int(np.argmin(np.abs(self.progress - self._odo)))] = True
+        th = self._last_odom[2] if self._last_odom is not None else 0.0
+        dth = np.abs(np.remainder(self.heading - th + math.pi, 2 * math.pi) - math.pi)
+        if (near & (dth <= self.window_rad)).any():
+            near &= dth <= self.window_rad
         idx = np.nonzero(near)[0]
         j = int(idx[np.argmin(d2[idx])])
         self._cur = j
-        return j, int(idx[0]), int(idx[-1]) + 1
+        return j, idx
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
         return ((c[:, None, :] - self.prototypes[None]) ** 2).sum(-1)
 
-    def _track(self, d2: np.ndarray) -> tuple[int, int, int]:
-        """One frame of the along-route search: (match, window start, window end). The
+    def _track(self, d2: np.ndarray) -> tuple[int, np.ndarray]:
+        """One frame of the along-route search: (match, the window's prototypes). The
         window's best pulls the position along at most ``max_rate`` prototypes a frame
         (several times the teach run's pace), so a few frames that happen to look like
         a later place cannot carry it away."""
@@ -214,12 +225,12 @@ class RouteModel:
             self._pos += max(-self.max_rate, min(self.max_rate, j - self._pos))
         self._cur = int(round(self._pos))
         lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
-        return self._cur, lo, hi
+        return self._cur, np.arange(lo, hi)
 
-    def _confidence(self, d2: np.ndarray, j: int, lo: int, hi: int) -> float:
-        w = np.exp(np.maximum(-(d2[lo:hi] - d2[lo:hi].min()) /
+    def _confidence(self, d2: np.ndarray, j: int, idx: np.ndarray) -> float:
+        w = np.exp(np.maximum(-(d2[idx] - d2[idx].min()) /
                               (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
-        return float(w[self.actions[lo:hi] == self.actions[j]].sum() / w.sum())
+        return float(w[self.actions[idx] == self.actions[j]].sum() / w.sum())
 
     def predict(self, img: np.ndarray, odom=None) -> tuple[str, float]:
         """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
@@ -229,10 +240,10 @@ class RouteModel:
         d2 = self._distances2(_check_frame(img)[None])[0]
         if odom is not None:
             self._odometry(odom)
-            j, lo, hi = self._track_odometry(d2)
+            j, idx = self._track_odometry(d2)
         else:
-            j, lo, hi = self._track(d2)
-        return CLASSES[int(self.actions[j])], self._confidence(d2, j, lo, hi)
+            j, idx = self._track(d2)
+        return CLASSES[int(self.actions[j])], self._confidence(d2, j, idx)
 
     def junction_action(self, behind_m: float = 0.3, ahead_m: float = 1.2) -> str:
         """What the teach run did at the place of the last match: the first ``left`` or
@@ -276,8 +287,14 @@ class RouteModel:
         d2 = self._distances2(frames)
         if odom is None:
             return np.sqrt(d2.min(axis=1))
-        prog = route_progress(np.asarray(odom, dtype=float))
+        o = np.asarray(odom, dtype=float)
+        prog = route_progress(o, 0.0)
         near = np.abs(self.progress[None, :] - prog[:, None]) <= self.window_m
+        dth = np.abs(np.remainder(self.heading[None, :] - o[:, 2:3] + math.pi, 2 * math.pi)
+                     - math.pi)
+        both = near & (dth <= self.window_rad)
+        has = both.any(axis=1)
+        near[has] = both[has]
         empty = ~near.any(axis=1)  # beyond the route's end: its last prototype
         near[empty, -1] = True
         return np.sqrt(np.where(near, d2, np.inf).min(axis=1))
@@ -299,7 +316,10 @@ class RouteModel:
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
         cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
-        data = head + packed.tobytes() + self.actions.astype("<u1").tobytes() + cm.tobytes()
+        hd = (np.round(np.remainder(self.heading, 2 * math.pi) / (2 * math.pi) * 256.0)
+              .astype(np.int64) % 256).astype("<u1")
+        data = (head + packed.tobytes() + self.actions.astype("<u1").tobytes() + cm.tobytes()
+                + hd.tobytes())
         return data + struct.pack("<I", zlib.crc32(data))
 
     def quantised(self) -> "RouteModel":
@@ -329,7 +349,7 @@ class RouteModel:
             raise InputError(f"{source}: route model uses place code {code}, this "
                              f"lowres-nav knows {CODE_ID}")
         half = CODE_DIM // 2
-        need = _HEADER.size + k * (half + 1 + 2) + 4
+        need = _HEADER.size + k * (half + 1 + 2 + 1) + 4
         if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
@@ -344,9 +364,11 @@ class RouteModel:
         o += k * half
         acts = np.frombuffer(data, "<u1", k, o)
         cm = np.frombuffer(data, "<u2", k, o + k)
+        hd = np.frombuffer(data, "<u1", k, o + 3 * k)
         if acts.max() >= len(CLASSES):
             raise InputError(f"{source}: route model is corrupt (action {int(acts.max())})")
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
+                   hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr))
 
 
@@ -408,6 +430,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
         raise InputError("route train: need at least 2 prototypes")
     prog = (route_progress(odom) if odom is not None
             else np.arange(len(frames), dtype=float) * 0.01)
+    path = (route_progress(odom, 0.0) if odom is not None else prog)
     runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
     start = 0
     for j in range(1, len(keep) + 1):
@@ -428,7 +451,9 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
     n_seg[np.argsort(-(want - np.floor(want)))[:left]] += 1
     codes = place_codes(frames[keep])
     pos = {int(i): r for r, i in enumerate(keep)}
-    protos, acts, where, resid = [], [], [], []
+    protos, acts, where, heads, resid = [], [], [], [], []
+    theta = (np.asarray(odom, dtype=float)[:, 2] if odom is not None
+             else np.zeros(len(frames)))
     for (lab, ix), n in zip(runs, n_seg):
         n = int(min(n, len(ix)))
         edges = np.linspace(prog[ix[0]], prog[ix[-1]], n + 1)
@@ -441,9 +466,10 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
             centre = c.mean(axis=0)
             protos.append(centre)
             acts.append(CLASSES.index(lab))
-            where.append(float(prog[members].mean()))
+            where.append(float(path[members].mean()))
+            heads.append(math.atan2(np.sin(theta[members]).mean(), np.cos(theta[members]).mean()))
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
-    model = RouteModel(np.stack(protos), np.array(acts), np.array(where), sigma, tau,
-                       lookahead_m, threshold_deg)
+    model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
+                       sigma, tau, lookahead_m, threshold_deg)
     return model.quantised()  # predict with what the file holds

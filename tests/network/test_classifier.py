@@ -91,7 +91,7 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert np.mean([a == b for a, b in zip(searched, labels)]) > 0.9
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size == 38 + 24 * (45 + 1 + 2) + 4
+    assert size == path.stat().st_size == 38 + 24 * (45 + 1 + 2 + 1) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
     assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
