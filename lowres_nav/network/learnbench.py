@@ -179,8 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--routes", default="campus-1,campus-2,campus-3,campus-4,campus-5,"
                     "wards-1,wards-2")
     ap.add_argument("--select", default="", metavar="NAME,...",
-                    help="route selection only among these routes (default: all measured; "
-                         "a second traversal that left its taught route is no test of it)")
+                    help="route selection tested on these routes' second traversals only "
+                         "(default: all; one that left its taught route is no test), "
+                         "among all the routes' models")
     ap.add_argument("--teach", default="", metavar="NAME=SUFFIX,...",
                     help="teach run folder NAME-SUFFIX for these routes (default NAME-s0)")
     ap.add_argument("--record", action="store_true",
@@ -234,12 +235,12 @@ def main(argv: list[str] | None = None) -> int:
         rows[n]["alone"] = alone_runs(rec, n, taught, len(instructions))
         models[n], seconds[n], teach_truth[n] = m, second, teach.truth
     chosen = [n for n in (args.select.split(",") if args.select else names) if n in names]
-    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in chosen if o != n])
+    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
               for n in chosen}
-    sub = {n: models[n] for n in chosen}
     tested = {n: seconds[n] for n in chosen}
-    sel = {"routes": chosen, "image": selection(sub, tested, shared, False),
-           "odometry": selection(sub, tested, shared, True)}
+    sel = {"routes": names, "tested": chosen,
+           "image": selection(models, tested, shared, False),
+           "odometry": selection(models, tested, shared, True)}
     for n in chosen:
         rows[n]["shared_frames"] = float(shared[n].mean())
     result = {"routes": rows, "selection": sel}
@@ -267,8 +268,9 @@ def format_md(r: dict[str, Any]) -> str:
             f"{f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
             f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | {f(ce['accuracy'])} / "
             f"{f(ce['turn_recall'])} | {a['model_bytes']} B | {alone} |")
-    lines += ["", f"Route selection among {len(r['selection']['routes'])} routes "
-              f"({', '.join(r['selection']['routes'])}):", "",
+    lines += ["", f"Route selection among {len(r['selection']['routes'])} route models "
+              f"({', '.join(r['selection']['routes'])}), tested on the second traversals of "
+              f"{', '.join(r['selection']['tested'])}:", "",
               "| selection by | window (frames) | all windows | windows on one route only |",
               "|---|---|---|---|"]
     for how in ("image", "odometry"):
