@@ -28,7 +28,7 @@ def register(subparsers) -> None:
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
     t.add_argument("--prototypes", type=int, default=120, metavar="K",
-                   help="place prototypes along the route (default 120: 5,802 bytes)")
+                   help="place prototypes along the route (default 120: 5,922 bytes)")
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
