@@ -129,13 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         for source in ("odometry", "truth"):
             poses = teach.odom if source == "odometry" else teach.truth
             labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2])
-            m = train(teach.frames, labels)
+            m = train(teach.frames, labels, poses)  # the place model needs the path
             if source == "odometry":
                 models[name] = m
                 size = m.save(out / f"{name}.model")
             truth_labels = label_actions(second.truth[:, 0], second.truth[:, 1],
                                          second.truth[:, 2])
-            pred = m.predict_many(second.frames)
+            pred = m.predict_many(second.frames, odom=second.odom)
             pairs = [(p, lab) for p, lab in zip(pred, truth_labels) if lab]
             acc = sum(p == lab for p, lab in pairs) / len(pairs)
             turns = [(p, lab) for p, lab in pairs if lab != "forward"]
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         actions[name] = {**res, "model_bytes": size}
     selection = {}
     for name, seq in seconds.items():
-        scores = {m: models[m].place_distance(seq.frames) for m in names}
+        scores = {m: float(models[m].frame_distances(seq.frames, seq.odom).mean()) for m in names}
         selection[name] = {"chosen": min(scores, key=scores.get),
                            "scores": {k: round(v, 4) for k, v in scores.items()}}
     # classifier alone ------------------------------------------------------
