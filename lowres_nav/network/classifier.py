@@ -412,14 +412,15 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
     return np.concatenate([[0.0], np.cumsum(step + rot_m_per_rad * turn)])
 
 
-def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None, *,
+def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
           prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
           threshold_deg: float = 15.0) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
-    ``odom`` (n, 3) gives the progress (:func:`route_progress`); without it every
-    frame is one cm of progress. Returns the model as its file stores it."""
+    ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
+    route and heading, and the progress that cuts the segments, :func:`route_progress`).
+    Returns the model as its file stores it."""
     frames = np.asarray(frames)
     if len(frames) != len(labels):
         raise InputError(f"route train: {len(frames)} frames but {len(labels)} labels")
@@ -428,9 +429,11 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
         raise InputError(f"route train: only {len(keep)} labelled frames (need at least 10)")
     if prototypes < 2:
         raise InputError("route train: need at least 2 prototypes")
-    prog = (route_progress(odom) if odom is not None
-            else np.arange(len(frames), dtype=float) * 0.01)
-    path = (route_progress(odom, 0.0) if odom is not None else prog)
+    odom = np.asarray(odom, dtype=float)
+    if odom.shape != (len(frames), 3):
+        raise InputError(f"route train: {len(frames)} frames but poses of shape {odom.shape}")
+    prog = route_progress(odom)
+    path = route_progress(odom, 0.0)
     runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
     start = 0
     for j in range(1, len(keep) + 1):
@@ -452,8 +455,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray | None = None,
     codes = place_codes(frames[keep])
     pos = {int(i): r for r, i in enumerate(keep)}
     protos, acts, where, heads, resid = [], [], [], [], []
-    theta = (np.asarray(odom, dtype=float)[:, 2] if odom is not None
-             else np.zeros(len(frames)))
+    theta = odom[:, 2]
     for (lab, ix), n in zip(runs, n_seg):
         n = int(min(n, len(ix)))
         edges = np.linspace(prog[ix[0]], prog[ix[-1]], n + 1)
