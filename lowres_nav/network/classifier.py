@@ -10,17 +10,42 @@ there, so a 90 degree turn is labelled ``left`` from 0.5 m before it. (``rule =
 "bearing"`` uses the bearing to the point ``lookahead_m`` ahead instead.) Frames
 with less than ``lookahead_m`` of path after them are not labelled.
 
-Model (:class:`RouteModel`): each frame is pooled to 16x12 (2x2 means), normalised to
-zero mean and unit variance, and a softmax-linear classifier (3 x 192 weights + 3
-biases, class-balanced, L2-regularised, full-batch gradient descent in numpy) predicts
-``left`` / ``forward`` / ``right``. For route selection the model also keeps
-``prototypes`` k-means centres of the 8x6-pooled normalised frames. Everything is
-stored as float16: about 1.9 KB per route with 8 prototypes.
+Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
+place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
+into segments of equal progress (odometry path length plus 1 m per radian turned, so an in-place turn gets segments of its own), never across a change of label,
+with turn runs given ``turn_weight`` times their share; each prototype is the mean place
+code of its segment's frames and carries that segment's action and its progress. The
+place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
+the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, the 90
+together at zero mean and unit variance: the gradients carry the wall edges and the
+floor-wall boundary that place a junction. No frame is stored, only the segment means.
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (1), uint16 frame
-width, height (32, 24), uint16 pool, uint16 number of prototypes, float32 lookahead
-m and threshold deg (what it was labelled with), then float16 weights (3 x 192),
-biases (3), prototypes (k x 48); then a uint32 CRC-32 of everything before it.
+Prediction (:meth:`RouteModel.predict`, once a frame, as the follower calls it, with the
+wheel odometry): the nearest prototype among those within ``window_m`` (1 m) of the
+odometry's progress since the start. The place along the route comes from the odometry,
+and the action from the image matched there: from 32x24 frames of a network of look-alike
+corridors, images alone do not keep the place (measured: lost by more than 2 m on 26-37 %
+of a second traversal's frames; with the odometry window never, median error 0.15 m).
+Without odometry, ``predict(img)`` holds the search to a window of prototypes around the
+last match (``back`` behind, ``ahead`` ahead, moving at most ``max_rate`` prototypes a
+frame) and jumps to the best of the whole route when, over ``relocalise_frames`` frames,
+the window's best was on average more than ``relocalise_sigma`` sigma worse (sigma: the
+teach frames' median distance to their own prototype). ``predict_many(frames,
+prior=False)`` is the current image alone (nearest prototype of the whole route). The
+confidence is the share of the weight ``exp(-d^2 / (2 (tau sigma)^2))`` over the searched
+prototypes that those with the chosen action hold. :meth:`reset` starts again at the
+route's start. :meth:`RouteModel.junction_action` answers what the teach run did *at this
+junction*: the first turn among the prototypes from ``behind_m`` before to ``ahead_m``
+after the matched one (the per-frame label turns only 0.5 m before the turn, and the
+follower asks at the junction's centre, where the match can be a prototype or two early).
+
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 frame
+width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
+float32 lookahead m and threshold deg (what it was labelled with), float32 code scale,
+sigma, tau; then the prototypes as 4-bit codes (two a byte, low nibble first; value
+``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path along the route in cm
+(k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of everything before it.
+With ``k`` = 120 (the default cap): 5 922 bytes.
 """
 
 from __future__ import annotations
@@ -37,9 +62,13 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 1
+VERSION = 2
 FRAME_W, FRAME_H = 32, 24
-_HEADER = struct.Struct("<8sHHHHHff")
+_HEADER = struct.Struct("<8sHHHHHfffff")
+CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
+CODE_DIM = 48 + 42
+ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
+LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
 # ---------------------------------------------------------------------------
@@ -92,23 +121,20 @@ def _normalise(f: np.ndarray) -> np.ndarray:
     return f / (f.std(axis=-1, keepdims=True) + 1e-3)
 
 
-def features(frames: np.ndarray, pool: int = 2) -> np.ndarray:
-    """(n, 24, 32) frames -> (n, 192) normalised 16x12 pooled features."""
+def place_codes(frames: np.ndarray) -> np.ndarray:
+    """(n, 90) place codes: the 8x6 pooled frame and the 7x6 pooled magnitude of the
+    horizontal gradient of the 16x12 pooled frame, together at zero mean, unit variance."""
     a = np.asarray(frames, dtype=np.float32)
     if a.ndim == 2:
         a = a[None]
     if a.shape[1:] != (FRAME_H, FRAME_W):
         raise InputError(f"route model: frames must be {FRAME_W}x{FRAME_H} grey, got "
                          f"{a.shape[2]}x{a.shape[1]}")
-    return _normalise(_pool(a, pool).reshape(len(a), -1))
-
-
-def place_codes(frames: np.ndarray) -> np.ndarray:
-    """(n, 48) normalised 8x6 pooled frames (for route selection)."""
-    a = np.asarray(frames, dtype=np.float32)
-    if a.ndim == 2:
-        a = a[None]
-    return _normalise(_pool(a, 4).reshape(len(a), -1))
+    n = len(a)
+    coarse = _pool(a, 4).reshape(n, -1)
+    grad = np.abs(np.diff(_pool(a, 2), axis=2))[:, :, :14]  # (n, 12, 14)
+    grad = _pool(grad, 2).reshape(n, -1)  # (n, 42)
+    return _normalise(np.concatenate([coarse, grad], axis=1))
 
 
 # ---------------------------------------------------------------------------
@@ -116,43 +142,189 @@ def place_codes(frames: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 @dataclass
 class RouteModel:
-    weights: np.ndarray  # (3, d)
-    bias: np.ndarray  # (3,)
-    prototypes: np.ndarray  # (k, 48)
-    pool: int = 2
+    prototypes: np.ndarray  # (k, 90) place codes in route order
+    actions: np.ndarray  # (k,) index into CLASSES
+    #: (k,) m of odometry path along the route (turns in place add nothing: a run that
+    #: turns more or less than the teach run, e.g. at a corner it took for a junction,
+    #: keeps its place; the turn's prototypes share the place and the image tells them)
+    progress: np.ndarray
+    heading: np.ndarray  # (k,) rad, the teach odometry's mean heading over the segment
+    sigma: float  # median distance of teach frames to their own prototype
+    tau: float = 2.0  # confidence weights: exp(-d^2 / (2 (tau sigma)^2))
     lookahead_m: float = 0.5
     threshold_deg: float = 15.0
+    #: the along-route search window: prototypes behind / ahead of the last match
+    back: int = 3
+    ahead: int = 8
+    relocalise_frames: int = 30
+    relocalise_sigma: float = 0.75
+    max_rate: float = 0.25  # prototypes a frame
+    #: with odometry: the search window around the odometry's progress, m, and heading
+    window_m: float = 1.0
+    window_rad: float = math.radians(40.0)
 
-    def probabilities(self, frames: np.ndarray) -> np.ndarray:
-        z = features(frames, self.pool) @ self.weights.T.astype(np.float32) + self.bias
-        z -= z.max(axis=1, keepdims=True)
-        e = np.exp(z)
-        return e / e.sum(axis=1, keepdims=True)
+    def __post_init__(self) -> None:
+        self.prototypes = np.asarray(self.prototypes, np.float32)
+        self.actions = np.asarray(self.actions, np.int64)
+        self.progress = np.asarray(self.progress, np.float64)
+        self.heading = np.asarray(self.heading, np.float64)
+        self.reset()
 
-    def predict(self, img: np.ndarray) -> tuple[str, float]:
-        """(action, confidence 0-1) for one 24x32 frame."""
-        p = self.probabilities(_check_frame(img)[None])[0]
-        k = int(np.argmax(p))
-        return CLASSES[k], float(p[k])
+    def reset(self) -> None:
+        """Start the temporal prior again at the route's start."""
+        self._cur = 0
+        self._pos = 0.0
+        self._gaps: list[float] = []
+        self._odo = 0.0  # progress from the odometry since the start
+        self._last_odom: tuple[float, float, float] | None = None
 
-    def predict_many(self, frames: np.ndarray) -> list[str]:
-        return [CLASSES[k] for k in np.argmax(self.probabilities(frames), axis=1)]
+    def _odometry(self, odom) -> None:
+        x, y, th = (float(v) for v in odom)
+        if self._last_odom is not None:
+            px, py, pth = self._last_odom
+            self._odo += math.hypot(x - px, y - py)  # path length: see ``progress``
+        self._last_odom = (x, y, th)
+
+    def _track_odometry(self, d2: np.ndarray) -> tuple[int, np.ndarray]:
+        """One frame of the search with odometry: the nearest prototype among those
+        within ``window_m`` of the odometry's path along the route and ``window_rad`` of
+        its heading (an in-place turn: the turn's prototypes by heading); with none that
+        near in heading, those near in path."""
+        near = np.abs(self.progress - self._odo) <= self.window_m
+        if not near.any():
+            near[int(np.argmin(np.abs(self.progress - self._odo)))] = True
+        th = self._last_odom[2] if self._last_odom is not None else 0.0
+        dth = np.abs(np.remainder(self.heading - th + math.pi, 2 * math.pi) - math.pi)
+        if (near & (dth <= self.window_rad)).any():
+            near &= dth <= self.window_rad
+        idx = np.nonzero(near)[0]
+        j = int(idx[np.argmin(d2[idx])])
+        self._cur = j
+        return j, idx
+
+    def _distances2(self, frames: np.ndarray) -> np.ndarray:
+        c = place_codes(frames)
+        return ((c[:, None, :] - self.prototypes[None]) ** 2).sum(-1)
+
+    def _track(self, d2: np.ndarray) -> tuple[int, np.ndarray]:
+        """One frame of the along-route search: (match, the window's prototypes). The
+        window's best pulls the position along at most ``max_rate`` prototypes a frame
+        (several times the teach run's pace), so a few frames that happen to look like
+        a later place cannot carry it away."""
+        k = len(self.prototypes)
+        lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
+        j = lo + int(np.argmin(d2[lo:hi]))
+        g = int(np.argmin(d2))
+        self._gaps.append(math.sqrt(d2[j]) - math.sqrt(d2[g]))
+        if len(self._gaps) > self.relocalise_frames:
+            del self._gaps[0]
+        if len(self._gaps) == self.relocalise_frames and \
+                sum(self._gaps) / len(self._gaps) > self.relocalise_sigma * self.sigma:
+            self._pos, self._gaps = float(g), []  # lost (or started elsewhere)
+        else:
+            self._pos += max(-self.max_rate, min(self.max_rate, j - self._pos))
+        self._cur = int(round(self._pos))
+        lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
+        return self._cur, np.arange(lo, hi)
+
+    def _confidence(self, d2: np.ndarray, j: int, idx: np.ndarray) -> float:
+        w = np.exp(np.maximum(-(d2[idx] - d2[idx].min()) /
+                              (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
+        return float(w[self.actions[idx] == self.actions[j]].sum() / w.sum())
+
+    def predict(self, img: np.ndarray, odom=None) -> tuple[str, float]:
+        """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
+        along the route carries over from the previous call; :meth:`reset` restarts).
+        ``odom`` (x, y, theta), when given on every frame, holds the search to the
+        odometry's progress along the route."""
+        d2 = self._distances2(_check_frame(img)[None])[0]
+        if odom is not None:
+            self._odometry(odom)
+            j, idx = self._track_odometry(d2)
+        else:
+            j, idx = self._track(d2)
+        return CLASSES[int(self.actions[j])], self._confidence(d2, j, idx)
+
+    def junction_action(self, behind_m: float = 0.3, ahead_m: float = 1.2) -> str:
+        """What the teach run did at the place of the last match: the first ``left`` or
+        ``right`` among the prototypes from ``behind_m`` before to ``ahead_m`` after it
+        (in progress), else ``forward``."""
+        p = self.progress[self._cur]
+        near = np.nonzero((self.progress >= p - behind_m) & (self.progress <= p + ahead_m))[0]
+        for i in near:
+            if CLASSES[int(self.actions[i])] != "forward":
+                return CLASSES[int(self.actions[i])]
+        return "forward"
+
+    def states(self, frames: np.ndarray, prior: bool = True,
+               odom: np.ndarray | None = None) -> np.ndarray:
+        """The matched prototype per frame of a traversal from its start (``prior``
+        False: the nearest prototype to each frame alone; ``odom`` (n, 3): the search
+        held to the odometry's progress). Leaves the search reset."""
+        d2 = self._distances2(frames)
+        if not prior:
+            return np.argmin(d2, axis=1)
+        self.reset()
+        if odom is not None:
+            out = []
+            for row, pose in zip(d2, np.asarray(odom, dtype=float)):
+                self._odometry(pose)
+                out.append(self._track_odometry(row)[0])
+        else:
+            out = [self._track(row)[0] for row in d2]
+        self.reset()
+        return np.array(out, dtype=np.int64)
+
+    def predict_many(self, frames: np.ndarray, prior: bool = True,
+                     odom: np.ndarray | None = None) -> list[str]:
+        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior, odom)]
+
+    def frame_distances(self, frames: np.ndarray,
+                        odom: np.ndarray | None = None) -> np.ndarray:
+        """Per frame, the distance of its place code to the nearest prototype (``odom``
+        (n, 3) of the traversal from its start: the nearest within ``window_m`` of the
+        frame's odometry progress along the route)."""
+        d2 = self._distances2(frames)
+        if odom is None:
+            return np.sqrt(d2.min(axis=1))
+        o = np.asarray(odom, dtype=float)
+        prog = route_progress(o, 0.0)
+        near = np.abs(self.progress[None, :] - prog[:, None]) <= self.window_m
+        dth = np.abs(np.remainder(self.heading[None, :] - o[:, 2:3] + math.pi, 2 * math.pi)
+                     - math.pi)
+        both = near & (dth <= self.window_rad)
+        has = both.any(axis=1)
+        near[has] = both[has]
+        empty = ~near.any(axis=1)  # beyond the route's end: its last prototype
+        near[empty, -1] = True
+        return np.sqrt(np.where(near, d2, np.inf).min(axis=1))
 
     def place_distance(self, frames: np.ndarray) -> float:
         """Mean distance of the frames' place codes to the nearest prototype (lower:
         the sequence looks more like this route)."""
-        c = place_codes(frames)
-        d = ((c[:, None, :] - self.prototypes[None].astype(np.float32)) ** 2).sum(-1)
-        return float(np.sqrt(d.min(axis=1)).mean())
+        return float(self.frame_distances(frames).mean())
 
     # -- file ------------------------------------------------------------------
+    def _scale(self) -> float:
+        m = float(np.abs(self.prototypes).max()) if len(self.prototypes) else 1.0
+        return max(m, 1e-6) / 7.0
+
     def to_bytes(self) -> bytes:
-        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, self.pool, len(self.prototypes),
-                            self.lookahead_m, self.threshold_deg)
-        body = b"".join(np.asarray(a, dtype="<f2").tobytes()
-                        for a in (self.weights, self.bias, self.prototypes))
-        data = head + body
+        scale = self._scale()
+        head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
+                            self.lookahead_m, self.threshold_deg, scale, self.sigma, self.tau)
+        q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
+        packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
+        cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
+        hd = (np.round(np.remainder(self.heading, 2 * math.pi) / (2 * math.pi) * 256.0)
+              .astype(np.int64) % 256).astype("<u1")
+        data = (head + packed.tobytes() + self.actions.astype("<u1").tobytes() + cm.tobytes()
+                + hd.tobytes())
         return data + struct.pack("<I", zlib.crc32(data))
+
+    def quantised(self) -> "RouteModel":
+        """The model as its file stores it (4-bit codes, cm progress)."""
+        return RouteModel.from_bytes(self.to_bytes())
 
     def save(self, path: str | Path) -> int:
         data = self.to_bytes()
@@ -165,23 +337,39 @@ class RouteModel:
             raise InputError(f"{source}: not a lowres-nav route model")
         if struct.unpack("<I", data[-4:])[0] != zlib.crc32(data[:-4]):
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
-        _, ver, w, h, pool, k, look, thr = _HEADER.unpack_from(data)
+        ver = struct.unpack_from("<H", data, 8)[0]
         if ver != VERSION:
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"{VERSION}")
-        if (w, h) != (FRAME_W, FRAME_H) or pool != 2:
-            raise InputError(f"{source}: route model is for {w}x{h} frames (pool {pool}); "
-                             f"this navigator works on {FRAME_W}x{FRAME_H}")
-        d = (FRAME_W // pool) * (FRAME_H // pool)
-        need = _HEADER.size + 2 * (3 * d + 3 + 48 * k) + 4
-        if len(data) != need:
+                             f"{VERSION} (train it again with lowres-nav route train)")
+        _, _, w, h, code, k, look, thr, scale, sigma, tau = _HEADER.unpack_from(data)
+        if (w, h) != (FRAME_W, FRAME_H):
+            raise InputError(f"{source}: route model is for {w}x{h} frames; this navigator "
+                             f"works on {FRAME_W}x{FRAME_H}")
+        if code != CODE_ID:
+            raise InputError(f"{source}: route model uses place code {code}, this "
+                             f"lowres-nav knows {CODE_ID}")
+        half = CODE_DIM // 2
+        need = _HEADER.size + k * (half + 1 + 2 + 1) + 4
+        if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
-        body = np.frombuffer(data[_HEADER.size:-4], dtype="<f2").astype(np.float32)
-        wts, b, protos = body[:3 * d], body[3 * d:3 * d + 3], body[3 * d + 3:]
-        if not np.all(np.isfinite(body)):
-            raise InputError(f"{source}: route model is corrupt (non-finite weights)")
-        return cls(wts.reshape(3, d), b, protos.reshape(k, 48), pool, float(look), float(thr))
+        if not all(math.isfinite(v) for v in (scale, sigma, tau)) or \
+                min(scale, sigma, tau) <= 0:
+            raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
+        o = _HEADER.size
+        packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
+        q = np.empty((k, CODE_DIM), np.float32)
+        q[:, 0::2] = packed & 0x0F
+        q[:, 1::2] = packed >> 4
+        o += k * half
+        acts = np.frombuffer(data, "<u1", k, o)
+        cm = np.frombuffer(data, "<u2", k, o + k)
+        hd = np.frombuffer(data, "<u1", k, o + 3 * k)
+        if acts.max() >= len(CLASSES):
+            raise InputError(f"{source}: route model is corrupt (action {int(acts.max())})")
+        return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
+                   hd.astype(np.float64) * (2 * math.pi / 256.0),
+                   float(sigma), float(tau), float(look), float(thr))
 
 
 def load_model(path: str | Path) -> RouteModel:
@@ -193,38 +381,97 @@ def load_model(path: str | Path) -> RouteModel:
     return RouteModel.from_bytes(data, str(p))
 
 
-def train(frames: np.ndarray, labels: list[str], *, prototypes: int = 8, l2: float = 1e-3,
-          iterations: int = 400, lr: float = 0.5, seed: int = 0,
-          lookahead_m: float = 0.5, threshold_deg: float = 15.0) -> RouteModel:
-    """Fit the softmax-linear classifier on labelled frames (``""`` labels skipped)."""
-    keep = [i for i, lab in enumerate(labels) if lab]
+def action_scores(pred: list[str], labels: list[str]) -> dict:
+    """Accuracy over the labelled frames, per-class recall, balanced accuracy (mean recall
+    over the classes present), turn recall (left and right frames) and the accuracy of
+    always answering ``forward`` on the same frames."""
+    pairs = [(p, lab) for p, lab in zip(pred, labels) if lab]
+    if not pairs:
+        nan = float("nan")
+        return {"accuracy": nan, "balanced": nan, "turn_recall": nan, "always_forward": nan,
+                "frames": 0, "turn_frames": 0, "recall": {}}
+    recall = {}
+    for c in CLASSES:
+        hits = [p == lab for p, lab in pairs if lab == c]
+        if hits:
+            recall[c] = sum(hits) / len(hits)
+    turns = [p == lab for p, lab in pairs if lab != "forward"]
+    return {"accuracy": sum(p == lab for p, lab in pairs) / len(pairs),
+            "balanced": sum(recall.values()) / len(recall),
+            "turn_recall": sum(turns) / len(turns) if turns else float("nan"),
+            "always_forward": sum(lab == "forward" for _, lab in pairs) / len(pairs),
+            "frames": len(pairs), "turn_frames": len(turns), "recall": recall}
+
+
+def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np.ndarray:
+    """Progress along a run: odometry path length plus ``rot_m_per_rad`` per radian
+    turned (an in-place turn advances too), starting at 0."""
+    o = np.asarray(odom, dtype=float)
+    step = np.hypot(np.diff(o[:, 0]), np.diff(o[:, 1]))
+    turn = np.abs(np.diff(np.unwrap(o[:, 2])))
+    return np.concatenate([[0.0], np.cumsum(step + rot_m_per_rad * turn)])
+
+
+def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
+          prototypes: int = 120, turn_weight: float = 2.0,
+          tau: float = 2.0, lookahead_m: float = 0.5,
+          threshold_deg: float = 15.0) -> RouteModel:
+    """Cut the labelled teach frames into at most ``prototypes`` segments along the
+    route and keep each segment's mean place code and action (``""`` labels skipped).
+    ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
+    route and heading, and the progress that cuts the segments, :func:`route_progress`).
+    Returns the model as its file stores it."""
+    frames = np.asarray(frames)
+    if len(frames) != len(labels):
+        raise InputError(f"route train: {len(frames)} frames but {len(labels)} labels")
+    keep = np.array([i for i, lab in enumerate(labels) if lab], dtype=np.int64)
     if len(keep) < 10:
         raise InputError(f"route train: only {len(keep)} labelled frames (need at least 10)")
-    frames = np.asarray(frames)[keep]
-    y = np.array([CLASSES.index(labels[i]) for i in keep])
-    x = features(frames)
-    n, d = x.shape
-    onehot = np.eye(3, dtype=np.float32)[y]
-    counts = np.bincount(y, minlength=3).astype(np.float32)
-    cw = np.where(counts > 0, n / (3.0 * np.maximum(counts, 1.0)), 0.0)  # balanced
-    sw = cw[y][:, None]
-    w = np.zeros((3, d), np.float32)
-    b = np.log(np.maximum(counts, 1.0) / n).astype(np.float32) * 0.0
-    for _ in range(iterations):
-        z = x @ w.T + b
-        z -= z.max(axis=1, keepdims=True)
-        p = np.exp(z)
-        p /= p.sum(axis=1, keepdims=True)
-        g = (p - onehot) * sw / n
-        w -= lr * (g.T @ x + l2 * w)
-        b -= lr * g.sum(axis=0)
-    rng = np.random.default_rng(seed)
-    codes = place_codes(frames if len(frames) else np.zeros((1, FRAME_H, FRAME_W)))
-    k = min(prototypes, len(codes))
-    centres = codes[rng.choice(len(codes), k, replace=False)]
-    for _ in range(20):
-        a = np.argmin(((codes[:, None] - centres[None]) ** 2).sum(-1), axis=1)
-        for c in range(k):
-            if np.any(a == c):
-                centres[c] = codes[a == c].mean(axis=0)
-    return RouteModel(w, b, centres.astype(np.float32), 2, lookahead_m, threshold_deg)
+    if prototypes < 2:
+        raise InputError("route train: need at least 2 prototypes")
+    odom = np.asarray(odom, dtype=float)
+    if odom.shape != (len(frames), 3):
+        raise InputError(f"route train: {len(frames)} frames but poses of shape {odom.shape}")
+    prog = route_progress(odom)
+    path = route_progress(odom, 0.0)
+    runs: list[tuple[str, np.ndarray]] = []  # runs of one label, in route order
+    start = 0
+    for j in range(1, len(keep) + 1):
+        if j == len(keep) or labels[keep[j]] != labels[keep[start]]:
+            runs.append((labels[keep[start]], keep[start:j]))
+            start = j
+    weight = np.array([(turn_weight if lab != "forward" else 1.0) *
+                       max(prog[ix[-1]] - prog[ix[0]], 1e-6) for lab, ix in runs])
+    share = weight / weight.sum()
+    # at least one segment per run; the rest by share (largest remainders), within the cap
+    if len(runs) > prototypes:
+        raise InputError(f"route train: {len(runs)} label runs, more than {prototypes} "
+                         "prototypes")
+    extra = prototypes - len(runs)
+    want = share * extra
+    n_seg = 1 + np.floor(want).astype(int)
+    left = extra - int(np.floor(want).sum())
+    n_seg[np.argsort(-(want - np.floor(want)))[:left]] += 1
+    codes = place_codes(frames[keep])
+    pos = {int(i): r for r, i in enumerate(keep)}
+    protos, acts, where, heads, resid = [], [], [], [], []
+    theta = odom[:, 2]
+    for (lab, ix), n in zip(runs, n_seg):
+        n = int(min(n, len(ix)))
+        edges = np.linspace(prog[ix[0]], prog[ix[-1]], n + 1)
+        part = np.clip(np.searchsorted(edges, prog[ix], side="right") - 1, 0, n - 1)
+        for seg in range(n):
+            members = ix[part == seg]
+            if len(members) == 0:
+                continue
+            c = codes[[pos[int(i)] for i in members]]
+            centre = c.mean(axis=0)
+            protos.append(centre)
+            acts.append(CLASSES.index(lab))
+            where.append(float(path[members].mean()))
+            heads.append(math.atan2(np.sin(theta[members]).mean(), np.cos(theta[members]).mean()))
+            resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
+    sigma = max(float(np.median(resid)), 1e-3)
+    model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
+                       sigma, tau, lookahead_m, threshold_deg)
+    return model.quantised()  # predict with what the file holds

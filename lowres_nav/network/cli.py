@@ -27,8 +27,8 @@ def register(subparsers) -> None:
                    help="compare the heading there (default) or the bearing to the point")
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
-    t.add_argument("--prototypes", type=int, default=8, metavar="K",
-                   help="place prototypes kept for route selection (default 8)")
+    t.add_argument("--prototypes", type=int, default=120, metavar="K",
+                   help="place prototypes along the route (default 120: 5,922 bytes)")
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
@@ -48,8 +48,8 @@ def _cmd_route(args) -> int:
         raise UsageError("route needs an action: train, select or eval (the network map is "
                          "lowres-nav map RUN_DIR..., planning lowres-nav map plan)")
     if args.route_command == "train":
-        if args.prototypes < 1:
-            raise UsageError("--prototypes must be at least 1")
+        if not 2 <= args.prototypes <= 1000:
+            raise UsageError("--prototypes must be 2..1000")
         seq = load_sequence(args.teach_dir)
         poses = seq.odom if args.labels == "odometry" else seq.truth
         if poses is None:
@@ -57,19 +57,22 @@ def _cmd_route(args) -> int:
                              "truth")
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
-        model = train(seq.frames, labels, prototypes=args.prototypes,
+        model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)
         counts = {c: labels.count(c) for c in ("left", "forward", "right")}
-        fit = _accuracy(model.predict_many(seq.frames), labels)
+        fit = _accuracy(model.predict_many(seq.frames, odom=poses), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
               f"frames, labels {counts}; training accuracy {fit:.3f}")
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)
-        scores = [(load_model(m).place_distance(seq.frames), m) for m in args.models]
+        # each frame against the model's prototypes near its odometry progress from the
+        # sequence's start (the route's place), mean distance over the sequence
+        scores = [(float(load_model(m).frame_distances(seq.frames, seq.odom).mean()), m)
+                  for m in args.models]
         for d, m in sorted(scores):
             print(f"{d:8.4f}  {m}")
         print(f"selected: {min(scores)[1]}")
@@ -82,12 +85,18 @@ def _cmd_route(args) -> int:
                          "odometry")
     labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
                            model.threshold_deg)
-    pred = model.predict_many(seq.frames)
-    acc = _accuracy(pred, labels)
-    per = {c: _accuracy([p for p, lab in zip(pred, labels) if lab == c], [c] * labels.count(c))
-           for c in ("left", "forward", "right")}
-    print(f"accuracy {acc:.3f} over {sum(1 for lab in labels if lab)} labelled frames "
-          f"(recall: " + ", ".join(f"{c} {v:.3f}" for c, v in per.items()) + ")")
+    from .classifier import action_scores
+
+    runs = (("image at the odometry's place (what the follower uses)",
+             dict(odom=seq.odom)),
+            ("image search along the route, no odometry", dict(prior=True)),
+            ("current image alone", dict(prior=False)))
+    for what, how in runs:
+        sc = action_scores(model.predict_many(seq.frames, **how), labels)
+        print(f"{what}: accuracy {sc['accuracy']:.3f}, balanced {sc['balanced']:.3f}, turn "
+              f"recall {sc['turn_recall']:.3f} ({sc['turn_frames']} turn frames), always "
+              f"forward {sc['always_forward']:.3f}, over {sc['frames']} labelled frames "
+              f"(recall: " + ", ".join(f"{c} {sc['recall'][c]:.3f}" for c in sc["recall"]) + ")")
     return 0
 
 

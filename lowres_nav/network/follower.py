@@ -214,7 +214,10 @@ class RouteFollower:
         return None
 
     def _model_action(self) -> str:
-        """No instruction list: the model's majority action over the last frames."""
+        """No instruction list: what the route model says the teach run did at this
+        place (its ``junction_action``), else the majority action of its last frames."""
+        if hasattr(self.model, "junction_action"):
+            return self.model.junction_action()
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)
@@ -420,7 +423,7 @@ class RouteFollower:
         img = self.nav.last_image
         action, conf = "", math.nan
         if self.model is not None:
-            action, conf = self.model.predict(img)
+            action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
         driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
