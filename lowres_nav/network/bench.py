@@ -1,7 +1,8 @@
 """The issue-12 measurements on the simulator (``python -m lowres_nav.network.bench``).
 
 Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards: not
-tuned on):
+tuned on at first, then used to make the follower robust; clinic: held out, written
+before any tuning and never used for it, see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -35,7 +36,12 @@ ROUTES = {
     "campus-3": ("campus", "F,F,R,L"),
     "wards-1": ("wards", "F,L,F,R,L"),
     "wards-2": ("wards", "F,F,R,L,F"),
+    # held out: the world and these routes were written before any tuning on them
+    "clinic-1": ("clinic", "F,L,R,L,F"),  # X, T (left), T from its stem twice, X
+    "clinic-2": ("clinic", "L,F,R,F,L"),  # X, corner, T, T from its stem, corner, T, X
 }
+#: worlds never used for tuning the follower (reported separately)
+HELD_OUT = ("clinic",)
 SECONDS = 320.0
 
 
