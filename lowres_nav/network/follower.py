@@ -52,7 +52,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "turn", "done")
+STATES = ("follow", "approach", "turn", "peek", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -103,6 +103,8 @@ class FollowerConfig:
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
+    hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
+    peek_frames: int = 6  # standing frames looked at after a peek turn
 
 
 @dataclass(slots=True)
@@ -201,6 +203,9 @@ class RouteFollower:
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+        self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
+        self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
+        self._peek: dict[str, Any] | None = None  # a peek turn under way (see _peek_start)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -346,8 +351,13 @@ class RouteFollower:
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
-        axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
+        if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
+            axis = self._turn_base
+        else:
+            axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
         self._turn_target = axis + angle
+        self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
+            > math.pi / 2
 
     def _corridor_axis(self) -> float:
         ref = self._axis[-1]
@@ -372,13 +382,62 @@ class RouteFollower:
             self._take(want, "end")
             self._start_turn(want, odom_theta)
         elif len(recent) == 1:
-            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                "action": next(iter(recent))})
-            self._start_turn(next(iter(recent)), odom_theta)
+            self._corner(next(iter(recent)), odom_theta)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _corner(self, side: str, odom_theta: float, **info: Any) -> None:
+        """One opening seen (``side``) and a wall ahead: a corner, or a T reached from its
+        stem whose other opening was missed. The percepts cannot tell them apart from
+        here, and the difference matters only when the next instruction is a turn (a
+        corner uses no instruction, a T's stem does). Then peek: turn 90 degrees to the
+        side not seen and look for floor ahead (:meth:`_peek_end`); otherwise turn into
+        ``side`` as a corner."""
+        want = self._next() if self.instructions and self._done_at != self._done_at else None
+        if want in ("left", "right"):
+            other = "right" if side == "left" else "left"
+            self._peek = {"seen": side, "other": other, "ahead": [], **info}
+            self._start_turn(other, odom_theta)
+            self._turn_base = self._turn_target - (math.pi / 2 if other == "left"
+                                                   else -math.pi / 2)
+            self._pending = "peek"
+            return
+        self.events.append({"s_m": round(self._s, 3), "junction": "corner", "action": side,
+                            **info})
+        self._start_turn(side, odom_theta)
+
+    def _peek_end(self, odom_theta: float) -> None:
+        """After the peek turn and ``peek_frames`` standing frames: floor ahead (median of
+        :func:`floor_ahead` above ``blocked_rows``) is a corridor there, so this was a T
+        reached from its stem and the instruction decides; a wall (or no floor seen) is
+        a corner: turn 180 degrees into the side that was seen, no instruction used."""
+        pk, self._peek = self._peek, None
+        vals = [v for v in pk["ahead"] if math.isfinite(v)]
+        ahead = float(np.median(vals)) if vals else math.nan
+        info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
+        if ahead > self.cfg.blocked_rows:
+            want = self._next()
+            self._last_sides = ("left", "right")
+            self._take(want, "end")
+            self.events[-1].update(info)
+            if want == pk["other"]:  # already facing it
+                self._turn_base = math.nan
+                self._pending = want
+                self._finish_turn_now()
+                return
+            self._start_turn(want, odom_theta)
+        else:
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": pk["seen"], **info})
+            self._start_turn(pk["seen"], odom_theta)
+        self._turn_base = math.nan
+
+    def _finish_turn_now(self) -> None:
+        self.nav.resume(self.nav.last_image)
+        self.state = "follow"
+        self._forget_openings()
 
     def _forget_openings(self) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
@@ -457,28 +516,31 @@ class RouteFollower:
                 # at the centre: a wall close ahead and one side open is a corner (turn,
                 # no instruction used); otherwise a junction
                 ahead = floor_ahead(img)
-                if len(self._approach_sides) == 1 and ahead <= cfg.blocked_rows:
-                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                        "action": self._pending,
-                                        "floor_ahead": round(ahead, 2)})
+                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows:
+                    self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 else:
                     self._take(self._pending, "turned")
-                self._start_turn(self._pending, theta)
+                    self._start_turn(self._pending, theta)
             elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
                 if corner:
-                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                        "action": self._pending})
+                    self._corner(self._pending, theta)
                 else:
                     self._take(self._pending, "turned")
-                self._start_turn(self._pending, theta)
+                    self._start_turn(self._pending, theta)
+        if self.state == "peek":  # standing after a peek turn: look ahead
+            self._peek["ahead"].append(floor_ahead(img))
+            v, omega, mode = 0.0, 0.0, TURNING
+            if len(self._peek["ahead"]) >= cfg.peek_frames:
+                self._peek_end(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
-            if self._pending == "back" and abs(err) > math.pi / 2:
+            if self._turn_far and abs(err) > math.pi / 2:
                 err = self._turn_dir * abs(err)  # keep turning the same way round
-            if abs(err) <= cfg.turn_tol_rad:
-                self.nav.resume(img)
-                self.state = "follow"
-                self._forget_openings()
+            if abs(err) <= cfg.turn_tol_rad and self._pending == "peek":
+                self.state = "peek"
+                v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
+            elif abs(err) <= cfg.turn_tol_rad:
+                self._finish_turn_now()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:
                 w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))
@@ -487,8 +549,13 @@ class RouteFollower:
         if self._done_at == self._done_at and self._s >= self._done_at and \
                 self.state == "follow":
             self.state = "done"
-        if self.state in ("follow", "approach") and in_junction and mode in (
-                "centering", "homing") and len(self._axis) >= 10:
+        holding = self.state in ("follow", "approach") and in_junction and mode in (
+            "centering", "homing") and len(self._axis) >= 10
+        if not holding:
+            self._hold_from = math.nan
+        elif self._hold_from != self._hold_from:
+            self._hold_from = self._s
+        if holding and self._s - self._hold_from <= cfg.hold_max_m:
             # in a junction the lights of the crossing corridor pull the centring sideways:
             # hold the corridor's axis (odometry) until the junction is passed or turned
             err = math.remainder(self._corridor_axis() - theta, 2 * math.pi)
