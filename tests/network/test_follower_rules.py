@@ -1,0 +1,156 @@
+"""The follower's junction rules on constructed frames and a scripted navigator.
+
+The navigator is replaced by a stand-in that reports a chosen mode and speed and
+shows the follower constructed 24x32 frames; the odometry integrates the follower's
+own commands. Nothing here depends on a world."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, FrameRecord
+from lowres_nav.network.follower import FollowerConfig, RouteFollower
+from lowres_nav.network.percepts import floor_ahead, floor_rows
+
+DT = 1 / 30
+V = 0.4
+_TEMPLATE = FrameRecord(0, 0.0, CENTERING, "", None, 0, 5.0, 0.0, math.inf, math.inf, math.nan,
+                        0.1, 0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0, 0.0, 0.0, False, 0.0,
+                        V, 0.0, 1.0)
+
+
+def frame(left: float = 2, right: float = 2, ahead: int = 6, wall: float = 150.0,
+          floor: float = 60.0, light=None) -> np.ndarray:
+    """Walls above, floor below; ``left`` / ``right`` rows of floor in the outer 5
+    columns, ``ahead`` rows in the centre (0: a wall right ahead). ``light``: a factor
+    per row (a pool of light on the floor and the foot of the walls)."""
+    img = np.full((24, 32), wall, np.float32)
+    img[24 - ahead:, 5:27] = floor
+    img[24 - int(left):, :5] = floor
+    img[24 - int(right):, 27:] = floor
+    if light is not None:
+        img *= np.asarray(light, np.float32)[:, None]
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+class ScriptedNav:
+    """Stands in for the Navigator: ``mode`` / ``v`` are set by the test."""
+
+    def __init__(self) -> None:
+        self.mode, self.v, self.img, self.resumed = CENTERING, V, frame(), 0
+        self.last_image = None
+
+    def step(self, img, t):
+        self.last_image = img
+        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v,
+                       end_of_corridor=self.mode == END_OF_CORRIDOR)
+
+    def resume(self, img) -> None:
+        self.resumed += 1
+        self.mode, self.v = CENTERING, V
+
+
+class Drive:
+    def __init__(self, instructions):
+        self.nav = ScriptedNav()
+        self.f = RouteFollower(self.nav, instructions, FollowerConfig())
+        self.x = self.y = self.th = 0.0
+        self.t = 0.0
+        self.recs = []
+
+    def step(self, img):
+        rec = self.f.step(img, self.t, (self.x, self.y, self.th))
+        self.recs.append(rec)
+        self.t += DT
+        self.th += rec.omega * DT
+        self.x += rec.v * DT * math.cos(self.th)
+        self.y += rec.v * DT * math.sin(self.th)
+        return rec
+
+    def drive(self, metres, img):
+        for _ in range(int(metres / (V * DT))):
+            self.step(img)
+
+    def stop_at_end(self, ahead_img, frames=400):
+        """The navigator stops at a corridor's end; the follower turns: the frames
+        show ``ahead_img(heading change)``; returns when the follower hands back."""
+        self.nav.mode, self.nav.v = END_OF_CORRIDOR, 0.0
+        th0 = self.th
+        for _ in range(frames):
+            self.step(ahead_img(math.remainder(self.th - th0, 2 * math.pi)))
+            if self.nav.resumed:
+                return math.remainder(self.th - th0, 2 * math.pi)
+        raise AssertionError("the follower never handed back")
+
+
+def _approach_with_left_opening(d: Drive) -> None:
+    d.drive(6.0, frame())          # baseline
+    d.drive(1.2, frame(left=4))    # the left side opens (the right one is missed)
+
+
+def test_one_sided_stop_peeks_and_a_corridor_there_is_a_t_from_its_stem():
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    # after the peek (90 deg right) a corridor ahead; facing the wall: no floor
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["right"]              # the instruction was used at this T
+    assert abs(turned + math.pi / 2) < 0.05        # facing the peeked side already
+    assert any(e.get("peek") == "right" for e in d.f.events)
+
+
+def test_one_sided_stop_peeks_and_a_wall_there_is_a_corner():
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=0))  # a wall wherever it looks but left
+    assert d.f.taken == []                     # a corner uses no instruction
+    assert abs(turned - math.pi / 2) < 0.05    # turned into the side that was seen
+    assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_one_sided_stop_with_the_instruction_on_the_seen_side_checks_the_other():
+    d = Drive(["left", "forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["left"]               # a T from its stem: the instruction used
+    assert abs(turned - math.pi / 2) < 0.05
+
+
+def test_without_a_turn_next_a_one_sided_stop_is_a_corner_without_peeking():
+    d = Drive(["forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=0))
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert not any("peek" in e for e in d.f.events)
+
+
+def test_axis_hold_is_bounded():
+    """A junction that never resolves may not hold the heading for ever: after
+    hold_max_m of holding, the navigator's centring command comes through again."""
+    from lowres_nav.network.follower import _Junction
+
+    d = Drive(["left"])
+    d.nav.step = (lambda img, t, _s=d.nav.step: replace(_s(img, t), omega=0.05))
+    d.drive(6.0, frame())
+    d.f._junction = _Junction(d.f._s, {"left": (d.f._s, None)})  # open, never closing
+    held = [d.step(frame()).omega != 0.05 for _ in range(int(6.0 / (V * DT)))]
+    per_m = int(1.0 / (V * DT))
+    assert all(held[:3 * per_m])  # held for the first 3 m
+    assert not any(held[5 * per_m:])  # not after 5 m (hold_max_m = 4)
+
+
+def test_floor_rows_and_floor_ahead_ignore_a_pool_of_light():
+    """A pool of light under a fixture brightens the floor and the foot of the walls
+    alike: the boundary (a ratio) stays where it is."""
+    pool = np.ones(24)
+    pool[14:] = np.linspace(1.0, 1.9, 10)
+    assert floor_rows(frame(2, 2, light=pool)) == (2.0, 2.0)
+    assert floor_rows(frame(4, 2, light=pool)) == (4.0, 2.0)
+    assert floor_ahead(frame(ahead=6, light=pool)) == 6.0
+    # a threshold halfway between the floor and the wall grey levels would read the
+    # lit floor (60 x 1.9 = 114 > 105) as wall
+    assert 60 * 1.9 > (60 + 150) / 2
