@@ -662,6 +662,12 @@ class Navigator:
         self.mode = HOMING
         self._last_omega = 0.0
 
+    def executed(self, omega: float) -> None:
+        """Another controller (the route follower) drove this frame's yaw rate instead
+        of the one :meth:`step` returned: the turn integrators (homing, corridor and
+        search turns) count what was driven, not what was asked for."""
+        self._last_omega = float(omega)
+
     def _finish_turn(self, p: "Percepts", mode: str, event: str):
         self.set_home(p.img)
         self._corridor_s = 0.0

@@ -562,6 +562,8 @@ class RouteFollower:
             omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "done":
             v, omega = 0.0, 0.0
+        if omega != rec.omega:  # the navigator's turn integrators count what was driven
+            self.nav.executed(omega)
         if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):
             from dataclasses import replace
 

@@ -48,6 +48,9 @@ class ScriptedNav:
         return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v,
                        end_of_corridor=self.mode == END_OF_CORRIDOR)
 
+    def executed(self, omega) -> None:
+        pass
+
     def resume(self, img) -> None:
         self.resumed += 1
         self.mode, self.v = CENTERING, V
@@ -154,3 +157,26 @@ def test_floor_rows_and_floor_ahead_ignore_a_pool_of_light():
     # a threshold halfway between the floor and the wall grey levels would read the
     # lit floor (60 x 1.9 = 114 > 105) as wall
     assert 60 * 1.9 > (60 + 150) / 2
+
+
+def test_navigator_counts_the_executed_turn_not_the_asked_one():
+    """The follower overrides the yaw rate through junctions; the navigator's
+    corridor_max_turn_rad limit must count what was driven, or it clamps its centring
+    to zero long after (wards, both routes collided that way)."""
+    from lowres_nav import Navigator, NavigatorConfig
+    from lowres_nav.navigator import Percepts
+
+    img = np.full((24, 32), 100, np.uint8)
+
+    def percepts():  # lights steadily off to the right: the centring keeps turning right
+        return Percepts(img, DT, 6.0, 6.0, 6, 20.0, 0.1, math.inf, 15, 0, 0.2)
+
+    cfg = NavigatorConfig()
+    free, held = Navigator(cfg), Navigator(cfg)
+    n = int((cfg.min_corridor_s + 20.0) / DT)
+    for _ in range(n):
+        w_free = free.decide(percepts())[3]
+        w_held = held.decide(percepts())[3]
+        held.executed(0.0)  # another controller held the heading
+    assert w_free == 0.0  # asked-for turns reached the limit
+    assert w_held < 0.0  # the held one still steers toward the lights
