@@ -243,14 +243,24 @@ class RouteFollower:
             d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
             rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
+        raw = {}
         for name, value in zip(("left", "right"), rows):
             side = self._sides[name]
-            ok = math.isfinite(value)
             # the baseline lags: the median of closed frames from baseline_lag frames back
             # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
             older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
             base = float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
-            rise = value - base if ok and math.isfinite(base) else math.nan
+            raw[name] = value - base if math.isfinite(value) and math.isfinite(base) \
+                else math.nan
+        for name, value in zip(("left", "right"), rows):
+            side = self._sides[name]
+            ok = math.isfinite(value)
+            rise = raw[name]
+            other = raw["right" if name == "left" else "left"]
+            if math.isfinite(rise) and math.isfinite(other) and other < 0.0:
+                # moving across the corridor raises one side and lowers the other by as
+                # much; an opening raises one side only: count the rise beyond the fall
+                rise += other
             hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
             side.recent.append(hit)
             if not ok:  # a door or no contrast: no opening can be confirmed across it
@@ -272,9 +282,11 @@ class RouteFollower:
                 side.closed = side.closed + 1 if low else 0
                 if self._s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
                     # risen for longer than any side corridor: the robot moved across its
-                    # corridor (e.g. re-centring), not an opening: new baseline, no junction
+                    # corridor (e.g. re-centring), not an opening: the level now is the new
+                    # baseline at once (no blind stretch while a new one fills), no junction
                     side.open = False
                     side.base.clear()
+                    side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
                     side.recent.clear()
                     j = self._junction
                     if j is not None and not j.decided and name in j.sides:
@@ -409,29 +421,47 @@ class RouteFollower:
         self._start_turn(side, odom_theta)
 
     def _peek_end(self, odom_theta: float) -> None:
-        """After the peek turn and ``peek_frames`` standing frames: floor ahead (median of
-        :func:`floor_ahead` above ``blocked_rows``) is a corridor there, so this was a T
-        reached from its stem and the instruction decides; a wall (or no floor seen) is
-        a corner: turn 180 degrees into the side that was seen, no instruction used."""
+        """After a peek turn and ``peek_frames`` standing frames: is there floor ahead
+        (the median of :func:`floor_ahead` above ``blocked_rows``)?
+
+        Looking at the side not seen: a corridor there makes this a T reached from its
+        stem, and the instruction decides (used, turned into); a wall: turn 180 degrees
+        to the side that was seen and look again. There a corridor makes it a corner
+        (driven into, no instruction used); a wall too (the opening seen was false):
+        a dead end, turn back into the corridor the robot came from."""
         pk, self._peek = self._peek, None
         vals = [v for v in pk["ahead"] if math.isfinite(v)]
         ahead = float(np.median(vals)) if vals else math.nan
-        info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
-        if ahead > self.cfg.blocked_rows:
+        looked = pk["seen"] if pk.get("stage") == "seen" else pk["other"]
+        info = {"peek": looked, "peek_floor_ahead": round(ahead, 2)}
+        is_open = ahead > self.cfg.blocked_rows
+        if pk.get("stage") != "seen" and is_open:
             want = self._next()
             self._last_sides = ("left", "right")
             self._take(want, "end")
             self.events[-1].update(info)
-            if want == pk["other"]:  # already facing it
-                self._turn_base = math.nan
-                self._pending = want
+            if want == looked:  # already facing it
+                self._turn_base, self._pending = math.nan, want
                 self._finish_turn_now()
                 return
             self._start_turn(want, odom_theta)
-        else:
-            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                "action": pk["seen"], **info})
+        elif pk.get("stage") != "seen":
+            self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
+                                "seen", **info})
+            self._peek = {**pk, "stage": "seen", "ahead": []}
             self._start_turn(pk["seen"], odom_theta)
+            self._pending = "peek"
+            return
+        elif is_open:
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": looked, **info})
+            self._turn_base, self._pending = math.nan, looked
+            self._finish_turn_now()
+            return
+        else:
+            self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
+                                "action": "back", **info})
+            self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
     def _finish_turn_now(self) -> None:

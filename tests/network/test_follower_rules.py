@@ -108,10 +108,22 @@ def test_one_sided_stop_peeks_and_a_corridor_there_is_a_t_from_its_stem():
 def test_one_sided_stop_peeks_and_a_wall_there_is_a_corner():
     d = Drive(["right", "forward"])
     _approach_with_left_opening(d)
-    turned = d.stop_at_end(lambda dth: frame(ahead=0))  # a wall wherever it looks but left
+    # a wall to the right; the left (seen) side open
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0))
     assert d.f.taken == []                     # a corner uses no instruction
     assert abs(turned - math.pi / 2) < 0.05    # turned into the side that was seen
     assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_one_sided_stop_with_walls_both_ways_is_a_dead_end():
+    """The opening seen was false: nothing either way, so back the way it came."""
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=0), frames=900)
+    assert d.f.taken == []
+    assert abs(abs(turned) - math.pi) < 0.05
+    assert any(e.get("junction") == "dead end" for e in d.f.events)
 
 
 def test_one_sided_stop_with_the_instruction_on_the_seen_side_checks_the_other():
@@ -180,3 +192,16 @@ def test_navigator_counts_the_executed_turn_not_the_asked_one():
         held.executed(0.0)  # another controller held the heading
     assert w_free == 0.0  # asked-for turns reached the limit
     assert w_held < 0.0  # the held one still steers toward the lights
+
+
+def test_moving_across_the_corridor_is_not_an_opening():
+    """Drifting toward the left wall lowers the left floor rows as much as it raises the
+    right ones; an opening raises one side only."""
+    drift = Drive(["forward"])
+    drift.drive(6.0, frame())
+    drift.drive(3.0, frame(left=1, right=3))
+    assert not any(r.opening_right or r.opening_left for r in drift.recs)
+    opening = Drive(["forward"])
+    opening.drive(6.0, frame())
+    opening.drive(1.2, frame(left=2, right=3))
+    assert any(r.opening_right for r in opening.recs)
