@@ -83,6 +83,7 @@ class FollowerConfig:
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_release: float = 0.8  # rows: an open side closes below this rise ...
     max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
+    min_open_m: float = 0.6  # ... or shorter than this: not an opening either
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
     baseline_frames: int = 150  # running median of this many closed frames per side ...
@@ -297,8 +298,16 @@ class RouteFollower:
                 if side.closed >= cfg.release:
                     side.open = False
                     off = self._s - cfg.release * self._step_m
-                    if self._junction is not None and name in self._junction.sides:
-                        self._junction.sides[name] = (self._junction.sides[name][0], off)
+                    j = self._junction
+                    if j is not None and name in j.sides:
+                        if off - j.sides[name][0] < cfg.min_open_m and not j.decided:
+                            # shorter than any side corridor's (a 2 m one: ~1.4 m): a
+                            # turn of the robot or a door's edge, not a junction
+                            del j.sides[name]
+                            if not j.sides:
+                                self._junction = None
+                        else:
+                            j.sides[name] = (j.sides[name][0], off)
         return rows
 
     def _open_junction(self, side: str, onset: float) -> None:

@@ -205,3 +205,19 @@ def test_moving_across_the_corridor_is_not_an_opening():
     opening.drive(6.0, frame())
     opening.drive(1.2, frame(left=2, right=3))
     assert any(r.opening_right for r in opening.recs)
+
+
+def test_a_short_rise_is_not_a_junction():
+    """A side corridor keeps the floor rows raised for over a metre of travel; a rise
+    for 0.3 m (a turn of the robot, a door's edge) uses no instruction."""
+    short = Drive(["forward", "left"])
+    short.drive(6.0, frame())
+    short.drive(0.3, frame(left=2, right=4))
+    short.drive(4.0, frame())
+    assert any(r.opening_right for r in short.recs)
+    assert short.f.taken == [] and short.f.state == "follow"
+    long = Drive(["forward", "left"])
+    long.drive(6.0, frame())
+    long.drive(1.2, frame(left=2, right=4))
+    long.drive(4.0, frame())
+    assert long.f.taken == ["forward"]
