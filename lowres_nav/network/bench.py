@@ -103,7 +103,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only-seeds", metavar="A,B",
                     help="just instructed runs with these seeds (completion only), into "
                          "OUT/completion-SEEDS.json")
+    ap.add_argument("--percepts", metavar="WORLD[:LIGHTING]",
+                    help="only print the side-opening percept along WORLD's first corridor "
+                         "(open loop), e.g. wards:lights")
     args = ap.parse_args(argv)
+    if args.percepts:
+        name, _, light = args.percepts.partition(":")
+        for row in percept_profile(name, light or None):
+            print(" ".join(f"{v:6.2f}" for v in row))
+        return 0
     if args.only_seeds:
         return _completion_only(args)
     from .classifier import label_actions, train
@@ -194,6 +202,34 @@ def _completion_only(args) -> int:
         print(f"{r['name']:10s} seed {r['seed']}: {'completed' if r['completed'] else 'NOT'} "
               f"taken {','.join(a[0].upper() for a in r['taken'])} collisions {r['collisions']}")
     return 0
+
+
+def percept_profile(world_name: str, lighting: str | None = None, step_m: float = 0.04,
+                    camera: str = "webcam") -> list[tuple[float, float, float, float]]:
+    """Open loop, no follower: the side-opening percept along the first segment's
+    centre-line of a world (its lighting replaced by ``lighting`` when given), from its
+    start to its end: rows of (x along the segment, floor_left, floor_right, floor_ahead)."""
+    from ..navigator import Navigator
+    from ..sim.render import Renderer
+    from ..sim.world import load_world
+    from .percepts import floor_ahead, floor_rows
+
+    w = load_world(world_name)
+    if lighting:
+        w = replace(w, lighting=lighting)
+    seg = w.segments[0]
+    (x0, y0), (x1, y1) = seg.start, seg.end
+    length = math.hypot(x1 - x0, y1 - y0)
+    th = math.atan2(y1 - y0, x1 - x0)
+    r = Renderer(w, camera=camera, seed=1)
+    nav = Navigator()
+    out = []
+    for i in range(int((length - 2.0) / step_m)):
+        s_m = 1.0 + i * step_m
+        nav.step(r.render(x0 + s_m * math.cos(th), y0 + s_m * math.sin(th), th, v=0.4), i / 30)
+        img = nav.last_image
+        out.append((s_m, *floor_rows(img), floor_ahead(img)))
+    return out
 
 
 def format_md(r: dict[str, Any]) -> str:

@@ -96,7 +96,7 @@ class FollowerConfig:
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
-    blocked_rows: float = 3.0  # floor rows ahead at or below this: a wall ~2 m ahead or less
+    blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
@@ -244,6 +244,9 @@ class RouteFollower:
             d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
             rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
+        # while a side is open, neither side's baseline moves: both rises are measured
+        # from the corridor before the junction (the other side's fall cancels drift)
+        frozen = any(sd.open for sd in self._sides.values())
         raw = {}
         for name, value in zip(("left", "right"), rows):
             side = self._sides[name]
@@ -276,7 +279,8 @@ class RouteFollower:
                     side.open, side.closed = True, 0
                     side.onset_s = self._s - cfg.confirm * self._step_m
                     self._open_junction(name, side.onset_s)
-                elif ok and not hit and (not math.isfinite(rise) or rise < cfg.rise_min):
+                elif ok and not hit and not frozen and (not math.isfinite(rise) or
+                                                        rise < cfg.rise_min):
                     side.base.append(value)
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
                 low = not math.isfinite(rise) or rise < cfg.rise_release
@@ -299,15 +303,8 @@ class RouteFollower:
                     side.open = False
                     off = self._s - cfg.release * self._step_m
                     j = self._junction
-                    if j is not None and name in j.sides:
-                        if off - j.sides[name][0] < cfg.min_open_m and not j.decided:
-                            # shorter than any side corridor's (a 2 m one: ~1.4 m): a
-                            # turn of the robot or a door's edge, not a junction
-                            del j.sides[name]
-                            if not j.sides:
-                                self._junction = None
-                        else:
-                            j.sides[name] = (j.sides[name][0], off)
+                    if j is not None and name in j.sides:  # (reopened: from the first onset)
+                        j.sides[name] = (j.sides[name][0], off)
         return rows
 
     def _open_junction(self, side: str, onset: float) -> None:
@@ -321,10 +318,24 @@ class RouteFollower:
                 self._junction = j
                 self._decide(j)
             j = self._junction = _Junction(onset)
-        j.sides.setdefault(side, (onset, None))
+        # a side that closed and opens again within the junction: one opening, from
+        # its first onset (a turn of the robot can interrupt the rise for a few frames)
+        j.sides[side] = (j.sides[side][0] if side in j.sides else onset, None)
+
+    def _drop_short(self, j: _Junction) -> None:
+        """Sides open for less than ``min_open_m`` (a 2 m side corridor keeps the rows up
+        for ~1.4 m) were a turn of the robot or a door's edge: not openings."""
+        for name, (on, off) in list(j.sides.items()):
+            if off is not None and off - on < self.cfg.min_open_m:
+                del j.sides[name]
 
     def _decide(self, j: _Junction) -> None:
         """What to do at a junction whose openings have all closed."""
+        self._drop_short(j)
+        if not j.sides:  # nothing left: no junction
+            if self._junction is j:
+                self._junction = None
+            return
         j.decided = True
         self._last_junction_s = self._s
         self._last_sides = tuple(sorted(j.sides))
@@ -360,7 +371,12 @@ class RouteFollower:
         if j is None or self.state != "follow":
             return
         if not j.decided:
-            if j.closed() and self._s - j.last_offset() >= self.cfg.settle_m:
+            # a side shorter than min_open_m may still open again (an interrupted rise):
+            # wait group_m for it before deciding (and dropping it)
+            short = any(off - on < self.cfg.min_open_m for on, off in j.sides.values()
+                        if off is not None)
+            settle = self.cfg.group_m if short else self.cfg.settle_m
+            if j.closed() and self._s - j.last_offset() >= settle:
                 self._decide(j)
         elif self._s >= j.pass_s:
             self._take_deferred()
@@ -387,6 +403,8 @@ class RouteFollower:
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
         j = self._junction
+        if j is not None:
+            self._drop_short(j)
         recent = set(j.sides) if j is not None else set()
         if j is None and self._s - self._last_junction_s <= self.cfg.end_memory_m:
             recent |= set(self._last_sides)

@@ -221,3 +221,17 @@ def test_a_short_rise_is_not_a_junction():
     long.drive(1.2, frame(left=2, right=4))
     long.drive(4.0, frame())
     assert long.f.taken == ["forward"]
+
+
+def test_an_interrupted_rise_is_one_opening_and_drift_after_it_closes_it():
+    """A left opening interrupted for a few frames counts once (not two short ones that
+    are both dropped); the robot drifting right after it (left up, right down by as
+    much) does not keep it open until it is cancelled as too long."""
+    d = Drive(["left", "forward"])
+    d.drive(6.0, frame())
+    d.drive(0.45, frame(left=4))
+    d.drive(0.2, frame())
+    d.drive(0.4, frame(left=4))
+    d.drive(3.0, frame(left=3, right=1))  # drifting toward the right wall
+    assert d.f.taken == ["left"]
+    assert [e["junction"] for e in d.f.events if "junction" in e] == ["turned"]
