@@ -81,7 +81,7 @@ class FollowerConfig:
     strip: int = 5  # px: outer columns searched for the floor-wall boundary
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
-    rise_release: float = 0.8  # rows: an open side closes below this rise ...
+    rise_release: float = 0.5  # rows: an open side closes below this rise ...
     max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
     min_open_m: float = 0.6  # ... or shorter than this: not an opening either
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
@@ -271,7 +271,8 @@ class RouteFollower:
                 side.recent.clear()
             if not counting:
                 side.open = False
-                if ok and driving:
+                # (not during the re-centring after the start: a transient, not the wall)
+                if ok and driving and self._s >= cfg.start_quiet_m:
                     side.base.append(value)
                 continue
             if not side.open:
