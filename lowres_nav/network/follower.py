@@ -423,6 +423,13 @@ class RouteFollower:
             self._start_turn(want, odom_theta)
         elif len(recent) == 1:
             self._corner(next(iter(recent)), odom_theta)
+        elif self._next() in ("left", "right") and not finished:
+            # no opening seen, but a turn is next: a T reached from its stem whose openings
+            # were both missed (the centring pulled toward one of them) would be taken for
+            # a dead end; peek to the instructed side first, then the other; walls both
+            # ways: a dead end after all (see _peek_end)
+            want = self._next()
+            self._corner("right" if want == "left" else "left", odom_theta, openings_seen=0)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})

@@ -235,3 +235,17 @@ def test_an_interrupted_rise_is_one_opening_and_drift_after_it_closes_it():
     d.drive(3.0, frame(left=3, right=1))  # drifting toward the right wall
     assert d.f.taken == ["left"]
     assert [e["junction"] for e in d.f.events if "junction" in e] == ["turned"]
+
+
+def test_a_stop_with_no_opening_seen_and_a_turn_next_peeks_before_calling_it_a_dead_end():
+    """Both openings of a T reached from its stem missed: the instructed side is looked
+    at first; a corridor there uses the instruction instead of turning back."""
+    d = Drive(["left", "forward"])
+    d.drive(7.0, frame())
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    dead = Drive(["left", "forward"])
+    dead.drive(7.0, frame())
+    turned = dead.stop_at_end(lambda dth: frame(ahead=0), frames=900)
+    assert dead.f.taken == [] and abs(abs(turned) - math.pi) < 0.05
