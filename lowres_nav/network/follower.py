@@ -83,7 +83,7 @@ class FollowerConfig:
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_release: float = 0.5  # rows: an open side closes below this rise ...
     max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
-    min_open_m: float = 0.6  # ... or shorter than this: not an opening either
+    min_open_m: float = 0.35  # ... or shorter than this: not an opening either
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
     baseline_frames: int = 150  # running median of this many closed frames per side ...
