@@ -96,6 +96,7 @@ class FollowerConfig:
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
+    open_rows: float = 4.5  # floor rows ahead above this at a corridor end: no wall there
     blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
@@ -206,7 +207,8 @@ class RouteFollower:
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
-        self._peek: dict[str, Any] | None = None  # a peek turn under way (see _peek_start)
+        self._peek: dict[str, Any] | None = None  # a peek turn under way (see _corner)
+        self._approach_peek = False  # approaching a junction to look at its unseen side
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -346,14 +348,19 @@ class RouteFollower:
         if want is None:
             return
         if want == "model":  # the classifier decides at the centre, from its last frames
+            self._approach_peek = False
             self.state, self._pending = "approach", "model"
             self._end_seen, self._approach_sides = False, tuple(j.sides)
             self._target_s = j.centre(self.cfg.lookahead_m)
             j.pass_s = self._target_s + self.cfg.pass_m
             return
-        if want in j.sides:  # turn into that side at the centre
+        self._approach_peek = False
+        if want in j.sides or (want in ("left", "right") and len(j.sides) == 1):
+            # turn into that side at the centre; a turn to the side not seen (one seen:
+            # the far side of an X is often missed off-centre) is looked at there first
             self.state, self._pending = "approach", want
             self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._approach_peek = want not in j.sides
             self._target_s = j.centre(self.cfg.lookahead_m)
             self._junction = None
         else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
@@ -387,7 +394,8 @@ class RouteFollower:
         heading of the last ``axis_frames`` driving frames (corridors are straight and
         meet at right angles), or from the heading now without them."""
         self.state, self._pending = "turn", action
-        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
+        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
+                 "ahead": 0.0}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
         if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
             axis = self._turn_base
@@ -403,6 +411,14 @@ class RouteFollower:
 
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
+        img = self.nav.last_image
+        if img is not None and floor_ahead(img) > self.cfg.open_rows:
+            # floor far ahead: the navigator's end was not a wall (lights of a crossing
+            # corridor, an X); drive on
+            self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead: "
+                                "driving on", "floor_ahead": round(floor_ahead(img), 2)})
+            self.nav.resume(img)
+            return
         j = self._junction
         if j is not None:
             self._drop_short(j)
@@ -467,6 +483,19 @@ class RouteFollower:
         pk, self._peek = self._peek, None
         vals = [v for v in pk["ahead"] if math.isfinite(v)]
         ahead = float(np.median(vals)) if vals else math.nan
+        if pk.get("junction"):  # at a junction's centre, looking at the side not seen
+            info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
+            if ahead > self.cfg.blocked_rows:  # a corridor there: the instruction
+                self._take(pk["other"], "peeked")
+                self.events[-1].update(info)
+                self._turn_base, self._pending = math.nan, pk["other"]
+                self._finish_turn_now()
+            else:  # a wall: the junction has no such branch; on through it, as before
+                self._take("forward", "passed")
+                self.events[-1].update(info)
+                self._start_turn("ahead", odom_theta)
+                self._turn_base = math.nan
+            return
         looked = pk["seen"] if pk.get("stage") == "seen" else pk["other"]
         info = {"peek": looked, "peek_floor_ahead": round(ahead, 2)}
         is_open = ahead > self.cfg.blocked_rows
@@ -577,7 +606,18 @@ class RouteFollower:
             # instruction used); otherwise turn at the centre (or where the robot stopped)
             self._end_seen |= rec.end_of_corridor
             corner = self._end_seen and len(self._approach_sides) == 1
-            if self._s >= self._target_s and not corner:
+            if self._approach_peek and (self._s >= self._target_s or (
+                    rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
+                    self._corner(self._approach_sides[0], theta)
+                else:  # at the centre: turn to the instructed side and look
+                    self._peek = {"seen": None, "other": self._pending, "junction": True,
+                                  "ahead": []}
+                    self._start_turn(self._pending, theta)
+                    self._turn_base = self._turn_target - (
+                        math.pi / 2 if self._pending == "left" else -math.pi / 2)
+                    self._pending = "peek"
+            elif self._s >= self._target_s and not corner:
                 # at the centre: a wall close ahead and one side open is a corner (turn,
                 # no instruction used); otherwise a junction
                 ahead = floor_ahead(img)

@@ -249,3 +249,39 @@ def test_a_stop_with_no_opening_seen_and_a_turn_next_peeks_before_calling_it_a_d
     dead.drive(7.0, frame())
     turned = dead.stop_at_end(lambda dth: frame(ahead=0), frames=900)
     assert dead.f.taken == [] and abs(abs(turned) - math.pi) < 0.05
+
+
+def _junction_right_only(d: Drive) -> None:
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=2, right=4))  # only the right side of the junction seen
+
+
+def _run_until_handback(d: Drive, look, frames: int = 900) -> float:
+    th0 = d.th
+    for _ in range(frames):
+        d.step(look(math.remainder(d.th - th0, 2 * math.pi)))
+        if d.nav.resumed:
+            return math.remainder(d.th - th0, 2 * math.pi)
+    raise AssertionError("never handed back")
+
+
+def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
+    """The far side of an X is often missed off-centre: with "left" next and only the
+    right side seen, the follower drives to the centre, turns left and looks."""
+    d = Drive(["left", "forward"])
+    _junction_right_only(d)
+    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    wall = Drive(["left", "forward"])
+    _junction_right_only(wall)
+    turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                 else frame(ahead=0))
+    assert wall.f.taken == ["forward"] and abs(turned) < 0.05  # no such branch: on through
+
+
+def test_an_end_with_floor_far_ahead_is_driven_through():
+    d = Drive(["left"])
+    d.drive(7.0, frame())
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=6))
+    assert d.nav.resumed == 1 and d.f.taken == [] and d.f.state == "follow"
