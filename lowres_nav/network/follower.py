@@ -101,7 +101,7 @@ class FollowerConfig:
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
-    end_m: float = 3.0  # after the last instruction: drive this far on, then stop
+    end_m: float = 4.0  # after the last instruction: drive this far on (or to a wall), stop
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
@@ -588,7 +588,10 @@ class RouteFollower:
             self._resolve_passing()
             if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
                     and not self.finished:
-                self._at_end(theta)
+                if self._done_at == self._done_at:  # route finished: a wall ends it too
+                    self.state = "done"
+                else:
+                    self._at_end(theta)
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
             want = self._model_action()
