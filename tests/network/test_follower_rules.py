@@ -276,7 +276,20 @@ def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
     _junction_right_only(wall)
     turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
                                  else frame(ahead=0))
-    assert wall.f.taken == ["forward"] and abs(turned) < 0.05  # no such branch: on through
+    assert wall.f.taken == [] and abs(turned) < 0.05  # nothing there: on through
+    wall.drive(1.5, frame())
+    assert wall.f.taken == ["forward"]  # ... and past it: that junction was a "forward"
+    # looked short of the square (a T reached from its stem): the corridor then ends,
+    # and the end decides with the instruction still unused
+    stem = Drive(["left", "forward"])
+    _junction_right_only(stem)
+    _run_until_handback(stem, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                        else frame(ahead=0))
+    stem.drive(0.3, frame())
+    stem.nav.resumed = 0
+    turned = stem.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                              else frame(ahead=0))
+    assert stem.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
 
 
 def test_an_end_with_floor_far_ahead_is_driven_through():
