@@ -413,11 +413,19 @@ class RouteFollower:
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
         img = self.nav.last_image
-        if img is not None and floor_ahead(img) > self.cfg.open_rows:
+        ahead = floor_ahead(img) if img is not None else math.nan
+        if self._next() == "forward" and ahead > self.cfg.blocked_rows:
+            # "forward" next and no wall close ahead: the navigator stopped in a junction
+            # (the end wall it saw is further on): forward it is
+            self._take("forward", "end")
+            self.events[-1]["floor_ahead"] = round(ahead, 2)
+            self.nav.resume(img)
+            return
+        if ahead > self.cfg.open_rows:
             # floor far ahead: the navigator's end was not a wall (lights of a crossing
             # corridor, an X); drive on
             self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead: "
-                                "driving on", "floor_ahead": round(floor_ahead(img), 2)})
+                                "driving on", "floor_ahead": round(ahead, 2)})
             self.nav.resume(img)
             return
         j = self._junction

@@ -73,9 +73,10 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
 def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
-    :func:`floor_rows`, searched in the lower half; NaN when fewer than half the
-    columns show a step of ``min_step``. A wall 1 m ahead (a corner, the cross wall of
-    a T reached from its stem) shows about one row, a corridor open ahead several.
+    :func:`floor_rows`, searched in the lower half; a column without a step of
+    ``min_step`` counts as no floor (wall to the bottom row), and NaN when no column has
+    one. A wall 1 m ahead (a corner, the cross wall of a T reached from its stem) shows
+    none, 1.5 m ahead about two rows, a corridor open ahead about six.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
@@ -83,6 +84,9 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2) -> float
     h, w = a.shape
     c0 = (w - width) // 2
     rows, ok = _boundary_rows(np.log(a[h // 2:, c0:c0 + width] + LOG_OFFSET), min_step)
-    if ok.sum() < max(1, width // 2):
+    if not ok.any():
         return math.nan
-    return float(rows[ok].mean())
+    # a column without a step shows wall down to the bottom row (a wall closer than the
+    # bottom row's floor point): no floor. Averaging only the columns with floor read a
+    # corridor open ahead when half the view was the corner of an opening 1 m away.
+    return float(np.where(ok, rows, 0.0).mean())

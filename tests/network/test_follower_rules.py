@@ -309,3 +309,19 @@ def test_after_the_last_instruction_a_corridor_end_ends_the_route():
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
     d.step(frame(ahead=0))
     assert d.f.state == "done" and not d.nav.resumed
+
+
+def test_floor_ahead_counts_a_column_of_wall_as_no_floor():
+    """Half the central columns on the corner of an opening 1 m away (wall to the
+    bottom row), half through it: not a corridor open ahead."""
+    img = frame(ahead=6)
+    img[12:, 15:20] = 150  # wall down to the bottom row in 5 of the 8 central columns (12-19)
+    assert floor_ahead(img) == 6.0 * 3 / 8
+
+
+def test_a_stop_with_forward_next_and_floor_ahead_drives_on():
+    d = Drive(["forward", "left"])
+    d.drive(7.0, frame())
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=4))  # an end wall several metres on: floor ahead
+    assert d.f.taken == ["forward"] and d.nav.resumed == 1
