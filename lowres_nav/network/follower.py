@@ -107,6 +107,7 @@ class FollowerConfig:
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     peek_frames: int = 6  # standing frames looked at after a peek turn
+    peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
 
 
 @dataclass(slots=True)
@@ -482,7 +483,9 @@ class RouteFollower:
 
     def _peek_end(self, odom_theta: float) -> None:
         """After a peek turn and ``peek_frames`` standing frames: is there floor ahead
-        (the median of :func:`floor_ahead` above ``blocked_rows``)?
+        (the median of :func:`floor_ahead` above ``peek_open_rows``: a side corridor seen
+        from its junction shows 4.7-6, a wall 1 m away none, the corner of an opening
+        half in view 2-3)?
 
         Looking at the side not seen: a corridor there makes this a T reached from its
         stem, and the instruction decides (used, turned into); a wall: turn 180 degrees
@@ -494,7 +497,7 @@ class RouteFollower:
         ahead = float(np.median(vals)) if vals else math.nan
         if pk.get("junction"):  # at a junction's centre, looking at the side not seen
             info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
-            if ahead > self.cfg.blocked_rows:  # a corridor there: the instruction
+            if ahead > self.cfg.peek_open_rows:  # a corridor there: the instruction
                 self._take(pk["other"], "peeked")
                 self.events[-1].update(info)
                 self._turn_base, self._pending = math.nan, pk["other"]
@@ -513,7 +516,7 @@ class RouteFollower:
             return
         looked = pk["seen"] if pk.get("stage") == "seen" else pk["other"]
         info = {"peek": looked, "peek_floor_ahead": round(ahead, 2)}
-        is_open = ahead > self.cfg.blocked_rows
+        is_open = ahead > self.cfg.peek_open_rows
         if pk.get("stage") != "seen" and is_open:
             want = self._next()
             self._last_sides = ("left", "right")
