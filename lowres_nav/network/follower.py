@@ -52,7 +52,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "turn", "done")
+STATES = ("follow", "approach", "turn", "peek", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -81,8 +81,9 @@ class FollowerConfig:
     strip: int = 5  # px: outer columns searched for the floor-wall boundary
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
-    rise_release: float = 0.8  # rows: an open side closes below this rise ...
+    rise_release: float = 0.5  # rows: an open side closes below this rise ...
     max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
+    min_open_m: float = 0.35  # ... or shorter than this: not an opening either
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
     baseline_frames: int = 150  # running median of this many closed frames per side ...
@@ -95,14 +96,18 @@ class FollowerConfig:
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
-    blocked_rows: float = 3.0  # floor rows ahead at or below this: a wall ~2 m ahead or less
+    open_rows: float = 4.5  # floor rows ahead above this at a corridor end: no wall there
+    blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
-    end_m: float = 3.0  # after the last instruction: drive this far on, then stop
+    end_m: float = 4.0  # after the last instruction: drive this far on (or to a wall), stop
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
+    hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
+    peek_frames: int = 6  # standing frames looked at after a peek turn
+    peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
 
 
 @dataclass(slots=True)
@@ -201,6 +206,11 @@ class RouteFollower:
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+        self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
+        self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
+        self._peek: dict[str, Any] | None = None  # a peek turn under way (see _corner)
+        self._approach_peek = False  # approaching a junction to look at its unseen side
+        self._ahead_sides: tuple[str, ...] = ()  # a junction peeked at in vain (see _peek_end)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -241,21 +251,35 @@ class RouteFollower:
             d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
             rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
+        # while a side is open, neither side's baseline moves: both rises are measured
+        # from the corridor before the junction (the other side's fall cancels drift)
+        frozen = any(sd.open for sd in self._sides.values())
+        raw = {}
         for name, value in zip(("left", "right"), rows):
             side = self._sides[name]
-            ok = math.isfinite(value)
             # the baseline lags: the median of closed frames from baseline_lag frames back
             # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
             older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
             base = float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
-            rise = value - base if ok and math.isfinite(base) else math.nan
+            raw[name] = value - base if math.isfinite(value) and math.isfinite(base) \
+                else math.nan
+        for name, value in zip(("left", "right"), rows):
+            side = self._sides[name]
+            ok = math.isfinite(value)
+            rise = raw[name]
+            other = raw["right" if name == "left" else "left"]
+            if math.isfinite(rise) and math.isfinite(other) and other < 0.0:
+                # moving across the corridor raises one side and lowers the other by as
+                # much; an opening raises one side only: count the rise beyond the fall
+                rise += other
             hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
             side.recent.append(hit)
             if not ok:  # a door or no contrast: no opening can be confirmed across it
                 side.recent.clear()
             if not counting:
                 side.open = False
-                if ok and driving:
+                # (not during the re-centring after the start: a transient, not the wall)
+                if ok and driving and self._s >= cfg.start_quiet_m:
                     side.base.append(value)
                 continue
             if not side.open:
@@ -263,16 +287,19 @@ class RouteFollower:
                     side.open, side.closed = True, 0
                     side.onset_s = self._s - cfg.confirm * self._step_m
                     self._open_junction(name, side.onset_s)
-                elif ok and not hit and (not math.isfinite(rise) or rise < cfg.rise_min):
+                elif ok and not hit and not frozen and (not math.isfinite(rise) or
+                                                        rise < cfg.rise_min):
                     side.base.append(value)
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
                 low = not math.isfinite(rise) or rise < cfg.rise_release
                 side.closed = side.closed + 1 if low else 0
                 if self._s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
                     # risen for longer than any side corridor: the robot moved across its
-                    # corridor (e.g. re-centring), not an opening: new baseline, no junction
+                    # corridor (e.g. re-centring), not an opening: the level now is the new
+                    # baseline at once (no blind stretch while a new one fills), no junction
                     side.open = False
                     side.base.clear()
+                    side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
                     side.recent.clear()
                     j = self._junction
                     if j is not None and not j.decided and name in j.sides:
@@ -283,8 +310,9 @@ class RouteFollower:
                 if side.closed >= cfg.release:
                     side.open = False
                     off = self._s - cfg.release * self._step_m
-                    if self._junction is not None and name in self._junction.sides:
-                        self._junction.sides[name] = (self._junction.sides[name][0], off)
+                    j = self._junction
+                    if j is not None and name in j.sides:  # (reopened: from the first onset)
+                        j.sides[name] = (j.sides[name][0], off)
         return rows
 
     def _open_junction(self, side: str, onset: float) -> None:
@@ -298,10 +326,24 @@ class RouteFollower:
                 self._junction = j
                 self._decide(j)
             j = self._junction = _Junction(onset)
-        j.sides.setdefault(side, (onset, None))
+        # a side that closed and opens again within the junction: one opening, from
+        # its first onset (a turn of the robot can interrupt the rise for a few frames)
+        j.sides[side] = (j.sides[side][0] if side in j.sides else onset, None)
+
+    def _drop_short(self, j: _Junction) -> None:
+        """Sides open for less than ``min_open_m`` (a 2 m side corridor keeps the rows up
+        for ~1.4 m) were a turn of the robot or a door's edge: not openings."""
+        for name, (on, off) in list(j.sides.items()):
+            if off is not None and off - on < self.cfg.min_open_m:
+                del j.sides[name]
 
     def _decide(self, j: _Junction) -> None:
         """What to do at a junction whose openings have all closed."""
+        self._drop_short(j)
+        if not j.sides:  # nothing left: no junction
+            if self._junction is j:
+                self._junction = None
+            return
         j.decided = True
         self._last_junction_s = self._s
         self._last_sides = tuple(sorted(j.sides))
@@ -311,14 +353,19 @@ class RouteFollower:
         if want is None:
             return
         if want == "model":  # the classifier decides at the centre, from its last frames
+            self._approach_peek = False
             self.state, self._pending = "approach", "model"
             self._end_seen, self._approach_sides = False, tuple(j.sides)
             self._target_s = j.centre(self.cfg.lookahead_m)
             j.pass_s = self._target_s + self.cfg.pass_m
             return
-        if want in j.sides:  # turn into that side at the centre
+        self._approach_peek = False
+        if want in j.sides or (want in ("left", "right") and len(j.sides) == 1):
+            # turn into that side at the centre; a turn to the side not seen (one seen:
+            # the far side of an X is often missed off-centre) is looked at there first
             self.state, self._pending = "approach", want
             self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._approach_peek = want not in j.sides
             self._target_s = j.centre(self.cfg.lookahead_m)
             self._junction = None
         else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
@@ -337,7 +384,12 @@ class RouteFollower:
         if j is None or self.state != "follow":
             return
         if not j.decided:
-            if j.closed() and self._s - j.last_offset() >= self.cfg.settle_m:
+            # a side shorter than min_open_m may still open again (an interrupted rise):
+            # wait group_m for it before deciding (and dropping it)
+            short = any(off - on < self.cfg.min_open_m for on, off in j.sides.values()
+                        if off is not None)
+            settle = self.cfg.group_m if short else self.cfg.settle_m
+            if j.closed() and self._s - j.last_offset() >= settle:
                 self._decide(j)
         elif self._s >= j.pass_s:
             self._take_deferred()
@@ -347,10 +399,16 @@ class RouteFollower:
         heading of the last ``axis_frames`` driving frames (corridors are straight and
         meet at right angles), or from the heading now without them."""
         self.state, self._pending = "turn", action
-        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi}[action]
+        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
+                 "ahead": 0.0}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
-        axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
+        if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
+            axis = self._turn_base
+        else:
+            axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
         self._turn_target = axis + angle
+        self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
+            > math.pi / 2
 
     def _corridor_axis(self) -> float:
         ref = self._axis[-1]
@@ -358,7 +416,25 @@ class RouteFollower:
 
     def _at_end(self, odom_theta: float) -> None:
         """The navigator stands at the end of a corridor: T, corner or dead end."""
+        img = self.nav.last_image
+        ahead = floor_ahead(img) if img is not None else math.nan
+        if self._next() == "forward" and ahead > self.cfg.blocked_rows:
+            # "forward" next and no wall close ahead: the navigator stopped in a junction
+            # (the end wall it saw is further on): forward it is
+            self._take("forward", "end")
+            self.events[-1]["floor_ahead"] = round(ahead, 2)
+            self.nav.resume(img)
+            return
+        if ahead > self.cfg.open_rows:
+            # floor far ahead: the navigator's end was not a wall (lights of a crossing
+            # corridor, an X); drive on
+            self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead: "
+                                "driving on", "floor_ahead": round(ahead, 2)})
+            self.nav.resume(img)
+            return
         j = self._junction
+        if j is not None:
+            self._drop_short(j)
         recent = set(j.sides) if j is not None else set()
         if j is None and self._s - self._last_junction_s <= self.cfg.end_memory_m:
             recent |= set(self._last_sides)
@@ -375,13 +451,108 @@ class RouteFollower:
             self._take(want, "end")
             self._start_turn(want, odom_theta)
         elif len(recent) == 1:
-            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                "action": next(iter(recent))})
-            self._start_turn(next(iter(recent)), odom_theta)
+            self._corner(next(iter(recent)), odom_theta)
+        elif self._next() in ("left", "right") and not finished:
+            # no opening seen, but a turn is next: a T reached from its stem whose openings
+            # were both missed (the centring pulled toward one of them) would be taken for
+            # a dead end; peek to the instructed side first, then the other; walls both
+            # ways: a dead end after all (see _peek_end)
+            want = self._next()
+            self._corner("right" if want == "left" else "left", odom_theta, openings_seen=0)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _corner(self, side: str, odom_theta: float, **info: Any) -> None:
+        """One opening seen (``side``) and a wall ahead: a corner, or a T reached from its
+        stem whose other opening was missed. The percepts cannot tell them apart from
+        here, and the difference matters only when the next instruction is a turn (a
+        corner uses no instruction, a T's stem does). Then peek: turn 90 degrees to the
+        side not seen and look for floor ahead (:meth:`_peek_end`); otherwise turn into
+        ``side`` as a corner."""
+        want = self._next() if self.instructions and self._done_at != self._done_at else None
+        if want in ("left", "right"):
+            other = "right" if side == "left" else "left"
+            self._peek = {"seen": side, "other": other, "ahead": [], **info}
+            self._start_turn(other, odom_theta)
+            self._turn_base = self._turn_target - (math.pi / 2 if other == "left"
+                                                   else -math.pi / 2)
+            self._pending = "peek"
+            return
+        self.events.append({"s_m": round(self._s, 3), "junction": "corner", "action": side,
+                            **info})
+        self._start_turn(side, odom_theta)
+
+    def _peek_end(self, odom_theta: float) -> None:
+        """After a peek turn and ``peek_frames`` standing frames: is there floor ahead
+        (the median of :func:`floor_ahead` above ``peek_open_rows``: a side corridor seen
+        from its junction shows 4.7-6, a wall 1 m away none, the corner of an opening
+        half in view 2-3)?
+
+        Looking at the side not seen: a corridor there makes this a T reached from its
+        stem, and the instruction decides (used, turned into); a wall: turn 180 degrees
+        to the side that was seen and look again. There a corridor makes it a corner
+        (driven into, no instruction used); a wall too (the opening seen was false):
+        a dead end, turn back into the corridor the robot came from."""
+        pk, self._peek = self._peek, None
+        vals = [v for v in pk["ahead"] if math.isfinite(v)]
+        ahead = float(np.median(vals)) if vals else math.nan
+        if pk.get("junction"):  # at a junction's centre, looking at the side not seen
+            info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
+            if ahead > self.cfg.peek_open_rows:  # a corridor there: the instruction
+                self._take(pk["other"], "peeked")
+                self.events[-1].update(info)
+                self._turn_base, self._pending = math.nan, pk["other"]
+                self._finish_turn_now()
+            else:
+                # a wall: no such branch here, or the centre was placed short of the
+                # square and the robot looked at its own corridor's wall (a T reached
+                # from its stem): back to the axis and on; "forward" is taken after
+                # pass_m more, unless the corridor ends first (then the end decides,
+                # with the instruction still unused)
+                self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
+                                    "instructed side", **info})
+                self._ahead_sides = tuple(self._approach_sides)
+                self._start_turn("ahead", odom_theta)
+                self._turn_base = math.nan
+            return
+        looked = pk["seen"] if pk.get("stage") == "seen" else pk["other"]
+        info = {"peek": looked, "peek_floor_ahead": round(ahead, 2)}
+        is_open = ahead > self.cfg.peek_open_rows
+        if pk.get("stage") != "seen" and is_open:
+            want = self._next()
+            self._last_sides = ("left", "right")
+            self._take(want, "end")
+            self.events[-1].update(info)
+            if want == looked:  # already facing it
+                self._turn_base, self._pending = math.nan, want
+                self._finish_turn_now()
+                return
+            self._start_turn(want, odom_theta)
+        elif pk.get("stage") != "seen":
+            self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
+                                "seen", **info})
+            self._peek = {**pk, "stage": "seen", "ahead": []}
+            self._start_turn(pk["seen"], odom_theta)
+            self._pending = "peek"
+            return
+        elif is_open:
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": looked, **info})
+            self._turn_base, self._pending = math.nan, looked
+            self._finish_turn_now()
+            return
+        else:
+            self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
+                                "action": "back", **info})
+            self._start_turn("back", odom_theta)
+        self._turn_base = math.nan
+
+    def _finish_turn_now(self) -> None:
+        self.nav.resume(self.nav.last_image)
+        self.state = "follow"
+        self._forget_openings()
 
     def _forget_openings(self) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
@@ -438,7 +609,10 @@ class RouteFollower:
             self._resolve_passing()
             if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
                     and not self.finished:
-                self._at_end(theta)
+                if self._done_at == self._done_at:  # route finished: a wall ends it too
+                    self.state = "done"
+                else:
+                    self._at_end(theta)
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
             want = self._model_action()
@@ -456,32 +630,51 @@ class RouteFollower:
             # instruction used); otherwise turn at the centre (or where the robot stopped)
             self._end_seen |= rec.end_of_corridor
             corner = self._end_seen and len(self._approach_sides) == 1
-            if self._s >= self._target_s and not corner:
+            if self._approach_peek and (self._s >= self._target_s or (
+                    rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
+                    self._corner(self._approach_sides[0], theta)
+                else:  # at the centre: turn to the instructed side and look
+                    self._peek = {"seen": None, "other": self._pending, "junction": True,
+                                  "ahead": []}
+                    self._start_turn(self._pending, theta)
+                    self._turn_base = self._turn_target - (
+                        math.pi / 2 if self._pending == "left" else -math.pi / 2)
+                    self._pending = "peek"
+            elif self._s >= self._target_s and not corner:
                 # at the centre: a wall close ahead and one side open is a corner (turn,
                 # no instruction used); otherwise a junction
                 ahead = floor_ahead(img)
-                if len(self._approach_sides) == 1 and ahead <= cfg.blocked_rows:
-                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                        "action": self._pending,
-                                        "floor_ahead": round(ahead, 2)})
+                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows:
+                    self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 else:
                     self._take(self._pending, "turned")
-                self._start_turn(self._pending, theta)
+                    self._start_turn(self._pending, theta)
             elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
                 if corner:
-                    self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                        "action": self._pending})
+                    self._corner(self._pending, theta)
                 else:
                     self._take(self._pending, "turned")
-                self._start_turn(self._pending, theta)
+                    self._start_turn(self._pending, theta)
+        if self.state == "peek":  # standing after a peek turn: look ahead
+            self._peek["ahead"].append(floor_ahead(img))
+            v, omega, mode = 0.0, 0.0, TURNING
+            if len(self._peek["ahead"]) >= cfg.peek_frames:
+                self._peek_end(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
-            if self._pending == "back" and abs(err) > math.pi / 2:
+            if self._turn_far and abs(err) > math.pi / 2:
                 err = self._turn_dir * abs(err)  # keep turning the same way round
-            if abs(err) <= cfg.turn_tol_rad:
-                self.nav.resume(img)
-                self.state = "follow"
-                self._forget_openings()
+            if abs(err) <= cfg.turn_tol_rad and self._pending == "peek":
+                self.state = "peek"
+                v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
+            elif abs(err) <= cfg.turn_tol_rad:
+                self._finish_turn_now()
+                if self._pending == "ahead" and self._ahead_sides:
+                    j = self._junction = _Junction(self._s - 1.0)  # (sides seen before)
+                    j.sides = {sd: (self._s - 1.0, self._s) for sd in self._ahead_sides}
+                    j.decided, j.pass_s = True, self._s + cfg.pass_m
+                    self._last_sides, self._ahead_sides = tuple(sorted(j.sides)), ()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:
                 w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))
@@ -490,14 +683,21 @@ class RouteFollower:
         if self._done_at == self._done_at and self._s >= self._done_at and \
                 self.state == "follow":
             self.state = "done"
-        if self.state in ("follow", "approach") and in_junction and mode in (
-                "centering", "homing") and len(self._axis) >= 10:
+        holding = self.state in ("follow", "approach") and in_junction and mode in (
+            "centering", "homing") and len(self._axis) >= 10
+        if not holding:
+            self._hold_from = math.nan
+        elif self._hold_from != self._hold_from:
+            self._hold_from = self._s
+        if holding and self._s - self._hold_from <= cfg.hold_max_m:
             # in a junction the lights of the crossing corridor pull the centring sideways:
             # hold the corridor's axis (odometry) until the junction is passed or turned
             err = math.remainder(self._corridor_axis() - theta, 2 * math.pi)
             omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "done":
             v, omega = 0.0, 0.0
+        if omega != rec.omega:  # the navigator's turn integrators count what was driven
+            self.nav.executed(omega)
         if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):
             from dataclasses import replace
 

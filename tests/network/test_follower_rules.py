@@ -1,0 +1,327 @@
+"""The follower's junction rules on constructed frames and a scripted navigator.
+
+The navigator is replaced by a stand-in that reports a chosen mode and speed and
+shows the follower constructed 24x32 frames; the odometry integrates the follower's
+own commands. Nothing here depends on a world."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, FrameRecord
+from lowres_nav.network.follower import FollowerConfig, RouteFollower
+from lowres_nav.network.percepts import floor_ahead, floor_rows
+
+DT = 1 / 30
+V = 0.4
+_TEMPLATE = FrameRecord(0, 0.0, CENTERING, "", None, 0, 5.0, 0.0, math.inf, math.inf, math.nan,
+                        0.1, 0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0, 0.0, 0.0, False, 0.0,
+                        V, 0.0, 1.0)
+
+
+def frame(left: float = 2, right: float = 2, ahead: int = 6, wall: float = 150.0,
+          floor: float = 60.0, light=None) -> np.ndarray:
+    """Walls above, floor below; ``left`` / ``right`` rows of floor in the outer 5
+    columns, ``ahead`` rows in the centre (0: a wall right ahead). ``light``: a factor
+    per row (a pool of light on the floor and the foot of the walls)."""
+    img = np.full((24, 32), wall, np.float32)
+    img[24 - ahead:, 5:27] = floor
+    img[24 - int(left):, :5] = floor
+    img[24 - int(right):, 27:] = floor
+    if light is not None:
+        img *= np.asarray(light, np.float32)[:, None]
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+class ScriptedNav:
+    """Stands in for the Navigator: ``mode`` / ``v`` are set by the test."""
+
+    def __init__(self) -> None:
+        self.mode, self.v, self.img, self.resumed = CENTERING, V, frame(), 0
+        self.last_image = None
+
+    def step(self, img, t):
+        self.last_image = img
+        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v,
+                       end_of_corridor=self.mode == END_OF_CORRIDOR)
+
+    def executed(self, omega) -> None:
+        pass
+
+    def resume(self, img) -> None:
+        self.resumed += 1
+        self.mode, self.v = CENTERING, V
+
+
+class Drive:
+    def __init__(self, instructions):
+        self.nav = ScriptedNav()
+        self.f = RouteFollower(self.nav, instructions, FollowerConfig())
+        self.x = self.y = self.th = 0.0
+        self.t = 0.0
+        self.recs = []
+
+    def step(self, img):
+        rec = self.f.step(img, self.t, (self.x, self.y, self.th))
+        self.recs.append(rec)
+        self.t += DT
+        self.th += rec.omega * DT
+        self.x += rec.v * DT * math.cos(self.th)
+        self.y += rec.v * DT * math.sin(self.th)
+        return rec
+
+    def drive(self, metres, img):
+        for _ in range(int(metres / (V * DT))):
+            self.step(img)
+
+    def stop_at_end(self, ahead_img, frames=400):
+        """The navigator stops at a corridor's end; the follower turns: the frames
+        show ``ahead_img(heading change)``; returns when the follower hands back."""
+        self.nav.mode, self.nav.v = END_OF_CORRIDOR, 0.0
+        th0 = self.th
+        for _ in range(frames):
+            self.step(ahead_img(math.remainder(self.th - th0, 2 * math.pi)))
+            if self.nav.resumed:
+                return math.remainder(self.th - th0, 2 * math.pi)
+        raise AssertionError("the follower never handed back")
+
+
+def _approach_with_left_opening(d: Drive) -> None:
+    d.drive(6.0, frame())          # baseline
+    d.drive(1.2, frame(left=4))    # the left side opens (the right one is missed)
+
+
+def test_one_sided_stop_peeks_and_a_corridor_there_is_a_t_from_its_stem():
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    # after the peek (90 deg right) a corridor ahead; facing the wall: no floor
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["right"]              # the instruction was used at this T
+    assert abs(turned + math.pi / 2) < 0.05        # facing the peeked side already
+    assert any(e.get("peek") == "right" for e in d.f.events)
+
+
+def test_one_sided_stop_peeks_and_a_wall_there_is_a_corner():
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    # a wall to the right; the left (seen) side open
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == []                     # a corner uses no instruction
+    assert abs(turned - math.pi / 2) < 0.05    # turned into the side that was seen
+    assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_one_sided_stop_with_walls_both_ways_is_a_dead_end():
+    """The opening seen was false: nothing either way, so back the way it came."""
+    d = Drive(["right", "forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=0), frames=900)
+    assert d.f.taken == []
+    assert abs(abs(turned) - math.pi) < 0.05
+    assert any(e.get("junction") == "dead end" for e in d.f.events)
+
+
+def test_one_sided_stop_with_the_instruction_on_the_seen_side_checks_the_other():
+    d = Drive(["left", "forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["left"]               # a T from its stem: the instruction used
+    assert abs(turned - math.pi / 2) < 0.05
+
+
+def test_without_a_turn_next_a_one_sided_stop_is_a_corner_without_peeking():
+    d = Drive(["forward"])
+    _approach_with_left_opening(d)
+    turned = d.stop_at_end(lambda dth: frame(ahead=0))
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert not any("peek" in e for e in d.f.events)
+
+
+def test_axis_hold_is_bounded():
+    """A junction that never resolves may not hold the heading for ever: after
+    hold_max_m of holding, the navigator's centring command comes through again."""
+    from lowres_nav.network.follower import _Junction
+
+    d = Drive(["left"])
+    d.nav.step = (lambda img, t, _s=d.nav.step: replace(_s(img, t), omega=0.05))
+    d.drive(6.0, frame())
+    d.f._junction = _Junction(d.f._s, {"left": (d.f._s, None)})  # open, never closing
+    held = [d.step(frame()).omega != 0.05 for _ in range(int(6.0 / (V * DT)))]
+    per_m = int(1.0 / (V * DT))
+    assert all(held[:3 * per_m])  # held for the first 3 m
+    assert not any(held[5 * per_m:])  # not after 5 m (hold_max_m = 4)
+
+
+def test_floor_rows_and_floor_ahead_ignore_a_pool_of_light():
+    """A pool of light under a fixture brightens the floor and the foot of the walls
+    alike: the boundary (a ratio) stays where it is."""
+    pool = np.ones(24)
+    pool[14:] = np.linspace(1.0, 1.9, 10)
+    assert floor_rows(frame(2, 2, light=pool)) == (2.0, 2.0)
+    assert floor_rows(frame(4, 2, light=pool)) == (4.0, 2.0)
+    assert floor_ahead(frame(ahead=6, light=pool)) == 6.0
+    # a threshold halfway between the floor and the wall grey levels would read the
+    # lit floor (60 x 1.9 = 114 > 105) as wall
+    assert 60 * 1.9 > (60 + 150) / 2
+
+
+def test_navigator_counts_the_executed_turn_not_the_asked_one():
+    """The follower overrides the yaw rate through junctions; the navigator's
+    corridor_max_turn_rad limit must count what was driven, or it clamps its centring
+    to zero long after (wards, both routes collided that way)."""
+    from lowres_nav import Navigator, NavigatorConfig
+    from lowres_nav.navigator import Percepts
+
+    img = np.full((24, 32), 100, np.uint8)
+
+    def percepts():  # lights steadily off to the right: the centring keeps turning right
+        return Percepts(img, DT, 6.0, 6.0, 6, 20.0, 0.1, math.inf, 15, 0, 0.2)
+
+    cfg = NavigatorConfig()
+    free, held = Navigator(cfg), Navigator(cfg)
+    n = int((cfg.min_corridor_s + 20.0) / DT)
+    for _ in range(n):
+        w_free = free.decide(percepts())[3]
+        w_held = held.decide(percepts())[3]
+        held.executed(0.0)  # another controller held the heading
+    assert w_free == 0.0  # asked-for turns reached the limit
+    assert w_held < 0.0  # the held one still steers toward the lights
+
+
+def test_moving_across_the_corridor_is_not_an_opening():
+    """Drifting toward the left wall lowers the left floor rows as much as it raises the
+    right ones; an opening raises one side only."""
+    drift = Drive(["forward"])
+    drift.drive(6.0, frame())
+    drift.drive(3.0, frame(left=1, right=3))
+    assert not any(r.opening_right or r.opening_left for r in drift.recs)
+    opening = Drive(["forward"])
+    opening.drive(6.0, frame())
+    opening.drive(1.2, frame(left=2, right=3))
+    assert any(r.opening_right for r in opening.recs)
+
+
+def test_a_short_rise_is_not_a_junction():
+    """A side corridor keeps the floor rows raised for over a metre of travel; a rise
+    for 0.3 m (a turn of the robot, a door's edge) uses no instruction."""
+    short = Drive(["forward", "left"])
+    short.drive(6.0, frame())
+    short.drive(0.3, frame(left=2, right=4))
+    short.drive(4.0, frame())
+    assert any(r.opening_right for r in short.recs)
+    assert short.f.taken == [] and short.f.state == "follow"
+    long = Drive(["forward", "left"])
+    long.drive(6.0, frame())
+    long.drive(1.2, frame(left=2, right=4))
+    long.drive(4.0, frame())
+    assert long.f.taken == ["forward"]
+
+
+def test_an_interrupted_rise_is_one_opening_and_drift_after_it_closes_it():
+    """A left opening interrupted for a few frames counts once (not two short ones that
+    are both dropped); the robot drifting right after it (left up, right down by as
+    much) does not keep it open until it is cancelled as too long."""
+    d = Drive(["left", "forward"])
+    d.drive(6.0, frame())
+    d.drive(0.45, frame(left=4))
+    d.drive(0.2, frame())
+    d.drive(0.4, frame(left=4))
+    d.drive(3.0, frame(left=3, right=1))  # drifting toward the right wall
+    assert d.f.taken == ["left"]
+    assert [e["junction"] for e in d.f.events if "junction" in e] == ["turned"]
+
+
+def test_a_stop_with_no_opening_seen_and_a_turn_next_peeks_before_calling_it_a_dead_end():
+    """Both openings of a T reached from its stem missed: the instructed side is looked
+    at first; a corridor there uses the instruction instead of turning back."""
+    d = Drive(["left", "forward"])
+    d.drive(7.0, frame())
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0))
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    dead = Drive(["left", "forward"])
+    dead.drive(7.0, frame())
+    turned = dead.stop_at_end(lambda dth: frame(ahead=0), frames=900)
+    assert dead.f.taken == [] and abs(abs(turned) - math.pi) < 0.05
+
+
+def _junction_right_only(d: Drive) -> None:
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=2, right=4))  # only the right side of the junction seen
+
+
+def _run_until_handback(d: Drive, look, frames: int = 900) -> float:
+    th0 = d.th
+    for _ in range(frames):
+        d.step(look(math.remainder(d.th - th0, 2 * math.pi)))
+        if d.nav.resumed:
+            return math.remainder(d.th - th0, 2 * math.pi)
+    raise AssertionError("never handed back")
+
+
+def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
+    """The far side of an X is often missed off-centre: with "left" next and only the
+    right side seen, the follower drives to the centre, turns left and looks."""
+    d = Drive(["left", "forward"])
+    _junction_right_only(d)
+    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    wall = Drive(["left", "forward"])
+    _junction_right_only(wall)
+    turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                 else frame(ahead=0))
+    assert wall.f.taken == [] and abs(turned) < 0.05  # nothing there: on through
+    wall.drive(1.5, frame())
+    assert wall.f.taken == ["forward"]  # ... and past it: that junction was a "forward"
+    # looked short of the square (a T reached from its stem): the corridor then ends,
+    # and the end decides with the instruction still unused
+    stem = Drive(["left", "forward"])
+    _junction_right_only(stem)
+    _run_until_handback(stem, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                        else frame(ahead=0))
+    stem.drive(0.3, frame())
+    stem.nav.resumed = 0
+    turned = stem.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                              else frame(ahead=0))
+    assert stem.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+
+
+def test_an_end_with_floor_far_ahead_is_driven_through():
+    d = Drive(["left"])
+    d.drive(7.0, frame())
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=6))
+    assert d.nav.resumed == 1 and d.f.taken == [] and d.f.state == "follow"
+
+
+def test_after_the_last_instruction_a_corridor_end_ends_the_route():
+    d = Drive(["forward"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    d.drive(3.0, frame())
+    assert d.f.taken == ["forward"] and d.f.state == "follow"
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=0))
+    assert d.f.state == "done" and not d.nav.resumed
+
+
+def test_floor_ahead_counts_a_column_of_wall_as_no_floor():
+    """Half the central columns on the corner of an opening 1 m away (wall to the
+    bottom row), half through it: not a corridor open ahead."""
+    img = frame(ahead=6)
+    img[12:, 15:20] = 150  # wall down to the bottom row in 5 of the 8 central columns (12-19)
+    assert floor_ahead(img) == 6.0 * 3 / 8
+
+
+def test_a_stop_with_forward_next_and_floor_ahead_drives_on():
+    d = Drive(["forward", "left"])
+    d.drive(7.0, frame())
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=4))  # an end wall several metres on: floor ahead
+    assert d.f.taken == ["forward"] and d.nav.resumed == 1
