@@ -280,6 +280,23 @@ def floor_pass(frames: list[np.ndarray], steps: int, out: list[int]) -> None:
         out.append(perf() - t0)
 
 
+def step_pass(nav: Navigator, frames: list[np.ndarray], k: int, steps: int, dt: float,
+              drive: DriveConfig, out: list[int]) -> int:
+    """``steps`` navigator steps + command encoding from frame number ``k`` (time
+    ``k * dt`` s, the frames in turn), each one's ns appended to ``out``; returns the
+    next frame number."""
+    perf = time.perf_counter_ns
+    n = len(frames)
+    for _ in range(steps):
+        f = frames[k % n]
+        t0 = perf()
+        rec = nav.step(f, k * dt)
+        _encode(rec.v, rec.omega, drive)
+        out.append(perf() - t0)
+        k += 1
+    return k
+
+
 def make_navigator(kernel: str = "auto") -> Navigator:
     """A default navigator on the ``kernel`` path, warmed up (compiled or loaded)."""
     from .errors import ConfigError
@@ -324,13 +341,8 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
             for _ in range(blocks):
                 floor_pass(data, per_block, floor_ns)
                 pause()
-                for i in range(per_block):  # plain step + command encoding
-                    f = data[k_plain % n]
-                    t0 = perf()
-                    rec = nav_plain.step(f, k_plain * dt)
-                    _encode(rec.v, rec.omega, drive)
-                    plain_ns.append(perf() - t0)
-                    k_plain += 1
+                # plain step + command encoding
+                k_plain = step_pass(nav_plain, data, k_plain, per_block, dt, drive, plain_ns)
                 pause()
                 for i in range(per_block):  # step with stage timers
                     f = data[k_staged % n]
@@ -345,14 +357,8 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                     stage_ns[-1].append(t2 - t1)
                     k_staged += 1
                 pause()
-                for i in range(per_block if nav_ref is not None else 0):  # the numpy path
-                    f = data[k_ref % n]
-                    t0 = perf()
-                    rec = nav_ref.step(f, k_ref * dt)
-                    _encode(rec.v, rec.omega, drive)
-                    ref_ns.append(perf() - t0)
-                    k_ref += 1
-                if nav_ref is not None:
+                if nav_ref is not None:  # the numpy path
+                    k_ref = step_pass(nav_ref, data, k_ref, per_block, dt, drive, ref_ns)
                     pause()
     finally:
         cv2.setNumThreads(threads)
@@ -619,13 +625,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
             for _ in range(blocks):
                 floor_pass(data, per_block, floor_ns)
                 pause()
-                for i in range(per_block):
-                    f = data[k_nav % n]
-                    t0 = perf()
-                    rec = nav.step(f, k_nav * dt)
-                    _encode(rec.v, rec.omega, drive)
-                    nav_ns.append(perf() - t0)
-                    k_nav += 1
+                k_nav = step_pass(nav, data, k_nav, per_block, dt, drive, nav_ns)
                 pause()
                 repeat_block(ctrl, rep_ns)
                 pause()

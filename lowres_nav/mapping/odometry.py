@@ -91,6 +91,22 @@ def correct_heading(t, mode, omega, raw: Path2D,
     return Path2D(x, y, theta)
 
 
+def true_runs(mask) -> list[tuple[int, int]]:
+    """The runs ``[i, j)`` of consecutive true entries of a boolean sequence."""
+    runs = []
+    i, n = 0, len(mask)
+    while i < n:
+        if not mask[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and mask[j]:
+            j += 1
+        runs.append((i, j))
+        i = j
+    return runs
+
+
 def _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m, turn_rad_per_m):
     """Runs ``[a, b)`` of driving intervals at least ``min_stretch_m`` long, cut where
     the odometry heading turns faster than ``turn_rad_per_m`` over the metre of path
@@ -98,17 +114,7 @@ def _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m, turn_ra
     a corridor)."""
     n1 = len(ds)
     drive = np.array([m in driving_modes for m in mode[:n1]], dtype=bool)
-    runs = []
-    i = 0
-    while i < n1:
-        if not drive[i]:
-            i += 1
-            continue
-        j = i
-        while j < n1 and drive[j]:
-            j += 1
-        runs.append((i, j))
-        i = j
+    runs = true_runs(drive)
     out = []
     for i, j in runs:
         k = np.arange(i, j)

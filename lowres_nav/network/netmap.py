@@ -61,7 +61,8 @@ import numpy as np
 from ..errors import InputError
 from ..mapping.evaluate import _read_frames
 from ..mapping.landmarks import landmarks_from_frames
-from ..mapping.odometry import CORRECTED_MODES, Path2D, correct_heading_axes, load_run_odometry
+from ..mapping.odometry import (CORRECTED_MODES, Path2D, correct_heading_axes,
+                                load_run_odometry, true_runs)
 from ..sim.world import COMPASS, action_between
 
 FORMAT = "lowres-nav-network"
@@ -260,19 +261,8 @@ def _passes(path: Path2D, x: float, y: float, radius: float) -> list[int]:
     """Frames where ``path`` passes nearest to (x, y), one per visit within ``radius``."""
     d = np.hypot(path.x - x, path.y - y)
     near = d <= radius
-    out = []
-    i, n = 0, len(d)
-    while i < n:
-        if not near[i]:
-            i += 1
-            continue
-        j = i
-        while j < n and near[j]:
-            j += 1
-        if 0 < i and j < n:  # entered and left again: a pass (not the run's own start/end)
-            out.append(i + int(np.argmin(d[i:j])))
-        i = j
-    return out
+    # entered and left again: a pass (not the run's own start/end)
+    return [i + int(np.argmin(d[i:j])) for i, j in true_runs(near) if 0 < i and j < len(d)]
 
 
 def _add_landmark(lms: list[dict[str, Any]], at: float, side: str, tol: float) -> None:

@@ -254,3 +254,10 @@ def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
     assert compare_main([str(tmp_path / "runs")]) == 0
     out = capsys.readouterr().out
     assert "| w-s0 |" in out and "beat raw on final and mean error in 1 of 1 runs" in out
+
+
+def test_true_runs_finds_every_run_of_true_entries():
+    from lowres_nav.mapping.odometry import true_runs
+    assert true_runs([]) == []
+    assert true_runs([False, False]) == []
+    assert true_runs([True, True, False, True, False, False, True]) == [(0, 2), (3, 4), (6, 7)]
