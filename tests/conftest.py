@@ -21,6 +21,18 @@ def dds_domain() -> int:
     return DDS_DOMAIN
 
 
+@pytest.fixture(scope="session")
+def short_route(tmp_path_factory):
+    """The first 5 s of 'straight' (about 1.5 m) taught in the simulator: a route short
+    enough to repeat in real time, taught once per test session (tests only read it)."""
+    from lowres_nav.sim.runner import run_sim
+
+    base = tmp_path_factory.mktemp("teach-short")
+    route = base / "route"
+    run_sim("straight", base / "run", seed=0, seconds=5.0, plot=False, mapping=False, teach=route)
+    return route
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)

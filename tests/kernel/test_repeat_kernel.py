@@ -127,17 +127,6 @@ def _rows(path):
         return list(csv.DictReader(f))
 
 
-@pytest.fixture(scope="module")
-def short_route(tmp_path_factory):
-    """The first 5 s of 'straight' (about 1.5 m) taught in the simulator."""
-    from lowres_nav.sim.runner import run_sim
-
-    base = tmp_path_factory.mktemp("teach-kernel")
-    route = base / "route"
-    run_sim("straight", base / "run", seed=0, seconds=5.0, plot=False, mapping=False, teach=route)
-    return route
-
-
 def test_repeat_on_the_same_frames_numba_equals_numpy(short_route):
     """Open loop: both controllers see the same frames (rendered along the teach) and the
     same odometry (3 % long, slowly turning): every frame's decisions are equal and the

@@ -172,17 +172,6 @@ def test_votes_shift_stays_python():
     assert ctrl._matcher is not None and ctrl._fused is None
 
 
-@pytest.fixture(scope="module")
-def short_route(tmp_path_factory):
-    """The first 5 s of 'straight' (about 1.5 m) taught in the simulator."""
-    from lowres_nav.sim.runner import run_sim
-
-    base = tmp_path_factory.mktemp("teach-step-kernel")
-    route = base / "route"
-    run_sim("straight", base / "run", seed=0, seconds=5.0, plot=False, mapping=False, teach=route)
-    return route
-
-
 def test_whole_repeat_on_route_frames_to_the_end(short_route):
     """Rendered frames along the teach, odometry 4 % long and turning slowly, past the
     route's end: every record equal, the stop included."""

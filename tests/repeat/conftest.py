@@ -29,14 +29,3 @@ def straight_route_ideal(tmp_path_factory):
                 teach=route, camera="ideal")
     assert s["teach"]["keyframes"] > 30 and s["collisions"] == 0
     return route
-
-
-@pytest.fixture(scope="session")
-def short_route(tmp_path_factory):
-    """The first 5 s of 'straight' (about 1.5 m): a route short enough to repeat in real time."""
-    from lowres_nav.sim.runner import run_sim
-
-    base = tmp_path_factory.mktemp("teach-short")
-    route = base / "route"
-    run_sim("straight", base / "run", seed=0, seconds=5.0, plot=False, mapping=False, teach=route)
-    return route
