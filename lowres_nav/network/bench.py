@@ -1,8 +1,9 @@
 """The issue-12 measurements on the simulator (``python -m lowres_nav.network.bench``).
 
 Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards: not
-tuned on at first, then used to make the follower robust; clinic: held out, written
-before any tuning and never used for it, see :data:`HELD_OUT`):
+tuned on at first, then used to make the follower robust; clinic: held out at its first
+run, later fixes made from its runs; school: held out, written with its routes before
+any follower run on it, see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -39,9 +40,14 @@ ROUTES = {
     # held out: the world and these routes were written before any tuning on them
     "clinic-1": ("clinic", "F,L,R,L,F"),  # X, T (left), T from its stem twice, X
     "clinic-2": ("clinic", "L,F,R,F,L"),  # X, corner, T, T from its stem, corner, T, X
+    # held out (round 3): school (a 2.4 m hall, offset side corridors), written with
+    # these routes before any follower run on it
+    "school-1": ("school", "F,F,L,R,L"),  # T, T, X, T from its stem, corner, T from its stem
+    "school-2": ("school", "L,F,R,F,L"),  # T, corner, T, corner, T from its stem, X, T
 }
-#: worlds never used for tuning the follower (reported separately)
-HELD_OUT = ("clinic",)
+#: worlds not used for tuning the follower (reported separately); clinic was held out
+#: at its first run, then fixes were made from its runs (docs/networks.md)
+HELD_OUT = ("clinic", "school")
 SECONDS = 320.0
 
 
