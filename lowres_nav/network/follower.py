@@ -52,7 +52,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "turn", "peek", "done")
+STATES = ("follow", "approach", "creep", "turn", "peek", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -90,8 +90,8 @@ class FollowerConfig:
     baseline_lag: int = 40  # ... leaving out the newest this many
     baseline_min: int = 20  # samples needed before an opening can be detected
     lookahead_m: float = 2.0  # junction centre beyond the middle of an opening
-    group_m: float = 1.0  # an opening starting this soon after the others closed joins them
-    settle_m: float = 0.3  # after the last opening closed: wait this far before deciding
+    group_m: float = 1.0  # an opening starting this soon after the others closed joins
+    #                       them; a junction is decided this far after its last one closed
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
@@ -108,6 +108,9 @@ class FollowerConfig:
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
+    creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
+    creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
+    creep_max_m: float = 0.8  # ... for at most this far, before deciding (T, corner, dead end)
 
 
 @dataclass(slots=True)
@@ -211,6 +214,7 @@ class RouteFollower:
         self._peek: dict[str, Any] | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._ahead_sides: tuple[str, ...] = ()  # a junction peeked at in vain (see _peek_end)
+        self._creep_from = math.nan  # path length where a creep to an end wall began
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -378,18 +382,17 @@ class RouteFollower:
         self._junction = None
 
     def _resolve_passing(self) -> None:
-        """Decide at a junction once its openings have closed (and ``settle_m`` passed, so
-        a late opening on the other side still joins it); take ``forward`` once well past."""
+        """Decide at a junction once its openings have closed and ``group_m`` passed, so a
+        late opening on the other side, or the same side's rise resuming after a dip (the
+        centring swings the outer columns), still joins it; take ``forward`` once well
+        past."""
         j = self._junction
         if j is None or self.state != "follow":
             return
         if not j.decided:
-            # a side shorter than min_open_m may still open again (an interrupted rise):
-            # wait group_m for it before deciding (and dropping it)
-            short = any(off - on < self.cfg.min_open_m for on, off in j.sides.values()
-                        if off is not None)
-            settle = self.cfg.group_m if short else self.cfg.settle_m
-            if j.closed() and self._s - j.last_offset() >= settle:
+            # deciding sooner had split one opening, interrupted for 0.5-0.8 m, into two
+            # junctions: the first used an instruction meant for the second
+            if j.closed() and self._s - j.last_offset() >= self.cfg.group_m:
                 self._decide(j)
         elif self._s >= j.pass_s:
             self._take_deferred()
@@ -414,8 +417,9 @@ class RouteFollower:
         ref = self._axis[-1]
         return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
 
-    def _at_end(self, odom_theta: float) -> None:
-        """The navigator stands at the end of a corridor: T, corner or dead end."""
+    def _at_end(self, odom_theta: float, crept: bool = False) -> None:
+        """The navigator stands at the end of a corridor: a junction it stopped inside
+        (drive on), else creep toward the end wall, then: T, corner or dead end."""
         img = self.nav.last_image
         ahead = floor_ahead(img) if img is not None else math.nan
         if self._next() == "forward" and ahead > self.cfg.blocked_rows:
@@ -431,6 +435,13 @@ class RouteFollower:
             self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead: "
                                 "driving on", "floor_ahead": round(ahead, 2)})
             self.nav.resume(img)
+            return
+        if not crept:
+            # the navigator stops 0.3-1.8 m short of the end wall; a crossing corridor's
+            # centre-line is about 1 m from it. Turning where it stopped left the robot up
+            # to 0.8 m off the new corridor's centre, and a peek from there looks at its
+            # own corridor's side wall: creep on first (see the "creep" state in step)
+            self.state, self._creep_from = "creep", self._s
             return
         j = self._junction
         if j is not None:
@@ -613,6 +624,18 @@ class RouteFollower:
                     self.state = "done"
                 else:
                     self._at_end(theta)
+        if self.state == "creep":
+            # toward the end wall until the floor ahead ends (a wall ~1.1 m ahead: about
+            # a crossing corridor's centre-line) or creep_max_m, holding the axis
+            ahead = floor_ahead(img)
+            if self._s - self._creep_from >= cfg.creep_max_m or not ahead > cfg.creep_rows:
+                self.state = "follow"
+                self._at_end(theta, crept=True)
+            else:
+                err = math.remainder(self._corridor_axis() - theta, 2 * math.pi) \
+                    if len(self._axis) >= 10 else 0.0
+                v, mode = cfg.creep_v, END_OF_CORRIDOR
+                omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
             want = self._model_action()

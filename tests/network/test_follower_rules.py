@@ -325,3 +325,46 @@ def test_a_stop_with_forward_next_and_floor_ahead_drives_on():
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
     d.step(frame(ahead=4))  # an end wall several metres on: floor ahead
     assert d.f.taken == ["forward"] and d.nav.resumed == 1
+
+
+def test_an_opening_whose_rise_dips_for_half_a_metre_is_one_junction():
+    """The centring swings the outer columns: a side corridor's rise can dip below the
+    threshold for 0.5-0.8 m and resume. One opening, one instruction: deciding 0.3 m
+    after the first piece closed had counted two junctions (the first a "forward", the
+    second turned into with the instruction meant for the next junction)."""
+    d = Drive(["forward", "left"])
+    d.drive(6.0, frame())
+    d.drive(0.5, frame(left=4))
+    d.drive(0.6, frame())
+    d.drive(0.5, frame(left=4))
+    d.drive(4.0, frame())
+    assert d.f.taken == ["forward"] and d.f.state == "follow"
+    assert not any(e.get("junction") == "turned" for e in d.f.events)
+
+
+def _stem_end(d: Drive, wall_after_m: float) -> float:
+    """A T reached from its stem: both sides open, the navigator stops; the floor ahead
+    shows 3 rows until the robot is ``wall_after_m`` further on, then none (the wall
+    ~1.1 m ahead). Returns (distance moved before the turn, the turn)."""
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    x0, th0 = d.x, d.th
+    d.stop_at_end(lambda dth: frame(ahead=0) if abs(dth) > 0.1 or d.x - x0 >= wall_after_m
+                  else frame(ahead=3), frames=900)
+    return math.hypot(d.x - x0, d.y), math.remainder(d.th - th0, 2 * math.pi)
+
+
+def test_at_a_corridor_end_the_robot_creeps_to_the_wall_before_turning():
+    """The navigator stops 0.3-1.8 m short of the end wall; turning there left the robot
+    up to 0.8 m off the crossing corridor's centre-line. It creeps on until the floor
+    ahead ends (at most creep_max_m), then decides."""
+    d = Drive(["left", "forward"])
+    moved, turned = _stem_end(d, 0.5)
+    assert 0.45 <= moved <= 0.55 and abs(turned - math.pi / 2) < 0.05
+    assert d.f.taken == ["left"]
+    near = Drive(["left", "forward"])  # the wall already close: no creep
+    moved, _ = _stem_end(near, 0.0)
+    assert moved < 0.01 and near.f.taken == ["left"]
+    far = Drive(["left", "forward"])   # floor ahead that never ends: creep_max_m at most
+    moved, _ = _stem_end(far, 5.0)
+    assert abs(moved - FollowerConfig().creep_max_m) < 0.02 and far.f.taken == ["left"]
