@@ -213,7 +213,6 @@ class RouteFollower:
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._peek: dict[str, Any] | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
-        self._ahead_sides: tuple[str, ...] = ()  # a junction peeked at in vain (see _peek_end)
         self._creep_from = math.nan  # path length where a creep to an end wall began
 
     # ------------------------------------------------------------------ helpers
@@ -517,14 +516,15 @@ class RouteFollower:
                 self._turn_base, self._pending = math.nan, pk["other"]
                 self._finish_turn_now()
             else:
-                # a wall: no such branch here, or the centre was placed short of the
-                # square and the robot looked at its own corridor's wall (a T reached
-                # from its stem): back to the axis and on; "forward" is taken after
-                # pass_m more, unless the corridor ends first (then the end decides,
-                # with the instruction still unused)
+                # a wall: the one side seen was not confirmed. A junction with a branch
+                # on that side only cannot be the one a turn the other way was meant for,
+                # so it was a false opening (a door's edge seen off-centre: wards) or the
+                # centre was placed short of a T reached from its stem: back to the axis
+                # and on, no instruction used (the next opening, or the corridor's end,
+                # decides). Taking "forward" here had used up the instruction of the
+                # junction after a door.
                 self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
-                                    "instructed side", **info})
-                self._ahead_sides = tuple(self._approach_sides)
+                                    "instructed side: not a junction", **info})
                 self._start_turn("ahead", odom_theta)
                 self._turn_base = math.nan
             return
@@ -693,11 +693,6 @@ class RouteFollower:
                 v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
             elif abs(err) <= cfg.turn_tol_rad:
                 self._finish_turn_now()
-                if self._pending == "ahead" and self._ahead_sides:
-                    j = self._junction = _Junction(self._s - 1.0)  # (sides seen before)
-                    j.sides = {sd: (self._s - 1.0, self._s) for sd in self._ahead_sides}
-                    j.decided, j.pass_s = True, self._s + cfg.pass_m
-                    self._last_sides, self._ahead_sides = tuple(sorted(j.sides)), ()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:
                 w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))

@@ -278,7 +278,12 @@ def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
                                  else frame(ahead=0))
     assert wall.f.taken == [] and abs(turned) < 0.05  # nothing there: on through
     wall.drive(1.5, frame())
-    assert wall.f.taken == ["forward"]  # ... and past it: that junction was a "forward"
+    assert wall.f.taken == []  # ... and past it: not a junction, no instruction used
+    wall.drive(6.0, frame())
+    wall.drive(1.2, frame(left=4, right=4))  # the next (real) junction takes the "left"
+    wall.nav.resumed = 0
+    assert abs(_run_until_handback(wall, lambda dth: frame(ahead=6)) - math.pi / 2) < 0.05
+    assert wall.f.taken == ["left"]
     # looked short of the square (a T reached from its stem): the corridor then ends,
     # and the end decides with the instruction still unused
     stem = Drive(["left", "forward"])
