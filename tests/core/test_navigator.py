@@ -82,7 +82,7 @@ def test_homing_never_steers_far_from_the_home_heading():
 
 
 def test_centering_never_turns_far_from_the_settled_corridor_heading():
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, corridor_turn_memory_s=0.0)  # a plain sum
     nav = Navigator(cfg)
     settle = int(cfg.min_corridor_s / DT) + 2
     free = [nav.decide(P(light_col=5.0))[3] for _ in range(settle)]  # lining up: not limited
@@ -97,6 +97,41 @@ def test_centering_never_turns_far_from_the_settled_corridor_heading():
     assert nav.decide(P(light_col=25.0))[3] < 0.0  # turning back is always allowed
     off = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_max_turn_rad=0.0))
     assert all(off.decide(P(light_col=5.0))[3] > 0.0 for _ in range(settle + 300))
+
+
+def _settled(cfg):
+    nav = Navigator(cfg)
+    for _ in range(int(cfg.min_corridor_s / DT) + 2):
+        nav.decide(P())
+    return nav
+
+
+def test_corridor_turn_budget_forgets_slowly_a_swing_is_still_blocked():
+    cfg = NavigatorConfig(light_smoothing=1.0)  # default memory
+    assert cfg.corridor_turn_memory_s > 0.0
+    nav = _settled(cfg)
+    turned, first_block = 0.0, None
+    for i in range(int(10.0 / DT)):  # the next corridor's lights far left for 10 s
+        omega = nav.decide(P(light_col=5.0))[3]
+        turned += omega * DT
+        if omega == 0.0 and first_block is None:
+            first_block = turned
+    limit, tau = cfg.corridor_max_turn_rad, cfg.corridor_turn_memory_s
+    assert first_block is not None and first_block <= limit + cfg.omega_max * DT + 1e-9
+    # after the block the budget frees only what the leak forgets: about limit / tau rad/s
+    assert turned - first_block <= 10.0 * limit / tau + 2 * cfg.omega_max * DT
+
+
+def test_corridor_turn_budget_lets_a_wheel_bias_be_corrected():
+    # a biased wheel makes centring command 10 mrad/s for a minute while the heading holds
+    # (light 0.2 px left of centre): a plain sum reaches the 0.35 rad limit after 35 s and
+    # clamps the centring; the forgetting sum settles at 0.01 * memory_s = 0.15 rad
+    bias_col = 15.5 - 0.01 / NavigatorConfig().k_center
+    for memory_s, clamped in ((15.0, False), (0.0, True)):
+        nav = _settled(NavigatorConfig(light_smoothing=1.0, corridor_turn_memory_s=memory_s))
+        omegas = [nav.decide(P(light_col=bias_col))[3] for _ in range(int(60.0 / DT))]
+        assert (min(omegas) == 0.0) is clamped
+        assert omegas[0] == pytest.approx(0.01)
 
 
 def test_end_of_corridor_needs_divergence_and_short_ttc():
