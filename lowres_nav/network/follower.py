@@ -82,7 +82,8 @@ class FollowerConfig:
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_release: float = 0.5  # rows: an open side closes below this rise ...
-    max_open_m: float = 2.5  # open longer than this (a 2 m opening: ~1.4 m): not an opening
+    max_open_m: float = 3.5  # open longer than this (a 2 m opening: ~1.4 m, a 1.8 m one off
+    #                          a 2.4 m hall: ~2.5 m): not an opening
     min_open_m: float = 0.35  # ... or shorter than this: not an opening either
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
     release: int = 4  # consecutive frames without it that close an opening
@@ -494,6 +495,15 @@ class RouteFollower:
                             **info})
         self._start_turn(side, odom_theta)
 
+    def _peek_at_centre(self, odom_theta: float) -> None:
+        """At a junction's centre: turn to the instructed side and look there before the
+        instruction counts (:meth:`_peek_end`)."""
+        self._peek = {"seen": None, "other": self._pending, "junction": True, "ahead": []}
+        self._start_turn(self._pending, odom_theta)
+        self._turn_base = self._turn_target - (
+            math.pi / 2 if self._pending == "left" else -math.pi / 2)
+        self._pending = "peek"
+
     def _peek_end(self, odom_theta: float) -> None:
         """After a peek turn and ``peek_frames`` standing frames: is there floor ahead
         (the median of :func:`floor_ahead` above ``peek_open_rows``: a side corridor seen
@@ -508,7 +518,7 @@ class RouteFollower:
         pk, self._peek = self._peek, None
         vals = [v for v in pk["ahead"] if math.isfinite(v)]
         ahead = float(np.median(vals)) if vals else math.nan
-        if pk.get("junction"):  # at a junction's centre, looking at the side not seen
+        if pk.get("junction"):  # at a one-sided junction's centre, looking at the turn
             info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
             if ahead > self.cfg.peek_open_rows:  # a corridor there: the instruction
                 self._take(pk["other"], "peeked")
@@ -516,13 +526,14 @@ class RouteFollower:
                 self._turn_base, self._pending = math.nan, pk["other"]
                 self._finish_turn_now()
             else:
-                # a wall: the one side seen was not confirmed. A junction with a branch
-                # on that side only cannot be the one a turn the other way was meant for,
-                # so it was a false opening (a door's edge seen off-centre: wards) or the
-                # centre was placed short of a T reached from its stem: back to the axis
-                # and on, no instruction used (the next opening, or the corridor's end,
-                # decides). Taking "forward" here had used up the instruction of the
-                # junction after a door.
+                # a wall: the one side seen was not confirmed. Looking at the side that
+                # was seen: a false opening. Looking at the other side: a junction with a
+                # branch on the seen side only cannot be the one a turn the other way was
+                # meant for, so the opening was false (a door's edge seen off-centre:
+                # wards) or the centre was placed short of a T reached from its stem.
+                # Either way back to the axis and on, no instruction used (the next
+                # opening, or the corridor's end, decides). Taking "forward" here had used
+                # up the instruction of the junction after a door.
                 self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                     "instructed side: not a junction", **info})
                 self._start_turn("ahead", odom_theta)
@@ -658,18 +669,17 @@ class RouteFollower:
                 if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 else:  # at the centre: turn to the instructed side and look
-                    self._peek = {"seen": None, "other": self._pending, "junction": True,
-                                  "ahead": []}
-                    self._start_turn(self._pending, theta)
-                    self._turn_base = self._turn_target - (
-                        math.pi / 2 if self._pending == "left" else -math.pi / 2)
-                    self._pending = "peek"
+                    self._peek_at_centre(theta)
             elif self._s >= self._target_s and not corner:
                 # at the centre: a wall close ahead and one side open is a corner (turn,
-                # no instruction used); otherwise a junction
+                # no instruction used); one side open and the corridor going on: turn into
+                # it and look before the instruction counts (a door's edge seen off-centre
+                # had been turned into: a wall 1 m ahead); both sides: a junction
                 ahead = floor_ahead(img)
                 if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
+                elif len(self._approach_sides) == 1:
+                    self._peek_at_centre(theta)
                 else:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)

@@ -234,7 +234,8 @@ def test_an_interrupted_rise_is_one_opening_and_drift_after_it_closes_it():
     d.drive(0.4, frame(left=4))
     d.drive(3.0, frame(left=3, right=1))  # drifting toward the right wall
     assert d.f.taken == ["left"]
-    assert [e["junction"] for e in d.f.events if "junction" in e] == ["turned"]
+    # (one side seen: looked at before the instruction counts)
+    assert [e["junction"] for e in d.f.events if "junction" in e] == ["peeked"]
 
 
 def test_a_stop_with_no_opening_seen_and_a_turn_next_peeks_before_calling_it_a_dead_end():
@@ -373,3 +374,30 @@ def test_at_a_corridor_end_the_robot_creeps_to_the_wall_before_turning():
     far = Drive(["left", "forward"])   # floor ahead that never ends: creep_max_m at most
     moved, _ = _stem_end(far, 5.0)
     assert abs(moved - FollowerConfig().creep_max_m) < 0.02 and far.f.taken == ["left"]
+
+
+def test_a_turn_into_the_one_side_seen_is_looked_at_before_it_counts():
+    """One side seen, the corridor going on ahead, the turn instructed to that side: the
+    follower turns and looks; a wall there (a door's edge seen off-centre) sends it back
+    to the axis with the instruction unused."""
+    d = Drive(["left", "forward"])
+    _approach_with_left_opening(d)
+    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    wall = Drive(["left", "forward"])
+    _approach_with_left_opening(wall)
+    turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                 else frame(ahead=0))
+    assert wall.f.taken == [] and abs(turned) < 0.05
+    assert any("not a junction" in e.get("note", "") for e in wall.f.events)
+
+
+def test_an_opening_seen_for_three_metres_still_counts():
+    """Off a 2.4 m hall a 1.8 m side corridor kept the rows up for 2.5 m (the outer
+    columns see the floor farther ahead); dropping rises longer than 2.5 m as drift
+    missed it. Drift is told by the other side's fall, not by the length."""
+    d = Drive(["forward", "left"])
+    d.drive(6.0, frame())
+    d.drive(3.0, frame(left=2, right=4))
+    d.drive(4.0, frame())
+    assert d.f.taken == ["forward"]
