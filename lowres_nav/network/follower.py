@@ -684,8 +684,12 @@ class RouteFollower:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
             elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
-                if corner:
-                    self._corner(self._pending, theta)
+                # one side open and a wall ahead: a corner or a T from its stem, however
+                # the end was seen (its first frame can come before the junction is
+                # decided, 1 m after the opening closed: a corner had been turned into as
+                # a junction, using the instruction of the T after it)
+                if corner or len(self._approach_sides) == 1:
+                    self._corner(self._approach_sides[0], theta)
                 else:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)

@@ -42,11 +42,16 @@ class ScriptedNav:
     def __init__(self) -> None:
         self.mode, self.v, self.img, self.resumed = CENTERING, V, frame(), 0
         self.last_image = None
+        #: True: end_of_corridor only on the first frame of an end (as the Navigator
+        #: flags it); False: on every frame in END_OF_CORRIDOR
+        self.end_once, self._was_end = False, False
 
     def step(self, img, t):
         self.last_image = img
-        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v,
-                       end_of_corridor=self.mode == END_OF_CORRIDOR)
+        end = self.mode == END_OF_CORRIDOR
+        flag = end and not (self.end_once and self._was_end)
+        self._was_end = end
+        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v, end_of_corridor=flag)
 
     def executed(self, omega) -> None:
         pass
@@ -401,3 +406,23 @@ def test_an_opening_seen_for_three_metres_still_counts():
     d.drive(3.0, frame(left=2, right=4))
     d.drive(4.0, frame())
     assert d.f.taken == ["forward"]
+
+
+def test_a_stop_after_a_one_sided_opening_is_a_corner_however_the_end_was_seen():
+    """A corner's opening closes, the navigator sees the end wall (its end_of_corridor
+    frame) before the junction is decided and approaches it, then stops short of the
+    centre: a corner (no instruction used, the turn into the seen side), not a junction
+    turned into."""
+    d = Drive(["left", "forward"])
+    d.nav.end_once = True
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4))
+    d.drive(0.3, frame())          # the opening closes
+    d.nav.mode = END_OF_CORRIDOR   # the end seen (flagged once), approached at speed ...
+    d.drive(0.8, frame())          # ... the junction decided meanwhile (approach) ...
+    assert d.f.state == "approach"
+    # ... and the navigator stops: to the right a wall, to the left (seen) a corridor
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert any(e.get("junction") == "corner" for e in d.f.events)
