@@ -492,19 +492,20 @@ class Navigator:
         # driving, which leaves it free to line up after a start or a turn), lights or a
         # view that would turn it further than corridor_max_turn_rad from that heading are
         # the next corridor's, seen through an opening ahead (a wide lens sees them early).
-        # The sum forgets with time constant corridor_turn_memory_s: a swing toward other
-        # lights takes seconds and is blocked, while the slow steady correction of a wheel
-        # bias (a few mrad/s for minutes: commanded turns the robot never makes) is not.
+        # The sum forgets with time constant corridor_turn_memory_s, but only while it does
+        # not block: the slow steady correction of a wheel bias (a few mrad/s for minutes:
+        # commanded turns the robot never makes) never reaches the limit, while a swing
+        # toward other lights does, and stays blocked as long as they pull.
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = 0.0
         else:
             self._corridor_turn += self._last_omega * self._dt
-            if cfg.corridor_turn_memory_s > 0.0:
-                self._corridor_turn -= self._corridor_turn * min(
-                    1.0, self._dt / cfg.corridor_turn_memory_s)
         limit = cfg.corridor_max_turn_rad
         if limit > 0.0 and abs(self._corridor_turn) >= limit and omega * self._corridor_turn > 0:
             omega = 0.0
+        elif cfg.corridor_turn_memory_s > 0.0:
+            self._corridor_turn -= self._corridor_turn * min(
+                1.0, self._dt / cfg.corridor_turn_memory_s)
         omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
         return self.mode, event, v, omega, False
 

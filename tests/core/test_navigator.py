@@ -116,10 +116,10 @@ def test_corridor_turn_budget_forgets_slowly_a_swing_is_still_blocked():
         turned += omega * DT
         if omega == 0.0 and first_block is None:
             first_block = turned
-    limit, tau = cfg.corridor_max_turn_rad, cfg.corridor_turn_memory_s
+    limit = cfg.corridor_max_turn_rad
     assert first_block is not None and first_block <= limit + cfg.omega_max * DT + 1e-9
-    # after the block the budget frees only what the leak forgets: about limit / tau rad/s
-    assert turned - first_block <= 10.0 * limit / tau + 2 * cfg.omega_max * DT
+    assert turned == first_block  # blocked for as long as they pull: nothing leaks meanwhile
+    assert nav.decide(P(light_col=25.0))[3] < 0.0  # turning back is always allowed
 
 
 def test_corridor_turn_budget_lets_a_wheel_bias_be_corrected():
