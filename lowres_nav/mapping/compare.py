@@ -3,10 +3,11 @@
 ``python -m lowres_nav.mapping.compare DIR [DIR ...]`` reads every run folder below each
 DIR that has ``frames.csv`` and a ``trajectory.csv`` with the true poses (what ``lowres-nav
 sim`` writes, e.g. ``sim --suite --out OUT`` -> ``OUT/runs/*``) and prints, per run, the
-final and the mean position error (m) against the truth of the raw wheel odometry, the
-command-based correction (``correct_heading``, the 2008 method) and the corridor-axis
-correction (``correct_heading_axes``, the maps' default), with corridor / raw ratios, and
-how many runs the corridor method beats raw on both.
+final and the mean position error (m) against the truth of the raw wheel odometry and of
+the corridor-axis correction (``correct_heading_axes``, the maps' default) with its first
+axis from the odometry alone and with the first axis seen in the run's recorded frames
+(``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
+them), the seen / raw ratios, and how many runs each beats raw on both.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..runlog import read_frames_csv
-from .odometry import Path2D, correct_heading, correct_heading_axes, load_run_odometry
+from .odometry import Path2D, correct_heading_axes, load_run_odometry
+from .view_heading import FrameHeadings
 
 
 def _errors(p: Path2D, truth: Path2D) -> tuple[float, float]:
@@ -34,10 +36,12 @@ def compare_run(run_dir: Path) -> dict | None:
     odo = load_run_odometry(run_dir, fr["t"])
     if odo.truth is None:
         return None
+    view = FrameHeadings.of_run(run_dir)
     paths = {"raw": odo.raw,
-             "commands": correct_heading(fr["t"], fr["mode"], fr["omega"], odo.raw),
-             "corridors": correct_heading_axes(fr["t"], fr["mode"], odo.raw)}
-    return {"run": run_dir.name, **{k: _errors(p, odo.truth) for k, p in paths.items()}}
+             "odometry": correct_heading_axes(fr["t"], fr["mode"], odo.raw),
+             "seen": correct_heading_axes(fr["t"], fr["mode"], odo.raw, view_heading=view)}
+    return {"run": run_dir.name, "frames": view is not None,
+            **{k: _errors(p, odo.truth) for k, p in paths.items()}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,22 +57,25 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
-    print("| run | raw final / mean (m) | commands | corridors | corridors / raw |")
+    print("| run | raw final / mean (m) | odometry-only first axis | seen first axis | seen / raw |")
     print("|---|---|---|---|---|")
-    wins = 0
+    wins = {"odometry": 0, "seen": 0}
     for r in rows:
-        (rf, rm), (cf, cm), (af, am) = r["raw"], r["commands"], r["corridors"]
-        win = af < rf and am < rm
-        wins += win
-        print(f"| {r['run']} | {rf:.2f} / {rm:.2f} | {cf:.2f} / {cm:.2f} | "
-              f"{'**' if win else ''}{af:.2f} / {am:.2f}{'**' if win else ''} | "
-              f"{af / rf:.2f} / {am / rm:.2f} |")
-    ratios = np.array([(r["corridors"][0] / r["raw"][0], r["corridors"][1] / r["raw"][1])
-                       for r in rows])
-    print(f"\ncorridors beat raw on final and mean error in {wins} of {len(rows)} runs; "
-          f"ratio corridors / raw: final median {np.median(ratios[:, 0]):.2f} (worst "
-          f"{ratios[:, 0].max():.2f}), mean median {np.median(ratios[:, 1]):.2f} (worst "
-          f"{ratios[:, 1].max():.2f})")
+        (rf, rm), (of, om), (sf, sm) = r["raw"], r["odometry"], r["seen"]
+        for k in wins:
+            wins[k] += r[k][0] < rf and r[k][1] < rm
+        win = sf < rf and sm < rm
+        star = "**" if win else ""
+        note = "" if r["frames"] else " (no frames)"
+        print(f"| {r['run']} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
+              f"{star}{sf:.2f} / {sm:.2f}{star}{note} | {sf / rf:.2f} / {sm / rm:.2f} |")
+    print()
+    for k in ("odometry", "seen"):
+        ratios = np.array([(r[k][0] / r["raw"][0], r[k][1] / r["raw"][1]) for r in rows])
+        print(f"{k}: beats raw on final and mean error in {wins[k]} of {len(rows)} runs; "
+              f"ratio to raw: final median {np.median(ratios[:, 0]):.2f} (worst "
+              f"{ratios[:, 0].max():.2f}), mean median {np.median(ratios[:, 1]):.2f} (worst "
+              f"{ratios[:, 1].max():.2f})")
     return 0
 
 

@@ -141,7 +141,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          angle_step_rad: float = math.pi / 2, settle_m: float = 2.0,
                          axis_window_m: float = 3.0, turn_rad_per_m: float = 0.8,
                          start_turn_rad: float = 0.35,
-                         driving_modes: tuple[str, ...] = CORRECTED_MODES) -> Path2D:
+                         driving_modes: tuple[str, ...] = CORRECTED_MODES,
+                         view_heading=None, min_view_frames: int = 10,
+                         min_view_fraction: float = 0.25) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -171,6 +173,16 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     short drives) the heading correction goes linearly from one stretch's to the
     next's; before the first it grows from zero. Distances are the odometry's; with
     no stretch the raw path is returned.
+
+    ``view_heading``: what the camera sees of that misalignment, per frame: an array
+    with one entry per frame, or a callable taking frame indices and returning their
+    entries (e.g. :class:`lowres_nav.mapping.view_heading.FrameHeadings`), each the
+    robot's heading minus the corridor's axis measured in the image (rad, NaN where
+    not measured). When at least ``min_view_frames`` and ``min_view_fraction`` of the
+    first axis window's frames have one, the first axis is the median over them of
+    the odometry heading minus the seen misalignment: the robot's swing onto the
+    centre line and its weave no longer enter it, only the odometry's own heading
+    error over the window does.
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -197,8 +209,11 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             # has not turned before it (the odometry is freshest there), else past the
             # settling after the turn
             w0 = a if abs(th[a] - th[0]) < start_turn_rad else settled
-            w_end = min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m)))
-            axis = float(np.mean(mids[w0:max(w_end, w0 + 1)]))
+            w_end = max(w0 + 1, min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m))))
+            axis = float(np.mean(mids[w0:w_end]))
+            seen = _seen_axis(th, w0, w_end, view_heading, min_view_frames, min_view_fraction)
+            if seen is not None:
+                axis = seen
         else:
             rot = mids[settled] - mids[stretches[k - 1][1] - 1]
             axis += angle_step_rad * round(rot / angle_step_rad)
@@ -216,6 +231,20 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(heading))))
     y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(heading))))
     return Path2D(x, y, theta)
+
+
+def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction) -> float | None:
+    """The first axis from frames ``i0 .. i1 - 1`` (their odometry heading minus the
+    seen misalignment, median), or None when too few of them have a seen heading."""
+    if view_heading is None:
+        return None
+    idx = np.arange(i0, i1)
+    seen = view_heading(idx) if callable(view_heading) else np.asarray(view_heading, float)[idx]
+    seen = np.asarray(seen, dtype=float)
+    ok = np.isfinite(seen)
+    if ok.sum() < max(min_frames, min_fraction * len(idx)):
+        return None
+    return float(np.median(th[idx][ok] - seen[ok]))
 
 
 # ---------------------------------------------------------------------------
