@@ -46,6 +46,10 @@ def register(subparsers) -> None:
                         "from --half-width and --hfov)")
     p.add_argument("--hfov", type=float, default=64.0, metavar="DEG",
                    help="camera horizontal field of view, degrees (default %(default)s)")
+    p.add_argument("--tilt", type=float, metavar="DEG",
+                   help="camera's upward tilt, degrees, for the first corridor's axis seen in "
+                        "a run's recorded frames (RUN_DIR/sequence/; default: the run's "
+                        "summary.json camera)")
     p.add_argument("--truth", metavar="FILE",
                    help="ground truth (a sim truth.json; default RUN_DIR/truth.json if present)")
     p.add_argument("--odometry", choices=("corridors", "commands"), default="corridors",
@@ -74,6 +78,8 @@ def _cmd_map(args) -> int:
     _positive("--lookahead", args.lookahead)
     _positive("--hfov", args.hfov)
     _positive("--merge", args.merge)
+    if args.tilt is not None and not (math.isfinite(args.tilt) and abs(args.tilt) < 60):
+        raise UsageError(f"--tilt must be a number of degrees between -60 and 60, got {args.tilt!r}")
     if args.hfov >= 170:
         raise UsageError(f"--hfov must be below 170 degrees, got {args.hfov!r}")
     for d in args.run_dirs:
@@ -87,7 +93,8 @@ def _cmd_map(args) -> int:
     out = Path(args.out) if args.out else run_dir
     result = make_map(run_dir, out, ground_truth=args.truth, corridor_half_width=args.half_width,
                       lookahead_m=args.lookahead, hfov_deg=args.hfov,
-                      fill_trajectory=args.out is None, odometry=args.odometry)
+                      fill_trajectory=args.out is None, odometry=args.odometry,
+                      tilt_deg=args.tilt)
     net_line = _write_network(args, [run_dir], out, result)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -138,7 +145,7 @@ def _write_network(args, run_dirs: list[Path], out: Path, result: dict) -> str:
     from ..network.netmap import build_network, save_network, score_against_truth
     from ..runlog import read_json
 
-    net = build_network(run_dirs, args.merge)
+    net = build_network(run_dirs, args.merge, tilt_deg=args.tilt)
     path = save_network(net, out / NETWORK_JSON)
     kinds = [n["kind"] for n in net["nodes"]]
     info = {"json": str(path), "nodes": len(kinds), "junctions": kinds.count("junction"),

@@ -43,9 +43,10 @@ import numpy as np
 from ..errors import InputError
 from ..runlog import read_frames_csv, read_json
 from .landmarks import DRIVING_MODES, SIDES, Landmark, PeakParams, landmarks_from_frames
-from .odometry import (Path2D, correct_heading, correct_heading_axes, load_run_odometry,
-                       write_corrected_trajectory, wrap)
+from .odometry import (Path2D, correct_heading, load_run_odometry, write_corrected_trajectory,
+                       wrap)
 from .topomap import build_map, draw_map, save_png, strip_lookahead
+from .view_heading import corrected_run_path
 
 MAP_JSON = "map.json"
 MAP_PNG = "map.png"
@@ -250,11 +251,14 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
              corridor_half_width: float = 1.0, lookahead_m: float | None = None,
              hfov_deg: float = 64.0, params: PeakParams | None = None,
              match_tol_m: float = 1.0, fill_trajectory: bool = True,
-             odometry: str = "corridors") -> dict[str, Any]:
+             odometry: str = "corridors", tilt_deg: float | None = None) -> dict[str, Any]:
     """Build ``map.json`` and ``map.png`` of a run folder into ``out_dir`` (default the run folder).
 
     ``odometry``: ``corridors`` (:func:`~lowres_nav.mapping.odometry.correct_heading_axes`,
-    the default) or ``commands`` (:func:`~lowres_nav.mapping.odometry.correct_heading`).
+    the default; its first axis seen in the folder's recorded frames when it has them, see
+    :func:`~lowres_nav.mapping.view_heading.corrected_run_path`, with the camera's
+    ``hfov_deg`` and upward ``tilt_deg``, the tilt read from summary.json when not given)
+    or ``commands`` (:func:`~lowres_nav.mapping.odometry.correct_heading`).
 
     Returns the dict to merge into summary.json: ``map`` (files and counts),
     and with ground truth ``landmarks`` (per-side table) and ``odometry``
@@ -272,7 +276,8 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
     landmarks = landmarks_from_frames(frames, params)
     odo = load_run_odometry(run_dir, t)
     if odometry == "corridors":
-        corrected = correct_heading_axes(t, mode, odo.raw)
+        corrected = corrected_run_path(run_dir, t, mode, odo.raw, hfov_deg=hfov_deg,
+                                       tilt_deg=tilt_deg)
     elif odometry == "commands":
         corrected = correct_heading(t, mode, frames["omega"], odo.raw)
     else:
@@ -313,7 +318,7 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
 
 def finish_run(run_dir: str | Path, *, ground_truth: Any = None,
                corridor_half_width: float = 1.0, lookahead_m: float | None = None,
-               hfov_deg: float = 64.0) -> dict[str, Any]:
+               hfov_deg: float = 64.0, tilt_deg: float | None = None) -> dict[str, Any]:
     """Build map.json / map.png in ``run_dir`` at the end of a run; the dict for summary.json.
 
     Call it after frames.csv and trajectory.csv / odometry.csv are complete
@@ -325,6 +330,6 @@ def finish_run(run_dir: str | Path, *, ground_truth: Any = None,
     """
     try:
         return make_map(run_dir, ground_truth=ground_truth, corridor_half_width=corridor_half_width,
-                        lookahead_m=lookahead_m, hfov_deg=hfov_deg)
+                        lookahead_m=lookahead_m, hfov_deg=hfov_deg, tilt_deg=tilt_deg)
     except InputError as exc:
         return {"map": {"ok": False, "error": str(exc)}}

@@ -143,7 +143,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          start_turn_rad: float = 0.35,
                          driving_modes: tuple[str, ...] = CORRECTED_MODES,
                          view_heading=None, min_view_frames: int = 10,
-                         min_view_fraction: float = 0.25) -> Path2D:
+                         min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
+                         min_view_agree: float = 0.7, follow_view_m: float = 1.0) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -182,7 +183,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     first axis window's frames have one, the first axis is the median over them of
     the odometry heading minus the seen misalignment: the robot's swing onto the
     centre line and its weave no longer enter it, only the odometry's own heading
-    error over the window does.
+    error over the window does. That is, unless fewer than ``min_view_agree`` of
+    them put the axis within ``view_agree_rad`` of that median (the view follows
+    something else than the corridor's lights): then the odometry's axis stays.
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -202,6 +205,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
         return Path2D(raw.x.copy(), raw.y.copy(), th)
     corr = np.empty(n - 1)  # corrected minus odometry heading, per interval
     axis = 0.0
+    seen = None
     for k, (a, b) in enumerate(stretches):
         settled = min(b - 1, int(np.searchsorted(dist, dist[a] + settle_m)))
         if k == 0:
@@ -211,7 +215,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             w0 = a if abs(th[a] - th[0]) < start_turn_rad else settled
             w_end = max(w0 + 1, min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m))))
             axis = float(np.mean(mids[w0:w_end]))
-            seen = _seen_axis(th, w0, w_end, view_heading, min_view_frames, min_view_fraction)
+            seen = _seen_axis(th, w0, w_end, view_heading, min_view_frames, min_view_fraction,
+                              view_agree_rad, min_view_agree)
             if seen is not None:
                 axis = seen
         else:
@@ -219,6 +224,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             axis += angle_step_rad * round(rot / angle_step_rad)
         corr[settled:b] = axis - mids[settled:b]
         corr[a:settled] = corr[settled]
+        if k == 0 and seen is not None and follow_view_m > 0:
+            # the seen misalignment, smoothed, on top of the axis: the path then follows
+            # the robot's slow swing onto the centre line, which the axis alone flattens
+            mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad)
+            ok = np.isfinite(mis)
+            corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -233,18 +244,57 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     return Path2D(x, y, theta)
 
 
-def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction) -> float | None:
-    """The first axis from frames ``i0 .. i1 - 1`` (their odometry heading minus the
-    seen misalignment, median), or None when too few of them have a seen heading."""
+def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
+               min_agree) -> float | None:
+    """The first axis from frames ``i0 .. i1 - 1``: the median of their odometry heading
+    minus the seen misalignment; None when too few of them have a seen heading, or when
+    fewer than ``min_agree`` of those put the axis within ``agree_rad`` of the median
+    (over a few metres the odometry's heading changes are good, so where the view is
+    right the differences hold still; where they wander, the view is following
+    something else: lights of another corridor, lit patches of wall)."""
     if view_heading is None:
         return None
     idx = np.arange(i0, i1)
-    seen = view_heading(idx) if callable(view_heading) else np.asarray(view_heading, float)[idx]
-    seen = np.asarray(seen, dtype=float)
+    seen = _view_at(view_heading, idx)
     ok = np.isfinite(seen)
     if ok.sum() < max(min_frames, min_fraction * len(idx)):
         return None
-    return float(np.median(th[idx][ok] - seen[ok]))
+    axes = th[idx][ok] - seen[ok]
+    axis = float(np.median(axes))
+    if np.mean(np.abs(axes - axis) <= agree_rad) < min_agree:
+        return None
+    return axis
+
+
+def _view_at(view_heading, idx) -> np.ndarray:
+    seen = view_heading(idx) if callable(view_heading) else np.asarray(view_heading, float)[idx]
+    return np.asarray(seen, dtype=float)
+
+
+def _running_median(values, s, window_m) -> np.ndarray:
+    """Median of the finite ``values`` within ``window_m / 2`` of path ``s`` of each (NaN
+    where none)."""
+    lo = np.searchsorted(s, s - 0.5 * window_m)
+    hi = np.searchsorted(s, s + 0.5 * window_m, side="right")
+    out = np.full(len(s), np.nan)
+    for k in range(len(s)):
+        w = values[lo[k]:hi[k]]
+        w = w[np.isfinite(w)]
+        if w.size:
+            out[k] = np.median(w)
+    return out
+
+
+def _smoothed_view(view_heading, th, a, b, dist, window_m, agree_rad) -> np.ndarray:
+    """Per frame ``a .. b - 1``: the median over ``window_m`` of path of the seen
+    misalignments that agree with the odometry's heading changes (the frame's odometry
+    heading minus its seen misalignment within ``agree_rad`` of the median of that
+    difference over three times the window); NaN where none."""
+    seen = _view_at(view_heading, np.arange(a, b))
+    s = dist[a:b]
+    axes = th[a:b] - seen
+    near = np.abs(axes - _running_median(axes, s, 3.0 * window_m)) <= agree_rad
+    return _running_median(np.where(near, seen, np.nan), s, window_m)
 
 
 # ---------------------------------------------------------------------------

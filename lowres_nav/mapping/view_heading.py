@@ -3,9 +3,11 @@
 The ceiling lights of a corridor hang in rows parallel to its axis (a centre row,
 two rows, or a row beside the centre). A pinhole camera images every line parallel
 to the axis as a line through one point, the axis's vanishing point, which lies on
-the horizon row ``cy + f tan(tilt)`` (``tilt`` > 0 looks up) and in the column
-``cx + f tan(phi) / cos(tilt)``, where ``phi`` is the robot's heading minus the axis
-(rad, > 0 turned left, ROS REP 103: the scene then moves right in the image).
+the horizon row ``cy + f tan(tilt)`` (``tilt`` > 0 looks up; the simulator's pinhole
+is tilted by shifting its principal point, so vertical edges stay vertical) and in the
+column ``cx + f tan(phi)``, where ``phi`` is the robot's heading minus the axis (rad,
+> 0 turned left, ROS REP 103: the scene then moves right in the image; a camera truly
+pitched by ``tilt`` divides by ``cos(tilt)``, 2 % at 12 degrees, not modelled).
 The vanishing column does not depend on where across the corridor the robot is:
 that only changes the line's slope. The mean column of the light pixels, which
 the navigator centres on, depends on both (a robot 0.13 m off the centre line and
@@ -13,12 +15,13 @@ turned 1.5 degrees toward it sees its lights in the middle), so it cannot tell t
 heading from the lateral offset; the line through the light pixels can.
 
 :func:`light_line_heading`: the light pixels of one frame (the navigator's own
-peak-light detector, default configuration), a straight line ``column = a + b (row
-- horizon_row)`` fitted through them by least squares weighted by each pixel's
-strength above the acceptance level, ``phi = atan((a - cx) cos(tilt) / f)``. NaN
-when fewer than ``min_pixels`` light pixels or they span fewer than ``min_rows``
-rows (one light alone has no direction), or when the line leans by more than
-``max_slope`` columns per row (a crossing corridor's lights, seen across the view).
+peak-light detector, default configuration; the lights it keeps, each with all its
+pixels: see the comment on its outward test in the code); every two of them define a line and the
+column where it crosses the horizon row; the vanishing column is where those crossings
+are densest (:func:`line_heading`: pairs within one row of lights all cross there,
+pairs across two rows, or with a crossing corridor's light, anywhere), and
+``phi = atan((column - cx) / f)``. NaN when the pixels give no such spot (one light
+alone, lights all in one image row).
 
 :class:`FrameHeadings` reads a run folder's recorded frames (``sequence/frame_NNNNNN.png``,
 what ``sim --record`` writes, one per frames.csv row), so the map can measure the
@@ -39,6 +42,7 @@ from .. import metrics
 from ..config import NavigatorConfig
 
 SEQUENCE_DIR = "sequence"
+DEFAULT_HFOV_DEG = 64.0
 
 
 def _summary_camera(run_dir: Path) -> dict:
@@ -70,33 +74,71 @@ def camera_geometry(width: int, height: int, hfov_deg: float, tilt_deg: float
 
 
 def line_heading(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, *, f: float,
-                 cx: float, horizon_row: float, tilt_rad: float, min_pixels: int = 3,
-                 min_rows: int = 2, max_slope: float = 1.5, trim_px: float = 1.5,
-                 trim_rounds: int = 3) -> float:
+                 cx: float, horizon_row: float, min_pixels: int = 3, min_rows: int = 2,
+                 min_pairs: int = 1, bandwidth_px: float = 0.3, window_px: float = 0.6,
+                 max_offset_px: float | None = None, anchor=None) -> float:
     """Heading (rad) from the pixels of lines parallel to the corridor axis (see the
-    module docstring); NaN when the pixels do not give one."""
+    module docstring); NaN when the pixels do not give one.
+
+    The pixels are first merged into runs of adjacent columns within a row (a troffer's
+    width is then one point per row). Every two runs at least ``min_rows`` rows apart
+    define a line and the column where
+    it crosses the horizon row; two pixels of one row of lights put it at the vanishing
+    column, a pair from two rows (two rows of troffers) or with a crossing corridor's
+    light anywhere. The vanishing column is the densest spot of those crossings (a
+    histogram smoothed by ``bandwidth_px``, each pair weighted by its pixels' strengths
+    and its row span), refined to the weighted mean of the crossings within
+    ``window_px`` of it; fewer than ``min_pairs`` pairs in all gives NaN. ``anchor``
+    (booleans, one per pixel): only the runs holding an anchor pixel count."""
     rows = np.asarray(rows, dtype=float)
     cols = np.asarray(cols, dtype=float)
     w = np.asarray(weights, dtype=float)
-    if rows.size < min_pixels or np.ptp(rows) + 1 < min_rows or not np.all(w > 0):
+    if rows.size < min_pixels or not np.all(w > 0):
         return math.nan
-    keep = np.ones(rows.size, dtype=bool)
-    for _ in range(trim_rounds + 1):
-        sw = np.sqrt(w[keep] / w[keep].sum())
-        design = np.column_stack([np.ones(keep.sum()), rows[keep] - horizon_row]) * sw[:, None]
-        (a, b), *_ = np.linalg.lstsq(design, cols[keep] * sw, rcond=None)
-        # lights of another row (a crossing corridor's, seen across the view) lie off the
-        # line: drop the pixels farther from it than trim_px and fit again
-        far = np.abs(cols - (a + b * (rows - horizon_row))) > trim_px
-        new_keep = ~far
-        if new_keep.sum() < min_pixels or np.ptp(rows[new_keep]) + 1 < min_rows:
-            return math.nan
-        if np.array_equal(new_keep, keep):
-            break
-        keep = new_keep
-    if abs(b) > max_slope:
+    rows, cols, w = _row_runs(rows, cols, w, anchor)
+    if rows.size < 2:
         return math.nan
-    return math.atan((a - cx) * math.cos(tilt_rad) / f)
+    i, j = np.triu_indices(rows.size, 1)
+    dr = rows[j] - rows[i]
+    ok = np.abs(dr) >= min_rows
+    if ok.sum() < min_pairs:
+        return math.nan
+    i, j, dr = i[ok], j[ok], dr[ok]
+    cross = cols[i] + (cols[j] - cols[i]) * (horizon_row - rows[i]) / dr - cx
+    pw = w[i] * w[j] * np.abs(dr)
+    span = max_offset_px if max_offset_px is not None else f * math.tan(math.radians(30.0))
+    inside = np.abs(cross) <= span
+    if inside.sum() < min_pairs:
+        return math.nan
+    cross, pw = cross[inside], pw[inside]
+    step = bandwidth_px / 3.0
+    edges = np.arange(-span, span + step, step)
+    hist, _ = np.histogram(cross, bins=edges, weights=pw)
+    k = np.arange(-9, 10) * step
+    smooth = np.convolve(hist, np.exp(-0.5 * (k / bandwidth_px) ** 2), mode="same")
+    peak = 0.5 * (edges[:-1] + edges[1:])[int(np.argmax(smooth))]
+    near = np.abs(cross - peak) <= window_px
+    if near.sum() < min_pairs:
+        return math.nan
+    vp = float(np.average(cross[near], weights=pw[near]))
+    return math.atan(vp / f)
+
+
+def _row_runs(rows, cols, w, anchor=None):
+    """Pixels merged into runs of adjacent columns within one row: (row, strength-weighted
+    mean column, summed strength) per run, only the runs holding an ``anchor`` pixel
+    when given. A light wider than a pixel (a troffer) is then one point per row, on the
+    line its centre follows."""
+    order = np.lexsort((cols, rows))
+    rows, cols, w = rows[order], cols[order], w[order]
+    start = np.concatenate(([True], (np.diff(rows) != 0) | (np.diff(cols) > 1.5)))
+    g = np.cumsum(start) - 1
+    sw = np.bincount(g, weights=w)
+    out = rows[start], np.bincount(g, weights=w * cols) / sw, sw
+    if anchor is None:
+        return out
+    ok = np.bincount(g, weights=np.asarray(anchor, dtype=float)[order]) > 0
+    return tuple(a[ok] for a in out)
 
 
 def light_line_heading(img: np.ndarray, *, hfov_deg: float = 64.0, tilt_deg: float = 0.0,
@@ -105,12 +147,24 @@ def light_line_heading(img: np.ndarray, *, hfov_deg: float = 64.0, tilt_deg: flo
     frame of any size (downsampled to 32x24 as the navigator does); NaN when not seen."""
     small = metrics.downsample(img)
     h, w = small.shape[:2]
-    keep, weight, _ = metrics.peak_lights(small, **(params if params is not None else light_params()))
-    if keep.size == 0:
-        return math.nan
     f, cx, _, horizon = camera_geometry(w, h, hfov_deg, tilt_deg)
+    # the lights' top triangle reaching down to the horizon row: the navigator's, with its
+    # apex at the image centre, cuts off the far lights as soon as the view turns a degree
+    # or two away from the axis (their vanishing point moves sideways, under the apex)
+    apex = min(h - 1, max(h // 2, int(math.ceil(horizon))))
+    params = params if params is not None else light_params()
+    lights, _, _ = metrics.peak_lights(small, apex=apex, **params)
+    if lights.size == 0:
+        return math.nan
+    # the outward test tells a light from a wall's scallop, but it also drops the inner
+    # pixels of a light three or more pixels wide, which moves the light outward (on
+    # rendered frames 0.5 m off the centre line that made the seen heading 4.7 degrees
+    # per metre of offset wrong, 0.2 without it): the pixels come from the detector
+    # without it, and only the runs holding a pixel it kept count
+    keep, weight, _ = metrics.peak_lights(small, apex=apex, **{**params, "outward_px": 0})
+    anchor = np.isin(keep, lights)
     return line_heading(keep // w, keep % w, weight, f=f, cx=cx, horizon_row=horizon,
-                        tilt_rad=math.radians(tilt_deg), **kw)
+                        anchor=anchor, **kw)
 
 
 class FrameHeadings:
@@ -131,18 +185,18 @@ class FrameHeadings:
     def of_run(cls, run_dir: str | Path, *, hfov_deg: float | None = None,
                tilt_deg: float | None = None) -> "FrameHeadings | None":
         """The recorded frames of a run folder, or None: no ``sequence/frame_000000.png``,
-        or a camera that is not a pinhole. The lens's ``hfov_deg`` / ``tilt_deg`` not given
-        are read from the folder's summary.json ``camera`` entry (what ``sim`` writes);
-        None when it has neither."""
+        or a camera that is not a pinhole. ``hfov_deg`` / ``tilt_deg`` not given are read
+        from the folder's summary.json ``camera`` entry (what ``sim`` writes); None when
+        the tilt is known from neither (the field of view defaults to 64 degrees)."""
         folder = Path(run_dir) / SEQUENCE_DIR
         if not (folder / "frame_000000.png").is_file():
             return None
         cam = _summary_camera(Path(run_dir))
         if cam.get("lens", "pinhole") != "pinhole":
             return None
-        hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg")
+        hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg", DEFAULT_HFOV_DEG)
         tilt = tilt_deg if tilt_deg is not None else cam.get("tilt_deg")
-        if hfov is None or tilt is None:
+        if tilt is None:
             return None
         return cls(folder, hfov_deg=float(hfov), tilt_deg=float(tilt))
 
@@ -155,3 +209,14 @@ class FrameHeadings:
                 out[k] = light_line_heading(img, hfov_deg=self.hfov_deg, tilt_deg=self.tilt_deg,
                                             params=self.params)
         return out
+
+
+def corrected_run_path(run_dir: str | Path, t, mode, raw, *, hfov_deg: float | None = None,
+                       tilt_deg: float | None = None):
+    """The maps' corrected path of a run folder: :func:`~lowres_nav.mapping.odometry.
+    correct_heading_axes` with the first axis seen in the folder's recorded frames when it
+    has them (:meth:`FrameHeadings.of_run`), else from the odometry alone."""
+    from .odometry import correct_heading_axes
+
+    view = FrameHeadings.of_run(run_dir, hfov_deg=hfov_deg, tilt_deg=tilt_deg)
+    return correct_heading_axes(t, mode, raw, view_heading=view)

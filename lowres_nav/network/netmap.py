@@ -2,8 +2,9 @@
 
 **What a run gives.** Any run folder of ``sim``, ``run`` or ``replay`` (``frames.csv`` and
 odometry: ``trajectory.csv`` or ``odometry.csv``) gives a path, the heading-corrected
-odometry for corridor networks (:func:`lowres_nav.mapping.odometry.correct_heading_axes`),
-and *places* along it:
+odometry for corridor networks (:func:`lowres_nav.mapping.odometry.correct_heading_axes`,
+its first axis seen in the run's recorded frames when it has them:
+:func:`lowres_nav.mapping.view_heading.corrected_run_path`), and *places* along it:
 
 * every **turn**: an episode of the navigator's ``turning`` mode (the reactive navigator's
   turn at a corridor end, the route follower's turn at a junction or a dead end) whose
@@ -61,8 +62,8 @@ import numpy as np
 from ..errors import InputError
 from ..mapping.evaluate import _read_frames
 from ..mapping.landmarks import landmarks_from_frames
-from ..mapping.odometry import (CORRECTED_MODES, Path2D, correct_heading_axes,
-                                load_run_odometry, true_runs)
+from ..mapping.odometry import CORRECTED_MODES, Path2D, load_run_odometry, true_runs
+from ..mapping.view_heading import corrected_run_path
 from ..sim.world import COMPASS, action_between
 
 FORMAT = "lowres-nav-network"
@@ -117,7 +118,8 @@ def _turn_episodes(mode: np.ndarray, theta: np.ndarray) -> list[tuple[int, int]]
     return out
 
 
-def run_places(run_dir: str | Path, same_place_m: float = 2.0) -> RunPlaces:
+def run_places(run_dir: str | Path, same_place_m: float = 2.0,
+               tilt_deg: float | None = None) -> RunPlaces:
     """Path and places of one run folder (see the module docstring)."""
     d = Path(run_dir)
     if not d.is_dir():
@@ -125,7 +127,7 @@ def run_places(run_dir: str | Path, same_place_m: float = 2.0) -> RunPlaces:
     frames = _read_frames(d)
     t, mode = frames["t"], frames["mode"]
     odo = load_run_odometry(d, t)
-    path = correct_heading_axes(t, mode, odo.raw)
+    path = corrected_run_path(d, t, mode, odo.raw, tilt_deg=tilt_deg)
     s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(path.x), np.diff(path.y)))))
     cand: list[tuple[int, bool]] = [(i, False) for i, _ in _turn_episodes(mode, path.theta)]
     instr = frames.get("instruction")
@@ -161,13 +163,15 @@ def _map_axis(run: RunPlaces) -> float:
 
 
 def build_network(run_dirs: list[str | Path], merge_m: float = 2.5,
-                  landmark_merge_m: float = 1.0) -> dict[str, Any]:
-    """Merge the runs into one network graph (the dict written as the map's JSON)."""
+                  landmark_merge_m: float = 1.0, tilt_deg: float | None = None) -> dict[str, Any]:
+    """Merge the runs into one network graph (the dict written as the map's JSON).
+    ``tilt_deg``: the camera's upward tilt, for runs with recorded frames (default: each
+    run's summary.json)."""
     if not run_dirs:
         raise InputError("the network map needs at least one run folder")
     if not (merge_m > 0 and landmark_merge_m > 0):
         raise InputError("merge distances must be > 0 m")
-    runs = [run_places(d) for d in run_dirs]
+    runs = [run_places(d, tilt_deg=tilt_deg) for d in run_dirs]
     axis = _map_axis(runs[0])
     nodes: list[dict[str, Any]] = []
 
