@@ -144,7 +144,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          driving_modes: tuple[str, ...] = CORRECTED_MODES,
                          view_heading=None, min_view_frames: int = 10,
                          min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
-                         min_view_agree: float = 0.7, follow_view_m: float = 1.0) -> Path2D:
+                         min_view_agree: float = 0.7, follow_view_m: float = 1.0,
+                         view_modes: tuple[str, ...] | None = ("centering",)) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -185,7 +186,13 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     centre line and its weave no longer enter it, only the odometry's own heading
     error over the window does. That is, unless fewer than ``min_view_agree`` of
     them put the axis within ``view_agree_rad`` of that median (the view follows
-    something else than the corridor's lights): then the odometry's axis stays.
+    something else than the corridor's lights): then the odometry's axis stays. Only
+    frames in ``view_modes`` count (``centering``: the navigator centres on the lights
+    ahead; None: every frame). On the first stretch, when its axis was seen, the
+    corrected heading is the axis plus the seen misalignment (a running median over
+    ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
+    odometry's heading changes), where there is one: the path follows the robot's slow
+    swing onto the centre line.
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -206,6 +213,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     corr = np.empty(n - 1)  # corrected minus odometry heading, per interval
     axis = 0.0
     seen = None
+    lit = None if view_modes is None else np.array([m in view_modes for m in mode], dtype=bool)
     for k, (a, b) in enumerate(stretches):
         settled = min(b - 1, int(np.searchsorted(dist, dist[a] + settle_m)))
         if k == 0:
@@ -216,7 +224,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             w_end = max(w0 + 1, min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m))))
             axis = float(np.mean(mids[w0:w_end]))
             seen = _seen_axis(th, w0, w_end, view_heading, min_view_frames, min_view_fraction,
-                              view_agree_rad, min_view_agree)
+                              view_agree_rad, min_view_agree, lit)
             if seen is not None:
                 axis = seen
         else:
@@ -227,7 +235,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
         if k == 0 and seen is not None and follow_view_m > 0:
             # the seen misalignment, smoothed, on top of the axis: the path then follows
             # the robot's slow swing onto the centre line, which the axis alone flattens
-            mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad)
+            mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
             ok = np.isfinite(mis)
             corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
     a0 = stretches[0][0]
@@ -245,7 +253,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 
 
 def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
-               min_agree) -> float | None:
+               min_agree, lit=None) -> float | None:
     """The first axis from frames ``i0 .. i1 - 1``: the median of their odometry heading
     minus the seen misalignment; None when too few of them have a seen heading, or when
     fewer than ``min_agree`` of those put the axis within ``agree_rad`` of the median
@@ -255,7 +263,7 @@ def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
     if view_heading is None:
         return None
     idx = np.arange(i0, i1)
-    seen = _view_at(view_heading, idx)
+    seen = _view_at(view_heading, idx, lit)
     ok = np.isfinite(seen)
     if ok.sum() < max(min_frames, min_fraction * len(idx)):
         return None
@@ -266,7 +274,20 @@ def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
     return axis
 
 
-def _view_at(view_heading, idx) -> np.ndarray:
+def _view_at(view_heading, idx, lit=None) -> np.ndarray:
+    """The seen misalignments of frames ``idx``; NaN where ``lit`` (per frame of the
+    run) is false: only while the navigator centres on the lights ahead are they the
+    corridor's (in ``homing`` it has lost them; near a junction, what it sees may be
+    the crossing corridor's)."""
+    idx = np.asarray(idx)
+    if lit is not None:
+        keep = lit[idx]
+        out = np.full(len(idx), np.nan)
+        if keep.any():
+            got = view_heading(idx[keep]) if callable(view_heading) else \
+                np.asarray(view_heading, float)[idx[keep]]
+            out[keep] = np.asarray(got, dtype=float)
+        return out
     seen = view_heading(idx) if callable(view_heading) else np.asarray(view_heading, float)[idx]
     return np.asarray(seen, dtype=float)
 
@@ -285,12 +306,12 @@ def _running_median(values, s, window_m) -> np.ndarray:
     return out
 
 
-def _smoothed_view(view_heading, th, a, b, dist, window_m, agree_rad) -> np.ndarray:
+def _smoothed_view(view_heading, th, a, b, dist, window_m, agree_rad, lit=None) -> np.ndarray:
     """Per frame ``a .. b - 1``: the median over ``window_m`` of path of the seen
     misalignments that agree with the odometry's heading changes (the frame's odometry
     heading minus its seen misalignment within ``agree_rad`` of the median of that
     difference over three times the window); NaN where none."""
-    seen = _view_at(view_heading, np.arange(a, b))
+    seen = _view_at(view_heading, np.arange(a, b), lit)
     s = dist[a:b]
     axes = th[a:b] - seen
     near = np.abs(axes - _running_median(axes, s, 3.0 * window_m)) <= agree_rad
