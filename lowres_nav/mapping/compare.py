@@ -57,8 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
-    print("| run | raw final / mean (m) | odometry-only first axis | seen first axis | seen / raw |")
-    print("|---|---|---|---|---|")
+    print("| world | seed | raw final / mean (m) | odometry-only first axis | seen first axis | "
+          "seen / raw |")
+    print("|---|---|---|---|---|---|")
     wins = {"odometry": 0, "seen": 0}
     for r in rows:
         (rf, rm), (of, om), (sf, sm) = r["raw"], r["odometry"], r["seen"]
@@ -67,7 +68,10 @@ def main(argv: list[str] | None = None) -> int:
         win = sf < rf and sm < rm
         star = "**" if win else ""
         note = "" if r["frames"] else " (no frames)"
-        print(f"| {r['run']} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
+        world, _, seed = r["run"].rpartition("-s")
+        if not (world and seed.isdigit()):
+            world, seed = r["run"], ""
+        print(f"| {world} | {seed} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
               f"{star}{sf:.2f} / {sm:.2f}{star}{note} | {sf / rf:.2f} / {sm / rm:.2f} |")
     print()
     for k in ("odometry", "seen"):

@@ -253,7 +253,7 @@ def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
     (run / "summary.json").write_text("{}")
     assert compare_main([str(tmp_path / "runs")]) == 0
     out = capsys.readouterr().out
-    assert "| w-s0 |" in out and "(no frames)" in out
+    assert "| w | 0 |" in out and "(no frames)" in out
     assert "odometry: beats raw on final and mean error in 1 of 1 runs" in out
 
 
