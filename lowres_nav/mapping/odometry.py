@@ -145,7 +145,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          view_heading=None, min_view_frames: int = 10,
                          min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
-                         view_modes: tuple[str, ...] | None = ("centering",)) -> Path2D:
+                         view_modes: tuple[str, ...] | None = ("centering",),
+                         view_window_m: float = 0.5) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -180,11 +181,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     with one entry per frame, or a callable taking frame indices and returning their
     entries (e.g. :class:`lowres_nav.mapping.view_heading.FrameHeadings`), each the
     robot's heading minus the corridor's axis measured in the image (rad, NaN where
-    not measured). When at least ``min_view_frames`` and ``min_view_fraction`` of the
-    first axis window's frames have one, the first axis is the median over them of
-    the odometry heading minus the seen misalignment: the robot's swing onto the
-    centre line and its weave no longer enter it, only the odometry's own heading
-    error over the window does. That is, unless fewer than ``min_view_agree`` of
+    not measured). The first axis is then taken over the first ``view_window_m`` of
+    the first stretch (from its start: seen, the robot's swing onto the centre line
+    does not matter, and the odometry's own heading error, zero at the start pose,
+    is smallest there): when at least ``min_view_frames`` and ``min_view_fraction``
+    of those frames have a seen misalignment, the first axis is the median over them
+    of the odometry heading minus it. That is, unless fewer than ``min_view_agree`` of
     them put the axis within ``view_agree_rad`` of that median (the view follows
     something else than the corridor's lights): then the odometry's axis stays. Only
     frames in ``view_modes`` count (``centering``: the navigator centres on the lights
@@ -223,7 +225,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             w0 = a if abs(th[a] - th[0]) < start_turn_rad else settled
             w_end = max(w0 + 1, min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m))))
             axis = float(np.mean(mids[w0:w_end]))
-            seen = _seen_axis(th, w0, w_end, view_heading, min_view_frames, min_view_fraction,
+            # seen, the robot's swing does not matter: the window starts with the drive
+            v_end = max(a + 1, min(b, int(np.searchsorted(dist, dist[a] + view_window_m))))
+            seen = _seen_axis(th, a, v_end, view_heading, min_view_frames, min_view_fraction,
                               view_agree_rad, min_view_agree, lit)
             if seen is not None:
                 axis = seen
