@@ -7,7 +7,8 @@ final and the mean position error (m) against the truth of the raw wheel odometr
 the corridor-axis correction (``correct_heading_axes``, the maps' default) with its first
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
-them), the seen / raw ratios, and how many runs each beats raw on both.
+them; "not seen" where too few frames saw the lights' line or they did not agree), the
+seen / raw ratios, and how many runs each beats raw on both.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def compare_run(run_dir: Path) -> dict | None:
     paths = {"raw": odo.raw,
              "odometry": correct_heading_axes(fr["t"], fr["mode"], odo.raw),
              "seen": correct_heading_axes(fr["t"], fr["mode"], odo.raw, view_heading=view)}
-    return {"run": run_dir.name, "frames": view is not None,
+    used = not np.array_equal(paths["seen"].theta, paths["odometry"].theta)
+    return {"run": run_dir.name, "frames": view is not None, "used": used,
             **{k: _errors(p, odo.truth) for k, p in paths.items()}}
 
 
@@ -67,13 +69,15 @@ def main(argv: list[str] | None = None) -> int:
             wins[k] += r[k][0] < rf and r[k][1] < rm
         win = sf < rf and sm < rm
         star = "**" if win else ""
-        note = "" if r["frames"] else " (no frames)"
+        note = " (no frames)" if not r["frames"] else "" if r["used"] else " (not seen)"
         world, _, seed = r["run"].rpartition("-s")
         if not (world and seed.isdigit()):
             world, seed = r["run"], ""
         print(f"| {world} | {seed} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
               f"{star}{sf:.2f} / {sm:.2f}{star}{note} | {sf / rf:.2f} / {sm / rm:.2f} |")
     print()
+    print(f"runs with frames: {sum(r['frames'] for r in rows)} of {len(rows)}; first axis seen "
+          f"in {sum(r['used'] for r in rows)} (the others keep the odometry's)")
     for k in ("odometry", "seen"):
         ratios = np.array([(r[k][0] / r["raw"][0], r[k][1] / r["raw"][1]) for r in rows])
         print(f"{k}: beats raw on final and mean error in {wins[k]} of {len(rows)} runs; "
