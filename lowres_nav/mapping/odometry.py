@@ -284,16 +284,13 @@ def _view_at(view_heading, idx, lit=None) -> np.ndarray:
     corridor's (in ``homing`` it has lost them; near a junction, what it sees may be
     the crossing corridor's)."""
     idx = np.asarray(idx)
-    if lit is not None:
-        keep = lit[idx]
-        out = np.full(len(idx), np.nan)
-        if keep.any():
-            got = view_heading(idx[keep]) if callable(view_heading) else \
-                np.asarray(view_heading, float)[idx[keep]]
-            out[keep] = np.asarray(got, dtype=float)
-        return out
-    seen = view_heading(idx) if callable(view_heading) else np.asarray(view_heading, float)[idx]
-    return np.asarray(seen, dtype=float)
+    out = np.full(len(idx), np.nan)
+    keep = np.ones(len(idx), dtype=bool) if lit is None else lit[idx]
+    if keep.any():
+        got = view_heading(idx[keep]) if callable(view_heading) else \
+            np.asarray(view_heading, dtype=float)[idx[keep]]
+        out[keep] = np.asarray(got, dtype=float)
+    return out
 
 
 def _running_median(values, s, window_m) -> np.ndarray:
