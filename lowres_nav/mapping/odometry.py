@@ -141,7 +141,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          angle_step_rad: float = math.pi / 2, settle_m: float = 2.0,
                          axis_window_m: float = 3.0, turn_rad_per_m: float = 0.8,
                          start_turn_rad: float = 0.35,
-                         driving_modes: tuple[str, ...] = CORRECTED_MODES) -> Path2D:
+                         driving_modes: tuple[str, ...] = CORRECTED_MODES,
+                         view_heading=None, min_view_frames: int = 10,
+                         min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
+                         min_view_agree: float = 0.7, follow_view_m: float = 1.0,
+                         view_modes: tuple[str, ...] | None = ("centering",),
+                         view_window_m: float = 0.5) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -171,6 +176,25 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     short drives) the heading correction goes linearly from one stretch's to the
     next's; before the first it grows from zero. Distances are the odometry's; with
     no stretch the raw path is returned.
+
+    ``view_heading``: what the camera sees of that misalignment, per frame: an array
+    with one entry per frame, or a callable taking frame indices and returning their
+    entries (e.g. :class:`lowres_nav.mapping.view_heading.FrameHeadings`), each the
+    robot's heading minus the corridor's axis measured in the image (rad, NaN where
+    not measured). The first axis is then taken over the first ``view_window_m`` of
+    the first stretch (from its start: seen, the robot's swing onto the centre line
+    does not matter, and the odometry's own heading error, zero at the start pose,
+    is smallest there): when at least ``min_view_frames`` and ``min_view_fraction``
+    of those frames have a seen misalignment, the first axis is the median over them
+    of the odometry heading minus it. That is, unless fewer than ``min_view_agree`` of
+    them put the axis within ``view_agree_rad`` of that median (the view follows
+    something else than the corridor's lights): then the odometry's axis stays. Only
+    frames in ``view_modes`` count (``centering``: the navigator centres on the lights
+    ahead; None: every frame). On the first stretch, when its axis was seen, the
+    corrected heading is the axis plus the seen misalignment (a running median over
+    ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
+    odometry's heading changes), where there is one: the path follows the robot's slow
+    swing onto the centre line.
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -190,6 +214,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
         return Path2D(raw.x.copy(), raw.y.copy(), th)
     corr = np.empty(n - 1)  # corrected minus odometry heading, per interval
     axis = 0.0
+    seen = None
+    lit = None if view_modes is None else np.array([m in view_modes for m in mode], dtype=bool)
     for k, (a, b) in enumerate(stretches):
         settled = min(b - 1, int(np.searchsorted(dist, dist[a] + settle_m)))
         if k == 0:
@@ -197,13 +223,25 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
             # has not turned before it (the odometry is freshest there), else past the
             # settling after the turn
             w0 = a if abs(th[a] - th[0]) < start_turn_rad else settled
-            w_end = min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m)))
-            axis = float(np.mean(mids[w0:max(w_end, w0 + 1)]))
+            w_end = max(w0 + 1, min(b, int(np.searchsorted(dist, dist[w0] + axis_window_m))))
+            axis = float(np.mean(mids[w0:w_end]))
+            # seen, the robot's swing does not matter: the window starts with the drive
+            v_end = max(a + 1, min(b, int(np.searchsorted(dist, dist[a] + view_window_m))))
+            seen = _seen_axis(th, a, v_end, view_heading, min_view_frames, min_view_fraction,
+                              view_agree_rad, min_view_agree, lit)
+            if seen is not None:
+                axis = seen
         else:
             rot = mids[settled] - mids[stretches[k - 1][1] - 1]
             axis += angle_step_rad * round(rot / angle_step_rad)
         corr[settled:b] = axis - mids[settled:b]
         corr[a:settled] = corr[settled]
+        if k == 0 and seen is not None and follow_view_m > 0:
+            # the seen misalignment, smoothed, on top of the axis: the path then follows
+            # the robot's slow swing onto the centre line, which the axis alone flattens
+            mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
+            ok = np.isfinite(mis)
+            corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -216,6 +254,69 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(heading))))
     y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(heading))))
     return Path2D(x, y, theta)
+
+
+def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
+               min_agree, lit=None) -> float | None:
+    """The first axis from frames ``i0 .. i1 - 1``: the median of their odometry heading
+    minus the seen misalignment; None when too few of them have a seen heading, or when
+    fewer than ``min_agree`` of those put the axis within ``agree_rad`` of the median
+    (over a few metres the odometry's heading changes are good, so where the view is
+    right the differences hold still; where they wander, the view is following
+    something else: lights of another corridor, lit patches of wall)."""
+    if view_heading is None:
+        return None
+    idx = np.arange(i0, i1)
+    seen = _view_at(view_heading, idx, lit)
+    ok = np.isfinite(seen)
+    if ok.sum() < max(min_frames, min_fraction * len(idx)):
+        return None
+    axes = th[idx][ok] - seen[ok]
+    axis = float(np.median(axes))
+    if np.mean(np.abs(axes - axis) <= agree_rad) < min_agree:
+        return None
+    return axis
+
+
+def _view_at(view_heading, idx, lit=None) -> np.ndarray:
+    """The seen misalignments of frames ``idx``; NaN where ``lit`` (per frame of the
+    run) is false: only while the navigator centres on the lights ahead are they the
+    corridor's (in ``homing`` it has lost them; near a junction, what it sees may be
+    the crossing corridor's)."""
+    idx = np.asarray(idx)
+    out = np.full(len(idx), np.nan)
+    keep = np.ones(len(idx), dtype=bool) if lit is None else lit[idx]
+    if keep.any():
+        got = view_heading(idx[keep]) if callable(view_heading) else \
+            np.asarray(view_heading, dtype=float)[idx[keep]]
+        out[keep] = np.asarray(got, dtype=float)
+    return out
+
+
+def _running_median(values, s, window_m) -> np.ndarray:
+    """Median of the finite ``values`` within ``window_m / 2`` of path ``s`` of each (NaN
+    where none)."""
+    lo = np.searchsorted(s, s - 0.5 * window_m)
+    hi = np.searchsorted(s, s + 0.5 * window_m, side="right")
+    out = np.full(len(s), np.nan)
+    for k in range(len(s)):
+        w = values[lo[k]:hi[k]]
+        w = w[np.isfinite(w)]
+        if w.size:
+            out[k] = np.median(w)
+    return out
+
+
+def _smoothed_view(view_heading, th, a, b, dist, window_m, agree_rad, lit=None) -> np.ndarray:
+    """Per frame ``a .. b - 1``: the median over ``window_m`` of path of the seen
+    misalignments that agree with the odometry's heading changes (the frame's odometry
+    heading minus its seen misalignment within ``agree_rad`` of the median of that
+    difference over three times the window); NaN where none."""
+    seen = _view_at(view_heading, np.arange(a, b), lit)
+    s = dist[a:b]
+    axes = th[a:b] - seen
+    near = np.abs(axes - _running_median(axes, s, 3.0 * window_m)) <= agree_rad
+    return _running_median(np.where(near, seen, np.nan), s, window_m)
 
 
 # ---------------------------------------------------------------------------
