@@ -24,7 +24,9 @@ ends of corridors), and the follower
   a wall close ahead at its centre (:func:`~lowres_nav.network.percepts.floor_ahead`)
   is a corner: turned into, no instruction used;
 * when the navigator stops at the end of a corridor (mode ``end_of_corridor``,
-  standing): openings on both sides seen within the last ``end_memory_m`` metres
+  standing): it creeps on toward the end wall (``creep_*``: about the crossing
+  corridor's centre-line), then: openings on both sides seen within the last
+  ``end_memory_m`` metres
   are a T reached from its stem (the next instruction, ``left`` or ``right``); one
   side is a corner (turn that way, no instruction used); none is a dead end: turn
   back into the corridor it came from (180 degrees), never into the richest view;
