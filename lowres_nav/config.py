@@ -58,6 +58,7 @@ class NavigatorConfig:
     homing_width: float = 0.5  # central fraction of the columns compared for the homing shift
     homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
     homing_max_turn_rad: float = 0.2  # rad: homing may not steer further than this from home
+    homing_heading_gain: float = 0.0  # 1/s: homing also steers back to the corridor's heading by the commanded turns (0: off)
     corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's start heading (0: off)
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
@@ -73,6 +74,8 @@ class NavigatorConfig:
     collision_ttc_ratio: float = 0.2  # relative: ... at or below this = obstacle ahead
     corridor_ttc_every: int = 10  # frames between samples of the corridor's own TTC
     corridor_ttc_samples: int = 60  # samples whose median is the corridor's TTC (20 s at 30 Hz)
+    corridor_ttc_skip_s: float = 0.0  # s of driving in a corridor before its TTC is sampled
+    corridor_ttc_min_samples: int = 3  # samples before their median is the corridor's TTC
     safety_ttc_s: float = 1.0  # s: relative: filtered TTC at or below this = obstacle, always
     end_ttc_s: float = 3.0  # s: absolute: filtered TTC at or below this (with jeffrey_end) = end
     collision_ttc_s: float = 1.5  # s: absolute: filtered TTC at or below this = obstacle ahead
@@ -107,6 +110,10 @@ class NavigatorConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             _check_field(f.name, value)
+        if self.corridor_ttc_min_samples > self.corridor_ttc_samples:
+            raise ConfigError("config key 'corridor_ttc_min_samples' must be at most "
+                              f"corridor_ttc_samples ({self.corridor_ttc_samples}), got "
+                              f"{self.corridor_ttc_min_samples!r}")
 
     @property
     def frame_dt(self) -> float:
@@ -132,7 +139,8 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames", "light_outward_px"}
+               "ttc_baseline_frames", "end_confirm_frames", "light_outward_px",
+               "corridor_ttc_min_samples"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
@@ -141,7 +149,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"corridor_max_turn_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "homing_heading_gain", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

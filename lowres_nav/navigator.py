@@ -207,6 +207,7 @@ class Navigator:
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor began (start or turn)
+        self._axis_sum, self._axis_n = 0.0, 0  # _corridor_turn summed over lights-ahead frames
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -475,6 +476,11 @@ class Navigator:
                 s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
                 self._light_col_smooth = s
                 omega = -self._k_center * (s - metrics.CENTER_COL)
+                if self._corridor_s >= cfg.min_corridor_s and \
+                        abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
+                    # following lights ahead: the corridor's axis, for homing
+                    self._axis_sum += self._corridor_turn
+                    self._axis_n += 1
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
         else:
@@ -482,6 +488,11 @@ class Navigator:
             a = cfg.homing_smoothing
             self._shift_smooth = a * p.shift + (1.0 - a) * self._shift_smooth
             omega = self._k_homing * self._shift_smooth
+            if cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
+                # hold the corridor's heading by the commanded turns: the mean heading on
+                # which lights ahead were followed, else the heading once settled
+                axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
+                omega += cfg.homing_heading_gain * (axis - self._corridor_turn)
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
@@ -494,6 +505,7 @@ class Navigator:
         # the next corridor's, seen through an opening ahead (a wide lens sees them early)
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = 0.0
+            self._axis_sum, self._axis_n = 0.0, 0
         else:
             self._corridor_turn += self._last_omega * self._dt
         limit = cfg.corridor_max_turn_rad
@@ -551,9 +563,10 @@ class Navigator:
         ``corridor_ttc_every`` frames over the last ``corridor_ttc_samples``
         samples (driving frames only), so neither a spike nor the last seconds
         of an approach move it. The end wall shows as a TTC well below it, at
-        any speed. The first ten samples come three times as often; until three
-        are in (0.3 s after the filter is full) the absolute test of the 2008 rule
-        stands in for the end test.
+        any speed. The first ten samples come three times as often; until
+        ``corridor_ttc_min_samples`` are in (3: 0.3 s after the filter is full) the
+        absolute test of the 2008 rule stands in for the end test, and none are taken in
+        a corridor's first ``corridor_ttc_skip_s`` of driving.
         """
         cfg = self.config
         tau = p.ttc_median
@@ -565,10 +578,12 @@ class Navigator:
         # the first samples come every few frames, so that a short recording gets its
         # corridor TTC within about a second of a full filter
         every = cfg.corridor_ttc_every if ring.count >= 10 else max(1, cfg.corridor_ttc_every // 3)
-        if self._corridor_tick >= every:
+        if self._corridor_tick >= every and self._corridor_s < cfg.corridor_ttc_skip_s:
+            self._corridor_tick = 0  # leaving a start or a turn: not the corridor's own TTC
+        elif self._corridor_tick >= every:
             self._corridor_tick = 0
             ring.push(tau)
-            if ring.count >= 3:
+            if ring.count >= cfg.corridor_ttc_min_samples:
                 self._corridor_ttc = ring.median()
             if cfg.light_apex == "foe" and math.isfinite(self._foe_y):
                 # driving down a corridor, the motion points at its vanishing point
@@ -673,6 +688,7 @@ class Navigator:
         self.set_home(p.img)
         self._corridor_s = 0.0
         self._corridor_turn = 0.0
+        self._axis_sum, self._axis_n = 0.0, 0
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None

@@ -28,7 +28,11 @@ Representations (``FrameSpec.representation``), each a uint8 image:
 
 ``scale`` adapts like an auto-exposure: the 98th percentile of the (absolute)
 values over the frame, at least ``min_scale`` events, so a fast turn and a slow
-creep at night give frames of the same range.
+creep at night give frames of the same range. For ``integrated`` the scale may also
+*release* slowly (``scale_release_s``): it follows a rise at once but falls with that
+time constant, as a camera's auto-exposure does, so that when the brightest things in
+view (ceiling lights) leave it the next-brightest edges are not stretched to full white
+within a frame (a percentile scale always saturates its top 2 % of cells).
 
 Binning (``FrameSpec.binning``): ``bin`` counts the events straight into the output
 cells (event-aware: a cell sees every event of its block, nothing is clipped before
@@ -74,6 +78,7 @@ class FrameSpec:
     contrast: float = 0.25  # integrated: ln units one event stands for (the threshold)
     min_scale_ln: float = 0.3  # integrated: the smallest full-scale value, ln units
     full_scale_ln: float = 0.0  # integrated: a fixed full scale, ln units (0: adaptive)
+    scale_release_s: float = 5.0  # integrated, adaptive: the scale falls with this time constant, s (0: at once)
 
     def check(self) -> "FrameSpec":
         if self.representation not in REPRESENTATIONS:
@@ -84,8 +89,10 @@ class FrameSpec:
                              f"got {self.binning!r}")
         if not (math.isfinite(self.window_s) and self.window_s > 0):
             raise InputError(f"event window must be > 0 s, got {self.window_s!r}")
-        if not (math.isfinite(self.full_scale_ln) and self.full_scale_ln >= 0):
-            raise InputError(f"event frame full_scale_ln must be >= 0, got {self.full_scale_ln!r}")
+        for key in ("full_scale_ln", "scale_release_s"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"event frame {key} must be >= 0, got {value!r}")
         for key in ("min_scale", "decay_s", "contrast", "min_scale_ln"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
@@ -240,6 +247,8 @@ class EventFramer:
         self._grid = (w, h)
         self._state = np.zeros(w * h)
         self._state_t: int | None = None  # µs the state refers to
+        self._scale_mem = 0.0  # ln units: the released full scale (scale_release_s > 0)
+        self._scale_t: int | None = None  # µs of the last frame's scale
         self._per_cell = (self.sensor[0] * self.sensor[1]) / float(w * h)
         from ..kernel import resolve
 
@@ -287,22 +296,39 @@ class EventFramer:
             return navigator_frame(self.window.window(t_end_us), t_end_us, self.spec,
                                    self.sensor)
         w, h = self._grid
+        decay = 1.0
+        if self._state_t is not None and t_end_us > self._state_t:
+            decay = math.exp(-(t_end_us - self._state_t) / (self.spec.decay_s * US))
+        floor = self.spec.min_scale_ln
+        if self.spec.full_scale_ln == 0 and self.spec.scale_release_s > 0:
+            floor = max(floor, self._released_scale(t_end_us, decay))
         if self._jit is not None:
-            decay = 1.0
-            if self._state_t is not None and t_end_us > self._state_t:
-                decay = math.exp(-(t_end_us - self._state_t) / (self.spec.decay_s * US))
             self._jit.integrated_frame(self._state, self._per_cell, decay,
-                                       self.spec.full_scale_ln, self.spec.min_scale_ln,
-                                       self._img)
+                                       self.spec.full_scale_ln, floor, self._img)
             return self._img.reshape(h, w).copy()
         value = self._state / self._per_cell
-        if self._state_t is not None and t_end_us > self._state_t:
-            value = value * math.exp(-(t_end_us - self._state_t) / (self.spec.decay_s * US))
+        if decay != 1.0:
+            value = value * decay
         if self.spec.full_scale_ln > 0:
             scale = self.spec.full_scale_ln
         else:
             nz = np.abs(value[value != 0])
-            scale = max(float(np.percentile(nz, 98.0)) if nz.size else 0.0,
-                        self.spec.min_scale_ln)
+            scale = max(float(np.percentile(nz, 98.0)) if nz.size else 0.0, floor)
         img = np.clip(128.0 + 127.0 * value / scale + 0.5, 0, 255).astype(np.uint8)
         return img.reshape(h, w)
+
+    def _released_scale(self, t_end_us: int, decay: float) -> float:
+        """The slowly released full scale at ``t_end_us`` (ln units): this frame's 98th
+        percentile, or the last one's decayed with ``scale_release_s`` if larger."""
+        value = np.abs(self._state[self._state != 0]) / self._per_cell
+        if not value.size:
+            own = 0.0
+        elif self._jit is not None:  # the same percentile, compiled
+            own = float(self._jit.percentile98(value)) * decay
+        else:
+            own = float(np.percentile(value, 98.0)) * decay
+        mem = self._scale_mem
+        if self._scale_t is not None and t_end_us > self._scale_t:
+            mem *= math.exp(-(t_end_us - self._scale_t) / (self.spec.scale_release_s * US))
+        self._scale_mem, self._scale_t = max(own, mem), t_end_us
+        return self._scale_mem

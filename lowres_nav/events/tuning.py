@@ -20,8 +20,16 @@ from dataclasses import replace
 
 from ..config import NavigatorConfig
 
-#: NavigatorConfig fields that differ for event frames, and their values
-EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25}
+#: NavigatorConfig fields that differ for event frames, and their values (docs/events.md,
+#: phase 4): the stricter end ratio; homing that also holds the corridor's heading by the
+#: commanded turns (the event frames' homing shift has the right sign 84 % of the time,
+#: the camera's 99 %); no corridor TTC samples in a corridor's first 3 s (leaving the
+#: pre-roll or a turn they read 2-3 times the corridor's own), one a second (the filtered
+#: TTC of event frames runs high or low for a second at a time) and ten of them before
+#: their median is the corridor's TTC
+EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25, "homing_heading_gain": 0.5,
+                         "corridor_ttc_skip_s": 3.0, "corridor_ttc_min_samples": 10,
+                         "corridor_ttc_every": 30}
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
 #: "Teach and repeat on events"): the (yaw, lateral) filter reads a keyframe's image yaw as

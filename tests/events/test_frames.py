@@ -151,3 +151,29 @@ def test_an_event_file_plays_as_a_live_camera(tmp_path):
             frames.append(cam.grab())
     cam.close()
     assert len(frames) == 299 // 50 + 1 and frames[0].shape == (24, 32)
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_released_scale_does_not_stretch_weak_edges_when_a_light_leaves(kernel):
+    if kernel == "numba":
+        pytest.importorskip("numba")
+    light = [(0, x, y, True) for x in (0, 1) for y in (0, 1) for _ in range(10)]  # +2.5 ln
+    edges = [(0, x, y, True) for x in range(20, 60, 2) for y in (30, 31) for _ in (0, 1, 2, 3)]
+    # ^ 20 cells of +0.5 ln, under the light's 2.5 ln
+    gone = [(10_000, x, y, False) for x in (0, 1) for y in (0, 1) for _ in range(10)]
+
+    def frames(release_s):
+        framer = EventFramer(FrameSpec(decay_s=100.0, scale_release_s=release_s), SENSOR,
+                             kernel=kernel)
+        framer.push(ev(light + edges))
+        first = framer.frame(1)
+        framer.push(ev(gone))  # the light has left the view: its cell is back to 0
+        return first, framer.frame(20_000), framer.frame(20_000_000)
+
+    first, after, later = frames(0.0)
+    assert first[0, 0] == 255 and first[15, 10] < 170  # the light sets the scale
+    assert after[15, 10] == 255  # at once, the weak edges are stretched to full white
+    first, after, later = frames(5.0)
+    assert first[0, 0] == 255
+    assert after[15, 10] < 170 and after[0, 0] == 128  # the scale is still the light's
+    assert later[15, 10] == 255  # ... and has come down to the edges' own after 20 s
