@@ -207,7 +207,8 @@ class Navigator:
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor began (start or turn)
-        self._axis_sum, self._axis_n = 0.0, 0  # _corridor_turn summed over lights-ahead frames
+        self._heading = 0.0  # rad commanded since min_corridor_s in this corridor (no leak)
+        self._axis_sum, self._axis_n = 0.0, 0  # _heading summed over lights-ahead frames
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -479,7 +480,7 @@ class Navigator:
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
                     # following lights ahead: the corridor's axis, for homing
-                    self._axis_sum += self._corridor_turn
+                    self._axis_sum += self._heading
                     self._axis_n += 1
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
@@ -492,7 +493,7 @@ class Navigator:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
                 axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
-                omega += cfg.homing_heading_gain * (axis - self._corridor_turn)
+                omega += cfg.homing_heading_gain * (axis - self._heading)
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
@@ -507,10 +508,11 @@ class Navigator:
         # lights takes seconds and is blocked, while the slow steady correction of a wheel
         # bias (a few mrad/s for minutes: commanded turns the robot never makes) is not.
         if self._corridor_s < cfg.min_corridor_s:
-            self._corridor_turn = 0.0
+            self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
         else:
             self._corridor_turn += self._last_omega * self._dt
+            self._heading += self._last_omega * self._dt
             if cfg.corridor_turn_memory_s > 0.0:
                 self._corridor_turn -= self._corridor_turn * min(
                     1.0, self._dt / cfg.corridor_turn_memory_s)
@@ -693,7 +695,7 @@ class Navigator:
     def _finish_turn(self, p: "Percepts", mode: str, event: str):
         self.set_home(p.img)
         self._corridor_s = 0.0
-        self._corridor_turn = 0.0
+        self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
         self._lights_lost = 0
         self._lights_found = 0

@@ -29,7 +29,11 @@ from ..config import NavigatorConfig
 #: their median is the corridor's TTC
 EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25, "homing_heading_gain": 0.5,
                          "corridor_ttc_skip_s": 3.0, "corridor_ttc_min_samples": 10,
-                         "corridor_ttc_every": 30}
+                         "corridor_ttc_every": 30,
+                         # phase 5 (docs/events.md): the turn budget and the turn itself
+                         "corridor_max_turn_rad": 0.15, "corridor_turn_memory_s": 5.0,
+                         "turn_accept_frames": 8, "collision_ttc_ratio": 0.12,
+                         "end_approach_m": 0.2}
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
 #: "Teach and repeat on events"): the (yaw, lateral) filter reads a keyframe's image yaw as

@@ -105,3 +105,69 @@ def test_event_settings_switch_the_rules_on():
             camera.corridor_ttc_min_samples) == (0.0, 0.0, 3)
     assert set(EVENT_FRAME_OVERRIDES) >= {"homing_heading_gain", "corridor_ttc_skip_s",
                                           "corridor_ttc_min_samples"}
+
+
+# --- phase 5: the turn into a new corridor, and the corridor's turn budget -------------
+
+def _turning(cfg: NavigatorConfig) -> Navigator:
+    """A navigator that has driven, met a blank wall and started its search turn."""
+    nav = Navigator(cfg)
+    for _ in range(10):
+        nav.decide(P())
+    nav.decide(Percepts(IMG, DT, 0.5, 6.0, 0, None, 0.1, math.inf, 15, 0, 0.2))  # wall stop
+    for _ in range(cfg.stop_frames):
+        mode = nav.decide(P(light_col=None))[0]
+    assert mode == "turning"
+    return nav
+
+
+def _accept_column(cfg: NavigatorConfig) -> float:
+    """Turn in place past turn_min_rad with no lights, then let a light sweep in from the
+    left edge at the speed the turn moves the view (turn_omega / 2 deg per px); the light
+    column on the frame the turn is accepted."""
+    nav = _turning(cfg)
+    past = int(cfg.turn_min_rad / (cfg.turn_omega * DT)) + 2
+    for _ in range(past):
+        assert nav.decide(P(light_col=None))[0] == "turning"
+    px_per_frame = math.degrees(cfg.turn_omega * DT) / 2.0  # 64 deg lens, 32 px
+    col = 0.0
+    while col < 31.0:
+        mode, event = nav.decide(P(light_col=col))[:2]
+        if event == "corridor_found":
+            return col
+        col += px_per_frame
+    raise AssertionError("the turn never accepted the corridor")
+
+
+def test_turn_is_accepted_only_once_the_new_corridor_is_centred():
+    # the camera's two frames accept lights at the edge of the +-5 px window (the new
+    # corridor still 8-10 deg off, which from 2 m before a corner is its wall); the event
+    # settings' frames accept them within a pixel and a half of the centre
+    camera = _accept_column(NavigatorConfig())
+    events = _accept_column(event_navigator_config())
+    assert camera < 15.5 - 4.0
+    assert abs(events - 15.5) <= 1.5
+    assert event_navigator_config().turn_accept_frames > NavigatorConfig().turn_accept_frames
+
+
+def _budget_run(cfg: NavigatorConfig, light_cols) -> list[float]:
+    nav = Navigator(cfg)
+    return [nav.decide(P(light_col=c))[3] for c in light_cols]
+
+
+def test_event_turn_budget_blocks_a_swing_but_not_a_slow_bias_correction():
+    cfg = event_navigator_config().replace(light_smoothing=1.0)
+    settle = [15.5] * int(cfg.min_corridor_s / DT + 5)
+    # a swing: lights 6 px left for 3 s (the next corridor's, through the opening ahead)
+    swing = _budget_run(cfg, settle + [9.5] * 90)
+    turned = sum(w * DT for w in swing[len(settle):])
+    # blocked at the limit, then freed only at limit / memory (0.03 rad/s)
+    assert turned <= cfg.corridor_max_turn_rad + 3.0 * cfg.corridor_max_turn_rad / \
+        cfg.corridor_turn_memory_s + 0.02
+    # the camera's budget lets the same swing turn further than that
+    cam = _budget_run(NavigatorConfig(light_smoothing=1.0), settle + [9.5] * 90)
+    assert sum(w * DT for w in cam[len(settle):]) > NavigatorConfig().corridor_max_turn_rad
+    # a wheel bias: centring asks a steady 0.025 rad/s (lights 0.5 px left) for a minute;
+    # the leaky budget (corridor_turn_memory_s) never clamps it
+    bias = _budget_run(cfg, settle + [15.0] * 1800)
+    assert min(bias[len(settle):]) > 0.02
