@@ -10,6 +10,11 @@ corridor's own (0.45 for the camera) with a divergence of 1.5 nats (1.2), or 0.2
 alone (0.3) -- removes them; the safety stop (TTC <= 1 s) and the close-wall end are
 unchanged.
 
+Phases 4 and 5 switch on more rules for event frames only (homing that holds the
+corridor's heading, the corridor TTC sampled later and longer, a tight leaky turn budget,
+turns accepted after 8 centred frames, a shorter end approach and a lower obstacle ratio);
+see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md.
+
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
 recording use when no ``--config`` is given; a given config is used as it is.
 """
@@ -21,19 +26,29 @@ from dataclasses import replace
 from ..config import NavigatorConfig
 
 #: NavigatorConfig fields that differ for event frames, and their values (docs/events.md,
-#: phase 4): the stricter end ratio; homing that also holds the corridor's heading by the
+#: phases 4 and 5): the stricter end ratio; homing that also holds the corridor's heading by the
 #: commanded turns (the event frames' homing shift has the right sign 84 % of the time,
 #: the camera's 99 %); no corridor TTC samples in a corridor's first 3 s (leaving the
 #: pre-roll or a turn they read 2-3 times the corridor's own), one a second (the filtered
 #: TTC of event frames runs high or low for a second at a time) and ten of them before
 #: their median is the corridor's TTC
-EVENT_FRAME_OVERRIDES = {"end_ttc_ratio": 0.25, "homing_heading_gain": 0.5,
-                         "corridor_ttc_skip_s": 3.0, "corridor_ttc_min_samples": 10,
-                         "corridor_ttc_every": 30,
-                         # phase 5 (docs/events.md): the turn budget and the turn itself
-                         "corridor_max_turn_rad": 0.15, "corridor_turn_memory_s": 5.0,
-                         "turn_accept_frames": 8, "collision_ttc_ratio": 0.12,
-                         "end_approach_m": 0.2}
+EVENT_FRAME_OVERRIDES = {
+    "end_ttc_ratio": 0.25, "homing_heading_gain": 0.5,
+    "corridor_ttc_skip_s": 3.0, "corridor_ttc_min_samples": 10, "corridor_ttc_every": 30,
+    # phase 5: the corridor's turn budget, tight and leaky: centring on the next
+    # corridor's lights through the opening ahead is blocked after 0.15 rad (loop: 0.31
+    # rad and a collision with the camera's 0.35), while the slow correction of a wheel
+    # bias is forgotten over 5 s (a plain 0.15 rad sum clamped it: crossings and straight
+    # drove into a side wall)
+    "corridor_max_turn_rad": 0.15, "corridor_turn_memory_s": 5.0,
+    # a turn is accepted once lights stay centred 8 frames: on the camera's 2 it was taken
+    # at the window's edge, 65-68 deg into a left turn, and the robot drove into the corner
+    "turn_accept_frames": 8,
+    # ends on event frames come 0.5-1.2 m from the wall, not the camera's 1-2.4 m: drive
+    # 0.2 m on, not 0.6 (night seed 1 went into the wall); the obstacle ratio 0.12, since
+    # 0.2 fired on the filtered TTC's dips 2.1-2.2 m before corners (loop, l-turn)
+    "collision_ttc_ratio": 0.12, "end_approach_m": 0.2,
+}
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
 #: "Teach and repeat on events"): the (yaw, lateral) filter reads a keyframe's image yaw as

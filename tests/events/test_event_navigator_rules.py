@@ -6,7 +6,13 @@
 * ``corridor_ttc_min_samples``: the corridor TTC exists only once that many samples are
   in, so a few high early readings are not its median;
 * ``homing_heading_gain``: homing steers back to the heading the lights were followed on
-  (the commanded turns integrated), not only by the homing shift.
+  (the commanded turns integrated, without the turn budget's leak), not only by the
+  homing shift;
+* ``turn_accept_frames`` (phase 5): a turn into a new corridor is accepted only once its
+  lights have stayed centred for 8 frames, not at the edge of the acceptance window;
+* ``corridor_max_turn_rad`` with ``corridor_turn_memory_s`` (phase 5): a tight, leaky turn
+  budget blocks a swing toward the next corridor's lights but not the slow correction of
+  a wheel bias.
 """
 
 from __future__ import annotations
@@ -104,7 +110,11 @@ def test_event_settings_switch_the_rules_on():
     assert (camera.homing_heading_gain, camera.corridor_ttc_skip_s,
             camera.corridor_ttc_min_samples) == (0.0, 0.0, 3)
     assert set(EVENT_FRAME_OVERRIDES) >= {"homing_heading_gain", "corridor_ttc_skip_s",
-                                          "corridor_ttc_min_samples"}
+                                          "corridor_ttc_min_samples", "turn_accept_frames",
+                                          "corridor_max_turn_rad", "corridor_turn_memory_s"}
+    # ends on event frames come late (0.5-1.2 m out): a shorter approach, a lower obstacle
+    assert cfg.end_approach_m < camera.end_approach_m
+    assert cfg.collision_ttc_ratio < camera.collision_ttc_ratio
 
 
 # --- phase 5: the turn into a new corridor, and the corridor's turn budget -------------
