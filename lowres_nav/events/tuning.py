@@ -12,7 +12,7 @@ unchanged.
 
 Phases 4 and 5 switch on more rules for event frames only (homing that holds the
 corridor's heading, the corridor TTC sampled later and longer, a tight leaky turn budget,
-turns accepted after 8 centred frames, a shorter end approach and a lower obstacle ratio);
+turns accepted after 8 centred frames, a shorter end approach);
 see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md.
 
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
@@ -45,9 +45,9 @@ EVENT_FRAME_OVERRIDES = {
     # at the window's edge, 65-68 deg into a left turn, and the robot drove into the corner
     "turn_accept_frames": 8,
     # ends on event frames come 0.5-1.2 m from the wall, not the camera's 1-2.4 m: drive
-    # 0.2 m on, not 0.6 (night seed 1 went into the wall); the obstacle ratio 0.12, since
-    # 0.2 fired on the filtered TTC's dips 2.1-2.2 m before corners (loop, l-turn)
-    "collision_ttc_ratio": 0.12, "end_approach_m": 0.2,
+    # 0.2 m on, not 0.6 (night seed 1 went into the wall). The obstacle ratio stays the
+    # camera's 0.2: at 0.12 ends came 0.35-0.6 m out and three of eight runs met the wall
+    "end_approach_m": 0.2,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,

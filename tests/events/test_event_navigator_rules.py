@@ -112,9 +112,8 @@ def test_event_settings_switch_the_rules_on():
     assert set(EVENT_FRAME_OVERRIDES) >= {"homing_heading_gain", "corridor_ttc_skip_s",
                                           "corridor_ttc_min_samples", "turn_accept_frames",
                                           "corridor_max_turn_rad", "corridor_turn_memory_s"}
-    # ends on event frames come late (0.5-1.2 m out): a shorter approach, a lower obstacle
+    # ends on event frames come late (0.5-1.2 m out): a shorter approach
     assert cfg.end_approach_m < camera.end_approach_m
-    assert cfg.collision_ttc_ratio < camera.collision_ttc_ratio
 
 
 # --- phase 5: the turn into a new corridor, and the corridor's turn budget -------------
