@@ -44,7 +44,7 @@ EVENT_FRAME_OVERRIDES = {
     # a turn is accepted once lights stay centred 8 frames: on the camera's 2 it was taken
     # at the window's edge, 65-68 deg into a left turn, and the robot drove into the corner
     "turn_accept_frames": 8,
-    # ends on event frames come later than the camera's 1-2.4 m (0.4-2.0 m, most within
+    # ends on event frames come later than the camera's 1-2.4 m (0.4-3.1 m, 15 of 18 within
     # 1.5 m): drive 0.2 m on, not 0.6 (night seed 1, declared 0.51 m out, met the wall). The obstacle ratio stays the
     # camera's 0.2: at 0.12 ends came 0.35-0.6 m out and three of eight runs met the wall
     "end_approach_m": 0.2,
