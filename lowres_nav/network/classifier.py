@@ -39,13 +39,20 @@ junction*: the first turn among the prototypes from ``behind_m`` before to ``ahe
 after the matched one (the per-frame label turns only 0.5 m before the turn, and the
 follower asks at the junction's centre, where the match can be a prototype or two early).
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (2), uint16 frame
+The route's end: the model keeps the teach run's odometry path length at its last frame
+(``end_m``); :meth:`RouteModel.at_end` says when a traversal's odometry has come that far
+(less ``end_margin_m``), and the follower, driving by the model alone, stops there (the
+teach run's route ended there: driving on looks for junctions the route never had).
+
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (3), uint16 frame
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
-float32 lookahead m and threshold deg (what it was labelled with), float32 code scale,
-sigma, tau; then the prototypes as 4-bit codes (two a byte, low nibble first; value
-``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path along the route in cm
-(k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of everything before it.
-With ``k`` = 120 (the default cap): 5 922 bytes.
+float32 lookahead m and threshold deg, uint8 rule (0 heading, 1 bearing: the labelling
+rule the model was trained with), one pad byte, float32 the route's end (odometry path,
+m), float32 code scale, sigma, tau; then the prototypes as 4-bit codes (two a byte, low
+nibble first; value ``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path
+along the route in cm (k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of
+everything before it. With ``k`` = 120 (the default cap): 5 928 bytes. Version 2 files
+(no rule, no end: 5 922 bytes) are refused with a line that says to train again.
 """
 
 from __future__ import annotations
@@ -62,9 +69,10 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 2
+VERSION = 3
 FRAME_W, FRAME_H = 32, 24
-_HEADER = struct.Struct("<8sHHHHHfffff")
+_HEADER = struct.Struct("<8sHHHHHffBxffff")
+RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
 ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
@@ -153,6 +161,10 @@ class RouteModel:
     tau: float = 2.0  # confidence weights: exp(-d^2 / (2 (tau sigma)^2))
     lookahead_m: float = 0.5
     threshold_deg: float = 15.0
+    rule: str = "heading"  # the labelling rule (label_actions) the model was trained with
+    #: the route's end: the teach run's odometry path length at its last frame, m
+    end_m: float = math.nan
+    end_margin_m: float = 0.5  # at_end() this far before it
     #: the along-route search window: prototypes behind / ahead of the last match
     back: int = 3
     ahead: int = 8
@@ -168,6 +180,8 @@ class RouteModel:
         self.actions = np.asarray(self.actions, np.int64)
         self.progress = np.asarray(self.progress, np.float64)
         self.heading = np.asarray(self.heading, np.float64)
+        if self.rule not in RULES:
+            raise InputError(f"route model: label rule must be one of {RULES}, got {self.rule!r}")
         self.reset()
 
     def reset(self) -> None:
@@ -245,6 +259,12 @@ class RouteModel:
             j, idx = self._track(d2)
         return CLASSES[int(self.actions[j])], self._confidence(d2, j, idx)
 
+    def at_end(self) -> bool:
+        """Has the traversal's odometry (as given to :meth:`predict`) come as far along
+        the route as the teach run went (less ``end_margin_m``)? False when the end is
+        not known."""
+        return bool(self._odo >= self.end_m - self.end_margin_m)
+
     def junction_action(self, behind_m: float = 0.3, ahead_m: float = 1.2) -> str:
         """What the teach run did at the place of the last match: the first ``left`` or
         ``right`` among the prototypes from ``behind_m`` before to ``ahead_m`` after it
@@ -312,7 +332,8 @@ class RouteModel:
     def to_bytes(self) -> bytes:
         scale = self._scale()
         head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
-                            self.lookahead_m, self.threshold_deg, scale, self.sigma, self.tau)
+                            self.lookahead_m, self.threshold_deg, RULES.index(self.rule),
+                            self.end_m, scale, self.sigma, self.tau)
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
         cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
@@ -339,9 +360,12 @@ class RouteModel:
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
         ver = struct.unpack_from("<H", data, 8)[0]
         if ver != VERSION:
+            why = " (it does not say its labelling rule nor where its route ends)" \
+                if ver == 2 else ""
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"{VERSION} (train it again with lowres-nav route train)")
-        _, _, w, h, code, k, look, thr, scale, sigma, tau = _HEADER.unpack_from(data)
+                             f"{VERSION}{why}: train it again with lowres-nav route train")
+        _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
+            _HEADER.unpack_from(data)
         if (w, h) != (FRAME_W, FRAME_H):
             raise InputError(f"{source}: route model is for {w}x{h} frames; this navigator "
                              f"works on {FRAME_W}x{FRAME_H}")
@@ -356,6 +380,8 @@ class RouteModel:
         if not all(math.isfinite(v) for v in (scale, sigma, tau)) or \
                 min(scale, sigma, tau) <= 0:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
+        if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0:
+            raise InputError(f"{source}: route model is corrupt (bad labelling rule or end)")
         o = _HEADER.size
         packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
         q = np.empty((k, CODE_DIM), np.float32)
@@ -369,7 +395,8 @@ class RouteModel:
             raise InputError(f"{source}: route model is corrupt (action {int(acts.max())})")
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
-                   float(sigma), float(tau), float(look), float(thr))
+                   float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
+                   end_m=float(end))
 
 
 def load_model(path: str | Path) -> RouteModel:
@@ -415,12 +442,14 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
           prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
-          threshold_deg: float = 15.0) -> RouteModel:
+          threshold_deg: float = 15.0, rule: str = "heading") -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
     route and heading, and the progress that cuts the segments, :func:`route_progress`).
-    Returns the model as its file stores it."""
+    ``lookahead_m``, ``threshold_deg`` and ``rule`` are what the labels were made with
+    (stored, so that ``route eval`` labels a sequence the same way); the route's end is
+    the odometry path length at the last frame. Returns the model as its file stores it."""
     frames = np.asarray(frames)
     if len(frames) != len(labels):
         raise InputError(f"route train: {len(frames)} frames but {len(labels)} labels")
@@ -473,5 +502,5 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
     model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
-                       sigma, tau, lookahead_m, threshold_deg)
+                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]))
     return model.quantised()  # predict with what the file holds

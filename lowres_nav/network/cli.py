@@ -58,14 +58,17 @@ def _cmd_route(args) -> int:
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
-                      lookahead_m=args.lookahead, threshold_deg=args.threshold)
+                      lookahead_m=args.lookahead, threshold_deg=args.threshold,
+                      rule=args.rule)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)
         counts = {c: labels.count(c) for c in ("left", "forward", "right")}
         fit = _accuracy(model.predict_many(seq.frames, odom=poses), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
-              f"frames, labels {counts}; training accuracy {fit:.3f}")
+              f"frames, labels {counts} ({args.rule} rule, {args.lookahead:g} m, "
+              f"{args.threshold:g} deg); route end {model.end_m:.2f} m; training accuracy "
+              f"{fit:.3f}")
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)
@@ -83,10 +86,13 @@ def _cmd_route(args) -> int:
     if poses is None:
         raise UsageError(f"{args.sequence}: no true poses (trajectory.csv); use --labels "
                          "odometry")
+    # labelled by the rule the model was trained with (stored in its header)
     labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
-                           model.threshold_deg)
+                           model.threshold_deg, model.rule)
     from .classifier import action_scores
 
+    print(f"labels: {model.rule} rule, lookahead {model.lookahead_m:g} m, threshold "
+          f"{model.threshold_deg:g} deg, from the {args.labels} poses")
     runs = (("image at the odometry's place (what the follower uses)",
              dict(odom=seq.odom)),
             ("image search along the route, no odometry", dict(prior=True)),

@@ -596,6 +596,9 @@ class RouteFollower:
         if self.model is not None:
             action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
+            if not self.instructions and self._done_at != self._done_at and \
+                    getattr(self.model, "at_end", bool)():  # the taught route ends here
+                self._done_at = self._s
         driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()

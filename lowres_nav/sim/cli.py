@@ -88,9 +88,10 @@ def register(subparsers) -> None:
                          "success then means the route was completed")
     nw.add_argument("--route-model", metavar="MODEL",
                     help="a per-route classifier (lowres-nav route train): its action per "
-                         "frame goes into frames.csv; without --route it chooses the branches")
+                         "frame goes into frames.csv; without --route it chooses the branches "
+                         "and stops where its teach run ended")
     nw.add_argument("--route-junctions", type=int, metavar="N",
-                    help="with --route-model alone: the route ends after N junctions")
+                    help="with --route-model alone: the route also ends after N junctions")
     p.add_argument("--frames", type=int, default=300, metavar="N",
                    help="bench: frames to render (default 300)")
     p.add_argument("--bench-world", default="straight", metavar="NAME",

@@ -91,7 +91,7 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert np.mean([a == b for a, b in zip(searched, labels)]) > 0.9
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size == 38 + 24 * (45 + 1 + 2 + 1) + 4
+    assert size == path.stat().st_size == 44 + 24 * (45 + 1 + 2 + 1) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
     assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
@@ -199,13 +199,21 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
     bad.write_bytes(bytes(other) + struct.pack("<I", zlib.crc32(bytes(other))))
     with pytest.raises(InputError, match="64x48"):
         load_model(bad)
-    # an old (version 1) model: told to train again
-    old = bytearray(data[:-4])
-    struct.pack_into("<H", old, 8, 1)
-    old_path = tmp_path / "old.model"
-    old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
-    with pytest.raises(InputError, match="version 1.*train it again"):
-        load_model(old_path)
+    # old (version 1 and 2) models: told to train again (version 2 did not store its
+    # labelling rule nor its route's end)
+    for ver in (1, 2):
+        old = bytearray(data[:-4])
+        struct.pack_into("<H", old, 8, ver)
+        old_path = tmp_path / "old.model"
+        old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
+        with pytest.raises(InputError, match=f"version {ver}.*train it again"):
+            load_model(old_path)
+    # a labelling rule this lowres-nav does not know (checksum valid)
+    odd = bytearray(data[:-4])
+    struct.pack_into("<B", odd, 26, 7)
+    bad.write_bytes(bytes(odd) + struct.pack("<I", zlib.crc32(bytes(odd))))
+    with pytest.raises(InputError, match="corrupt.*rule"):
+        load_model(bad)
     # truncated (checksum recomputed): the size does not match the header
     short = bytearray(data[:-4 - 51])
     bad.write_bytes(bytes(short) + struct.pack("<I", zlib.crc32(bytes(short))))
@@ -219,3 +227,74 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
                         "--sequence", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.startswith("lowres-nav: error: ") and r.stderr.count("\n") == 1
+
+
+def test_the_labelling_rule_and_the_route_end_are_stored(tmp_path, rng):
+    frames, labels, odom = _toy_route(rng)
+    model = train(frames, labels, odom, prototypes=24, lookahead_m=0.7, threshold_deg=20.0,
+                  rule="bearing")
+    model.save(tmp_path / "r.model")
+    back = load_model(tmp_path / "r.model")
+    assert (back.rule, back.lookahead_m, back.threshold_deg) == ("bearing", pytest.approx(0.7),
+                                                                 pytest.approx(20.0))
+    # the route ends where the teach odometry ended (479 frames at 1 cm: 4.79 m)
+    assert back.end_m == pytest.approx(4.79, abs=1e-4)
+    back.reset()
+    ended = []
+    for f, p in zip(frames, odom):
+        back.predict(f, p)
+        ended.append(back.at_end())
+    first = ended.index(True)
+    assert not any(ended[:first]) and all(ended[first:])
+    assert odom[first, 0] == pytest.approx(4.79 - back.end_margin_m, abs=0.011)
+    # without odometry nothing is known of the place along the route: never at the end
+    back.reset()
+    for f in frames:
+        back.predict(f)
+    assert not back.at_end()
+    with pytest.raises(InputError, match="rule"):
+        train(frames, labels, odom, rule="nearest")
+
+
+def _sequence_folder(root, frames, poses):
+    """A run folder as ``sim --record`` writes it: sequence/ frames and odometry, the
+    true poses in trajectory.csv."""
+    import cv2
+
+    seq = root / "sequence"
+    seq.mkdir(parents=True)
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(seq / f"frame_{i:06d}.png"), f)
+    rows = "\n".join(f"{x},{y},{t}" for x, y, t in poses)
+    (seq / "odometry.csv").write_text("x,y,theta\n" + rows + "\n")
+    (root / "trajectory.csv").write_text("x,y,theta\n" + rows + "\n")
+
+
+def test_route_eval_labels_by_the_models_own_rule(tmp_path, rng):
+    """``route eval`` scores against labels made with the model's stored rule: on a path
+    that turns in place, the heading rule labels 50 frames left before the turn, the
+    bearing rule fewer (a heading-labelled model scored by the bearing rule, as eval
+    used to do, would count the difference as misses)."""
+    x, y, th = left_turn_path(step=0.01, before=2.0, after=1.5)
+    n = len(x)
+    frames = rng.integers(40, 60, (n, 24, 32)).astype(np.uint8)
+    poses = np.stack([x, y, th], axis=1)
+    _sequence_folder(tmp_path / "seq", frames, poses)
+    out = {}
+    for rule in ("heading", "bearing"):
+        model = tmp_path / f"{rule}.model"
+        r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "train",
+                            str(tmp_path / "seq"), "--out", str(model), "--rule", rule],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert f"{rule} rule" in r.stdout
+        r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "eval", str(model),
+                            "--sequence", str(tmp_path / "seq")], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.startswith(f"labels: {rule} rule, lookahead 0.5 m, threshold 15 deg")
+        out[rule] = r.stdout
+    labels = {rule: label_actions(x, y, th, 0.5, 15.0, rule) for rule in out}
+    for rule, text in out.items():
+        turns = sum(lab != "forward" for lab in labels[rule] if lab)
+        assert f"({turns} turn frames)" in text
+    assert labels["heading"].count("left") != labels["bearing"].count("left")

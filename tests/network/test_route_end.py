@@ -1,0 +1,50 @@
+"""Driving by a route model alone: the drive stops where the model's teach run ended."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lowres_nav.network.classifier import train
+from lowres_nav.network.follower import FollowerConfig, RouteFollower
+
+from .test_follower_rules import DT, V, Drive, frame
+
+
+def _straight_model(metres: float):
+    """A model taught on a straight corridor of ``metres`` (the follower's constructed
+    frames at its speed)."""
+    n = int(metres / (V * DT)) + 1
+    frames = np.stack([frame()] * n)
+    odom = np.stack([np.arange(n) * V * DT, np.zeros(n), np.zeros(n)], axis=1)
+    return train(frames, ["forward"] * (n - 20) + [""] * 20, odom, prototypes=8)
+
+
+def _drive(model, metres: float) -> Drive:
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+    d.drive(metres, frame())
+    return d
+
+
+def test_the_model_alone_stops_at_its_routes_end():
+    model = _straight_model(6.0)
+    assert abs(model.end_m - 6.0) < 0.02
+    d = _drive(model, 9.0)
+    assert d.f.finished and d.f.state == "done"
+    moving = [r for r in d.recs if r.v > 0]
+    # stopped end_margin_m short of the teach run's end, not driven on to the 9 m
+    assert abs(d.x - (model.end_m - model.end_margin_m)) < 0.05
+    assert len(moving) < len(d.recs) and d.recs[-1].v == 0.0
+
+
+def test_a_model_whose_end_is_not_known_drives_on():
+    model = _straight_model(6.0)
+    model.end_m = float("nan")
+    d = _drive(model, 9.0)
+    assert not d.f.finished and d.recs[-1].v > 0
+    # with instructions the model's end does not end the route either
+    model = _straight_model(6.0)
+    d = Drive(["forward"])
+    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(), model=model)
+    d.drive(9.0, frame())
+    assert not d.f.finished
