@@ -76,7 +76,11 @@ RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
 ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
-LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
+LL_FLOOR = 30.0
+#: route selection: the cost of a frame where the route has no prototype near its path and
+#: heading (place-code distances: 1.5-2 on the frame's own route, 2.5-3 on another's);
+#: 3, 4 and 6 chose the same routes on the campus second traversals, 4 the most often
+SELECT_MISMATCH = 4.0  # confidence weights: the least log-weight of one prototype
 
 
 # ---------------------------------------------------------------------------
@@ -299,11 +303,15 @@ class RouteModel:
                      odom: np.ndarray | None = None) -> list[str]:
         return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior, odom)]
 
-    def frame_distances(self, frames: np.ndarray,
-                        odom: np.ndarray | None = None) -> np.ndarray:
+    def frame_distances(self, frames: np.ndarray, odom: np.ndarray | None = None,
+                        mismatch: float | None = None) -> np.ndarray:
         """Per frame, the distance of its place code to the nearest prototype (``odom``
         (n, 3) of the traversal from its start: the nearest within ``window_m`` of the
-        frame's odometry progress along the route)."""
+        frame's odometry path along the route and ``window_rad`` of its heading).
+        ``mismatch`` None: a frame with no prototype that near in heading takes the
+        nearest of those near in path; else such a frame (the traversal is not where
+        this route went at that point of its path: turned elsewhere, or beyond the
+        route's end) costs ``mismatch``, the choice of :meth:`route_costs`."""
         d2 = self._distances2(frames)
         if odom is None:
             return np.sqrt(d2.min(axis=1))
@@ -314,10 +322,20 @@ class RouteModel:
                      - math.pi)
         both = near & (dth <= self.window_rad)
         has = both.any(axis=1)
+        if mismatch is not None:
+            d = np.sqrt(np.where(both, d2, np.inf).min(axis=1))
+            return np.where(has, d, float(mismatch))
         near[has] = both[has]
         empty = ~near.any(axis=1)  # beyond the route's end: its last prototype
         near[empty, -1] = True
         return np.sqrt(np.where(near, d2, np.inf).min(axis=1))
+
+    def route_costs(self, frames: np.ndarray, odom: np.ndarray) -> np.ndarray:
+        """Per frame of a traversal from its start (odometry ``odom`` (n, 3)), how badly
+        it fits this route: the distance to the nearest prototype within ``window_m``
+        of its path and ``window_rad`` of its heading, or ``SELECT_MISMATCH`` when there
+        is none (route selection sums these: :func:`select_route`)."""
+        return self.frame_distances(frames, odom, mismatch=SELECT_MISMATCH)
 
     def place_distance(self, frames: np.ndarray) -> float:
         """Mean distance of the frames' place codes to the nearest prototype (lower:
@@ -397,6 +415,13 @@ class RouteModel:
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
                    end_m=float(end))
+
+
+def select_route(costs: np.ndarray) -> np.ndarray:
+    """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> per frame, the
+    index of the model chosen from all frames since the traversal's start (the least
+    sum of costs)."""
+    return np.argmin(np.cumsum(np.asarray(costs, dtype=float), axis=1), axis=0)
 
 
 def load_model(path: str | Path) -> RouteModel:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import UsageError
 
 
@@ -72,13 +74,18 @@ def _cmd_route(args) -> int:
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)
-        # each frame against the model's prototypes near its odometry progress from the
-        # sequence's start (the route's place), mean distance over the sequence
-        scores = [(float(load_model(m).frame_distances(seq.frames, seq.odom).mean()), m)
-                  for m in args.models]
-        for d, m in sorted(scores):
-            print(f"{d:8.4f}  {m}")
-        print(f"selected: {min(scores)[1]}")
+        # each frame against the model's prototypes near its odometry path and heading
+        # from the sequence's start (the route's place), a fixed cost where the route has
+        # none (it went elsewhere there); the mean over the sequence
+        models = [load_model(m) for m in args.models]
+        costs = np.stack([m.route_costs(seq.frames, seq.odom) for m in models])
+        from .classifier import SELECT_MISMATCH
+
+        scores = sorted(zip(costs.mean(axis=1), (costs < SELECT_MISMATCH).mean(axis=1),
+                            args.models))
+        for d, fit, m in scores:
+            print(f"{d:8.4f}  {m}  ({fit:.0%} of the frames fit it better than a mismatch)")
+        print(f"selected: {scores[0][2]}")
         return 0
     seq = load_sequence(args.sequence)
     model = load_model(args.model)

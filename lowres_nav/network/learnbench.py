@@ -1,37 +1,34 @@
-"""The per-route classifier measurements, offline (``python -m lowres_nav.network.learnbench
-REC_DIR``).
+"""The per-route classifier measurements (``python -m lowres_nav.network.learnbench
+REC_DIR [--record] [--alone 1,2,3]``).
 
-``REC_DIR`` holds, per route NAME, the recorded runs ``NAME-s0`` (the teach run) and
-``NAME-second`` (the second traversal: another seed, start moved 0.3 m and turned 5 deg),
-as ``lowres-nav sim --route ... --record --record-size 32x24`` writes them, and optionally
-classifier-alone runs ``NAME-alone-s*`` (``sim --route-model NAME.model --route-junctions
-N``, no instruction list). For every route:
+``REC_DIR`` holds, per route NAME (of :data:`lowres_nav.network.bench.ROUTES` and
+:data:`ROUTES`), the teach run ``NAME-s0`` (instructed, seed 0, recorded at 32x24, as
+``lowres-nav sim --route ... --record --record-size 32x24`` writes it) and the second
+traversals ``NAME-alone-sK``: driven by the route's model *alone* (no instruction list;
+``sim --route-model NAME.model``: the model chooses at every junction and its stored
+route end stops the drive), seed K, start moved 0.3 m left and turned 5 deg, no jitter,
+recorded. For every route:
 
-* a model trained on the teach run's *odometry* labels (0.5 m, 15 deg), scored on the
-  second traversal against labels made by the same rule from its *true* poses: accuracy,
-  balanced accuracy (mean per-class recall), turn recall and the accuracy of always
-  answering ``forward`` on the same frames; from the current image alone (what the follower
-  uses) and with the temporal prior; and a model trained on true-pose labels;
-* the ceiling of any place -> action model: each second-traversal frame given the teach
-  label of the teach frame nearest in true pose;
-* route selection among all the routes' models: per window of N consecutive frames of
-  every second traversal (N = 1: the reference's per-frame style), the model whose
-  prototypes are nearest on average (by image over the whole route, or by image among
-  the prototypes near the frame's odometry progress); and at every frame, the model
-  chosen from all frames since the traversal's start ("from start"). Windows (frames)
-  where the true place is also on another route's teach path (within 0.5 m and 30 deg
-  of it) are counted apart (shared), since nothing tells those routes apart there;
-* classifier-alone runs: completed when the branches taken (simulator truth) begin with
-  the teach run's and nothing was hit.
+* the model, trained on the teach run's *odometry* labels (0.5 m, 15 deg), scored on
+  the second traversals that took the taught branches (the others left the route: their
+  frames are not the route's) against labels made by the same rule from their *true*
+  poses: accuracy, balanced accuracy (mean per-class recall), turn recall and the
+  accuracy of always answering ``forward`` on the same frames; also from the image
+  alone and with a model trained on true-pose labels;
+* the ceiling of any place -> action model: each frame given the teach label of the
+  teach frame nearest in true pose;
+* route selection among all the routes' models (:func:`selection`): at every frame from
+  all frames since the start, and per window of N frames alone; over all frames, and
+  over the frames that can be told apart at all (:func:`shared_along`: not where another
+  route's teach run was at the same place, heading and path length);
+* classifier-alone completion (:func:`alone_runs`): the taught branches, no more, the
+  drive ended by the model's route end, nothing hit.
 
-``--record`` first drives and records the runs that are missing (teach: seed 0; second
-traversal: seed 1, start moved 0.3 m left and turned 5 deg, no jitter; one at a time),
-``--alone SEEDS`` then drives each route by its model alone with those seeds (after
-``--teach``'s run). ``--turn-limit-off`` runs them with ``corridor_max_turn_rad = 0``:
-with main's 0.35 rad the follower's routes fail (campus-1 seed 0 missed its left turn and
-collided; the offset second traversals collided in the first 30 s).
+``--record`` first drives the teach runs that are missing, ``--alone SEEDS`` the
+second traversals that are missing (one at a time; each 2-5 minutes of one core).
+``--turn-limit-off`` drives with ``corridor_max_turn_rad = 0`` (the earlier rounds').
 
-Writes ``REC_DIR/learnbench.json`` and prints a Markdown table.
+Writes ``REC_DIR/learnbench.json`` and prints Markdown tables.
 """
 
 from __future__ import annotations
@@ -44,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .classifier import action_scores, label_actions, train
+from .classifier import action_scores, label_actions, route_progress, select_route, train
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
@@ -68,9 +65,9 @@ def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
     if turn_limit_off:
         cfg = replace(cfg, corridor_max_turn_rad=0.0)
     kw: dict[str, Any] = {"route": parse_route(route)}
-    if model_path is not None:  # no instruction list: the model chooses
-        kw = {"route": None, "route_model": load_model(model_path),
-              "route_junctions": len(parse_route(route))}
+    if model_path is not None:  # no instruction list: the model chooses, and its route's
+        # end (stored in it) ends the drive
+        kw = {"route": None, "route_model": load_model(model_path)}
     run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
             mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
 
@@ -109,58 +106,97 @@ def shared_frames(truth: np.ndarray, others: list[np.ndarray], radius: float = 0
     return out
 
 
-def selection(models: dict[str, Any], seconds: dict[str, Any],
-              shared: dict[str, np.ndarray], odometry: bool) -> dict[str, Any]:
-    """Per window size: correct / windows, over all windows and over the windows whose
-    frames are mostly on this route alone. ``odometry``: each frame compared with the
-    prototypes near its odometry progress from the traversal's start."""
+def shared_along(truth: np.ndarray, other: np.ndarray, radius: float = 0.5,
+                 max_dth: float = math.radians(30), path_m: float = 2.0) -> np.ndarray:
+    """Per frame of a traversal (true poses from its start): was the ``other`` route's
+    teach run (true poses from its start) at the same place (``radius``), heading
+    (``max_dth``) *and* path length from the start (within ``path_m``)? There the two
+    routes are the same route (e.g. the start corridor they share): nothing that reads
+    the image at the path's place can tell them apart."""
+    p, q = route_progress(truth, 0.0), route_progress(other, 0.0)
+    out = np.zeros(len(truth), bool)
+    for i, (x, y, th) in enumerate(truth):
+        o = other[np.abs(q - p[i]) <= path_m]
+        ok = np.hypot(o[:, 0] - x, o[:, 1] - y) <= radius
+        if ok.any():
+            dth = np.abs(np.remainder(o[ok, 2] - th + math.pi, 2 * math.pi) - math.pi)
+            out[i] = bool((dth <= max_dth).any())
+    return out
+
+
+def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
+              shared: dict[str, list[np.ndarray]], odometry: bool) -> dict[str, Any]:
+    """Route selection over the traversals ``seconds[name]`` (of route ``name``) among
+    all ``models``. ``odometry``: each frame costs :meth:`RouteModel.route_costs` (the
+    image at the frame's path and heading along the route); else the image alone (its
+    nearest prototype anywhere on the route). ``shared[name][k]`` (other routes, frames):
+    :func:`shared_along` for traversal k.
+
+    * ``from_start``: at every frame, the model with the least cost summed over all
+      frames since the start; counted over all frames, and over the *distinguishable*
+      frames: those where the path so far is not, all of it, another route's too;
+    * per window of N frames alone (N = 1: the reference's per-frame style): counted
+      over all windows and over the windows not half or more on one other route;
+    * ``whole``: one choice per traversal."""
     names = list(models)
     res: dict[str, Any] = {}
-    dist = {n: np.stack([models[m].frame_distances(
-        seconds[n].frames, seconds[n].odom if odometry else None) for m in names])
-        for n in seconds}
+    costs = {}
+    for n, runs in seconds.items():
+        costs[n] = [np.stack([models[m].route_costs(r.frames, r.odom) if odometry else
+                              models[m].frame_distances(r.frames) for m in names])
+                    for r in runs]
     for w in WINDOWS:
         tot = ok = tot_x = ok_x = 0
-        for n, d in dist.items():
-            steps = range(0, d.shape[1] - w + 1, max(1, w // 2))
-            for a in steps:
-                pick = names[int(np.argmin(d[:, a:a + w].mean(axis=1)))]
-                right = pick == n
-                tot += 1
-                ok += right
-                if shared[n][a:a + w].mean() < 0.5:
-                    tot_x += 1
-                    ok_x += right
+        for n, runs in costs.items():
+            for d, sh in zip(runs, shared[n]):
+                if d.shape[1] < w:
+                    continue
+                c = np.cumsum(np.pad(d, ((0, 0), (1, 0))), axis=1)
+                right = np.array(names)[np.argmin(c[:, w:] - c[:, :-w], axis=0)] == n
+                if len(sh):
+                    cs = np.cumsum(np.pad(sh.astype(float), ((0, 0), (1, 0))), axis=1)
+                    amb = ((cs[:, w:] - cs[:, :-w]) / w >= 0.5).any(axis=0)
+                else:
+                    amb = np.zeros(len(right), bool)
+                tot += len(right)
+                ok += int(right.sum())
+                tot_x += int((~amb).sum())
+                ok_x += int(right[~amb].sum())
         res[str(w)] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
                        "exclusive_windows": tot_x, "exclusive_correct": ok_x,
                        "exclusive_accuracy": ok_x / max(1, tot_x)}
-    res["whole"] = {n: names[int(np.argmin(d.mean(axis=1)))] for n, d in dist.items()}
-    # at every frame, the route chosen from all the evidence since the traversal's start
     tot = ok = tot_x = ok_x = 0
     per: dict[str, Any] = {}
-    for n, d in dist.items():
-        cum = np.cumsum(d, axis=1) / np.arange(1, d.shape[1] + 1)
-        right = np.array([names[k] == n for k in np.argmin(cum, axis=0)])
-        own = ~shared[n]
-        per[n] = {"frames": int(len(right)), "correct": int(right.sum()),
-                  "own_frames": int(own.sum()), "own_correct": int(right[own].sum())}
-        tot += len(right)
-        ok += int(right.sum())
-        tot_x += int(own.sum())
-        ok_x += int(right[own].sum())
+    whole: dict[str, list[str]] = {}
+    for n, runs in costs.items():
+        p = per[n] = {"frames": 0, "correct": 0, "own_frames": 0, "own_correct": 0}
+        for d, sh in zip(runs, shared[n]):
+            right = np.array(names)[select_route(d)] == n
+            prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
+                      else np.zeros(len(right), bool))
+            own = ~prefix
+            p["frames"] += len(right)
+            p["correct"] += int(right.sum())
+            p["own_frames"] += int(own.sum())
+            p["own_correct"] += int(right[own].sum())
+            whole.setdefault(n, []).append(names[int(np.argmin(d.sum(axis=1)))])
+        tot += p["frames"]
+        ok += p["correct"]
+        tot_x += p["own_frames"]
+        ok_x += p["own_correct"]
     res["from_start"] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
                          "exclusive_windows": tot_x, "exclusive_correct": ok_x,
                          "exclusive_accuracy": ok_x / max(1, tot_x), "per_route": per}
+    res["whole"] = whole
     return res
 
 
 def alone_runs(rec: Path, name: str, taught: list[str],
-               junctions: int | None = None) -> list[dict[str, Any]]:
-    """Classifier-alone runs of a route: completed when the branches taken (truth) begin
-    with the taught ones (the first ``junctions``, as many as the run was told to pass)
-    and nothing was hit."""
-    if junctions is not None:
-        taught = taught[:junctions]
+               teach_end: tuple[float, float] | None = None) -> list[dict[str, Any]]:
+    """Classifier-alone runs ``NAME-alone-s*`` of a route: completed when the branches
+    taken (truth) are the taught ones, no more, no fewer, the drive ended by the model
+    (the taught route's end, ``stop_reason`` "route done") and nothing was hit.
+    ``teach_end``: the teach run's last true position; each run's distance from it."""
     out = []
     for d in sorted(rec.glob(f"{name}-alone-s*")):
         try:
@@ -168,125 +204,152 @@ def alone_runs(rec: Path, name: str, taught: list[str],
         except (OSError, ValueError):
             continue
         taken = s.get("route", {}).get("taken", [])
-        out.append({"run": d.name, "taken": taken, "collisions": s.get("collisions", 0),
-                    "completed": taken[:len(taught)] == taught and s.get("collisions", 0) == 0})
+        hits = s.get("collisions", 0)
+        row = {"run": d.name, "taken": taken, "collisions": hits,
+               "stop_reason": s.get("stop_reason", ""),
+               "completed": taken == list(taught) and hits == 0 and
+               s.get("stop_reason") == "route done"}
+        if teach_end is not None and s.get("final_pose"):
+            x, y = s["final_pose"][:2]
+            row["end_error_m"] = round(math.hypot(x - teach_end[0], y - teach_end[1]), 2)
+        out.append(row)
     return out
+
+
+def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
+    """Action scores pooled over several traversals (each from its start)."""
+    pred: list[str] = []
+    for r in runs:
+        kw = dict(how)
+        if kw.pop("odometry", False):
+            kw["odom"] = r.odom
+        pred += model.predict_many(r.frames, **kw)
+    return action_scores(pred, [lab for ls in labels for lab in ls])
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("rec", metavar="REC_DIR")
     ap.add_argument("--routes", default="campus-1,campus-2,campus-3,campus-4,campus-5,"
-                    "wards-1,wards-2")
-    ap.add_argument("--select", default="", metavar="NAME,...",
-                    help="route selection tested on these routes' second traversals only "
-                         "(default: all; one that left its taught route is no test), "
-                         "among all the routes' models")
-    ap.add_argument("--teach", default="", metavar="NAME=SUFFIX,...",
-                    help="teach run folder NAME-SUFFIX for these routes (default NAME-s0)")
+                    "wards-1,wards-2,clinic-1,clinic-2")
     ap.add_argument("--record", action="store_true",
-                    help="first drive and record the teach and second runs that are missing")
+                    help="first drive and record the teach runs that are missing (seed 0)")
     ap.add_argument("--alone", default="", metavar="S,S",
-                    help="drive each route by its model alone with these seeds")
+                    help="drive and record each route by its model alone with these seeds "
+                         "(start 0.3 m aside, turned 5 deg), those missing")
     ap.add_argument("--turn-limit-off", action="store_true",
-                    help="drive with corridor_max_turn_rad = 0 (see above)")
+                    help="drive with corridor_max_turn_rad = 0 (the earlier rounds)")
     args = ap.parse_args(argv)
     rec = Path(args.rec)
+    routes = [n for n in args.routes.split(",") if n]
     if args.record:
-        for n in args.routes.split(","):
-            for kind, seed, offset in (("s0", 0, False), ("second", 1, True)):
-                if not (rec / f"{n}-{kind}" / "summary.json").is_file():
-                    _drive(n, rec / f"{n}-{kind}", seed, offset=offset, record=True,
-                           model_path=None, turn_limit_off=args.turn_limit_off)
-    teach_of = {n: "s0" for n in args.routes.split(",")}
-    teach_of.update(dict(kv.split("=", 1) for kv in args.teach.split(",") if "=" in kv))
-    names = [n for n in args.routes.split(",")
-             if (rec / f"{n}-{teach_of[n]}").is_dir() and (rec / f"{n}-second").is_dir()]
-    models, seconds, teach_truth, rows = {}, {}, {}, {}
+        for n in routes:
+            if not (rec / f"{n}-s0" / "summary.json").is_file():
+                _drive(n, rec / f"{n}-s0", 0, offset=False, record=True, model_path=None,
+                       turn_limit_off=args.turn_limit_off)
+    names = [n for n in routes if (rec / f"{n}-s0" / "summary.json").is_file()]
+    models, teach = {}, {}
     for n in names:
-        teach = load_sequence(rec / f"{n}-{teach_of[n]}")
-        second = load_sequence(rec / f"{n}-second")
-        odom_labels = _labels(teach.odom)
-        m = train(teach.frames, odom_labels, teach.odom)
-        size = m.save(rec / f"{n}.model")
-        mt = train(teach.frames, _labels(teach.truth), teach.truth)
-        truth_labels = _labels(second.truth)
-        summ = json.loads((rec / f"{n}-{teach_of[n]}" / "summary.json").read_text())
+        teach[n] = load_sequence(rec / f"{n}-s0")
+        models[n] = train(teach[n].frames, _labels(teach[n].odom), teach[n].odom)
+        models[n].save(rec / f"{n}.model")
+    for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
+        for n in names:
+            if not (rec / f"{n}-alone-s{seed}" / "summary.json").is_file():
+                _drive(n, rec / f"{n}-alone-s{seed}", seed, offset=True, record=True,
+                       model_path=rec / f"{n}.model", turn_limit_off=args.turn_limit_off)
+    rows: dict[str, Any] = {}
+    scored: dict[str, list[Any]] = {}
+    for n in names:
+        summ = json.loads((rec / f"{n}-s0" / "summary.json").read_text(encoding="utf-8"))
         taught = summ["route"]["taken"]
-        sec = json.loads((rec / f"{n}-second" / "summary.json").read_text())["route"]
-        rows[n] = {
-            "teach": f"{n}-{teach_of[n]}", "model_bytes": size, "prototypes": len(m.prototypes),
-            "teach_taken": taught, "teach_completed": summ["route"]["completed"],
-            "second_taken": sec["taken"], "second_completed": sec["completed"],
-            "odometry": action_scores(m.predict_many(second.frames, odom=second.odom),
-                                      truth_labels),
-            "image": action_scores(m.predict_many(second.frames, prior=False), truth_labels),
-            "prior": action_scores(m.predict_many(second.frames, prior=True), truth_labels),
-            "truth_trained": action_scores(mt.predict_many(second.frames, odom=second.odom),
-                                           truth_labels),
-            "ceiling": action_scores(ceiling(teach.truth, odom_labels, second.truth),
-                                     truth_labels)}
-        for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
-            _drive(n, rec / f"{n}-alone-s{seed}", seed, offset=False, record=False,
-                   model_path=rec / f"{n}.model", turn_limit_off=args.turn_limit_off)
-        from .bench import ROUTES as BENCH
-
-        instructions = {**BENCH, **ROUTES}.get(n, ("", ""))[1].split(",")
-        rows[n]["alone"] = alone_runs(rec, n, taught, len(instructions))
-        models[n], seconds[n], teach_truth[n] = m, second, teach.truth
-    chosen = [n for n in (args.select.split(",") if args.select else names) if n in names]
-    shared = {n: shared_frames(seconds[n].truth, [teach_truth[o] for o in names if o != n])
-              for n in chosen}
-    tested = {n: seconds[n] for n in chosen}
-    sel = {"routes": names, "tested": chosen,
+        alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
+        # scored: the recorded second traversals that stayed on the taught route
+        on = [load_sequence(rec / a["run"]) for a in alone
+              if a["taken"] == taught and (rec / a["run"] / "sequence").is_dir()]
+        m, t = models[n], teach[n]
+        mt = train(t.frames, _labels(t.truth), t.truth)
+        labels = [_labels(r.truth) for r in on]
+        odo_labels = _labels(t.odom)
+        rows[n] = {"teach": f"{n}-s0", "model_bytes": len(m.to_bytes()),
+                   "prototypes": len(m.prototypes), "route_end_m": round(m.end_m, 2),
+                   "teach_taken": taught, "teach_completed": summ["route"]["completed"],
+                   "alone": alone, "scored_runs": [a["run"] for a in alone
+                                                   if a["taken"] == taught]}
+        if on:
+            rows[n].update({
+                "odometry": _scores(m, on, labels, odometry=True),
+                "image": _scores(m, on, labels, prior=False),
+                "prior": _scores(m, on, labels, prior=True),
+                "truth_trained": _scores(mt, on, labels, odometry=True),
+                "ceiling": action_scores(
+                    [a for r in on for a in ceiling(t.truth, odo_labels, r.truth)],
+                    [lab for ls in labels for lab in ls])})
+        scored[n] = on
+    tested = {n: runs for n, runs in scored.items() if runs}
+    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) for o in names if o != n])
+                  for r in runs] for n, runs in tested.items()}
+    sel = {"routes": names, "tested": list(tested),
            "image": selection(models, tested, shared, False),
            "odometry": selection(models, tested, shared, True)}
-    for n in chosen:
-        rows[n]["shared_frames"] = float(shared[n].mean())
+    for n in tested:
+        p = sel["odometry"]["from_start"]["per_route"][n]
+        rows[n]["selection"] = p["own_correct"] / max(1, p["own_frames"])
+        rows[n]["selection_all"] = p["correct"] / max(1, p["frames"])
     result = {"routes": rows, "selection": sel}
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     print(format_md(result))
     return 0
 
 
+def _short(taken: list[str]) -> str:
+    return ",".join(x[0].upper() for x in taken) or "-"
+
+
 def format_md(r: dict[str, Any]) -> str:
     f = "{:.3f}".format
-    lines = ["| route | teach / second taken | accuracy | balanced | turn recall (frames) | "
-             "always forward | image alone: acc / turn | image search, no odometry: acc / "
-             "turn | truth-label model: acc / turn | ceiling: acc / turn | model | "
-             "classifier alone |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| route | taught | accuracy | balanced | turn recall (frames) | always forward | "
+             "image alone: acc / turn | truth-label model: acc / turn | ceiling: acc / turn | "
+             "selection | model | classifier alone (taken per run) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, a in r["routes"].items():
-        od, im, pr, tt, ce = (a["odometry"], a["image"], a["prior"], a["truth_trained"],
-                              a["ceiling"])
         al = a["alone"]
-        alone = (f"{sum(x['completed'] for x in al)} / {len(al)}" if al else "-")
-        lines.append(
-            f"| {n} | {','.join(x[0].upper() for x in a['teach_taken'])} / "
-            f"{','.join(x[0].upper() for x in a['second_taken'])} | {f(od['accuracy'])} | "
-            f"{f(od['balanced'])} | {f(od['turn_recall'])} ({od['turn_frames']}) | "
-            f"{f(od['always_forward'])} | {f(im['accuracy'])} / {f(im['turn_recall'])} | "
-            f"{f(pr['accuracy'])} / {f(pr['turn_recall'])} | "
-            f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | {f(ce['accuracy'])} / "
-            f"{f(ce['turn_recall'])} | {a['model_bytes']} B | {alone} |")
-    lines += ["", f"Route selection among {len(r['selection']['routes'])} route models "
-              f"({', '.join(r['selection']['routes'])}), tested on the second traversals of "
-              f"{', '.join(r['selection']['tested'])}:", "",
-              "| selection by | window (frames) | all windows | windows on one route only |",
-              "|---|---|---|---|"]
-    for how in ("image", "odometry"):
-        for w in WINDOWS:
-            s = r["selection"][how][str(w)]
-            lines.append(f"| {how} | {w} | {f(s['accuracy'])} ({s['correct']} / "
-                         f"{s['windows']}) | {f(s['exclusive_accuracy'])} "
-                         f"({s['exclusive_correct']} / {s['exclusive_windows']}) |")
-        fs = r["selection"][how]["from_start"]
-        lines.append(f"| {how} | every frame, evidence from the start | "
+        alone = (f"{sum(x['completed'] for x in al)} / {len(al)} (" + "; ".join(
+            _short(x["taken"]) + (" hit" if x["collisions"] else "") for x in al) + ")"
+            if al else "-")
+        if "odometry" in a:
+            od, im, tt, ce = a["odometry"], a["image"], a["truth_trained"], a["ceiling"]
+            sel = f(a["selection"]) if "selection" in a else "-"
+            acc = (f"{f(od['accuracy'])} | {f(od['balanced'])} | {f(od['turn_recall'])} "
+                   f"({od['turn_frames']}) | {f(od['always_forward'])} | "
+                   f"{f(im['accuracy'])} / {f(im['turn_recall'])} | "
+                   f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | "
+                   f"{f(ce['accuracy'])} / {f(ce['turn_recall'])} | {sel}")
+        else:
+            acc = "no run on route | | | | | | | -"
+        lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
+                     f"{alone} |")
+    sel = r["selection"]
+    lines += ["", f"Route selection among {len(sel['routes'])} route models "
+              f"({', '.join(sel['routes'])}), tested on the on-route second traversals of "
+              f"{', '.join(sel['tested'])}:", "",
+              "| selection by | unit | all | distinguishable |", "|---|---|---|---|"]
+    for how in ("odometry", "image"):
+        fs = sel[how]["from_start"]
+        lines.append(f"| {how} | every frame, from all frames since the start | "
                      f"{f(fs['accuracy'])} ({fs['correct']} / {fs['windows']}) | "
                      f"{f(fs['exclusive_accuracy'])} ({fs['exclusive_correct']} / "
                      f"{fs['exclusive_windows']}) |")
-        whole = r["selection"][how]["whole"]
-        lines.append(f"| {how} | whole traversal | {sum(k == v for k, v in whole.items())} / "
-                     f"{len(whole)} | |")
+        for w in WINDOWS:
+            s_ = sel[how][str(w)]
+            lines.append(f"| {how} | window of {w} frames alone | {f(s_['accuracy'])} "
+                         f"({s_['correct']} / {s_['windows']}) | "
+                         f"{f(s_['exclusive_accuracy'])} ({s_['exclusive_correct']} / "
+                         f"{s_['exclusive_windows']}) |")
+        whole = sel[how]["whole"]
+        lines.append(f"| {how} | whole traversal | "
+                     f"{sum(v == k for k, vs in whole.items() for v in vs)} / "
+                     f"{sum(len(vs) for vs in whole.values())} | |")
     return "\n".join(lines) + "\n"
 
 

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from lowres_nav.network.learnbench import alone_runs, ceiling, shared_frames
+from lowres_nav.network.classifier import select_route
+from lowres_nav.network.learnbench import alone_runs, ceiling, shared_along, shared_frames
 
 
 def _path(n=100, y=0.0, heading=0.0):
@@ -34,15 +35,35 @@ def test_shared_frames_need_the_same_place_and_heading():
     assert not shared_frames(a, [far]).any()
 
 
+def test_shared_along_also_needs_the_same_path_length():
+    """Another route that reaches the same corridor only after a 5 m detour is not the
+    same route there: the path length along the route tells them apart."""
+    a = _path()  # 5 m east from the origin
+    assert shared_along(a, _path(y=0.3)).all()
+    detour = np.concatenate([np.stack([np.zeros(100), -5 + np.arange(100) * 0.05,
+                                       np.full(100, math.pi / 2)], axis=1), a])
+    assert not shared_along(a, detour).any()
+    assert shared_frames(a, [detour]).all()  # by place and heading alone: shared
+
+
+def test_selection_from_the_start_sums_the_costs():
+    costs = np.array([[1.0, 1.0, 4.0, 4.0, 4.0],
+                      [2.0, 2.0, 1.0, 1.0, 1.0]])
+    # model 0 fits the first frames, model 1 the rest: chosen once its sum is less
+    assert select_route(costs).tolist() == [0, 0, 1, 1, 1]
+
+
 def test_alone_runs_are_completed_when_they_repeat_the_taught_branches(tmp_path):
-    for seed, taken, hits in ((2, ["left", "right", "forward"], 0),
-                              (3, ["left", "forward"], 0), (4, ["left", "right"], 1)):
+    for seed, taken, hits, stop in ((2, ["left", "right"], 0, "route done"),
+                                    (3, ["left", "right", "forward"], 0, "route done"),
+                                    (4, ["left", "right"], 1, "collision"),
+                                    (5, ["left", "right"], 0, "time limit")):
         d = tmp_path / f"r-alone-s{seed}"
         d.mkdir()
-        (d / "summary.json").write_text(json.dumps({"route": {"taken": taken},
-                                                    "collisions": hits}))
-    runs = alone_runs(tmp_path, "r", ["left", "right"])
-    assert [r["completed"] for r in runs] == [True, False, False]
-    # told to pass one junction: only the first taught branch counts
-    runs = alone_runs(tmp_path, "r", ["left", "right"], junctions=1)
-    assert [r["completed"] for r in runs] == [True, True, False]
+        (d / "summary.json").write_text(json.dumps({
+            "route": {"taken": taken}, "collisions": hits, "stop_reason": stop,
+            "final_pose": [3.0, 4.0, 0.0]}))
+    runs = alone_runs(tmp_path, "r", ["left", "right"], teach_end=(0.0, 0.0))
+    # one junction too many (drove past the route's end), a collision, never ended
+    assert [r["completed"] for r in runs] == [True, False, False, False]
+    assert runs[0]["end_error_m"] == 5.0
