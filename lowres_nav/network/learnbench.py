@@ -10,9 +10,9 @@ route end stops the drive), seed K, start moved 0.3 m left and turned 5 deg, no 
 recorded. For every route:
 
 * the model, trained on the teach run's *odometry* labels (0.5 m, 15 deg), scored on
-  the second traversals that took the taught branches (the others left the route: their
-  frames are not the route's) against labels made by the same rule from their *true*
-  poses: accuracy, balanced accuracy (mean per-class recall), turn recall and the
+  each second traversal up to where it left the taught route (:func:`on_route_frames`;
+  beyond, its frames are not the route's) against labels made by the same rule from its
+  *true* poses: accuracy, balanced accuracy (mean per-class recall), turn recall and the
   accuracy of always answering ``forward`` on the same frames; also from the image
   alone and with a model trained on true-pose labels;
 * the ceiling of any place -> action model: each frame given the teach label of the
@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,7 @@ from .classifier import action_scores, label_actions, route_progress, select_rou
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
+MIN_FRAMES = 300  # a traversal that left the route sooner (10 s) is not scored
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
@@ -52,8 +54,6 @@ SECONDS = 320.0
 
 def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
            model_path: Path | None, turn_limit_off: bool) -> None:
-    from dataclasses import replace
-
     from ..config import NavigatorConfig
     from ..sim.runner import run_sim
     from .bench import ROUTES as BENCH, _world
@@ -216,6 +216,18 @@ def alone_runs(rec: Path, name: str, taught: list[str],
     return out
 
 
+def on_route_frames(route: dict[str, Any], taught: list[str], frames: int) -> int:
+    """How many of a traversal's first frames were on the taught route: up to the
+    entry into the first junction square where it took another branch than the teach run
+    (or any junction past the taught ones); all of them when it took none. ``route``:
+    the summary's route table (``passages``: the true path's junction visits)."""
+    done = [p for p in route.get("passages", []) if p.get("action") is not None]
+    for k, p in enumerate(done):
+        if k >= len(taught) or p["action"] != taught[k]:
+            return int(p["frame_in"])
+    return frames
+
+
 def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
     """Action scores pooled over several traversals (each from its start)."""
     pred: list[str] = []
@@ -264,9 +276,18 @@ def main(argv: list[str] | None = None) -> int:
         summ = json.loads((rec / f"{n}-s0" / "summary.json").read_text(encoding="utf-8"))
         taught = summ["route"]["taken"]
         alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
-        # scored: the recorded second traversals that stayed on the taught route
-        on = [load_sequence(rec / a["run"]) for a in alone
-              if a["taken"] == taught and (rec / a["run"] / "sequence").is_dir()]
+        # scored: each recorded second traversal up to where it left the taught route
+        on, cuts = [], {}
+        for a in alone:
+            if not (rec / a["run"] / "sequence").is_dir():
+                continue
+            seq = load_sequence(rec / a["run"])
+            route = json.loads((rec / a["run"] / "summary.json").read_text(
+                encoding="utf-8"))["route"]
+            cut = cuts[a["run"]] = on_route_frames(route, taught, len(seq.frames))
+            if cut >= MIN_FRAMES:
+                on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
+                                  truth=seq.truth[:cut]))
         m, t = models[n], teach[n]
         mt = train(t.frames, _labels(t.truth), t.truth)
         labels = [_labels(r.truth) for r in on]
@@ -274,8 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         rows[n] = {"teach": f"{n}-s0", "model_bytes": len(m.to_bytes()),
                    "prototypes": len(m.prototypes), "route_end_m": round(m.end_m, 2),
                    "teach_taken": taught, "teach_completed": summ["route"]["completed"],
-                   "alone": alone, "scored_runs": [a["run"] for a in alone
-                                                   if a["taken"] == taught]}
+                   "alone": alone, "on_route_frames": cuts}
         if on:
             rows[n].update({
                 "odometry": _scores(m, on, labels, odometry=True),

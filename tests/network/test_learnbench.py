@@ -67,3 +67,15 @@ def test_alone_runs_are_completed_when_they_repeat_the_taught_branches(tmp_path)
     # one junction too many (drove past the route's end), a collision, never ended
     assert [r["completed"] for r in runs] == [True, False, False, False]
     assert runs[0]["end_error_m"] == 5.0
+
+
+def test_a_traversal_is_scored_up_to_where_it_left_the_taught_route():
+    from lowres_nav.network.learnbench import on_route_frames
+
+    route = {"passages": [{"action": "left", "frame_in": 100},
+                          {"action": "forward", "frame_in": 400},
+                          {"action": None, "frame_in": 900}]}  # still inside at the end
+    assert on_route_frames(route, ["left", "forward"], 1000) == 1000
+    assert on_route_frames(route, ["left", "right"], 1000) == 400  # took another branch
+    assert on_route_frames(route, ["left"], 1000) == 400  # a junction past the route's end
+    assert on_route_frames({"passages": []}, ["left"], 1000) == 1000
