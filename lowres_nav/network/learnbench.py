@@ -46,7 +46,6 @@ from .classifier import action_scores, label_actions, route_progress, select_rou
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
-MIN_FRAMES = 300  # a traversal that left the route sooner (10 s) is not scored
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
@@ -216,16 +215,18 @@ def alone_runs(rec: Path, name: str, taught: list[str],
     return out
 
 
-def on_route_frames(route: dict[str, Any], taught: list[str], frames: int) -> int:
-    """How many of a traversal's first frames were on the taught route: up to the
-    entry into the first junction square where it took another branch than the teach run
-    (or any junction past the taught ones); all of them when it took none. ``route``:
-    the summary's route table (``passages``: the true path's junction visits)."""
+def on_route_frames(route: dict[str, Any], taught: list[str],
+                    frames: int) -> tuple[int, int]:
+    """(frames, junctions): how many of a traversal's first frames were on the taught
+    route, up to the entry into the first junction square where it took another branch
+    than the teach run (or any junction past the taught ones; all frames when none), and
+    how many taught junctions it had passed by then. ``route``: the summary's route
+    table (``passages``: the true path's junction visits)."""
     done = [p for p in route.get("passages", []) if p.get("action") is not None]
     for k, p in enumerate(done):
         if k >= len(taught) or p["action"] != taught[k]:
-            return int(p["frame_in"])
-    return frames
+            return int(p["frame_in"]), k
+    return frames, len(done)
 
 
 def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
@@ -284,8 +285,9 @@ def main(argv: list[str] | None = None) -> int:
             seq = load_sequence(rec / a["run"])
             route = json.loads((rec / a["run"] / "summary.json").read_text(
                 encoding="utf-8"))["route"]
-            cut = cuts[a["run"]] = on_route_frames(route, taught, len(seq.frames))
-            if cut >= MIN_FRAMES:
+            cut, junctions = on_route_frames(route, taught, len(seq.frames))
+            cuts[a["run"]] = cut
+            if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))
         m, t = models[n], teach[n]
@@ -315,6 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     for n in tested:
         p = sel["odometry"]["from_start"]["per_route"][n]
         rows[n]["selection"] = p["own_correct"] / max(1, p["own_frames"])
+        rows[n]["selection_frames"] = p["own_frames"]
         rows[n]["selection_all"] = p["correct"] / max(1, p["frames"])
     result = {"routes": rows, "selection": sel}
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
@@ -339,14 +342,14 @@ def format_md(r: dict[str, Any]) -> str:
             if al else "-")
         if "odometry" in a:
             od, im, tt, ce = a["odometry"], a["image"], a["truth_trained"], a["ceiling"]
-            sel = f(a["selection"]) if "selection" in a else "-"
+            sel = f(a["selection"]) if a.get("selection_frames") else "-"
             acc = (f"{f(od['accuracy'])} | {f(od['balanced'])} | {f(od['turn_recall'])} "
                    f"({od['turn_frames']}) | {f(od['always_forward'])} | "
                    f"{f(im['accuracy'])} / {f(im['turn_recall'])} | "
                    f"{f(tt['accuracy'])} / {f(tt['turn_recall'])} | "
                    f"{f(ce['accuracy'])} / {f(ce['turn_recall'])} | {sel}")
         else:
-            acc = "no run on route | | | | | | | -"
+            acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
     sel = r["selection"]

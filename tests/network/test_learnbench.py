@@ -75,7 +75,8 @@ def test_a_traversal_is_scored_up_to_where_it_left_the_taught_route():
     route = {"passages": [{"action": "left", "frame_in": 100},
                           {"action": "forward", "frame_in": 400},
                           {"action": None, "frame_in": 900}]}  # still inside at the end
-    assert on_route_frames(route, ["left", "forward"], 1000) == 1000
-    assert on_route_frames(route, ["left", "right"], 1000) == 400  # took another branch
-    assert on_route_frames(route, ["left"], 1000) == 400  # a junction past the route's end
-    assert on_route_frames({"passages": []}, ["left"], 1000) == 1000
+    assert on_route_frames(route, ["left", "forward"], 1000) == (1000, 2)
+    assert on_route_frames(route, ["left", "right"], 1000) == (400, 1)  # another branch
+    assert on_route_frames(route, ["left"], 1000) == (400, 1)  # past the route's end
+    assert on_route_frames(route, ["right"], 1000) == (100, 0)  # wrong at the first
+    assert on_route_frames({"passages": []}, ["left"], 1000) == (1000, 0)
