@@ -229,6 +229,27 @@ def on_route_frames(route: dict[str, Any], taught: list[str],
     return frames, len(done)
 
 
+def model_answers(model, frames: np.ndarray, odom: np.ndarray,
+                  events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """What the model's ``junction_action`` says at each of the follower's junction
+    decisions (``events`` with ``s_m``, the odometry path length), the model replayed on
+    the run's recorded frames and odometry up to there (the recorded 32x24 frames, not
+    the navigator's own downsampling: a diagnosis, close to what the follower was told)."""
+    path = route_progress(np.asarray(odom, dtype=float), 0.0)
+    todo = [e for e in events if "junction" in e]
+    out, k = [], 0
+    model.reset()
+    for i, (f, o) in enumerate(zip(frames, odom)):
+        model.predict(f, o)
+        while k < len(todo) and path[i] >= todo[k]["s_m"]:
+            e = todo[k]
+            out.append({"s_m": e["s_m"], "junction": e["junction"], "action": e["action"],
+                        "sides": e.get("sides"), "model": model.junction_action()})
+            k += 1
+    model.reset()
+    return out
+
+
 def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
     """Action scores pooled over several traversals (each from its start)."""
     pred: list[str] = []
@@ -287,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
                 encoding="utf-8"))["route"]
             cut, junctions = on_route_frames(route, taught, len(seq.frames))
             cuts[a["run"]] = cut
+            if not a["completed"]:  # the model's answers at the follower's decisions
+                a["model_answers"] = model_answers(models[n], seq.frames, seq.odom,
+                                                   route.get("follower_events", []))
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))

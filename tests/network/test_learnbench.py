@@ -80,3 +80,20 @@ def test_a_traversal_is_scored_up_to_where_it_left_the_taught_route():
     assert on_route_frames(route, ["left"], 1000) == (400, 1)  # past the route's end
     assert on_route_frames(route, ["right"], 1000) == (100, 0)  # wrong at the first
     assert on_route_frames({"passages": []}, ["left"], 1000) == (1000, 0)
+
+
+def test_model_answers_replay_the_model_to_each_decision(rng):
+    from lowres_nav.network.classifier import train
+    from lowres_nav.network.learnbench import model_answers
+
+    from .test_classifier import _toy_route
+
+    frames, labels, odom = _toy_route(rng)  # left at place 4 (1.6-2.0 m), right at place 8
+    model = train(frames, labels, odom, prototypes=24)
+    events = [{"s_m": 0.2, "junction": "passed", "action": "forward"},  # 1.2 m before
+              {"s_m": 1.7, "junction": "turned", "action": "left", "sides": ["left"]},
+              {"s_m": 1.7, "note": "not a decision"},
+              {"s_m": 3.3, "junction": "passed", "action": "forward", "sides": ["right"]}]
+    got = model_answers(model, frames, odom, events)
+    assert [g["model"] for g in got] == ["forward", "left", "right"]
+    assert got[2]["sides"] == ["right"] and got[0]["sides"] is None
