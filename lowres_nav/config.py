@@ -121,6 +121,17 @@ class NavigatorConfig:
         the angle). Thresholds in px are multiplied by it, gains per px divided by it."""
         return 64.0 / self.camera_hfov_deg
 
+    def peak_light_params(self) -> dict:
+        """The peak-light detector's settings, as :func:`lowres_nav.metrics.peak_lights`
+        takes them (keyword arguments)."""
+        return {"threshold": self.light_threshold, "contrast": self.light_contrast,
+                "ratio": self.light_ratio, "ceiling_ratio": self.light_ceiling_ratio,
+                "spread": self.light_spread, "background_px": self.light_background_px,
+                "reject_low": self.reject_low_bright, "streak_rows": self.light_streak_rows,
+                "streak_mid": self.light_streak_mid,
+                "ceiling_quantile": self.light_ceiling_quantile,
+                "outward_px": self.light_outward_px}
+
     def replace(self, **changes: Any) -> "NavigatorConfig":
         """A copy with some fields changed (validated)."""
         unknown = set(changes) - set(config_keys())

@@ -151,13 +151,8 @@ class Navigator:
                                        cfg.saliency_sigma_y)
         half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
         self._homing_cols = slice(metrics.WIDTH // 2 - half, metrics.WIDTH // 2 + half)
-        self._light_params = None if cfg.light_detector == "threshold" else {
-            "threshold": cfg.light_threshold, "contrast": cfg.light_contrast,
-            "ratio": cfg.light_ratio, "ceiling_ratio": cfg.light_ceiling_ratio,
-            "spread": cfg.light_spread, "background_px": cfg.light_background_px,
-            "reject_low": cfg.reject_low_bright, "streak_rows": cfg.light_streak_rows,
-            "streak_mid": cfg.light_streak_mid, "ceiling_quantile": cfg.light_ceiling_quantile,
-            "outward_px": cfg.light_outward_px}
+        self._light_params = None if cfg.light_detector == "threshold" else \
+            cfg.peak_light_params()
         self._ttc_foe = cfg.ttc_method == "foe"
         # thresholds and gains in px are for a 64 deg lens: the same angles on this one
         k = cfg.px_scale

@@ -56,13 +56,7 @@ def _summary_camera(run_dir: Path) -> dict:
 def light_params(cfg: NavigatorConfig | None = None) -> dict:
     """The navigator's peak-light detector settings (as it passes them to
     :func:`lowres_nav.metrics.peak_lights`)."""
-    cfg = cfg if cfg is not None else NavigatorConfig()
-    return {"threshold": cfg.light_threshold, "contrast": cfg.light_contrast,
-            "ratio": cfg.light_ratio, "ceiling_ratio": cfg.light_ceiling_ratio,
-            "spread": cfg.light_spread, "background_px": cfg.light_background_px,
-            "reject_low": cfg.reject_low_bright, "streak_rows": cfg.light_streak_rows,
-            "streak_mid": cfg.light_streak_mid, "ceiling_quantile": cfg.light_ceiling_quantile,
-            "outward_px": cfg.light_outward_px}
+    return (cfg if cfg is not None else NavigatorConfig()).peak_light_params()
 
 
 def camera_geometry(width: int, height: int, hfov_deg: float, tilt_deg: float

@@ -152,12 +152,7 @@ LIGHT_CONFIGS = [
 
 
 def _peak_params(cfg: NavigatorConfig) -> dict:
-    return {"threshold": cfg.light_threshold, "contrast": cfg.light_contrast,
-            "ratio": cfg.light_ratio, "ceiling_ratio": cfg.light_ceiling_ratio,
-            "spread": cfg.light_spread, "background_px": cfg.light_background_px,
-            "reject_low": cfg.reject_low_bright, "streak_rows": cfg.light_streak_rows,
-            "streak_mid": cfg.light_streak_mid, "ceiling_quantile": cfg.light_ceiling_quantile,
-            "outward_px": cfg.light_outward_px}
+    return cfg.peak_light_params()
 
 
 def _check_peak_lights(img, cfg, apex):
