@@ -151,13 +151,8 @@ class Navigator:
                                        cfg.saliency_sigma_y)
         half = max(2, int(round(metrics.WIDTH * cfg.homing_width / 2)))
         self._homing_cols = slice(metrics.WIDTH // 2 - half, metrics.WIDTH // 2 + half)
-        self._light_params = None if cfg.light_detector == "threshold" else {
-            "threshold": cfg.light_threshold, "contrast": cfg.light_contrast,
-            "ratio": cfg.light_ratio, "ceiling_ratio": cfg.light_ceiling_ratio,
-            "spread": cfg.light_spread, "background_px": cfg.light_background_px,
-            "reject_low": cfg.reject_low_bright, "streak_rows": cfg.light_streak_rows,
-            "streak_mid": cfg.light_streak_mid, "ceiling_quantile": cfg.light_ceiling_quantile,
-            "outward_px": cfg.light_outward_px}
+        self._light_params = None if cfg.light_detector == "threshold" else \
+            cfg.peak_light_params()
         self._ttc_foe = cfg.ttc_method == "foe"
         # thresholds and gains in px are for a 64 deg lens: the same angles on this one
         k = cfg.px_scale
@@ -504,21 +499,22 @@ class Navigator:
         # driving, which leaves it free to line up after a start or a turn), lights or a
         # view that would turn it further than corridor_max_turn_rad from that heading are
         # the next corridor's, seen through an opening ahead (a wide lens sees them early).
-        # The sum forgets with time constant corridor_turn_memory_s: a swing toward other
-        # lights takes seconds and is blocked, while the slow steady correction of a wheel
-        # bias (a few mrad/s for minutes: commanded turns the robot never makes) is not.
+        # The sum forgets with time constant corridor_turn_memory_s, but only while it does
+        # not block: the slow steady correction of a wheel bias (a few mrad/s for minutes:
+        # commanded turns the robot never makes) never reaches the limit, while a swing
+        # toward other lights does, and stays blocked as long as they pull.
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
         else:
             self._corridor_turn += self._last_omega * self._dt
             self._heading += self._last_omega * self._dt
-            if cfg.corridor_turn_memory_s > 0.0:
-                self._corridor_turn -= self._corridor_turn * min(
-                    1.0, self._dt / cfg.corridor_turn_memory_s)
         limit = cfg.corridor_max_turn_rad
         if limit > 0.0 and abs(self._corridor_turn) >= limit and omega * self._corridor_turn > 0:
             omega = 0.0
+        elif cfg.corridor_turn_memory_s > 0.0:
+            self._corridor_turn -= self._corridor_turn * min(
+                1.0, self._dt / cfg.corridor_turn_memory_s)
         omega = min(max(omega, -cfg.omega_max), cfg.omega_max)
         return self.mode, event, v, omega, False
 
