@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import UsageError
 
 
@@ -58,24 +60,32 @@ def _cmd_route(args) -> int:
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
-                      lookahead_m=args.lookahead, threshold_deg=args.threshold)
+                      lookahead_m=args.lookahead, threshold_deg=args.threshold,
+                      rule=args.rule)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)
         counts = {c: labels.count(c) for c in ("left", "forward", "right")}
         fit = _accuracy(model.predict_many(seq.frames, odom=poses), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
-              f"frames, labels {counts}; training accuracy {fit:.3f}")
+              f"frames, labels {counts} ({args.rule} rule, {args.lookahead:g} m, "
+              f"{args.threshold:g} deg); route end {model.end_m:.2f} m; training accuracy "
+              f"{fit:.3f}")
         return 0
     if args.route_command == "select":
         seq = load_sequence(args.sequence)
-        # each frame against the model's prototypes near its odometry progress from the
-        # sequence's start (the route's place), mean distance over the sequence
-        scores = [(float(load_model(m).frame_distances(seq.frames, seq.odom).mean()), m)
-                  for m in args.models]
-        for d, m in sorted(scores):
-            print(f"{d:8.4f}  {m}")
-        print(f"selected: {min(scores)[1]}")
+        # each frame against the model's prototypes near its odometry path and heading
+        # from the sequence's start (the route's place), a fixed cost where the route has
+        # none (it went elsewhere there); the mean over the sequence
+        models = [load_model(m) for m in args.models]
+        costs = np.stack([m.route_costs(seq.frames, seq.odom) for m in models])
+        from .classifier import SELECT_MISMATCH
+
+        scores = sorted(zip(costs.mean(axis=1), (costs < SELECT_MISMATCH).mean(axis=1),
+                            args.models))
+        for d, fit, m in scores:
+            print(f"{d:8.4f}  {m}  ({fit:.0%} of the frames fit it better than a mismatch)")
+        print(f"selected: {scores[0][2]}")
         return 0
     seq = load_sequence(args.sequence)
     model = load_model(args.model)
@@ -83,10 +93,13 @@ def _cmd_route(args) -> int:
     if poses is None:
         raise UsageError(f"{args.sequence}: no true poses (trajectory.csv); use --labels "
                          "odometry")
+    # labelled by the rule the model was trained with (stored in its header)
     labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
-                           model.threshold_deg)
+                           model.threshold_deg, model.rule)
     from .classifier import action_scores
 
+    print(f"labels: {model.rule} rule, lookahead {model.lookahead_m:g} m, threshold "
+          f"{model.threshold_deg:g} deg, from the {args.labels} poses")
     runs = (("image at the odometry's place (what the follower uses)",
              dict(odom=seq.odom)),
             ("image search along the route, no odometry", dict(prior=True)),
