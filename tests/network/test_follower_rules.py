@@ -271,18 +271,25 @@ def _run_until_handback(d: Drive, look, frames: int = 900) -> float:
     raise AssertionError("never handed back")
 
 
+def _looked_at(approach):
+    """The same approach (a "left" instructed) twice, the look to the left finding floor
+    (a corridor) in the first and a wall in the second: (drive, turn at hand-back) each."""
+    d = Drive(["left", "forward"])
+    approach(d)
+    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    wall = Drive(["left", "forward"])
+    approach(wall)
+    turned_wall = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                      else frame(ahead=0))
+    return d, turned, wall, turned_wall
+
+
 def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
     """The far side of an X is often missed off-centre: with "left" next and only the
     right side seen, the follower drives to the centre, turns left and looks."""
-    d = Drive(["left", "forward"])
-    _junction_right_only(d)
-    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    d, turned, wall, turned_wall = _looked_at(_junction_right_only)
     assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
-    wall = Drive(["left", "forward"])
-    _junction_right_only(wall)
-    turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
-                                 else frame(ahead=0))
-    assert wall.f.taken == [] and abs(turned) < 0.05  # nothing there: on through
+    assert wall.f.taken == [] and abs(turned_wall) < 0.05  # nothing there: on through
     wall.drive(1.5, frame())
     assert wall.f.taken == []  # ... and past it: not a junction, no instruction used
     wall.drive(6.0, frame())
@@ -385,15 +392,9 @@ def test_a_turn_into_the_one_side_seen_is_looked_at_before_it_counts():
     """One side seen, the corridor going on ahead, the turn instructed to that side: the
     follower turns and looks; a wall there (a door's edge seen off-centre) sends it back
     to the axis with the instruction unused."""
-    d = Drive(["left", "forward"])
-    _approach_with_left_opening(d)
-    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    d, turned, wall, turned_wall = _looked_at(_approach_with_left_opening)
     assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
-    wall = Drive(["left", "forward"])
-    _approach_with_left_opening(wall)
-    turned = _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
-                                 else frame(ahead=0))
-    assert wall.f.taken == [] and abs(turned) < 0.05
+    assert wall.f.taken == [] and abs(turned_wall) < 0.05
     assert any("not a junction" in e.get("note", "") for e in wall.f.events)
 
 
