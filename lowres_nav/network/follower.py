@@ -655,8 +655,12 @@ class RouteFollower:
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
             want = self._model_action()
-            if want != "forward" and want in self._approach_sides:
+            if want != "forward" and (want in self._approach_sides or
+                                      len(self._approach_sides) == 1):
+                # a turn to the side not seen (one seen) is looked at first, as an
+                # instructed one is: the far side of an X is often missed off-centre
                 self._pending = want
+                self._approach_peek = want not in self._approach_sides
             else:  # forward through it (or the corridor ends: _at_end decides)
                 self.state = "follow"
                 if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:

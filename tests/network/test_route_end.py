@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lowres_nav.network.classifier import train
 from lowres_nav.network.follower import FollowerConfig, RouteFollower
 
-from .test_follower_rules import DT, V, Drive, frame
+from .test_follower_rules import DT, V, Drive, _junction_right_only, _run_until_handback, frame
 
 
 def _straight_model(metres: float):
@@ -48,3 +50,21 @@ def test_a_model_whose_end_is_not_known_drives_on():
     d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(), model=model)
     d.drive(9.0, frame())
     assert not d.f.finished
+
+
+def test_a_model_turn_to_the_side_not_seen_is_looked_at_as_an_instructed_one():
+    """Driving by a model alone, a junction with only its right side seen and the model
+    saying "left" (its teach run turned left there): the follower looks left from the
+    centre, as it does for an instructed "left", instead of driving on."""
+    n = int(12.0 / (V * DT)) + 1
+    odom = np.stack([np.arange(n) * V * DT, np.zeros(n), np.zeros(n)], axis=1)
+    for look, taken, turn in ((lambda dth: frame(ahead=6), ["left"], math.pi / 2),
+                              (lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                               else frame(ahead=0), [], 0.0)):
+        # a model keeps its place along the route: a fresh one for each drive
+        model = train(np.stack([frame()] * n), ["left"] * n, odom, prototypes=8)
+        d = Drive([])
+        d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+        _junction_right_only(d)
+        turned = _run_until_handback(d, look)
+        assert d.f.taken == taken and abs(turned - turn) < 0.05
