@@ -77,6 +77,11 @@ for _t in (LOG2_TABLE, SMOOTHED_TABLE, LN_SMOOTHED_TABLE):
     _t.setflags(write=False)
 
 
+#: bits: two entropies this close are a tie (the open-side test: the reference and the
+#: compiled kernel compute them to 1e-12 bits, so each orders an exact tie its own way)
+OPEN_SIDE_TIE_BITS = 1e-9
+
+
 def entropy(hist: np.ndarray) -> float:
     """Shannon entropy, in bits, of the normalised histogram.
 

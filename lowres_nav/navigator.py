@@ -703,11 +703,13 @@ class Navigator:
 
     @staticmethod
     def _open_side(img: np.ndarray) -> float:
-        """+1 (left) if the left half has the richer histogram, else -1 (right)."""
+        """+1 (left) if the left half has the richer histogram, else -1 (right); halves
+        within ``metrics.OPEN_SIDE_TIE_BITS`` of each other are a tie, which goes left
+        (a mirrored ramp has equal entropies that rounding orders either way)."""
         half = img.shape[1] // 2
         left = metrics.entropy(metrics.histogram(img[:, :half]))
         right = metrics.entropy(metrics.histogram(img[:, half:]))
-        return 1.0 if left >= right else -1.0
+        return 1.0 if left >= right - metrics.OPEN_SIDE_TIE_BITS else -1.0
 
 
 @dataclass(slots=True)

@@ -47,6 +47,7 @@ HALF_W = W // 2
 #: the reference's lookup tables, frozen into the compiled code as constants
 LN_SMOOTHED = np.ascontiguousarray(metrics.LN_SMOOTHED_TABLE)
 SMOOTHED = np.ascontiguousarray(metrics.SMOOTHED_TABLE)
+OPEN_SIDE_TIE_BITS = metrics.OPEN_SIDE_TIE_BITS
 
 #: OpenCV's fixed-point BGR -> gray conversions (ITU-R BT.601 weights as (B, G, R, shift)):
 #: its own code (2**14) and the Intel IPP HAL that the opencv-python wheels of 5.x use (2**15)
@@ -189,8 +190,9 @@ def set_home(img, home, home_sm, home_ln, hist):
 @njit(cache=True, nogil=True)
 def open_side(img, hist):
     """Navigator._open_side: +1 (left) when the left half's histogram has at least the
-    entropy of the right half's, else -1. The entropies are :func:`entropy`'s (1e-12 of
-    the reference's), so the two can only disagree on halves within 1e-12 bits."""
+    entropy of the right half's (OPEN_SIDE_TIE_BITS less counts as a tie), else -1. The
+    entropies are :func:`entropy`'s (1e-12 of the reference's), so the two can only
+    disagree on halves whose entropies differ by the tie margin, within 1e-12 bits."""
     h, w = img.shape
     half = w // 2
     hist[:] = 0
@@ -203,7 +205,7 @@ def open_side(img, hist):
         for c in range(half, w):
             hist[img[r, c]] += 1
     right = entropy(hist, h * (w - half))
-    return 1.0 if left >= right else -1.0
+    return 1.0 if left >= right - OPEN_SIDE_TIE_BITS else -1.0
 
 
 @njit(cache=True, nogil=True)

@@ -124,11 +124,14 @@ def _ref_open_side(img):
 @settings(max_examples=120, deadline=None)
 @given(views)
 def test_open_side_decides_as_the_reference(img):
-    """The compiled entropies are 1e-12 of the reference's: the side is the same unless
-    the halves' entropies are that close (no such view was found); a mirrored view and
-    a view with identical halves decide as the reference does (the tie goes left)."""
+    """The compiled entropies are 1e-12 of the reference's, and both call halves within
+    1e-9 bits a tie (left): a mirrored view, a view with identical halves and a mirrored
+    ramp (equal entropies of different values, which rounding once ordered differently
+    in the two) decide as the reference does."""
     k = P.FusedPercepts(NavigatorConfig())
-    for view in (img, np.ascontiguousarray(img[:, ::-1]), np.hstack([img[:, :16]] * 2)):
+    ramp = np.tile(np.linspace(57, 0, 32).astype(np.uint8), (24, 1))
+    for view in (img, np.ascontiguousarray(img[:, ::-1]), np.hstack([img[:, :16]] * 2),
+                 ramp, np.ascontiguousarray(ramp[:, ::-1])):
         assert k.open_side(view) == _ref_open_side(view)
     assert k.open_side(img[:, ::-1]) == _ref_open_side(img[:, ::-1])  # a strided view
 
