@@ -107,16 +107,24 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert len(big.to_bytes()) <= 6200
 
 
-def test_the_temporal_prior_keeps_route_order(rng):
-    """Two places that look the same (1 and 12) but lead to different actions: from the
-    image alone they are confused; the search along the route tells them apart."""
+def _look_alike_route(rng, fresh_seed: int):
+    """A 16-place toy route whose places 1 and 12 look the same but lead to different
+    actions (12: "left", the rest "forward"): its teach frames, labels and odometry, its
+    model, and a second traversal drawn with ``fresh_seed`` (the same look-alike)."""
     frames, labels, odom = _toy_route(rng, n_place=16)
     frames[12 * 40:13 * 40] = frames[1 * 40:2 * 40]
     labels = ["left" if 12 * 40 <= i < 13 * 40 else ("forward" if lab else lab)
               for i, lab in enumerate(labels)]
     model = train(frames, labels, odom, prototypes=32)
-    fresh, _, _ = _toy_route(np.random.default_rng(3), n_place=16)
+    fresh, _, _ = _toy_route(np.random.default_rng(fresh_seed), n_place=16)
     fresh[12 * 40:13 * 40] = fresh[1 * 40:2 * 40]
+    return frames, labels, odom, model, fresh
+
+
+def test_the_temporal_prior_keeps_route_order(rng):
+    """Two places that look the same (1 and 12) but lead to different actions: from the
+    image alone they are confused; the search along the route tells them apart."""
+    _, _, _, model, fresh = _look_alike_route(rng, fresh_seed=3)
     alone = model.predict_many(fresh, prior=False)
     with_prior = model.predict_many(fresh, prior=True)
     place12, place1 = slice(12 * 40, 13 * 40), slice(1 * 40, 2 * 40)
@@ -138,13 +146,7 @@ def test_the_odometry_window_tells_look_alike_places_apart(rng):
     """Places 1 and 12 look the same; with the odometry's progress the model matches each
     frame only against the prototypes near its place along the route, so the look-alike
     ahead is never taken, also one frame at a time (as the follower asks)."""
-    frames, labels, odom = _toy_route(rng, n_place=16)
-    frames[12 * 40:13 * 40] = frames[1 * 40:2 * 40]
-    labels = ["left" if 12 * 40 <= i < 13 * 40 else ("forward" if lab else lab)
-              for i, lab in enumerate(labels)]
-    model = train(frames, labels, odom, prototypes=32)
-    fresh, _, _ = _toy_route(np.random.default_rng(4), n_place=16)
-    fresh[12 * 40:13 * 40] = fresh[1 * 40:2 * 40]
+    frames, labels, odom, model, fresh = _look_alike_route(rng, fresh_seed=4)
     # the second traversal's odometry reads 3 % long: still within the window
     odo2 = odom * np.array([1.03, 1.0, 1.0])
     pred = model.predict_many(fresh, odom=odo2)
