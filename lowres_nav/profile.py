@@ -352,9 +352,7 @@ def run_profile(source: Path | str | None = None, frames: int = 3000,
                     _encode(rec.v, rec.omega, drive)
                     t2 = perf()
                     staged_total_ns.append(t2 - t0)
-                    for j in range(len(step_stages)):
-                        stage_ns[j].append(marks[j + 1] - marks[j])
-                    stage_ns[-1].append(t2 - t1)
+                    _append_stages(stage_ns, marks, t2 - t1)
                     k_staged += 1
                 pause()
                 if nav_ref is not None:  # the numpy path
@@ -423,6 +421,14 @@ def format_tail(label: str, d: dict[str, float], width: int = 34) -> str:
 
 def tail_header(width: int = 34) -> str:
     return f"{'':<{width}}{'p50 us':>9}{'p99 us':>9}{'p99.9 us':>9}{'max us':>10}{'p99/p50':>9}"
+
+
+def _append_stages(stages: list, marks: list, command_ns: int) -> None:
+    """One timed step into ``stages`` (one list per stage, ns): the gaps between the step's
+    ``stage_marks`` (one more mark than its stages), then the command encoding."""
+    for i in range(len(stages) - 1):
+        stages[i].append(marks[i + 1] - marks[i])
+    stages[-1].append(command_ns)
 
 
 def _encode(v: float, omega: float, drive: DriveConfig) -> tuple[bytes, bytes]:
@@ -614,9 +620,7 @@ def run_repeat_profile(route_dir, source=None, frames: int = 3000,
                 t2 = perf()
                 out.append(t2 - t0)
                 if stages is not None and len(marks) == len(stages):  # a complete step
-                    for i in range(len(stages) - 1):
-                        stages[i].append(marks[i + 1] - marks[i])
-                    stages[-1].append(t2 - t1)
+                    _append_stages(stages, marks, t2 - t1)
                 x += per_frame_m
                 k += 1
             state[:] = k, x
