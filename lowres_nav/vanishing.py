@@ -24,8 +24,9 @@ column where it crosses the horizon row; the vanishing column is where those cro
 are densest (:func:`line_heading`: pairs within one row of lights all cross there,
 pairs across two rows, or with a crossing corridor's light, anywhere), and
 ``phi = atan((column - cx) / f)``. NaN when the pixels give no such spot (one light
-alone, lights all in one image row). Pinhole lenses only (a fisheye bends the rows
-of lights: they no longer meet in one point).
+alone, lights all in one image row). A fisheye bends the rows of lights: its light
+pixels are first mapped to a level pinhole (:func:`fisheye_to_level`), where they are
+straight again.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def camera_geometry(width: int, height: int, hfov_deg: float, tilt_deg: float
 def line_heading(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, *, f: float,
                  cx: float, horizon_row: float, min_pixels: int = 3, min_rows: int = 2,
                  min_pairs: int = 1, bandwidth_px: float = 0.3, window_px: float = 0.6,
-                 max_offset_px: float | None = None, anchor=None) -> float:
+                 max_offset_px: float | None = None, anchor=None, rectify=None) -> float:
     """Heading (rad) from the pixels of lines parallel to the corridor axis (see the
     module docstring); NaN when the pixels do not give one.
 
@@ -70,13 +71,20 @@ def line_heading(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, *, f: 
     histogram smoothed by ``bandwidth_px``, each pair weighted by its pixels' strengths
     and its row span), refined to the weighted mean of the crossings within
     ``window_px`` of it; fewer than ``min_pairs`` pairs in all gives NaN. ``anchor``
-    (booleans, one per pixel): only the runs holding an anchor pixel count."""
+    (booleans, one per pixel): only the runs holding an anchor pixel count. ``rectify``:
+    a function mapping the runs' (rows, cols) to the image of a pinhole (a fisheye's
+    pixels, :func:`fisheye_to_level`), applied after the runs are merged on the pixel grid;
+    ``f``, ``cx`` and ``horizon_row`` are then that pinhole's."""
     rows = np.asarray(rows, dtype=float)
     cols = np.asarray(cols, dtype=float)
     w = np.asarray(weights, dtype=float)
     if rows.size < min_pixels or not np.all(w > 0):
         return math.nan
     rows, cols, w = _row_runs(rows, cols, w, anchor)
+    if rectify is not None:
+        rows, cols = rectify(rows, cols)
+        ok = np.isfinite(rows) & np.isfinite(cols)
+        rows, cols, w = rows[ok], cols[ok], w[ok]
     if rows.size < 2:
         return math.nan
     i, j = np.triu_indices(rows.size, 1)
@@ -122,13 +130,60 @@ def _row_runs(rows, cols, w, anchor=None):
     return tuple(a[ok] for a in out)
 
 
+def fisheye_geometry(width: int, height: int, hfov_deg: float, k1: float, k2: float
+                     ) -> tuple[float, float, float]:
+    """(f px per rad of distorted angle, cx px, cy px) of a Kannala-Brandt fisheye
+    (``r = f theta (1 + k1 theta^2 + k2 theta^4)``) whose ``hfov_deg`` spans ``width``."""
+    half = math.radians(hfov_deg) / 2.0
+    f = 0.5 * width / (half * (1.0 + k1 * half ** 2 + k2 * half ** 4))
+    return f, 0.5 * (width - 1), 0.5 * (height - 1)
+
+
+def fisheye_to_level(rows, cols, *, width: int, height: int, hfov_deg: float, tilt_deg: float,
+                     k1: float, k2: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Image points (rows, cols px) of a fisheye pitched up by ``tilt_deg`` -> the same
+    directions in a level pinhole with its principal point at (0, 0) and the fisheye's
+    focal length ``f`` (returned third, px), so pixel-sized tolerances keep their size
+    near the image centre. Lines parallel to the floor and to the corridor's axis are
+    straight there and meet on row 0 (the horizon) in column ``f tan(phi)``."""
+    f, cx, cy = fisheye_geometry(width, height, hfov_deg, k1, k2)
+    du = np.asarray(cols, dtype=float) - cx
+    dv = np.asarray(rows, dtype=float) - cy
+    r = np.hypot(du, dv)
+    theta_d = r / f
+    theta = theta_d.copy()
+    for _ in range(20):  # Newton on theta (1 + k1 theta^2 + k2 theta^4) = theta_d
+        t2 = theta * theta
+        theta -= (theta * (1 + k1 * t2 + k2 * t2 * t2) - theta_d) / (1 + 3 * k1 * t2 + 5 * k2 * t2 * t2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(r > 0, np.sin(theta) / r, 0.0)
+    fwd, left, up = np.cos(theta), -s * du, -s * dv  # camera frame: x forward, y left, z up
+    c, sn = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
+    fwd, up = c * fwd - sn * up, sn * fwd + c * up  # pitched up by the tilt: the robot frame
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return -f * up / fwd, -f * left / fwd, f
+
+
 def light_line_heading(img: np.ndarray, *, hfov_deg: float = 64.0, tilt_deg: float = 0.0,
-                       params: dict | None = None, **kw) -> float:
+                       params: dict | None = None, lens: str = "pinhole", k1: float = 0.0,
+                       k2: float = 0.0, **kw) -> float:
     """Heading of the robot relative to the lights' rows (rad, > 0 turned left) in one
-    frame of any size (downsampled to 32x24 as the navigator does); NaN when not seen."""
+    frame of any size (downsampled to 32x24 as the navigator does); NaN when not seen.
+
+    ``lens``: ``pinhole`` (tilted by a principal-point shift, as the simulator's webcam)
+    or ``fisheye`` (Kannala-Brandt ``k1``, ``k2``, truly pitched up by ``tilt_deg``, as
+    the simulator's wide profile): its light pixels are first mapped into a level pinhole
+    (:func:`fisheye_to_level`), where the lights' rows are straight again."""
     small = metrics.downsample(img)
     h, w = small.shape[:2]
-    f, cx, _, horizon = camera_geometry(w, h, hfov_deg, tilt_deg)
+    if lens == "fisheye":
+        f_fish, _, cy = fisheye_geometry(w, h, hfov_deg, k1, k2)
+        t = math.radians(tilt_deg)
+        horizon = cy + f_fish * t * (1.0 + k1 * t * t + k2 * t ** 4)
+    elif lens == "pinhole":
+        f, cx, _, horizon = camera_geometry(w, h, hfov_deg, tilt_deg)
+    else:
+        raise ValueError(f"lens must be pinhole or fisheye, got {lens!r}")
     # the lights' top triangle reaching down to the horizon row: the navigator's, with its
     # apex at the image centre, cuts off the far lights as soon as the view turns a degree
     # or two away from the axis (their vanishing point moves sideways, under the apex)
@@ -144,5 +199,13 @@ def light_line_heading(img: np.ndarray, *, hfov_deg: float = 64.0, tilt_deg: flo
     # without it, and only the runs holding a pixel it kept count
     keep, weight, _ = metrics.peak_lights(small, apex=apex, **{**params, "outward_px": 0})
     anchor = np.isin(keep, lights)
+    if lens == "fisheye":
+        def level(rows, cols):
+            r, c, _ = fisheye_to_level(rows, cols, width=w, height=h, hfov_deg=hfov_deg,
+                                       tilt_deg=tilt_deg, k1=k1, k2=k2)
+            return r, c
+
+        return line_heading(keep // w, keep % w, weight, f=f_fish, cx=0.0, horizon_row=0.0,
+                            anchor=anchor, rectify=level, **kw)
     return line_heading(keep // w, keep % w, weight, f=f, cx=cx, horizon_row=horizon,
                         anchor=anchor, **kw)

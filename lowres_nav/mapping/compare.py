@@ -4,11 +4,13 @@
 DIR that has ``frames.csv`` and a ``trajectory.csv`` with the true poses (what ``lowres-nav
 sim`` writes, e.g. ``sim --suite --out OUT`` -> ``OUT/runs/*``) and prints, per run, the
 final and the mean position error (m) against the truth of the raw wheel odometry and of
-the corridor-axis correction (``correct_heading_axes``, the maps' default) with its first
+the corridor-axis correction (``correct_heading_axes``, the maps' default): with its first
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
-them; "not seen" where too few frames saw the lights' line or they did not agree), the
-seen / raw ratios, and how many runs each beats raw on both.
+them), both without the drift check, and the maps' default (seen first axis and the drift
+check: the corrected path falls back to the odometry's first axis, then to raw, where it
+differs from the raw path by more than the odometry's drift can explain; the column says
+which it is), the default / raw ratios, and how many runs each beats raw on both.
 """
 
 from __future__ import annotations
@@ -38,11 +40,13 @@ def compare_run(run_dir: Path) -> dict | None:
     if odo.truth is None:
         return None
     view = FrameHeadings.of_run(run_dir)
+    t, mode = fr["t"], fr["mode"]
     paths = {"raw": odo.raw,
-             "odometry": correct_heading_axes(fr["t"], fr["mode"], odo.raw),
-             "seen": correct_heading_axes(fr["t"], fr["mode"], odo.raw, view_heading=view)}
-    used = not np.array_equal(paths["seen"].theta, paths["odometry"].theta)
-    return {"run": run_dir.name, "frames": view is not None, "used": used,
+             "odometry": correct_heading_axes(t, mode, odo.raw, drift_check=False),
+             "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, drift_check=False),
+             "default": correct_heading_axes(t, mode, odo.raw, view_heading=view)}
+    return {"run": run_dir.name, "frames": view is not None, "seen_source": paths["seen"].source,
+            "source": paths["default"].source,
             **{k: _errors(p, odo.truth) for k, p in paths.items()}}
 
 
@@ -60,25 +64,30 @@ def main(argv: list[str] | None = None) -> int:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
     print("| world | seed | raw final / mean (m) | odometry-only first axis | seen first axis | "
-          "seen / raw |")
-    print("|---|---|---|---|---|---|")
-    wins = {"odometry": 0, "seen": 0}
+          "default (seen, drift check) | default / raw |")
+    print("|---|---|---|---|---|---|---|")
+    wins = {"odometry": 0, "seen": 0, "default": 0}
     for r in rows:
-        (rf, rm), (of, om), (sf, sm) = r["raw"], r["odometry"], r["seen"]
+        (rf, rm), (of, om), (sf, sm), (df, dm) = (r[k] for k in ("raw", "odometry", "seen",
+                                                                "default"))
         for k in wins:
             wins[k] += r[k][0] < rf and r[k][1] < rm
-        win = sf < rf and sm < rm
-        star = "**" if win else ""
-        note = " (no frames)" if not r["frames"] else "" if r["used"] else " (not seen)"
+        star = "**" if df < rf and dm < rm else ""
+        note = " (no frames)" if not r["frames"] else "" if r["seen_source"] == "seen" else \
+            " (not seen)"
         world, _, seed = r["run"].rpartition("-s")
         if not (world and seed.isdigit()):
             world, seed = r["run"], ""
         print(f"| {world} | {seed} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
-              f"{star}{sf:.2f} / {sm:.2f}{star}{note} | {sf / rf:.2f} / {sm / rm:.2f} |")
+              f"{sf:.2f} / {sm:.2f}{note} | {star}{df:.2f} / {dm:.2f}{star} {r['source']} | "
+              f"{df / rf:.2f} / {dm / rm:.2f} |")
     print()
+    sources = [r["source"] for r in rows]
     print(f"runs with frames: {sum(r['frames'] for r in rows)} of {len(rows)}; first axis seen "
-          f"in {sum(r['used'] for r in rows)} (the others keep the odometry's)")
-    for k in ("odometry", "seen"):
+          f"in {sum(r['seen_source'] == 'seen' for r in rows)} (the others keep the "
+          f"odometry's); default path: " + ", ".join(f"{k} {sources.count(k)}" for k in
+                                                      ("seen", "odometry", "raw")))
+    for k in ("odometry", "seen", "default"):
         ratios = np.array([(r[k][0] / r["raw"][0], r[k][1] / r["raw"][1]) for r in rows])
         print(f"{k}: beats raw on final and mean error in {wins[k]} of {len(rows)} runs; "
               f"ratio to raw: final median {np.median(ratios[:, 0]):.2f} (worst "

@@ -34,6 +34,11 @@ from ..errors import InputError
 
 CORRECTED_MODES = ("centering", "homing")
 ODOMETRY_FILES = ("trajectory.csv", "odometry.csv")
+# what the wheel odometry's heading error and the robot's misalignment to a corridor's axis
+# can explain (:func:`drift_explains`)
+DRIFT_MISALIGN_RAD = math.radians(8.0)
+DRIFT_RAD_PER_M = math.radians(1.0)
+DRIFT_TURN_ERROR = 0.05
 
 
 @dataclass
@@ -43,6 +48,7 @@ class Path2D:
     x: np.ndarray
     y: np.ndarray
     theta: np.ndarray
+    source: str = ""  # how a corrected path was made (correct_heading_axes): seen|odometry|raw
 
     def __len__(self) -> int:
         return len(self.x)
@@ -146,7 +152,10 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
                          view_modes: tuple[str, ...] | None = ("centering",),
-                         view_window_m: float = 0.5) -> Path2D:
+                         view_window_m: float = 0.5, drift_check: bool = True,
+                         misalign_rad: float = DRIFT_MISALIGN_RAD,
+                         drift_rad_per_m: float = DRIFT_RAD_PER_M,
+                         turn_error: float = DRIFT_TURN_ERROR) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -195,14 +204,46 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
     odometry's heading changes), where there is one: the path follows the robot's slow
     swing onto the centre line.
+
+    ``drift_check``: the corrected path must differ from the odometry's only by what the
+    odometry's heading error and the robot's misalignment can explain
+    (:func:`drift_explains`, with ``misalign_rad``, ``drift_rad_per_m``, ``turn_error``):
+    where it does not (a first axis seen on something else than the corridor's lights, a
+    rotation between corridors rounded to the wrong multiple of ``angle_step_rad``), the
+    seen first axis gives way to the odometry's, and that to the raw path. The result's
+    ``source`` says which it is: ``seen``, ``odometry`` or ``raw``.
     """
+    args = dict(min_stretch_m=min_stretch_m, angle_step_rad=angle_step_rad, settle_m=settle_m,
+                axis_window_m=axis_window_m, turn_rad_per_m=turn_rad_per_m,
+                start_turn_rad=start_turn_rad, driving_modes=driving_modes,
+                min_view_frames=min_view_frames, min_view_fraction=min_view_fraction,
+                view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
+                follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m)
+    path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
+    if not drift_check or path.source == "raw":
+        return path
+    bound = dict(misalign_rad=misalign_rad, drift_rad_per_m=drift_rad_per_m,
+                 turn_error=turn_error)
+    if path.source == "seen" and not drift_explains(path, raw, **bound):
+        path = _axes_path(t, mode, raw, view_heading=None, **args)
+    if path.source != "raw" and not drift_explains(path, raw, **bound):
+        path = Path2D(raw.x.copy(), raw.y.copy(), _unwrap(np.asarray(raw.theta, dtype=float)),
+                      source="raw")
+    return path
+
+
+def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
+               turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
+               min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
+               view_window_m) -> Path2D:
+    """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)
     if not (len(mode) == len(raw) == n):
         raise ValueError("t, mode and the odometry must have one entry per frame")
     th = _unwrap(np.asarray(raw.theta, dtype=float))
     if n < 2:
-        return Path2D(raw.x.copy(), raw.y.copy(), th)
+        return Path2D(raw.x.copy(), raw.y.copy(), th, source="raw")
     dx, dy = np.diff(raw.x), np.diff(raw.y)
     mids = th[:-1] + 0.5 * np.diff(th)  # odometry heading per interval
     ds = np.hypot(dx, dy)
@@ -211,7 +252,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     stretches = _driving_stretches(mode, ds, dist, th, driving_modes, min_stretch_m,
                                    turn_rad_per_m)
     if not stretches:
-        return Path2D(raw.x.copy(), raw.y.copy(), th)
+        return Path2D(raw.x.copy(), raw.y.copy(), th, source="raw")
     corr = np.empty(n - 1)  # corrected minus odometry heading, per interval
     axis = 0.0
     seen = None
@@ -253,8 +294,28 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     theta = np.concatenate(([th[0]], heading))  # frame i+1: the heading of interval i
     x = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(heading))))
     y = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(heading))))
-    return Path2D(x, y, theta)
+    return Path2D(x, y, theta, source="odometry" if seen is None else "seen")
 
+
+
+def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIFT_MISALIGN_RAD,
+                   drift_rad_per_m: float = DRIFT_RAD_PER_M,
+                   turn_error: float = DRIFT_TURN_ERROR) -> bool:
+    """Whether the corrected path's heading differs from the odometry's, on every frame,
+    by no more than the odometry's heading error can have grown to there plus the robot's
+    misalignment to the axis: ``misalign_rad + drift_rad_per_m * path_m + turn_error *
+    turned_rad`` (rad), with ``path_m`` the odometry's path length and ``turned_rad`` the
+    sum of its absolute heading changes up to the frame. The odometry starts at the true
+    pose, so a correction that moves its heading further than that is wrong (the
+    misalignment: the robot's weave about the centre line and its swing onto it, which
+    the flat axis leaves out)."""
+    th = _unwrap(np.asarray(raw.theta, dtype=float))
+    if len(th) < 2:
+        return True
+    path_m = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(raw.x), np.diff(raw.y)))))
+    turned = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(th)))))
+    bound = misalign_rad + drift_rad_per_m * path_m + turn_error * turned
+    return bool(np.all(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)) <= bound))
 
 def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
                min_agree, lit=None) -> float | None:

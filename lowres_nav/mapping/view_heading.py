@@ -6,7 +6,7 @@ heading relative to the corridor axis with the percept
 :func:`lowres_nav.vanishing.light_line_heading` (the vanishing point of the ceiling
 lights' rows), on the frames the map asks for
 (:func:`~lowres_nav.mapping.odometry.correct_heading_axes` uses it for the first
-corridor's axis). Pinhole lenses only.
+corridor's axis). Pinhole and fisheye lenses.
 """
 
 from __future__ import annotations
@@ -40,29 +40,39 @@ class FrameHeadings:
     """
 
     def __init__(self, folder: str | Path, *, hfov_deg: float, tilt_deg: float,
-                 params: dict | None = None) -> None:
+                 params: dict | None = None, lens: str = "pinhole", k1: float = 0.0,
+                 k2: float = 0.0) -> None:
         self.folder = Path(folder)
         self.hfov_deg, self.tilt_deg = float(hfov_deg), float(tilt_deg)
+        self.lens, self.k1, self.k2 = lens, float(k1), float(k2)
         self.params = params if params is not None else light_params()
 
     @classmethod
     def of_run(cls, run_dir: str | Path, *, hfov_deg: float | None = None,
                tilt_deg: float | None = None) -> "FrameHeadings | None":
         """The recorded frames of a run folder, or None: no ``sequence/frame_000000.png``,
-        or a camera that is not a pinhole. ``hfov_deg`` / ``tilt_deg`` not given are read
-        from the folder's summary.json ``camera`` entry (what ``sim`` writes); None when
-        the tilt is known from neither (the field of view defaults to 64 degrees)."""
+        or a lens that is neither a pinhole nor a fisheye with its ``k1`` (and ``k2``).
+        ``hfov_deg`` / ``tilt_deg`` not given, and the lens, are read from the folder's
+        summary.json ``camera`` entry (what ``sim`` writes; a pinhole when it names none);
+        None when the tilt is known from neither (the field of view defaults to 64
+        degrees)."""
         folder = Path(run_dir) / SEQUENCE_DIR
         if not (folder / "frame_000000.png").is_file():
             return None
         cam = _summary_camera(Path(run_dir))
-        if cam.get("lens", "pinhole") != "pinhole":
+        lens = cam.get("lens", "pinhole")
+        if lens not in ("pinhole", "fisheye") or (lens == "fisheye" and "k1" not in cam):
             return None
         hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg", DEFAULT_HFOV_DEG)
         tilt = tilt_deg if tilt_deg is not None else cam.get("tilt_deg")
         if tilt is None:
             return None
-        return cls(folder, hfov_deg=float(hfov), tilt_deg=float(tilt))
+        try:
+            k1, k2 = (float(cam.get(k, 0.0)) for k in ("k1", "k2")) if lens == "fisheye" \
+                else (0.0, 0.0)
+        except (TypeError, ValueError):
+            return None
+        return cls(folder, hfov_deg=float(hfov), tilt_deg=float(tilt), lens=lens, k1=k1, k2=k2)
 
     def __call__(self, indices) -> np.ndarray:
         idx = np.asarray(indices, dtype=int)
@@ -71,7 +81,8 @@ class FrameHeadings:
             img = cv2.imread(str(self.folder / f"frame_{int(i):06d}.png"), cv2.IMREAD_GRAYSCALE)
             if img is not None:
                 out[k] = light_line_heading(img, hfov_deg=self.hfov_deg, tilt_deg=self.tilt_deg,
-                                            params=self.params)
+                                            params=self.params, lens=self.lens, k1=self.k1,
+                                            k2=self.k2)
         return out
 
 

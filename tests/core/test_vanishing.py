@@ -92,3 +92,68 @@ def test_rendered_corridor_frames():
         seen = [light_line_heading(r.render(4.0, y, math.radians(phi_deg)), tilt_deg=12.0)
                 for y in (-0.5, 0.0, 0.5)]
         assert np.allclose(np.degrees(seen), phi_deg, atol=1.0), (phi_deg, np.degrees(seen))
+
+
+# ---------------------------------------------------------------------------
+# a fisheye (the simulator's wide profile: 116 degrees, k1 = -0.02, pitched up 6 degrees)
+# ---------------------------------------------------------------------------
+def _fisheye_project(y_robot, phi, lateral=0.0, height=2.3, along=np.arange(2.0, 30.0, 0.25),
+                     hfov=116.0, tilt=6.0, k1=-0.02, k2=0.0, w=32, h=24):
+    """Image (rows, cols) of ceiling points through a Kannala-Brandt fisheye pitched up by
+    ``tilt`` deg (written out here, independently of the module's inverse)."""
+    from lowres_nav.vanishing import fisheye_geometry
+
+    f, cx, cy = fisheye_geometry(w, h, hfov, k1, k2)
+    dx, dy = np.asarray(along, float), lateral - y_robot
+    fwd = dx * math.cos(phi) + dy * math.sin(phi)
+    left = -dx * math.sin(phi) + dy * math.cos(phi)
+    up = np.full_like(fwd, height)
+    c, s = math.cos(math.radians(tilt)), math.sin(math.radians(tilt))
+    cam_x, cam_z = c * fwd + s * up, -s * fwd + c * up  # into the pitched camera's frame
+    lat = np.hypot(left, cam_z)
+    th = np.arctan2(lat, cam_x)
+    r = f * th * (1 + k1 * th ** 2 + k2 * th ** 4)
+    cols, rows = cx - r * left / lat, cy - r * cam_z / lat
+    ok = (rows >= -0.5) & (rows <= h - 0.5) & (cols >= -0.5) & (cols <= w - 0.5)
+    return rows[ok], cols[ok]
+
+
+def test_fisheye_points_are_mapped_to_a_level_pinhole():
+    from lowres_nav.vanishing import fisheye_to_level
+
+    # one row of lights, bent in the fisheye image, is straight in the level pinhole
+    rows, cols = _fisheye_project(0.3, math.radians(4.0))
+    assert rows.size >= 8
+    bent = np.polyfit(rows, cols, 2)[0]
+    r, c, f = fisheye_to_level(rows, cols, width=32, height=24, hfov_deg=116.0, tilt_deg=6.0,
+                               k1=-0.02, k2=0.0)
+    assert abs(np.polyfit(r, c, 2)[0]) < 1e-3 < abs(bent)
+    # and it meets the horizon row (0) at f tan(phi)
+    slope, icpt = np.polyfit(r, c, 1)
+    assert math.degrees(math.atan(icpt / f)) == pytest.approx(4.0, abs=0.01)
+
+
+@pytest.mark.parametrize("phi_deg", [-6.0, 0.0, 3.0])
+def test_fisheye_lights_give_the_heading(phi_deg):
+    from lowres_nav.vanishing import fisheye_geometry, fisheye_to_level
+
+    f, _, _ = fisheye_geometry(32, 24, 116.0, -0.02, 0.0)
+
+    def level(r, c):
+        return fisheye_to_level(r, c, width=32, height=24, hfov_deg=116.0, tilt_deg=6.0,
+                                k1=-0.02, k2=0.0)[:2]
+
+    for y in (-0.5, 0.0, 0.4):
+        rows, cols = _fisheye_project(y, math.radians(phi_deg))
+        got = line_heading(rows, cols, np.ones_like(rows), f=f, cx=0.0, horizon_row=0.0,
+                           rectify=level)
+        assert math.degrees(got) == pytest.approx(phi_deg, abs=0.05)
+        if y != 0.0:  # read as a pinhole, the bent row off the centre puts it elsewhere
+            fp, cxp, _, hor = camera_geometry(32, 24, 116.0, 6.0)
+            wrong = line_heading(rows, cols, np.ones_like(rows), f=fp, cx=cxp, horizon_row=hor)
+            assert not abs(math.degrees(wrong) - phi_deg) < 0.5
+
+
+def test_a_lens_it_does_not_know_is_an_error():
+    with pytest.raises(ValueError, match="lens"):
+        light_line_heading(np.zeros((24, 32), np.uint8), lens="cylinder")

@@ -225,6 +225,38 @@ def test_corridor_axes_without_a_stretch_give_the_raw_path():
     assert np.allclose(corr.x, raw.x) and np.allclose(corr.y, raw.y)
 
 
+def test_a_turn_the_axes_cannot_round_falls_back_to_the_raw_path():
+    # a 40 degree bend (not a multiple of 90): the rule rounds it to 0 and the corrected
+    # path runs straight on, metres from the truth; that is more than the odometry's
+    # drift can explain, so the default gives the raw path back
+    t, mode, truth, raw = _corridor_drive([(0, 12.0), (40, 12.0)], drift_per_m=0.005,
+                                          wiggle=0.02)
+    old = correct_heading_axes(t, mode, raw, drift_check=False)
+    new = correct_heading_axes(t, mode, raw)
+    assert old.source == "odometry" and new.source == "raw"
+    assert old.final_error(truth) > 3.0 * raw.final_error(truth)
+    assert _mean_error(old, truth) > 3.0 * _mean_error(raw, truth)
+    assert new.final_error(truth) == pytest.approx(raw.final_error(truth), abs=1e-9)
+    assert _mean_error(new, truth) == pytest.approx(_mean_error(raw, truth), abs=1e-9)
+
+
+def test_the_drift_check_keeps_a_good_correction():
+    # the drives of the tests above, drift, random walk and turn errors included: every
+    # frame's correction is within what the odometry's drift explains
+    from lowres_nav.mapping.odometry import drift_explains
+
+    t, mode, truth, raw = _corridor_drive([(0, 15.0), (90, 10.0), (180, 8.0)],
+                                          drift_per_m=0.008, walk_std=0.002, turn_scale=1.03,
+                                          wiggle=0.02, seed=1)
+    corr = correct_heading_axes(t, mode, raw)
+    assert corr.source == "odometry" and drift_explains(corr, raw)
+    assert np.array_equal(corr.theta, correct_heading_axes(t, mode, raw, drift_check=False).theta)
+    # a heading rotated 10 degrees at the start, where the odometry is still exact, is not
+    turned = Path2D(corr.x, corr.y, corr.theta + math.radians(10.0))
+    assert not drift_explains(turned, raw)
+    assert drift_explains(turned, raw, misalign_rad=math.radians(18.0))
+
+
 def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
     import csv
 

@@ -89,6 +89,26 @@ def test_too_few_seen_frames_keep_the_odometry_axis():
     assert np.array_equal(a.theta, b.theta)
 
 
+def test_a_first_axis_seen_on_something_else_gives_way_to_the_odometry_axis():
+    # over the first 1.2 m the view follows a lit wall patch 15 degrees off the lights'
+    # line (what clinic's fixtures do to the light detector), consistently enough to pass
+    # the agreement gate; the seen axis is then 15 degrees off and the path worse than
+    # raw. The correction is then more than the odometry's drift can explain at the
+    # start, so the default keeps the odometry's axis, which beats raw
+    t, mode, truth, raw = _swing_drive(drift_per_m=0.01)
+    rng = np.random.default_rng(0)
+    seen = truth.theta + rng.normal(0.0, math.radians(1.0), len(t))
+    seen[:60] -= math.radians(15.0)
+    old = correct_heading_axes(t, mode, raw, view_heading=seen, drift_check=False)
+    new = correct_heading_axes(t, mode, raw, view_heading=seen)
+    assert old.source == "seen" and new.source == "odometry"
+    assert old.final_error(truth) > raw.final_error(truth)
+    assert _mean_error(old, truth) > _mean_error(raw, truth)
+    assert new.final_error(truth) < 0.5 * raw.final_error(truth)
+    assert _mean_error(new, truth) < 0.5 * _mean_error(raw, truth)
+    assert np.array_equal(new.theta, correct_heading_axes(t, mode, raw).theta)
+
+
 def test_frame_headings_of_a_run_folder(tmp_path):
     run = tmp_path / "run"
     assert FrameHeadings.of_run(run) is None  # no frames
@@ -102,6 +122,12 @@ def test_frame_headings_of_a_run_folder(tmp_path):
     assert view is not None and view.tilt_deg == 12.0
     assert np.isnan(view([0, 1])).all()  # a black frame and a missing one
     (run / "summary.json").write_text(json.dumps({"camera": {"lens": "fisheye", "tilt_deg": 12}}))
+    assert FrameHeadings.of_run(run) is None  # a fisheye without its distortion
+    (run / "summary.json").write_text(json.dumps({"camera": {
+        "lens": "fisheye", "hfov_deg": 116.0, "tilt_deg": 6.0, "k1": -0.02, "k2": 0.0}}))
+    view = FrameHeadings.of_run(run)
+    assert view is not None and (view.lens, view.k1, view.hfov_deg) == ("fisheye", -0.02, 116.0)
+    (run / "summary.json").write_text(json.dumps({"camera": {"lens": "cylinder", "tilt_deg": 6}}))
     assert FrameHeadings.of_run(run) is None
 
 
