@@ -152,7 +152,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
                          view_modes: tuple[str, ...] | None = ("centering",),
-                         view_window_m: float = 0.5, drift_check: bool = True,
+                         view_window_m: float = 0.5,
+                         hold_modes: tuple[str, ...] = ("homing",), drift_check: bool = True,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
                          turn_error: float = DRIFT_TURN_ERROR) -> Path2D:
@@ -205,6 +206,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     odometry's heading changes), where there is one: the path follows the robot's slow
     swing onto the centre line.
 
+    ``hold_modes``: on a stretch that also has frames in the other driving modes, over
+    every run of frames in these (``homing``: the navigator has lost the lights, and
+    nothing holds the robot on the axis; before a corridor's end it may drive several
+    degrees off it) the correction is carried over from the frames around the run, so
+    the path follows the odometry's heading changes there (:func:`_hold_where_lost`).
+
     ``drift_check``: the corrected path must differ from the odometry's only by what the
     odometry's heading error and the robot's misalignment can explain
     (:func:`drift_explains`, with ``misalign_rad``, ``drift_rad_per_m``, ``turn_error``):
@@ -218,7 +225,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 start_turn_rad=start_turn_rad, driving_modes=driving_modes,
                 min_view_frames=min_view_frames, min_view_fraction=min_view_fraction,
                 view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
-                follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m)
+                follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
+                hold_modes=hold_modes)
     path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
     if not drift_check or path.source == "raw":
         return path
@@ -235,7 +243,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
                turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
                min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
-               view_window_m) -> Path2D:
+               view_window_m, hold_modes) -> Path2D:
     """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -283,6 +291,8 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
             ok = np.isfinite(mis)
             corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
+        if hold_modes:
+            _hold_where_lost(corr, mode, a, b, hold_modes)
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -317,6 +327,29 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
     bound = misalign_rad + drift_rad_per_m * path_m + turn_error * turned
     return bool(np.all(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)) <= bound))
 
+def _hold_where_lost(corr, mode, a, b, hold_modes) -> None:
+    """On stretch ``[a, b)``, over every run of intervals in ``hold_modes`` (``homing``:
+    the navigator has lost the lights, and nothing holds the robot on the axis: before a
+    corridor's end it may drive several degrees off it) the correction goes linearly from
+    the one before the run to the one after it, or is held where the run starts or ends
+    the stretch, so the path follows the odometry's heading changes there (short-term
+    they are good). A stretch all in those modes (a corridor without lights) keeps its
+    axis."""
+    lost = np.array([m in hold_modes for m in mode[a:b]], dtype=bool)
+    if lost.all() or not lost.any():
+        return
+    for i, j in true_runs(lost):
+        i, j = a + i, a + j
+        before = corr[i - 1] if i > a else None
+        after = corr[j] if j < b else None
+        if before is None:
+            corr[i:j] = after
+        elif after is None:
+            corr[i:j] = before
+        else:
+            corr[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
+
+
 def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
                min_agree, lit=None) -> float | None:
     """The first axis from frames ``i0 .. i1 - 1``: the median of their odometry heading
@@ -337,6 +370,7 @@ def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
     if np.mean(np.abs(axes - axis) <= agree_rad) < min_agree:
         return None
     return axis
+
 
 
 def _view_at(view_heading, idx, lit=None) -> np.ndarray:

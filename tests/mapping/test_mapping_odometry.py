@@ -257,6 +257,50 @@ def test_the_drift_check_keeps_a_good_correction():
     assert drift_explains(turned, raw, misalign_rad=math.radians(18.0))
 
 
+def _lost_lights_drive(off_deg=6.0, drift_per_m=0.004, step=0.02):
+    """12 m along x in ``centering`` with a small weave, then 4 m in ``homing`` in which the
+    robot swings ``off_deg`` degrees off the axis (the lights lost before a corridor's end);
+    the odometry drifts by ``drift_per_m`` rad per metre."""
+    x = y = ox = oy = err = 0.0
+    rows = []
+    n1, n2 = int(12.0 / step), int(4.0 / step)
+    for i in range(n1 + n2):
+        if i < n1:
+            th, mode = 0.02 * math.sin(2 * math.pi * i * step / 3.0), "centering"
+        else:
+            th, mode = math.radians(off_deg) * min(1.0, (i - n1) / (0.3 * n2)), "homing"
+        x += step * math.cos(th)
+        y += step * math.sin(th)
+        err += drift_per_m * step
+        ox += step * math.cos(th + err)
+        oy += step * math.sin(th + err)
+        rows.append((x, y, th, ox, oy, th + err, mode))
+    t = np.arange(len(rows)) * DT
+    mode = np.array([r[6] for r in rows], dtype=object)
+    truth = Path2D(*(np.array([r[k] for r in rows]) for k in (0, 1, 2)))
+    raw = Path2D(*(np.array([r[k] for r in rows]) for k in (3, 4, 5)))
+    return t, mode, truth, raw
+
+
+def test_where_the_lights_are_lost_the_path_follows_the_odometry():
+    # the flat axis leaves out the swing off it in 'homing' and ends further from the truth
+    # than a little-drifting odometry (t-junction seed 0's case); carried over from the
+    # centring frames, the correction keeps the odometry's heading changes there and
+    # beats raw on both errors
+    t, mode, truth, raw = _lost_lights_drive(drift_per_m=0.002)
+    flat = correct_heading_axes(t, mode, raw, hold_modes=())
+    held = correct_heading_axes(t, mode, raw)
+    assert flat.final_error(truth) > raw.final_error(truth)
+    assert held.final_error(truth) < 0.5 * raw.final_error(truth)
+    assert _mean_error(held, truth) < 0.8 * _mean_error(raw, truth)
+    assert held.final_error(truth) < 0.5 * flat.final_error(truth)
+    assert _mean_error(held, truth) < _mean_error(flat, truth)
+    # a corridor driven in 'homing' only (no lights at all) keeps its axis
+    hom = np.array(["homing"] * len(t), dtype=object)
+    assert np.array_equal(correct_heading_axes(t, hom, raw).theta,
+                          correct_heading_axes(t, hom, raw, hold_modes=()).theta)
+
+
 def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
     import csv
 
