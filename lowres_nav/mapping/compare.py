@@ -7,7 +7,8 @@ final and the mean position error (m) against the truth of the raw wheel odometr
 the corridor-axis correction (``correct_heading_axes``, the maps' default): with its first
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
-them), both without the drift check, and the maps' default (seen first axis and the drift
+them), both as the rule was before the lost-lights hold and the drift check, and the maps'
+default (seen first axis, the heading carried over where the lights are lost, and the drift
 check: the corrected path falls back to the odometry's first axis, then to raw, where it
 differs from the raw path by more than the odometry's drift can explain; the column says
 which it is), the default / raw ratios, and how many runs each beats raw on both.
@@ -41,9 +42,10 @@ def compare_run(run_dir: Path) -> dict | None:
         return None
     view = FrameHeadings.of_run(run_dir)
     t, mode = fr["t"], fr["mode"]
+    before = dict(drift_check=False, hold_modes=())
     paths = {"raw": odo.raw,
-             "odometry": correct_heading_axes(t, mode, odo.raw, drift_check=False),
-             "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, drift_check=False),
+             "odometry": correct_heading_axes(t, mode, odo.raw, **before),
+             "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, **before),
              "default": correct_heading_axes(t, mode, odo.raw, view_heading=view)}
     return {"run": run_dir.name, "frames": view is not None, "seen_source": paths["seen"].source,
             "source": paths["default"].source,
@@ -63,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
-    print("| world | seed | raw final / mean (m) | odometry-only first axis | seen first axis | "
-          "default (seen, drift check) | default / raw |")
+    print("| world | seed | raw final / mean (m) | before: odometry-only first axis | before: seen "
+          "first axis | default (seen, hold, drift check) | default / raw |")
     print("|---|---|---|---|---|---|---|")
     wins = {"odometry": 0, "seen": 0, "default": 0}
     for r in rows:
