@@ -46,6 +46,7 @@ class FrameHeadings:
         self.hfov_deg, self.tilt_deg = float(hfov_deg), float(tilt_deg)
         self.lens, self.k1, self.k2 = lens, float(k1), float(k2)
         self.params = params if params is not None else light_params()
+        self._seen: dict[int, float] = {}  # frame index -> heading, each frame read once
 
     @classmethod
     def of_run(cls, run_dir: str | Path, *, hfov_deg: float | None = None,
@@ -78,11 +79,13 @@ class FrameHeadings:
         idx = np.asarray(indices, dtype=int)
         out = np.full(idx.shape, math.nan)
         for k, i in enumerate(idx):
-            img = cv2.imread(str(self.folder / f"frame_{int(i):06d}.png"), cv2.IMREAD_GRAYSCALE)
-            if img is not None:
-                out[k] = light_line_heading(img, hfov_deg=self.hfov_deg, tilt_deg=self.tilt_deg,
-                                            params=self.params, lens=self.lens, k1=self.k1,
-                                            k2=self.k2)
+            if int(i) not in self._seen:
+                img = cv2.imread(str(self.folder / f"frame_{int(i):06d}.png"),
+                                 cv2.IMREAD_GRAYSCALE)
+                self._seen[int(i)] = math.nan if img is None else light_line_heading(
+                    img, hfov_deg=self.hfov_deg, tilt_deg=self.tilt_deg, params=self.params,
+                    lens=self.lens, k1=self.k1, k2=self.k2)
+            out[k] = self._seen[int(i)]
         return out
 
 
