@@ -154,7 +154,8 @@ def fisheye_to_level(rows, cols, *, width: int, height: int, hfov_deg: float, ti
     theta = theta_d.copy()
     for _ in range(20):  # Newton on theta (1 + k1 theta^2 + k2 theta^4) = theta_d
         t2 = theta * theta
-        theta -= (theta * (1 + k1 * t2 + k2 * t2 * t2) - theta_d) / (1 + 3 * k1 * t2 + 5 * k2 * t2 * t2)
+        theta -= ((theta * (1 + k1 * t2 + k2 * t2 * t2) - theta_d)
+                  / (1 + 3 * k1 * t2 + 5 * k2 * t2 * t2))
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(r > 0, np.sin(theta) / r, 0.0)
     fwd, left, up = np.cos(theta), -s * du, -s * dv  # camera frame: x forward, y left, z up

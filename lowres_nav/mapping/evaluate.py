@@ -251,13 +251,15 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
              corridor_half_width: float = 1.0, lookahead_m: float | None = None,
              hfov_deg: float = 64.0, params: PeakParams | None = None,
              match_tol_m: float = 1.0, fill_trajectory: bool = True,
-             odometry: str = "corridors", tilt_deg: float | None = None) -> dict[str, Any]:
+             odometry: str = "corridors", tilt_deg: float | None = None,
+             camera: dict | None = None) -> dict[str, Any]:
     """Build ``map.json`` and ``map.png`` of a run folder into ``out_dir`` (default the run folder).
 
     ``odometry``: ``corridors`` (:func:`~lowres_nav.mapping.odometry.correct_heading_axes`,
     the default; its first axis seen in the folder's recorded frames when it has them, see
     :func:`~lowres_nav.mapping.view_heading.corrected_run_path`, with the camera's
-    ``hfov_deg`` and upward ``tilt_deg``, the tilt read from summary.json when not given)
+    ``hfov_deg`` and upward ``tilt_deg``, the tilt and the lens read from summary.json when
+    not given, or from ``camera``, an entry like summary.json's)
     or ``commands`` (:func:`~lowres_nav.mapping.odometry.correct_heading`).
 
     Returns the dict to merge into summary.json: ``map`` (files and counts),
@@ -277,7 +279,7 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
     odo = load_run_odometry(run_dir, t)
     if odometry == "corridors":
         corrected = corrected_run_path(run_dir, t, mode, odo.raw, hfov_deg=hfov_deg,
-                                       tilt_deg=tilt_deg)
+                                       tilt_deg=tilt_deg, camera=camera)
     elif odometry == "commands":
         corrected = correct_heading(t, mode, frames["omega"], odo.raw)
     else:
@@ -318,7 +320,8 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
 
 def finish_run(run_dir: str | Path, *, ground_truth: Any = None,
                corridor_half_width: float = 1.0, lookahead_m: float | None = None,
-               hfov_deg: float = 64.0, tilt_deg: float | None = None) -> dict[str, Any]:
+               hfov_deg: float = 64.0, tilt_deg: float | None = None,
+               camera: dict | None = None) -> dict[str, Any]:
     """Build map.json / map.png in ``run_dir`` at the end of a run; the dict for summary.json.
 
     Call it after frames.csv and trajectory.csv / odometry.csv are complete
@@ -330,6 +333,7 @@ def finish_run(run_dir: str | Path, *, ground_truth: Any = None,
     """
     try:
         return make_map(run_dir, ground_truth=ground_truth, corridor_half_width=corridor_half_width,
-                        lookahead_m=lookahead_m, hfov_deg=hfov_deg, tilt_deg=tilt_deg)
+                        lookahead_m=lookahead_m, hfov_deg=hfov_deg, tilt_deg=tilt_deg,
+                        camera=camera)
     except InputError as exc:
         return {"map": {"ok": False, "error": str(exc)}}

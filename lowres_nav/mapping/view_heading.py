@@ -50,17 +50,19 @@ class FrameHeadings:
 
     @classmethod
     def of_run(cls, run_dir: str | Path, *, hfov_deg: float | None = None,
-               tilt_deg: float | None = None) -> "FrameHeadings | None":
+               tilt_deg: float | None = None, camera: dict | None = None
+               ) -> "FrameHeadings | None":
         """The recorded frames of a run folder, or None: no ``sequence/frame_000000.png``,
         or a lens that is neither a pinhole nor a fisheye with its ``k1`` (and ``k2``).
         ``hfov_deg`` / ``tilt_deg`` not given, and the lens, are read from the folder's
-        summary.json ``camera`` entry (what ``sim`` writes; a pinhole when it names none);
-        None when the tilt is known from neither (the field of view defaults to 64
-        degrees)."""
+        summary.json ``camera`` entry (what ``sim`` writes; a pinhole when it names none),
+        or from ``camera`` (an entry of that form) when given: the simulator maps its run
+        before it writes summary.json. None when the tilt is known from neither (the
+        field of view defaults to 64 degrees)."""
         folder = Path(run_dir) / SEQUENCE_DIR
         if not (folder / "frame_000000.png").is_file():
             return None
-        cam = _summary_camera(Path(run_dir))
+        cam = camera if isinstance(camera, dict) else _summary_camera(Path(run_dir))
         lens = cam.get("lens", "pinhole")
         if lens not in ("pinhole", "fisheye") or (lens == "fisheye" and "k1" not in cam):
             return None
@@ -90,11 +92,11 @@ class FrameHeadings:
 
 
 def corrected_run_path(run_dir: str | Path, t, mode, raw, *, hfov_deg: float | None = None,
-                       tilt_deg: float | None = None):
+                       tilt_deg: float | None = None, camera: dict | None = None):
     """The maps' corrected path of a run folder: :func:`~lowres_nav.mapping.odometry.
     correct_heading_axes` with the first axis seen in the folder's recorded frames when it
     has them (:meth:`FrameHeadings.of_run`), else from the odometry alone."""
     from .odometry import correct_heading_axes
 
-    view = FrameHeadings.of_run(run_dir, hfov_deg=hfov_deg, tilt_deg=tilt_deg)
+    view = FrameHeadings.of_run(run_dir, hfov_deg=hfov_deg, tilt_deg=tilt_deg, camera=camera)
     return correct_heading_axes(t, mode, raw, view_heading=view)

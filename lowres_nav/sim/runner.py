@@ -461,7 +461,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         cam, half = world.camera, 0.5 * world.segments[0].width
         look = None if cam.lens == "pinhole" else strip_lookahead(cam, half, cfg.strip_fraction)
         extra.update(finish_run(out, ground_truth=world, corridor_half_width=half,
-                                hfov_deg=cam.hfov_deg, lookahead_m=look, tilt_deg=cam.tilt_deg))
+                                hfov_deg=cam.hfov_deg, lookahead_m=look, tilt_deg=cam.tilt_deg,
+                                camera=cam.summary()))
     return log.close(extra)
 
 

@@ -129,6 +129,10 @@ def test_frame_headings_of_a_run_folder(tmp_path):
     assert view is not None and (view.lens, view.k1, view.hfov_deg) == ("fisheye", -0.02, 116.0)
     (run / "summary.json").write_text(json.dumps({"camera": {"lens": "cylinder", "tilt_deg": 6}}))
     assert FrameHeadings.of_run(run) is None
+    # the simulator maps its run before summary.json is written: it passes its camera entry
+    view = FrameHeadings.of_run(run, camera={"lens": "fisheye", "hfov_deg": 116.0,
+                                             "tilt_deg": 6.0, "k1": -0.02})
+    assert view is not None and (view.lens, view.tilt_deg) == ("fisheye", 6.0)
 
 
 def test_map_cli_rejects_a_bad_tilt(tmp_path, capsys):
