@@ -17,6 +17,7 @@ which it is), the default / raw ratios, and how many runs each beats raw on both
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -42,7 +43,7 @@ def compare_run(run_dir: Path) -> dict | None:
         return None
     view = FrameHeadings.of_run(run_dir)
     t, mode = fr["t"], fr["mode"]
-    before = dict(drift_check=False, hold_modes=())
+    before = dict(drift_check=False, hold_modes=(), misalign_rad=math.inf)
     paths = {"raw": odo.raw,
              "odometry": correct_heading_axes(t, mode, odo.raw, **before),
              "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, **before),

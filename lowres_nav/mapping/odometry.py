@@ -203,10 +203,10 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     ahead; None: every frame). On the first stretch, when its axis was seen, the
     corrected heading is the axis plus the seen misalignment (a running median over
     ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
-    odometry's heading changes), where there is one: the path follows the robot's slow
-    swing onto the centre line.
+    odometry's heading changes), where there is one and it is within ``misalign_rad``:
+    the path follows the robot's slow swing onto the centre line.
 
-    ``hold_modes``: on a stretch that also has frames in the other driving modes, over
+    ``hold_modes``: on a stretch that is at least a quarter in the other driving modes, over
     every run of frames in these (``homing``: the navigator has lost the lights, and
     nothing holds the robot on the axis; before a corridor's end it may drive several
     degrees off it) the correction is carried over from the frames around the run, so
@@ -226,7 +226,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 min_view_frames=min_view_frames, min_view_fraction=min_view_fraction,
                 view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
                 follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
-                hold_modes=hold_modes)
+                hold_modes=hold_modes, max_follow_rad=misalign_rad)
     path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
     if not drift_check or path.source == "raw":
         return path
@@ -243,7 +243,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
                turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
                min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
-               view_window_m, hold_modes) -> Path2D:
+               view_window_m, hold_modes, max_follow_rad) -> Path2D:
     """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -289,10 +289,12 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             # the seen misalignment, smoothed, on top of the axis: the path then follows
             # the robot's slow swing onto the centre line, which the axis alone flattens
             mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
-            ok = np.isfinite(mis)
+            # a robot that follows the corridor is never far off its axis: a larger seen
+            # misalignment is the view following something else (a glass door's reflection)
+            ok = np.isfinite(mis) & (np.abs(mis) <= max_follow_rad)
             corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
         if hold_modes:
-            _hold_where_lost(corr, mode, a, b, hold_modes)
+            _hold_where_lost(corr, mode, a, b, hold_modes, ds)
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -327,16 +329,18 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
     bound = misalign_rad + drift_rad_per_m * path_m + turn_error * turned
     return bool(np.all(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)) <= bound))
 
-def _hold_where_lost(corr, mode, a, b, hold_modes) -> None:
+def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float = 0.25) -> None:
     """On stretch ``[a, b)``, over every run of intervals in ``hold_modes`` (``homing``:
     the navigator has lost the lights, and nothing holds the robot on the axis: before a
     corridor's end it may drive several degrees off it) the correction goes linearly from
     the one before the run to the one after it, or is held where the run starts or ends
     the stretch, so the path follows the odometry's heading changes there (short-term
-    they are good). A stretch all in those modes (a corridor without lights) keeps its
-    axis."""
+    they are good). A stretch less than ``min_lit_fraction`` of whose path (``ds`` per
+    interval, m) is in the other modes keeps its axis: a corridor without lights (a few
+    frames that took something for a light do not make it lit)."""
     lost = np.array([m in hold_modes for m in mode[a:b]], dtype=bool)
-    if lost.all() or not lost.any():
+    step = np.abs(ds[a:b])
+    if not lost.any() or step[~lost].sum() < min_lit_fraction * step.sum():
         return
     for i, j in true_runs(lost):
         i, j = a + i, a + j

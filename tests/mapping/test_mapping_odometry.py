@@ -295,8 +295,10 @@ def test_where_the_lights_are_lost_the_path_follows_the_odometry():
     assert _mean_error(held, truth) < 0.8 * _mean_error(raw, truth)
     assert held.final_error(truth) < 0.5 * flat.final_error(truth)
     assert _mean_error(held, truth) < _mean_error(flat, truth)
-    # a corridor driven in 'homing' only (no lights at all) keeps its axis
+    # a corridor driven in 'homing' (no lights), but for a few frames that took
+    # something for a light, keeps its axis
     hom = np.array(["homing"] * len(t), dtype=object)
+    hom[:5] = "centering"
     assert np.array_equal(correct_heading_axes(t, hom, raw).theta,
                           correct_heading_axes(t, hom, raw, hold_modes=()).theta)
 

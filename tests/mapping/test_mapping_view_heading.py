@@ -109,6 +109,21 @@ def test_a_first_axis_seen_on_something_else_gives_way_to_the_odometry_axis():
     assert np.array_equal(new.theta, correct_heading_axes(t, mode, raw).theta)
 
 
+def test_a_seen_misalignment_a_centred_robot_cannot_have_is_not_followed():
+    # over the last 2 m the view follows a reflection 18 degrees off the lights' line,
+    # consistently (it passes the agreement with the odometry); a robot that follows the
+    # corridor is never that far off its axis, so the path keeps the axis there
+    t, mode, truth, raw = _swing_drive(drift_per_m=0.0)
+    seen = truth.theta.copy()
+    seen[-100:] -= math.radians(18.0)
+    old = correct_heading_axes(t, mode, raw, view_heading=seen, misalign_rad=math.inf,
+                               drift_check=False)
+    new = correct_heading_axes(t, mode, raw, view_heading=seen)
+    assert abs(math.degrees(old.theta[-1] - truth.theta[-1])) > 15.0
+    assert abs(math.degrees(new.theta[-1] - truth.theta[-1])) < 1.0
+    assert new.final_error(truth) < 0.2 * old.final_error(truth)
+
+
 def test_frame_headings_of_a_run_folder(tmp_path):
     run = tmp_path / "run"
     assert FrameHeadings.of_run(run) is None  # no frames
