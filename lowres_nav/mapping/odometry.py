@@ -35,8 +35,10 @@ from ..errors import InputError
 CORRECTED_MODES = ("centering", "homing")
 ODOMETRY_FILES = ("trajectory.csv", "odometry.csv")
 # what the wheel odometry's heading error and the robot's misalignment to a corridor's axis
-# can explain (:func:`drift_explains`)
-DRIFT_MISALIGN_RAD = math.radians(8.0)
+# can explain (:func:`drift_explains`): the misalignment is the centring's weave (+-4 deg in
+# the simulator) or a start angled off the axis (near-wall: 8 +- 2 deg toward its wall);
+# the drift 0.8 deg/m at most in the simulator's 20 m corridors, turns read 2 % off
+DRIFT_MISALIGN_RAD = math.radians(12.0)
 DRIFT_RAD_PER_M = math.radians(1.0)
 DRIFT_TURN_ERROR = 0.05
 
