@@ -43,7 +43,8 @@ def compare_run(run_dir: Path) -> dict | None:
         return None
     view = FrameHeadings.of_run(run_dir)
     t, mode = fr["t"], fr["mode"]
-    before = dict(drift_check=False, hold_modes=(), misalign_rad=math.inf)
+    before = dict(drift_check=False, hold_modes=(), misalign_rad=math.inf,
+                  start_misalign_rad=math.inf)
     paths = {"raw": odo.raw,
              "odometry": correct_heading_axes(t, mode, odo.raw, **before),
              "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, **before),

@@ -36,9 +36,12 @@ CORRECTED_MODES = ("centering", "homing")
 ODOMETRY_FILES = ("trajectory.csv", "odometry.csv")
 # what the wheel odometry's heading error and the robot's misalignment to a corridor's axis
 # can explain (:func:`drift_explains`): the misalignment is the centring's weave (+-4 deg in
-# the simulator) or a start angled off the axis (near-wall: 8 +- 2 deg toward its wall);
-# the drift 0.8 deg/m at most in the simulator's 20 m corridors, turns read 2 % off
-DRIFT_MISALIGN_RAD = math.radians(12.0)
+# the simulator), over the run's first DRIFT_START_M a start angled off the axis (near-wall:
+# 8 +- 2 deg toward its wall); the drift 0.8 deg/m at most in the simulator's 20 m
+# corridors, turns read 2 % off
+DRIFT_MISALIGN_RAD = math.radians(8.0)
+DRIFT_START_MISALIGN_RAD = math.radians(12.0)
+DRIFT_START_M = 2.0
 DRIFT_RAD_PER_M = math.radians(1.0)
 DRIFT_TURN_ERROR = 0.05
 
@@ -157,6 +160,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          view_window_m: float = 0.5,
                          hold_modes: tuple[str, ...] = ("homing",), drift_check: bool = True,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
+                         start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
                          turn_error: float = DRIFT_TURN_ERROR) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
@@ -205,8 +209,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     ahead; None: every frame). On the first stretch, when its axis was seen, the
     corrected heading is the axis plus the seen misalignment (a running median over
     ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
-    odometry's heading changes), where there is one and it is within ``misalign_rad``:
-    the path follows the robot's slow swing onto the centre line.
+    odometry's heading changes), where there is one and it is within
+    ``start_misalign_rad`` (the most a robot following a corridor is off its axis): the
+    path follows the robot's slow swing onto the centre line.
 
     ``hold_modes``: on a stretch that is at least a quarter in the other driving modes, over
     every run of frames in these (``homing``: the navigator has lost the lights, and
@@ -216,7 +221,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 
     ``drift_check``: the corrected path must differ from the odometry's only by what the
     odometry's heading error and the robot's misalignment can explain
-    (:func:`drift_explains`, with ``misalign_rad``, ``drift_rad_per_m``, ``turn_error``):
+    (:func:`drift_explains`, with ``misalign_rad``, ``start_misalign_rad``,
+    ``drift_rad_per_m``, ``turn_error``):
     where it does not (a first axis seen on something else than the corridor's lights, a
     rotation between corridors rounded to the wrong multiple of ``angle_step_rad``), the
     seen first axis gives way to the odometry's, and that to the raw path. The result's
@@ -228,12 +234,12 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 min_view_frames=min_view_frames, min_view_fraction=min_view_fraction,
                 view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
                 follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
-                hold_modes=hold_modes, max_follow_rad=misalign_rad)
+                hold_modes=hold_modes, max_follow_rad=max(misalign_rad, start_misalign_rad))
     path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
     if not drift_check or path.source == "raw":
         return path
-    bound = dict(misalign_rad=misalign_rad, drift_rad_per_m=drift_rad_per_m,
-                 turn_error=turn_error)
+    bound = dict(misalign_rad=misalign_rad, start_misalign_rad=start_misalign_rad,
+                 drift_rad_per_m=drift_rad_per_m, turn_error=turn_error)
     if path.source == "seen" and not drift_explains(path, raw, **bound):
         path = _axes_path(t, mode, raw, view_heading=None, **args)
     if path.source != "raw" and not drift_explains(path, raw, **bound):
@@ -313,13 +319,16 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
 
 
 def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIFT_MISALIGN_RAD,
-                   drift_rad_per_m: float = DRIFT_RAD_PER_M,
+                   start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
+                   start_m: float = DRIFT_START_M, drift_rad_per_m: float = DRIFT_RAD_PER_M,
                    turn_error: float = DRIFT_TURN_ERROR) -> bool:
     """Whether the corrected path's heading differs from the odometry's, on every frame,
     by no more than the odometry's heading error can have grown to there plus the robot's
     misalignment to the axis: ``misalign_rad + drift_rad_per_m * path_m + turn_error *
     turned_rad`` (rad), with ``path_m`` the odometry's path length and ``turned_rad`` the
-    sum of its absolute heading changes up to the frame. The odometry starts at the true
+    sum of its absolute heading changes up to the frame, ``start_misalign_rad`` for
+    ``misalign_rad`` over the first ``start_m`` (a start angled off the axis, before the
+    robot has swung onto the centre line). The odometry starts at the true
     pose, so a correction that moves its heading further than that is wrong (the
     misalignment: the robot's weave about the centre line and its swing onto it, which
     the flat axis leaves out)."""
@@ -328,7 +337,8 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
         return True
     path_m = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(raw.x), np.diff(raw.y)))))
     turned = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(th)))))
-    bound = misalign_rad + drift_rad_per_m * path_m + turn_error * turned
+    bound = (np.where(path_m < start_m, max(misalign_rad, start_misalign_rad), misalign_rad)
+             + drift_rad_per_m * path_m + turn_error * turned)
     return bool(np.all(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)) <= bound))
 
 def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float = 0.25) -> None:

@@ -251,10 +251,13 @@ def test_the_drift_check_keeps_a_good_correction():
     corr = correct_heading_axes(t, mode, raw)
     assert corr.source == "odometry" and drift_explains(corr, raw)
     assert np.array_equal(corr.theta, correct_heading_axes(t, mode, raw, drift_check=False).theta)
-    # a heading rotated 15 degrees at the start, where the odometry is still exact, is not
-    turned = Path2D(corr.x, corr.y, corr.theta + math.radians(15.0))
+    # a heading rotated 10 degrees, where the odometry is still exact, is not; a larger
+    # misalignment allowed over the first 2 m only (a start angled off the axis) does not
+    # cover it, since it lasts
+    turned = Path2D(corr.x, corr.y, corr.theta + math.radians(10.0))
     assert not drift_explains(turned, raw)
-    assert drift_explains(turned, raw, misalign_rad=math.radians(22.0))
+    assert not drift_explains(turned, raw, start_misalign_rad=math.radians(16.0))
+    assert drift_explains(turned, raw, misalign_rad=math.radians(16.0))
 
 
 def _lost_lights_drive(off_deg=6.0, drift_per_m=0.004, step=0.02):
