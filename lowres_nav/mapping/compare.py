@@ -7,9 +7,9 @@ final and the mean position error (m) against the truth of the raw wheel odometr
 the corridor-axis correction (``correct_heading_axes``, the maps' default): with its first
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
-them), both as the rule was before the lost-lights hold and the drift check, and the maps'
-default (seen first axis, the heading carried over where the lights are lost, and the drift
-check: the corrected path falls back to the odometry's first axis, then to raw, where it
+them), both as the rule was before the drift check (and the cap on the followed view), and
+the maps' default (seen first axis and the drift check: the corrected path falls back to
+the odometry's first axis, then to raw, where it
 differs from the raw path by more than the odometry's drift can explain; the column says
 which it is), the default / raw ratios, and how many runs each beats raw on both.
 """
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
     print("| world | seed | raw final / mean (m) | before: odometry-only first axis | before: seen "
-          "first axis | default (seen, hold, drift check) | default / raw |")
+          "first axis | default (seen, drift check) | default / raw |")
     print("|---|---|---|---|---|---|---|")
     wins = {"odometry": 0, "seen": 0, "default": 0}
     for r in rows:

@@ -158,7 +158,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
                          view_modes: tuple[str, ...] | None = ("centering",),
                          view_window_m: float = 0.5,
-                         hold_modes: tuple[str, ...] = ("homing",), drift_check: bool = True,
+                         hold_modes: tuple[str, ...] = (), drift_check: bool = True,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
@@ -321,14 +321,16 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
 def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIFT_MISALIGN_RAD,
                    start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                    start_m: float = DRIFT_START_M, drift_rad_per_m: float = DRIFT_RAD_PER_M,
-                   turn_error: float = DRIFT_TURN_ERROR) -> bool:
+                   turn_error: float = DRIFT_TURN_ERROR, window_m: float = 0.5) -> bool:
     """Whether the corrected path's heading differs from the odometry's, on every frame,
     by no more than the odometry's heading error can have grown to there plus the robot's
     misalignment to the axis: ``misalign_rad + drift_rad_per_m * path_m + turn_error *
     turned_rad`` (rad), with ``path_m`` the odometry's path length and ``turned_rad`` the
     sum of its absolute heading changes up to the frame, ``start_misalign_rad`` for
     ``misalign_rad`` over the first ``start_m`` (a start angled off the axis, before the
-    robot has swung onto the centre line). The odometry starts at the true
+    robot has swung onto the centre line); the difference is the median over ``window_m``
+    of path around the frame (turning in place, the frames of a turn are one point of
+    path: their median). The odometry starts at the true
     pose, so a correction that moves its heading further than that is wrong (the
     misalignment: the robot's weave about the centre line and its swing onto it, which
     the flat axis leaves out)."""
@@ -339,7 +341,10 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
     turned = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(th)))))
     bound = (np.where(path_m < start_m, max(misalign_rad, start_misalign_rad), misalign_rad)
              + drift_rad_per_m * path_m + turn_error * turned)
-    return bool(np.all(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)) <= bound))
+    # a median over ``window_m`` of path: a frame or two in a turn's transition is not a path
+    diff = _running_median(np.abs(wrap(np.asarray(corrected.theta, dtype=float) - th)), path_m,
+                           window_m)
+    return bool(np.all(~(diff > bound)))
 
 def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float = 0.25) -> None:
     """On stretch ``[a, b)``, over every run of intervals in ``hold_modes`` (``homing``:

@@ -291,8 +291,8 @@ def test_where_the_lights_are_lost_the_path_follows_the_odometry():
     # centring frames, the correction keeps the odometry's heading changes there and
     # beats raw on both errors
     t, mode, truth, raw = _lost_lights_drive(drift_per_m=0.002)
-    flat = correct_heading_axes(t, mode, raw, hold_modes=())
-    held = correct_heading_axes(t, mode, raw)
+    flat = correct_heading_axes(t, mode, raw)  # the default: off (see docs/mapping.md)
+    held = correct_heading_axes(t, mode, raw, hold_modes=("homing",))
     assert flat.final_error(truth) > raw.final_error(truth)
     assert held.final_error(truth) < 0.5 * raw.final_error(truth)
     assert _mean_error(held, truth) < 0.8 * _mean_error(raw, truth)
@@ -302,8 +302,8 @@ def test_where_the_lights_are_lost_the_path_follows_the_odometry():
     # something for a light, keeps its axis
     hom = np.array(["homing"] * len(t), dtype=object)
     hom[:5] = "centering"
-    assert np.array_equal(correct_heading_axes(t, hom, raw).theta,
-                          correct_heading_axes(t, hom, raw, hold_modes=()).theta)
+    assert np.array_equal(correct_heading_axes(t, hom, raw, hold_modes=("homing",)).theta,
+                          correct_heading_axes(t, hom, raw).theta)
 
 
 def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
