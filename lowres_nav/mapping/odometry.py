@@ -213,7 +213,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     ``start_misalign_rad`` (the most a robot following a corridor is off its axis): the
     path follows the robot's slow swing onto the centre line.
 
-    ``hold_modes``: on a stretch that is at least a quarter in the other driving modes, over
+    ``hold_modes`` (default none: on the simulator's 80 recorded runs ``("homing",)`` cost
+    more than it gained, see docs/mapping.md): on a stretch that is at least a quarter in
+    the other driving modes, over
     every run of frames in these (``homing``: the navigator has lost the lights, and
     nothing holds the robot on the axis; before a corridor's end it may drive several
     degrees off it) the correction is carried over from the frames around the run, so
