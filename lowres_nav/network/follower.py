@@ -1,5 +1,9 @@
 """The route follower: takes the instructed branch at each junction of a path network.
 
+This module is the follower's decisions and state machine; opening detection and the
+grouping of openings into junctions are in :mod:`lowres_nav.network.junctions`, the
+look into a side before a one-sided junction counts in :mod:`lowres_nav.network.peeks`.
+
 It sits beside the reactive :class:`~lowres_nav.navigator.Navigator`, not inside it:
 every frame the navigator steps as usual (it keeps the robot centred and finds the
 ends of corridors), and the follower
@@ -43,13 +47,15 @@ from __future__ import annotations
 import math
 import operator
 from collections import deque
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from ..errors import UsageError
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from .junctions import Junction, OpeningDetector
+from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
 from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
@@ -116,34 +122,6 @@ class FollowerConfig:
     creep_max_m: float = 0.8  # ... for at most this far, before deciding (T, corner, dead end)
 
 
-@dataclass(slots=True)
-class _Side:
-    base: deque = field(default_factory=lambda: deque(maxlen=45))
-    recent: deque = field(default_factory=lambda: deque(maxlen=12))
-    open: bool = False
-    onset_s: float = 0.0
-    closed: int = 0
-
-
-@dataclass
-class _Junction:
-    first_s: float
-    sides: dict[str, tuple[float, float | None]] = field(default_factory=dict)  # onset, offset
-
-    decided: bool = False
-    pass_s: float = math.nan  # path length at which an undecided "forward" is taken
-
-    def closed(self) -> bool:
-        return all(off is not None for _, off in self.sides.values())
-
-    def last_offset(self) -> float:
-        return max(off for _, off in self.sides.values() if off is not None)
-
-    def centre(self, lookahead: float) -> float:
-        mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
-        return float(np.mean(mids)) + lookahead
-
-
 @dataclass(frozen=True, slots=True)
 class RouteRecord:
     """A navigator :class:`FrameRecord` plus the follower's columns (frames.csv)."""
@@ -197,8 +175,8 @@ class RouteFollower:
         self.taken: list[str] = []
         self.events: list[dict[str, Any]] = []
         self.state = "follow"
-        self._sides = {s: _Side(deque(maxlen=self.cfg.baseline_frames)) for s in ("left", "right")}
-        self._junction: _Junction | None = None
+        self._openings = OpeningDetector(self.cfg)
+        self._junction: Junction | None = None
         self._last_junction_s = -math.inf
         self._last_sides: tuple[str, ...] = ()
         self._s = 0.0  # m, odometry path length
@@ -214,7 +192,7 @@ class RouteFollower:
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
-        self._peek: dict[str, Any] | None = None  # a peek turn under way (see _corner)
+        self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
 
@@ -249,6 +227,8 @@ class RouteFollower:
 
     def _update_openings(self, img: np.ndarray, driving: bool,
                          theta: float) -> tuple[float, float]:
+        """The side-opening percept of this frame (heading-compensated rows), fed to the
+        opening detector; its events open, close and drop the junction's sides."""
         cfg = self.cfg
         rows = floor_rows(img, cfg.strip)
         if len(self._axis) >= 10:
@@ -257,68 +237,18 @@ class RouteFollower:
             d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
             rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
-        # while a side is open, neither side's baseline moves: both rises are measured
-        # from the corridor before the junction (the other side's fall cancels drift)
-        frozen = any(sd.open for sd in self._sides.values())
-        raw = {}
-        for name, value in zip(("left", "right"), rows):
-            side = self._sides[name]
-            # the baseline lags: the median of closed frames from baseline_lag frames back
-            # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
-            older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
-            base = float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
-            raw[name] = value - base if math.isfinite(value) and math.isfinite(base) \
-                else math.nan
-        for name, value in zip(("left", "right"), rows):
-            side = self._sides[name]
-            ok = math.isfinite(value)
-            rise = raw[name]
-            other = raw["right" if name == "left" else "left"]
-            if math.isfinite(rise) and math.isfinite(other) and other < 0.0:
-                # moving across the corridor raises one side and lowers the other by as
-                # much; an opening raises one side only: count the rise beyond the fall
-                rise += other
-            hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
-            side.recent.append(hit)
-            if not ok:  # a door or no contrast: no opening can be confirmed across it
-                side.recent.clear()
-            if not counting:
-                side.open = False
-                # (not during the re-centring after the start: a transient, not the wall)
-                if ok and driving and self._s >= cfg.start_quiet_m:
-                    side.base.append(value)
-                continue
-            if not side.open:
-                if sum(side.recent) >= cfg.confirm:
-                    side.open, side.closed = True, 0
-                    side.onset_s = self._s - cfg.confirm * self._step_m
-                    self._open_junction(name, side.onset_s)
-                elif ok and not hit and not frozen and (not math.isfinite(rise) or
-                                                        rise < cfg.rise_min):
-                    side.base.append(value)
-            elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
-                low = not math.isfinite(rise) or rise < cfg.rise_release
-                side.closed = side.closed + 1 if low else 0
-                if self._s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
-                    # risen for longer than any side corridor: the robot moved across its
-                    # corridor (e.g. re-centring), not an opening: the level now is the new
-                    # baseline at once (no blind stretch while a new one fills), no junction
-                    side.open = False
-                    side.base.clear()
-                    side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
-                    side.recent.clear()
-                    j = self._junction
-                    if j is not None and not j.decided and name in j.sides:
-                        del j.sides[name]
-                        if not j.sides:
-                            self._junction = None
-                    continue
-                if side.closed >= cfg.release:
-                    side.open = False
-                    off = self._s - cfg.release * self._step_m
-                    j = self._junction
-                    if j is not None and name in j.sides:  # (reopened: from the first onset)
-                        j.sides[name] = (j.sides[name][0], off)
+        learning = driving and self._s >= cfg.start_quiet_m
+        for ev in self._openings.update(rows, counting, learning, self._s, self._step_m):
+            j = self._junction
+            if ev.kind == "open":
+                self._open_junction(ev.side, ev.at_s)
+            elif ev.kind == "drop":
+                if j is not None and not j.decided and ev.side in j.sides:
+                    del j.sides[ev.side]
+                    if not j.sides:
+                        self._junction = None
+            elif j is not None and ev.side in j.sides:  # close (reopened: from the first onset)
+                j.sides[ev.side] = (j.sides[ev.side][0], ev.at_s)
         return rows
 
     def _open_junction(self, side: str, onset: float) -> None:
@@ -331,21 +261,14 @@ class RouteFollower:
             if j is not None and not j.decided:
                 self._junction = j
                 self._decide(j)
-            j = self._junction = _Junction(onset)
+            j = self._junction = Junction(onset)
         # a side that closed and opens again within the junction: one opening, from
         # its first onset (a turn of the robot can interrupt the rise for a few frames)
         j.sides[side] = (j.sides[side][0] if side in j.sides else onset, None)
 
-    def _drop_short(self, j: _Junction) -> None:
-        """Sides open for less than ``min_open_m`` (a 2 m side corridor keeps the rows up
-        for ~1.4 m) were a turn of the robot or a door's edge: not openings."""
-        for name, (on, off) in list(j.sides.items()):
-            if off is not None and off - on < self.cfg.min_open_m:
-                del j.sides[name]
-
-    def _decide(self, j: _Junction) -> None:
+    def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
-        self._drop_short(j)
+        j.drop_short(self.cfg.min_open_m)
         if not j.sides:  # nothing left: no junction
             if self._junction is j:
                 self._junction = None
@@ -447,7 +370,7 @@ class RouteFollower:
             return
         j = self._junction
         if j is not None:
-            self._drop_short(j)
+            j.drop_short(self.cfg.min_open_m)
         recent = set(j.sides) if j is not None else set()
         if j is None and self._s - self._last_junction_s <= self.cfg.end_memory_m:
             recent |= set(self._last_sides)
@@ -487,11 +410,7 @@ class RouteFollower:
         want = self._next() if self.instructions and self._done_at != self._done_at else None
         if want in ("left", "right"):
             other = "right" if side == "left" else "left"
-            self._peek = {"seen": side, "other": other, "ahead": [], **info}
-            self._start_turn(other, odom_theta)
-            self._turn_base = self._turn_target - (math.pi / 2 if other == "left"
-                                                   else -math.pi / 2)
-            self._pending = "peek"
+            self._start_peek(Peek(other=other, seen=side), odom_theta)
             return
         self.events.append({"s_m": round(self._s, 3), "junction": "corner", "action": side,
                             **info})
@@ -500,74 +419,69 @@ class RouteFollower:
     def _peek_at_centre(self, odom_theta: float) -> None:
         """At a junction's centre: turn to the instructed side and look there before the
         instruction counts (:meth:`_peek_end`)."""
-        self._peek = {"seen": None, "other": self._pending, "junction": True, "ahead": []}
-        self._start_turn(self._pending, odom_theta)
-        self._turn_base = self._turn_target - (
-            math.pi / 2 if self._pending == "left" else -math.pi / 2)
+        self._start_peek(Peek(other=self._pending, at_centre=True), odom_theta)
+
+    def _start_peek(self, peek: Peek, odom_theta: float) -> None:
+        """Turn 90 degrees to ``peek.other`` from the corridor's axis, then stand and look
+        (state ``peek``); later turns of this peek are measured from the same axis."""
+        self._peek = peek
+        self._start_turn(peek.other, odom_theta)
+        self._turn_base = self._turn_target - (math.pi / 2 if peek.other == "left"
+                                               else -math.pi / 2)
         self._pending = "peek"
 
     def _peek_end(self, odom_theta: float) -> None:
-        """After a peek turn and ``peek_frames`` standing frames: is there floor ahead
-        (the median of :func:`floor_ahead` above ``peek_open_rows``: a side corridor seen
-        from its junction shows 4.7-6, a wall 1 m away none, the corner of an opening
-        half in view 2-3)?
+        """After a peek turn and ``peek_frames`` standing frames: carry out what the look
+        found (:func:`lowres_nav.network.peeks.verdict`).
 
-        Looking at the side not seen: a corridor there makes this a T reached from its
-        stem, and the instruction decides (used, turned into); a wall: turn 180 degrees
-        to the side that was seen and look again. There a corridor makes it a corner
-        (driven into, no instruction used); a wall too (the opening seen was false):
-        a dead end, turn back into the corridor the robot came from."""
+        At a junction's centre a wall on the instructed side means the one side seen
+        was not confirmed. A junction with a branch on the seen side only cannot be the
+        one a turn the other way was meant for, so the opening was false (a door's edge
+        seen off-centre: wards) or the centre was placed short of a T reached from its
+        stem. Either way back to the axis and on, no instruction used (the next opening,
+        or the corridor's end, decides). Taking "forward" there had used up the
+        instruction of the junction after a door."""
         pk, self._peek = self._peek, None
-        vals = [v for v in pk["ahead"] if math.isfinite(v)]
-        ahead = float(np.median(vals)) if vals else math.nan
-        if pk.get("junction"):  # at a one-sided junction's centre, looking at the turn
-            info = {"peek": pk["other"], "peek_floor_ahead": round(ahead, 2)}
-            if ahead > self.cfg.peek_open_rows:  # a corridor there: the instruction
-                self._take(pk["other"], "peeked")
-                self.events[-1].update(info)
-                self._turn_base, self._pending = math.nan, pk["other"]
-                self._finish_turn_now()
-            else:
-                # a wall: the one side seen was not confirmed. Looking at the side that
-                # was seen: a false opening. Looking at the other side: a junction with a
-                # branch on the seen side only cannot be the one a turn the other way was
-                # meant for, so the opening was false (a door's edge seen off-centre:
-                # wards) or the centre was placed short of a T reached from its stem.
-                # Either way back to the axis and on, no instruction used (the next
-                # opening, or the corridor's end, decides). Taking "forward" here had used
-                # up the instruction of the junction after a door.
-                self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
-                                    "instructed side: not a junction", **info})
-                self._start_turn("ahead", odom_theta)
-                self._turn_base = math.nan
+        ahead = pk.median_ahead()
+        found = verdict(pk, self.cfg.peek_open_rows)
+        info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
+        if found == BRANCH:  # a corridor on the instructed side: the instruction
+            self._take(pk.other, "peeked")
+            self.events[-1].update(info)
+            self._turn_base, self._pending = math.nan, pk.other
+            self._finish_turn_now()
             return
-        looked = pk["seen"] if pk.get("stage") == "seen" else pk["other"]
-        info = {"peek": looked, "peek_floor_ahead": round(ahead, 2)}
-        is_open = ahead > self.cfg.peek_open_rows
-        if pk.get("stage") != "seen" and is_open:
+        if found == NO_BRANCH:
+            self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
+                                "instructed side: not a junction", **info})
+            self._start_turn("ahead", odom_theta)
+            self._turn_base = math.nan
+            return
+        if found == STEM_T:  # the instruction decides which way
             want = self._next()
             self._last_sides = ("left", "right")
             self._take(want, "end")
             self.events[-1].update(info)
-            if want == looked:  # already facing it
+            if want == pk.looked:  # already facing it
                 self._turn_base, self._pending = math.nan, want
                 self._finish_turn_now()
                 return
             self._start_turn(want, odom_theta)
-        elif pk.get("stage") != "seen":
+        elif found == LOOK_SEEN:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
                                 "seen", **info})
-            self._peek = {**pk, "stage": "seen", "ahead": []}
-            self._start_turn(pk["seen"], odom_theta)
+            pk.stage, pk.ahead = "seen", []
+            self._peek = pk
+            self._start_turn(pk.seen, odom_theta)
             self._pending = "peek"
             return
-        elif is_open:
+        elif found == CORNER:
             self.events.append({"s_m": round(self._s, 3), "junction": "corner",
-                                "action": looked, **info})
-            self._turn_base, self._pending = math.nan, looked
+                                "action": pk.looked, **info})
+            self._turn_base, self._pending = math.nan, pk.looked
             self._finish_turn_now()
             return
-        else:
+        else:  # DEAD_END: the opening seen was false
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back", **info})
             self._start_turn("back", odom_theta)
@@ -584,10 +498,7 @@ class RouteFollower:
         self._quiet_until = self._s + self.cfg.quiet_m
         self._junction = None
         self._axis.clear()
-        for side in self._sides.values():
-            side.base.clear()
-            side.recent.clear()
-            side.open = False
+        self._openings.forget()
 
     #: the live loop passes the base's odometry to step()
     needs_odometry = True
@@ -703,9 +614,9 @@ class RouteFollower:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek["ahead"].append(floor_ahead(img))
+            self._peek.ahead.append(floor_ahead(img))
             v, omega, mode = 0.0, 0.0, TURNING
-            if len(self._peek["ahead"]) >= cfg.peek_frames:
+            if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
@@ -744,7 +655,8 @@ class RouteFollower:
 
             rec = replace(rec, v=v, omega=omega, mode=mode, event=event)
         return RouteRecord(rec, self.state, len(self.taken), rows[0], rows[1],
-                           self._sides["left"].open, self._sides["right"].open, action, conf)
+                           self._openings.is_open("left"), self._openings.is_open("right"),
+                           action, conf)
 
     def summary(self) -> dict[str, Any]:
         return {"instructions": list(self.instructions), "follower_taken": list(self.taken),

@@ -151,7 +151,7 @@ def test_without_a_turn_next_a_one_sided_stop_is_a_corner_without_peeking():
 def test_axis_hold_is_bounded():
     """A junction that never resolves may not hold the heading for ever: after
     hold_max_m of holding, the navigator's centring command comes through again."""
-    from lowres_nav.network.follower import _Junction
+    from lowres_nav.network.junctions import Junction as _Junction
 
     d = Drive(["left"])
     d.nav.step = (lambda img, t, _s=d.nav.step: replace(_s(img, t), omega=0.05))

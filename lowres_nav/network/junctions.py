@@ -1,0 +1,184 @@
+"""Junction detection for the route follower: side openings and their grouping.
+
+Two parts, both free of the follower's state machine:
+
+* :class:`OpeningDetector` turns the side-opening percept of each frame
+  (:func:`lowres_nav.network.percepts.floor_rows`, in rows, already compensated for
+  the heading off the corridor's axis) into openings: a side opens when its rows
+  rise ``rise_min``..``rise_max`` over its lagged running baseline on ``confirm`` of
+  the last 12 frames (none NaN), counted beyond the other side's fall; it closes
+  after ``release`` frames below ``rise_release``; a side open for longer than
+  ``max_open_m`` is the robot moving across its corridor and is dropped. Each call of
+  :meth:`OpeningDetector.update` returns what happened this frame as
+  :class:`OpeningEvent` s, in the order the sides were looked at (left, then right).
+* :class:`Junction` collects the openings (path length at onset and at offset, in
+  metres of wheel-odometry path) that belong to one junction and places its centre
+  ``lookahead_m`` beyond the middle of each opening.
+
+Distances are metres of wheel-odometry path length; rows are image rows of the 24x32
+working image.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .follower import FollowerConfig
+
+SIDES = ("left", "right")
+
+
+def other_side(side: str) -> str:
+    """``"left"`` <-> ``"right"``."""
+    return "right" if side == "left" else "left"
+
+
+@dataclass(slots=True)
+class SideState:
+    """One side's baseline (rows of closed frames), its last hits and whether it is open."""
+
+    base: deque = field(default_factory=lambda: deque(maxlen=45))
+    recent: deque = field(default_factory=lambda: deque(maxlen=12))
+    open: bool = False
+    onset_s: float = 0.0  # m: path length where the open side's rise began
+    closed: int = 0  # consecutive frames below rise_release while open
+
+
+@dataclass
+class Junction:
+    """The openings of one junction: side -> (onset, offset) in metres of path length
+    (offset None while the side is still open)."""
+
+    first_s: float
+    sides: dict[str, tuple[float, float | None]] = field(default_factory=dict)
+
+    decided: bool = False
+    pass_s: float = math.nan  # path length at which an undecided "forward" is taken
+
+    def closed(self) -> bool:
+        return all(off is not None for _, off in self.sides.values())
+
+    def last_offset(self) -> float:
+        return max(off for _, off in self.sides.values() if off is not None)
+
+    def centre(self, lookahead: float) -> float:
+        mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
+        return float(np.mean(mids)) + lookahead
+
+    def drop_short(self, min_open_m: float) -> None:
+        """Sides open for less than ``min_open_m`` (a 2 m side corridor keeps the rows up
+        for ~1.4 m) were a turn of the robot or a door's edge: not openings."""
+        for name, (on, off) in list(self.sides.items()):
+            if off is not None and off - on < min_open_m:
+                del self.sides[name]
+
+
+@dataclass(frozen=True, slots=True)
+class OpeningEvent:
+    """``kind``: ``"open"`` (``at_s``: the onset), ``"close"`` (``at_s``: the offset) or
+    ``"drop"`` (risen too long: not an opening) on ``side``."""
+
+    kind: str
+    side: str
+    at_s: float = math.nan
+
+
+class OpeningDetector:
+    """Per side: the lagged running baseline of the floor rows and the open/closed state."""
+
+    def __init__(self, cfg: "FollowerConfig") -> None:
+        self.cfg = cfg
+        self.sides = {s: SideState(deque(maxlen=cfg.baseline_frames)) for s in SIDES}
+
+    def is_open(self, side: str) -> bool:
+        return self.sides[side].open
+
+    def any_open(self) -> bool:
+        return any(sd.open for sd in self.sides.values())
+
+    def forget(self) -> None:
+        """A new corridor (after a turn): new baselines, nothing open."""
+        for side in self.sides.values():
+            side.base.clear()
+            side.recent.clear()
+            side.open = False
+
+    def _baseline(self, side: SideState) -> float:
+        # the baseline lags: the median of closed frames from baseline_lag frames back
+        # (an opening's floor rises over ~0.5 m, which a fresh median would follow)
+        cfg = self.cfg
+        older = list(side.base)[:-cfg.baseline_lag] if cfg.baseline_lag else side.base
+        return float(np.median(older)) if len(older) >= cfg.baseline_min else math.nan
+
+    def rises(self, rows: tuple[float, float]) -> dict[str, float]:
+        """Each side's rows over its baseline (NaN without a value or a baseline)."""
+        out = {}
+        for name, value in zip(SIDES, rows):
+            base = self._baseline(self.sides[name])
+            out[name] = value - base if math.isfinite(value) and math.isfinite(base) \
+                else math.nan
+        return out
+
+    def update(self, rows: tuple[float, float], counting: bool, learning: bool,
+               s: float, step_m: float) -> list[OpeningEvent]:
+        """One frame. ``rows``: (left, right) floor rows, heading-compensated;
+        ``counting``: openings may be detected (driving, not in a quiet stretch);
+        ``learning``: while not counting, finite rows still feed the baselines
+        (driving, past the start's re-centring); ``s``: path length now, ``step_m``:
+        the recent path length per frame (both m)."""
+        cfg = self.cfg
+        events: list[OpeningEvent] = []
+        # while a side is open, neither side's baseline moves: both rises are measured
+        # from the corridor before the junction (the other side's fall cancels drift)
+        frozen = self.any_open()
+        raw = self.rises(rows)
+        for name, value in zip(SIDES, rows):
+            side = self.sides[name]
+            ok = math.isfinite(value)
+            rise = raw[name]
+            other = raw[other_side(name)]
+            if math.isfinite(rise) and math.isfinite(other) and other < 0.0:
+                # moving across the corridor raises one side and lowers the other by as
+                # much; an opening raises one side only: count the rise beyond the fall
+                rise += other
+            hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
+            side.recent.append(hit)
+            if not ok:  # a door or no contrast: no opening can be confirmed across it
+                side.recent.clear()
+            if not counting:
+                side.open = False
+                # (not during the re-centring after the start: a transient, not the wall)
+                if ok and learning:
+                    side.base.append(value)
+                continue
+            if not side.open:
+                if sum(side.recent) >= cfg.confirm:
+                    side.open, side.closed = True, 0
+                    side.onset_s = s - cfg.confirm * step_m
+                    events.append(OpeningEvent("open", name, side.onset_s))
+                elif ok and not hit and not frozen and (not math.isfinite(rise) or
+                                                        rise < cfg.rise_min):
+                    side.base.append(value)
+            elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
+                low = not math.isfinite(rise) or rise < cfg.rise_release
+                side.closed = side.closed + 1 if low else 0
+                if s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
+                    # risen for longer than any side corridor: the robot moved across its
+                    # corridor (e.g. re-centring), not an opening: the level now is the new
+                    # baseline at once (no blind stretch while a new one fills), no junction
+                    side.open = False
+                    side.base.clear()
+                    side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
+                    side.recent.clear()
+                    events.append(OpeningEvent("drop", name))
+                    continue
+                if side.closed >= cfg.release:
+                    side.open = False
+                    events.append(OpeningEvent("close", name, s - cfg.release * step_m))
+        return events

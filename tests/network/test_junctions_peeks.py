@@ -1,0 +1,85 @@
+"""The split-out parts of the follower on their own: the opening detector
+(:mod:`lowres_nav.network.junctions`) fed constructed rows, and the peek verdicts
+(:mod:`lowres_nav.network.peeks`)."""
+
+from __future__ import annotations
+
+import math
+
+from lowres_nav.network.follower import FollowerConfig
+from lowres_nav.network.junctions import Junction, OpeningDetector, other_side
+from lowres_nav.network.peeks import (BRANCH, CORNER, DEAD_END, LOOK_SEEN, NO_BRANCH, STEM_T,
+                                      Peek, verdict)
+
+STEP = 0.4 / 30  # m of path per frame
+
+
+def _feed(det: OpeningDetector, rows, metres: float, s: float) -> tuple[float, list]:
+    events = []
+    for _ in range(int(metres / STEP)):
+        s += STEP
+        events += det.update(rows, True, True, s, STEP)
+    return s, events
+
+
+def test_a_one_sided_rise_opens_and_closes_that_side():
+    det = OpeningDetector(FollowerConfig())
+    s, ev = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    assert ev == []
+    s, ev = _feed(det, (2.0, 4.0), 1.2, s)
+    assert [(e.kind, e.side) for e in ev] == [("open", "right")]
+    assert det.is_open("right") and not det.is_open("left")
+    onset = ev[0].at_s
+    assert 4.0 - 0.2 < onset < 4.0 + 0.2  # the rise began at 4 m (confirm frames back)
+    s, ev = _feed(det, (2.0, 2.0), 0.5, s)
+    assert [(e.kind, e.side) for e in ev] == [("close", "right")]
+    assert 5.2 - 0.05 < ev[0].at_s < 5.2 + 0.1
+
+
+def test_moving_across_the_corridor_opens_nothing():
+    det = OpeningDetector(FollowerConfig())
+    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    _, ev = _feed(det, (1.0, 3.0), 3.0, s)  # one side up, the other down as much
+    assert ev == []
+
+
+def test_a_rise_longer_than_max_open_is_dropped_and_becomes_the_baseline():
+    cfg = FollowerConfig()
+    det = OpeningDetector(cfg)
+    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(det, (3.5, 2.0), cfg.max_open_m + 0.5, s)
+    assert [(e.kind, e.side) for e in ev] == [("open", "left"), ("drop", "left")]
+    _, ev = _feed(det, (3.5, 2.0), 2.0, s)  # the new level is the baseline at once
+    assert ev == [] and not det.is_open("left")
+
+
+def test_not_counting_feeds_the_baseline_but_opens_nothing():
+    det = OpeningDetector(FollowerConfig())
+    for i in range(300):
+        assert det.update((2.0, 4.0 if i > 200 else 2.0), False, True, i * STEP, STEP) == []
+    assert not det.is_open("right")
+    det.forget()
+    assert all(len(sd.base) == 0 for sd in det.sides.values())
+
+
+def test_junction_centre_and_short_sides():
+    j = Junction(1.0, {"left": (1.0, 2.4), "right": (1.2, 1.4)})
+    assert j.closed() and j.last_offset() == 2.4
+    j.drop_short(0.35)
+    assert list(j.sides) == ["left"]
+    assert math.isclose(j.centre(2.0), 1.7 + 2.0)
+    assert other_side("left") == "right" and other_side("right") == "left"
+
+
+def test_peek_verdicts():
+    def peek(rows, **kw):
+        return Peek(other="left", ahead=[math.nan] + [rows] * 6, **kw)
+
+    assert verdict(peek(5.0, at_centre=True), 4.0) == BRANCH
+    assert verdict(peek(2.9, at_centre=True), 4.0) == NO_BRANCH
+    assert verdict(peek(5.0, seen="right"), 4.0) == STEM_T
+    assert verdict(peek(0.0, seen="right"), 4.0) == LOOK_SEEN
+    second = peek(5.0, seen="right", stage="seen")
+    assert second.looked == "right" and verdict(second, 4.0) == CORNER
+    assert verdict(peek(0.0, seen="right", stage="seen"), 4.0) == DEAD_END
+    assert math.isnan(Peek(other="left", ahead=[math.nan]).median_ahead())
