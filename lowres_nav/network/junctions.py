@@ -48,6 +48,8 @@ class SideState:
     open: bool = False
     onset_s: float = 0.0  # m: path length where the open side's rise began
     closed: int = 0  # consecutive frames below rise_release while open
+    last_rise: float = math.nan  # rows: the last finite rise over the baseline ...
+    last_rise_s: float = -math.inf  # ... and the path length (m) where it was seen
 
 
 @dataclass
@@ -108,6 +110,7 @@ class OpeningDetector:
             side.base.clear()
             side.recent.clear()
             side.open = False
+            side.last_rise, side.last_rise_s = math.nan, -math.inf
 
     def _baseline(self, side: SideState) -> float:
         # the baseline lags: the median of closed frames from baseline_lag frames back
@@ -125,6 +128,21 @@ class OpeningDetector:
                 else math.nan
         return out
 
+    def _other_rise(self, name: str, raw: dict[str, float], s: float) -> float:
+        """The other side's rise, for telling an opening from moving across the
+        corridor. A side that reads NaN (a door beside it: its foot as dark as the
+        floor) keeps its last finite rise for ``fall_hold_m`` of travel: on wards-2 the
+        robot, re-centring 0.2 m after a turn, passed a door on one side while the other
+        side's rows rose by as much as this side's fell; with that side blind the rise
+        was counted as an opening and used up the route's last ``forward``."""
+        other = self.sides[other_side(name)]
+        value = raw[other_side(name)]
+        if math.isfinite(value):
+            return value
+        if s - other.last_rise_s <= self.cfg.fall_hold_m:
+            return other.last_rise
+        return math.nan
+
     def update(self, rows: tuple[float, float], counting: bool, learning: bool,
                s: float, step_m: float) -> list[OpeningEvent]:
         """One frame. ``rows``: (left, right) floor rows, heading-compensated;
@@ -138,11 +156,15 @@ class OpeningDetector:
         # from the corridor before the junction (the other side's fall cancels drift)
         frozen = self.any_open()
         raw = self.rises(rows)
+        others = {name: self._other_rise(name, raw, s) for name in SIDES}
+        for name in SIDES:
+            if math.isfinite(raw[name]):
+                self.sides[name].last_rise, self.sides[name].last_rise_s = raw[name], s
         for name, value in zip(SIDES, rows):
             side = self.sides[name]
             ok = math.isfinite(value)
             rise = raw[name]
-            other = raw[other_side(name)]
+            other = others[name]
             if math.isfinite(rise) and math.isfinite(other) and other < 0.0:
                 # moving across the corridor raises one side and lowers the other by as
                 # much; an opening raises one side only: count the rise beyond the fall

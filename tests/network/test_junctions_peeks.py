@@ -83,3 +83,27 @@ def test_peek_verdicts():
     assert second.looked == "right" and verdict(second, 4.0) == CORNER
     assert verdict(peek(0.0, seen="right", stage="seen"), 4.0) == DEAD_END
     assert math.isnan(Peek(other="left", ahead=[math.nan]).median_ahead())
+
+
+def test_a_rise_beside_a_blind_side_that_had_fallen_is_drift_not_an_opening():
+    """Moving across the corridor lowers one side's rows and raises the other's; when a
+    door then blinds the lowered side (NaN), its last fall still cancels the rise. With
+    the blind side not fallen before (centred, a door opposite a side corridor), the
+    rise is an opening."""
+    nan = math.nan
+    drift = OpeningDetector(FollowerConfig())
+    s, _ = _feed(drift, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(drift, (1.0, 3.0), 0.3, s)
+    s, ev2 = _feed(drift, (nan, 3.0), 1.5, s)
+    assert ev + ev2 == []
+    door = OpeningDetector(FollowerConfig())
+    s, _ = _feed(door, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(door, (nan, 3.0), 1.2, s)
+    assert [(e.kind, e.side) for e in ev] == [("open", "right")]
+    # a fall seen long ago is not held: past fall_hold_m the blind side cancels nothing
+    old = OpeningDetector(FollowerConfig())
+    s, _ = _feed(old, (2.0, 2.0), 4.0, 0.0)
+    s, _ = _feed(old, (1.0, 2.0), 0.3, s)
+    s, _ = _feed(old, (nan, 2.0), FollowerConfig().fall_hold_m + 0.2, s)
+    _, ev = _feed(old, (nan, 3.0), 1.2, s)
+    assert [(e.kind, e.side) for e in ev] == [("open", "right")]
