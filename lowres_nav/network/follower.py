@@ -219,6 +219,15 @@ class RouteFollower:
             return max(("left", "right"), key=votes.count)
         return "forward"
 
+    def _wanted_at_stop(self) -> str | None:
+        """At a one-sided or blind stop: the next instruction, or without a list the
+        route model's action (None: the route is finished, or neither is there)."""
+        if self._done_at == self._done_at:
+            return None
+        if self.instructions:
+            return self._next()
+        return self._model_action() if self.model is not None else None
+
     def _take(self, action: str, kind: str) -> None:
         self.taken.append(action)
         self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
@@ -390,12 +399,12 @@ class RouteFollower:
             self._start_turn(want, odom_theta)
         elif len(recent) == 1:
             self._corner(next(iter(recent)), odom_theta)
-        elif self._next() in ("left", "right") and not finished:
+        elif self._wanted_at_stop() in ("left", "right"):
             # no opening seen, but a turn is next: a T reached from its stem whose openings
             # were both missed (the centring pulled toward one of them) would be taken for
             # a dead end; peek to the instructed side first, then the other; walls both
             # ways: a dead end after all (see _peek_end)
-            want = self._next()
+            want = self._wanted_at_stop()
             self._corner("right" if want == "left" else "left", odom_theta, openings_seen=0)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
@@ -408,11 +417,12 @@ class RouteFollower:
         here, and the difference matters only when the next instruction is a turn (a
         corner uses no instruction, a T's stem does). Then peek: turn 90 degrees to the
         side not seen and look for floor ahead (:meth:`_peek_end`); otherwise turn into
-        ``side`` as a corner."""
-        want = self._next() if self.instructions and self._done_at != self._done_at else None
+        ``side`` as a corner. Driving by a route model alone, the model's action
+        (:meth:`_model_action`) stands for the instruction, as at a junction."""
+        want = self._wanted_at_stop()
         if want in ("left", "right"):
             other = "right" if side == "left" else "left"
-            self._start_peek(Peek(other=other, seen=side), odom_theta)
+            self._start_peek(Peek(other=other, seen=side, want=want), odom_theta)
             return
         self.events.append({"s_m": round(self._s, 3), "junction": "corner", "action": side,
                             **info})
@@ -459,8 +469,8 @@ class RouteFollower:
             self._start_turn("ahead", odom_theta)
             self._turn_base = math.nan
             return
-        if found == STEM_T:  # the instruction decides which way
-            want = self._next()
+        if found == STEM_T:  # the instruction (or the model's action) decides which way
+            want = pk.want
             self._last_sides = ("left", "right")
             self._take(want, "end")
             self.events[-1].update(info)

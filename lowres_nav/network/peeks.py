@@ -42,6 +42,7 @@ class Peek:
     seen: str | None = None
     at_centre: bool = False
     stage: str = "other"
+    want: str = ""  # at a corridor end: the action wanted there (instruction or model)
     ahead: list[float] = field(default_factory=list)  # floor_ahead of the standing frames
 
     @property

@@ -68,3 +68,25 @@ def test_a_model_turn_to_the_side_not_seen_is_looked_at_as_an_instructed_one():
         _junction_right_only(d)
         turned = _run_until_handback(d, look)
         assert d.f.taken == taken and abs(turned - turn) < 0.05
+
+
+def test_a_one_sided_stop_asks_the_model_as_a_junction_does():
+    """Driving by a model alone, a stop with only the left side seen: a model saying
+    "right" (its teach run turned right at a T reached from its stem) makes the follower
+    look right and turn there; a model saying "forward" turns into the seen side as a
+    corner, without a look."""
+    from .test_follower_rules import _approach_with_left_opening
+
+    n = int(12.0 / (V * DT)) + 1
+    odom = np.stack([np.arange(n) * V * DT, np.zeros(n), np.zeros(n)], axis=1)
+    right = lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
+    left = lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
+    for label, look, taken, turn, peeked in (("right", right, ["right"], -math.pi / 2, True),
+                                              ("forward", left, [], math.pi / 2, False)):
+        model = train(np.stack([frame()] * n), [label] * n, odom, prototypes=8)
+        d = Drive([])
+        d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+        _approach_with_left_opening(d)
+        turned = d.stop_at_end(look, frames=900)
+        assert d.f.taken == taken and abs(turned - turn) < 0.05
+        assert any("peek" in e for e in d.f.events) == peeked
