@@ -3,7 +3,7 @@
 Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards: not
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
-any follower run on it, see :data:`HELD_OUT`):
+any follower run on it; library: the same, round 4; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -44,10 +44,14 @@ ROUTES = {
     # these routes before any follower run on it
     "school-1": ("school", "F,F,L,R,L"),  # T, T, X, T from its stem, corner, T from its stem
     "school-2": ("school", "L,F,R,F,L"),  # T, corner, T, corner, T from its stem, X, T
+    # held out (round 4): library (a 2.2 m spine, 1.9-2.1 m corridors, junctions 4.5 /
+    # 9 / 12 m apart), written with these routes before any follower run on it
+    "library-1": ("library", "F,L,R,F"),  # X, T, T from its stem, corner, X
+    "library-2": ("library", "L,F,R,F,L"),  # X, corner, T, corner, X, T, X
 }
 #: worlds not used for tuning the follower (reported separately); clinic was held out
 #: at its first run, then fixes were made from its runs (docs/networks.md)
-HELD_OUT = ("clinic", "school")
+HELD_OUT = ("clinic", "school", "library")
 SECONDS = 320.0
 
 
