@@ -119,6 +119,8 @@ class FollowerConfig:
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
+    peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
+    #                             above it, without a step, counts this many (the horizon)
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 0.8  # ... for at most this far, before deciding (T, corner, dead end)
@@ -626,7 +628,7 @@ class RouteFollower:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek.ahead.append(floor_ahead(img))
+            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows))
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)

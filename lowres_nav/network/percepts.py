@@ -70,23 +70,38 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
     return out[0], out[1]
 
 
-def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2) -> float:
+def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
+                far_rows: float | None = None) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
     :func:`floor_rows`, searched in the lower half; a column without a step of
     ``min_step`` counts as no floor (wall to the bottom row), and NaN when no column has
     one. A wall 1 m ahead (a corner, the cross wall of a T reached from its stem) shows
     none, 1.5 m ahead about two rows, a corridor open ahead about six.
+
+    ``far_rows`` (rows, None: off) tells the two kinds of column without a step apart:
+    a wall close ahead fills the whole column alike, while down a long corridor the far
+    wall's foot lies at or above the middle row (the horizon of the default camera, 12
+    degrees up with 48 degrees over 24 rows, is 6 rows from the bottom) and is too dim
+    and distant to give a step: the column is floor below and wall or ceiling above. A
+    column without a step whose upper half is brighter than its lower half by
+    ``min_step`` (mean log grey) counts as ``far_rows`` rows of floor. Looking from a T
+    along a 16 m corridor on ``school`` read 3.0-3.4 rows without it (four of the eight
+    columns "wall"), under the 4 a peek needs.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
         raise ValueError(f"floor_ahead needs a 2-D image wider than its columns, got {a.shape}")
     h, w = a.shape
     c0 = (w - width) // 2
-    rows, ok = _boundary_rows(np.log(a[h // 2:, c0:c0 + width] + LOG_OFFSET), min_step)
-    if not ok.any():
+    lg = np.log(a[:, c0:c0 + width] + LOG_OFFSET)
+    rows, ok = _boundary_rows(lg[h // 2:], min_step)
+    far = np.zeros_like(ok)
+    if far_rows is not None:
+        far = ~ok & (lg[:h // 2].mean(axis=0) - lg[h // 2:].mean(axis=0) >= min_step)
+    if not ok.any() and not far.any():
         return math.nan
     # a column without a step shows wall down to the bottom row (a wall closer than the
     # bottom row's floor point): no floor. Averaging only the columns with floor read a
     # corridor open ahead when half the view was the corner of an opening 1 m away.
-    return float(np.where(ok, rows, 0.0).mean())
+    return float(np.where(ok, rows, np.where(far, far_rows or 0.0, 0.0)).mean())

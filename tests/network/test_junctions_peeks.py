@@ -107,3 +107,24 @@ def test_a_rise_beside_a_blind_side_that_had_fallen_is_drift_not_an_opening():
     s, _ = _feed(old, (nan, 2.0), FollowerConfig().fall_hold_m + 0.2, s)
     _, ev = _feed(old, (nan, 3.0), 1.2, s)
     assert [(e.kind, e.side) for e in ev] == [("open", "right")]
+
+
+def test_floor_ahead_far_floor_counts_a_long_corridor_not_a_wall():
+    """Down a long corridor the far wall's foot is at or above the middle row: no step in
+    the lower half. Without ``far_rows`` those columns read as wall; with it, a column
+    floor-dark below and brighter above counts as ``far_rows``. A wall filling the view
+    (no step anywhere, one grey) stays NaN, and a column of wall to the bottom beside
+    far-floor columns stays 0."""
+    import numpy as np
+
+    from lowres_nav.network.percepts import floor_ahead
+
+    long = np.full((24, 32), 150, np.uint8)
+    long[10:, :] = 60  # floor from row 10 down: the foot above the middle row (12)
+    assert math.isnan(floor_ahead(long))
+    assert floor_ahead(long, far_rows=6.0) == 6.0
+    wall = np.full((24, 32), 150, np.uint8)
+    assert math.isnan(floor_ahead(wall)) and math.isnan(floor_ahead(wall, far_rows=6.0))
+    half = long.copy()
+    half[:, 16:20] = 150  # half the central columns (12-19) on a wall to the bottom row
+    assert floor_ahead(half, far_rows=6.0) == 3.0
