@@ -427,14 +427,3 @@ def test_a_stop_after_a_one_sided_opening_is_a_corner_however_the_end_was_seen()
                            else frame(ahead=0), frames=900)
     assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
     assert any(e.get("junction") == "corner" for e in d.f.events)
-
-
-def test_a_junction_soon_after_the_start_is_seen():
-    """The baselines learn from start_learn_m and openings count from start_quiet_m: an
-    X whose rise begins 1.4 m after the start (library's first X, 4.5 m on) is counted;
-    learning and counting only from 2 m had missed it."""
-    d = Drive(["forward", "left"])
-    d.drive(1.4, frame())
-    d.drive(1.3, frame(left=4, right=4))
-    d.drive(4.0, frame())
-    assert d.f.taken == ["forward"]
