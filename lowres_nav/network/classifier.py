@@ -76,11 +76,15 @@ RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
 ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
-LL_FLOOR = 30.0
 #: route selection: the cost of a frame where the route has no prototype near its path and
 #: heading (place-code distances: 1.5-2 on the frame's own route, 2.5-3 on another's);
 #: 3, 4 and 6 chose the same routes on the campus second traversals, 4 the most often
-SELECT_MISMATCH = 4.0  # confidence weights: the least log-weight of one prototype
+SELECT_MISMATCH = 4.0
+#: route selection is *sure* once the runner-up's evidence exceeds the chosen route's by
+#: this much (place-code distance summed over frames: some 20-40 frames of a clear
+#: difference, or 10 frames where the runner-up has no prototype)
+SELECT_SURE = 20.0
+LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
 # ---------------------------------------------------------------------------
@@ -417,11 +421,65 @@ class RouteModel:
                    end_m=float(end))
 
 
-def select_route(costs: np.ndarray) -> np.ndarray:
+def route_evidence(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
+    """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> the evidence
+    against each model at every frame: ``a[t] = forget * a[t-1] + costs[t]`` (``forget``
+    1: the sum of all frames since the start; below 1 the past fades with a time constant
+    of ``1 / (1 - forget)`` frames, a sliding window that needs no buffer)."""
+    c = np.asarray(costs, dtype=float)
+    if not 0.0 < forget <= 1.0:
+        raise InputError(f"route selection: forgetting factor must be in (0, 1], got {forget}")
+    if forget == 1.0:
+        return np.cumsum(c, axis=1)
+    out = np.empty_like(c)
+    acc = np.zeros(c.shape[0])
+    for t in range(c.shape[1]):
+        acc = forget * acc + c[:, t]
+        out[:, t] = acc
+    return out
+
+
+def select_route(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
     """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> per frame, the
-    index of the model chosen from all frames since the traversal's start (the least
-    sum of costs)."""
-    return np.argmin(np.cumsum(np.asarray(costs, dtype=float), axis=1), axis=0)
+    index of the model chosen: the least evidence of :func:`route_evidence` (``forget``
+    1: from all frames since the traversal's start)."""
+    return np.argmin(route_evidence(costs, forget), axis=0)
+
+
+@dataclass
+class Selection:
+    """Route selection along a traversal (:func:`selection_trace`), per frame."""
+    chosen: np.ndarray  # (n,) index of the model with the least evidence
+    #: (n,) the runner-up's evidence less the chosen one's (place-code distance units;
+    #: a frame on its own route costs 1.5-2, on another's 2.5-3, off it SELECT_MISMATCH)
+    margin: np.ndarray
+    sure: np.ndarray  # (n,) margin >= the sure margin
+    #: the frame from which the choice was sure and stayed so (and the same) to the end,
+    #: None if it never did
+    sure_from: int | None
+
+
+def selection_trace(costs: np.ndarray, forget: float = 1.0,
+                    sure_margin: float = SELECT_SURE) -> Selection:
+    """Per frame of a traversal from its start, the model chosen (:func:`select_route`),
+    its margin over the runner-up and whether the choice is *sure*: the margin at least
+    ``sure_margin``. Where routes share their start the margins stay small (no image
+    tells them apart there): the choice is a guess and is reported as not sure."""
+    a = route_evidence(costs, forget)
+    if a.shape[0] < 2:
+        n = a.shape[1]
+        return Selection(np.zeros(n, np.int64), np.full(n, np.inf), np.ones(n, bool),
+                         0 if n else None)
+    chosen = np.argmin(a, axis=0)
+    part = np.partition(a, 1, axis=0)
+    margin = part[1] - part[0]
+    sure = margin >= sure_margin
+    sure_from = None
+    if len(chosen) and sure[-1]:
+        steady = sure & (chosen == chosen[-1])
+        bad = np.nonzero(~steady)[0]
+        sure_from = int(bad[-1] + 1) if len(bad) else 0
+    return Selection(chosen, margin, sure, sure_from)
 
 
 def load_model(path: str | Path) -> RouteModel:

@@ -34,6 +34,12 @@ def register(subparsers) -> None:
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
+    s.add_argument("--sure", type=float, default=None, metavar="MARGIN",
+                   help="evidence margin over the runner-up that makes the choice sure "
+                        "(default SELECT_SURE of the classifier)")
+    s.add_argument("--forget", type=float, default=None, metavar="F",
+                   help="fade the evidence by F a frame (0 < F <= 1; default 1: every frame "
+                        "since the start counts)")
     e = sub.add_parser("eval", help="action accuracy of a model on a labelled sequence")
     e.add_argument("model", metavar="MODEL")
     e.add_argument("--sequence", required=True, metavar="DIR")
@@ -73,19 +79,38 @@ def _cmd_route(args) -> int:
               f"{fit:.3f}")
         return 0
     if args.route_command == "select":
+        from .classifier import (SELECT_MISMATCH, SELECT_SURE, route_evidence, route_progress,
+                                 selection_trace)
+
+        if args.forget is not None and not 0.0 < args.forget <= 1.0:
+            raise UsageError("--forget must be in (0, 1]")
         seq = load_sequence(args.sequence)
         # each frame against the model's prototypes near its odometry path and heading
         # from the sequence's start (the route's place), a fixed cost where the route has
-        # none (it went elsewhere there); the mean over the sequence
+        # none (it went elsewhere there); the evidence summed from the start
         models = [load_model(m) for m in args.models]
         costs = np.stack([m.route_costs(seq.frames, seq.odom) for m in models])
-        from .classifier import SELECT_MISMATCH
-
-        scores = sorted(zip(costs.mean(axis=1), (costs < SELECT_MISMATCH).mean(axis=1),
-                            args.models))
-        for d, fit, m in scores:
-            print(f"{d:8.4f}  {m}  ({fit:.0%} of the frames fit it better than a mismatch)")
-        print(f"selected: {scores[0][2]}")
+        forget = 1.0 if args.forget is None else args.forget
+        sure = SELECT_SURE if args.sure is None else args.sure
+        tr = selection_trace(costs, forget, sure)
+        ev = route_evidence(costs, forget)[:, -1]
+        best = int(tr.chosen[-1])
+        for i in np.argsort(ev):
+            fit = (costs[i] < SELECT_MISMATCH).mean()
+            print(f"{costs[i].mean():8.4f}  {args.models[i]}  ({fit:.0%} of the frames fit "
+                  f"it better than a mismatch; evidence {ev[i] - ev[best]:+.1f} over the "
+                  "best)")
+        path = route_progress(seq.odom, 0.0)
+        print(f"selected: {args.models[best]} (margin {float(tr.margin[-1]):.1f} over the "
+              f"runner-up; sure at >= {sure:g}" + ("" if forget == 1.0 else
+                                                   f"; evidence fading by {forget:g} a frame")
+              + ")")
+        if tr.sure_from is not None:
+            print(f"sure from frame {tr.sure_from} of {len(seq.frames)} ({path[tr.sure_from]:.2f} m along "
+                  f"the odometry), the same choice ever since")
+        else:
+            print(f"not sure: the last frames' margin is below {sure:g} (the sequence "
+                  "may be on a part two routes share, or on none of them)")
         return 0
     seq = load_sequence(args.sequence)
     model = load_model(args.model)

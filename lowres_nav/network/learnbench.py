@@ -42,10 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from .classifier import action_scores, label_actions, route_progress, select_route, train
+from .classifier import (SELECT_SURE, action_scores, label_actions, route_evidence,
+                         route_progress, selection_trace, train)
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
+#: forgetting factors of the fading route evidence (time constants 100, 300, 1000 frames)
+FORGET = (0.99, 0.9967, 0.999)
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
@@ -123,29 +126,72 @@ def shared_along(truth: np.ndarray, other: np.ndarray, radius: float = 0.5,
     return out
 
 
+def _shared_weight(sh: np.ndarray, forget: float) -> np.ndarray:
+    """(others, frames) -> per frame, the largest share of the evidence (weighted as
+    :func:`route_evidence` weighs it) that lies on one other route's same path."""
+    if not len(sh):
+        return np.zeros(sh.shape[1] if sh.ndim == 2 else 0)
+    num = route_evidence(sh.astype(float), forget)
+    den = route_evidence(np.ones((1, sh.shape[1])), forget)
+    return (num / den).max(axis=0)
+
+
+def _tally(right: np.ndarray, amb: np.ndarray, sure: np.ndarray | None = None
+           ) -> dict[str, int]:
+    out = {"windows": len(right), "correct": int(right.sum()),
+           "exclusive_windows": int((~amb).sum()), "exclusive_correct": int(right[~amb].sum())}
+    if sure is not None:
+        out.update({"sure": int(sure.sum()), "sure_correct": int(right[sure].sum()),
+                    "exclusive_sure": int((sure & ~amb).sum())})
+    return out
+
+
+def _rates(t: dict[str, int]) -> dict[str, Any]:
+    out: dict[str, Any] = dict(t)
+    out["accuracy"] = t["correct"] / max(1, t["windows"])
+    out["exclusive_accuracy"] = t["exclusive_correct"] / max(1, t["exclusive_windows"])
+    if "sure" in t:
+        out["sure_precision"] = t["sure_correct"] / max(1, t["sure"])
+        out["sure_coverage"] = t["exclusive_sure"] / max(1, t["exclusive_windows"])
+    return out
+
+
+def _add(acc: dict[str, int], t: dict[str, int]) -> None:
+    for k, v in t.items():
+        acc[k] = acc.get(k, 0) + v
+
+
 def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
-              shared: dict[str, list[np.ndarray]], odometry: bool) -> dict[str, Any]:
+              shared: dict[str, list[np.ndarray]], odometry: bool,
+              sure_margin: float = SELECT_SURE) -> dict[str, Any]:
     """Route selection over the traversals ``seconds[name]`` (of route ``name``) among
     all ``models``. ``odometry``: each frame costs :meth:`RouteModel.route_costs` (the
     image at the frame's path and heading along the route); else the image alone (its
     nearest prototype anywhere on the route). ``shared[name][k]`` (other routes, frames):
-    :func:`shared_along` for traversal k.
+    :func:`shared_along` for traversal k. What is selected, and counted:
 
     * ``from_start``: at every frame, the model with the least cost summed over all
-      frames since the start; counted over all frames, and over the *distinguishable*
-      frames: those where the path so far is not, all of it, another route's too;
+      frames since the start (:func:`selection_trace`, forgetting 1); counted over all
+      frames, and over the *distinguishable* frames: those where the path so far is not,
+      all of it, another route's too; ``sure``: the frames where the margin over the
+      runner-up is at least ``sure_margin``, their precision and the share of the
+      distinguishable frames they cover; ``became_sure``: per traversal, the frames from
+      where it became distinguishable to where it became sure for good;
+    * ``forget_F``: the same with evidence that fades (:func:`route_evidence`, factor F);
+      a frame counts as indistinguishable when half or more of its weighted evidence is
+      on one other route's same path;
     * per window of N frames alone (N = 1: the reference's per-frame style): counted
       over all windows and over the windows not half or more on one other route;
-    * ``whole``: one choice per traversal."""
+    * ``whole``: one choice per traversal (what ``lowres-nav route select`` prints)."""
     names = list(models)
-    res: dict[str, Any] = {}
+    res: dict[str, Any] = {"sure_margin": sure_margin}
     costs = {}
     for n, runs in seconds.items():
         costs[n] = [np.stack([models[m].route_costs(r.frames, r.odom) if odometry else
                               models[m].frame_distances(r.frames) for m in names])
                     for r in runs]
     for w in WINDOWS:
-        tot = ok = tot_x = ok_x = 0
+        tot: dict[str, int] = {}
         for n, runs in costs.items():
             for d, sh in zip(runs, shared[n]):
                 if d.shape[1] < w:
@@ -157,35 +203,47 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
                     amb = ((cs[:, w:] - cs[:, :-w]) / w >= 0.5).any(axis=0)
                 else:
                     amb = np.zeros(len(right), bool)
-                tot += len(right)
-                ok += int(right.sum())
-                tot_x += int((~amb).sum())
-                ok_x += int(right[~amb].sum())
-        res[str(w)] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
-                       "exclusive_windows": tot_x, "exclusive_correct": ok_x,
-                       "exclusive_accuracy": ok_x / max(1, tot_x)}
-    tot = ok = tot_x = ok_x = 0
+                _add(tot, _tally(right, amb))
+        res[str(w)] = _rates(tot)
+    for forget in FORGET:
+        tot = {}
+        for n, runs in costs.items():
+            for d, sh in zip(runs, shared[n]):
+                tr = selection_trace(d, forget, sure_margin)
+                right = np.array(names)[tr.chosen] == n
+                _add(tot, _tally(right, _shared_weight(sh, forget) >= 0.5, tr.sure))
+        res[f"forget_{forget:g}"] = _rates(tot)
+    tot = {}
     per: dict[str, Any] = {}
     whole: dict[str, list[str]] = {}
+    became: list[dict[str, Any]] = []
     for n, runs in costs.items():
         p = per[n] = {"frames": 0, "correct": 0, "own_frames": 0, "own_correct": 0}
-        for d, sh in zip(runs, shared[n]):
-            right = np.array(names)[select_route(d)] == n
+        for k, (d, sh) in enumerate(zip(runs, shared[n])):
+            tr = selection_trace(d, 1.0, sure_margin)
+            right = np.array(names)[tr.chosen] == n
             prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
                       else np.zeros(len(right), bool))
             own = ~prefix
-            p["frames"] += len(right)
-            p["correct"] += int(right.sum())
-            p["own_frames"] += int(own.sum())
-            p["own_correct"] += int(right[own].sum())
+            t = _tally(right, prefix, tr.sure)
+            _add(tot, t)
+            p["frames"] += t["windows"]
+            p["correct"] += t["correct"]
+            p["own_frames"] += t["exclusive_windows"]
+            p["own_correct"] += t["exclusive_correct"]
             whole.setdefault(n, []).append(names[int(np.argmin(d.sum(axis=1)))])
-        tot += p["frames"]
-        ok += p["correct"]
-        tot_x += p["own_frames"]
-        ok_x += p["own_correct"]
-    res["from_start"] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
-                         "exclusive_windows": tot_x, "exclusive_correct": ok_x,
-                         "exclusive_accuracy": ok_x / max(1, tot_x), "per_route": per}
+            apart = int(np.argmax(own)) if own.any() else None
+            path = route_progress(seconds[n][k].odom, 0.0)
+            row: dict[str, Any] = {"route": n, "run": k, "frames": len(right),
+                                   "apart_frame": apart, "sure_frame": tr.sure_from,
+                                   "sure_right": (None if tr.sure_from is None else
+                                                  bool(right[-1]))}
+            if apart is not None and tr.sure_from is not None:
+                row["delay_frames"] = tr.sure_from - apart
+                row["delay_m"] = round(float(path[tr.sure_from] - path[apart]), 2)
+            became.append(row)
+    res["from_start"] = {**_rates(tot), "per_route": per}
+    res["became_sure"] = became
     res["whole"] = whole
     return res
 
@@ -250,15 +308,63 @@ def model_answers(model, frames: np.ndarray, odom: np.ndarray,
     return out
 
 
-def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
-    """Action scores pooled over several traversals (each from its start)."""
+def approach_frames(labels: list[str], truth: np.ndarray,
+                    max_turn_deg: float = 15.0) -> np.ndarray:
+    """Per frame: is it on the approach to a turn? Labelled ``left`` or ``right`` (from
+    0.5 m before the turn) while the true heading is still within ``max_turn_deg`` of
+    the heading at the first frame of its label run (not yet turning): the frames where
+    a model driving alone must say the turn before the robot is at the junction."""
+    out = np.zeros(len(labels), bool)
+    lim = math.radians(max_turn_deg)
+    start = None
+    for i, lab in enumerate(labels):
+        if lab in ("left", "right"):
+            if start is None or labels[start] != lab:
+                start = i
+            d = abs(math.remainder(float(truth[i, 2] - truth[start, 2]), 2 * math.pi))
+            out[i] = d <= lim
+        else:
+            start = None
+    return out
+
+
+def turn_scores(pred: list[str], labels: list[str], approach: np.ndarray) -> dict[str, Any]:
+    """Per turn class: recall on the approach frames (:func:`approach_frames`), recall
+    over all its frames, and precision (of the frames the model called it, the share
+    labelled it) over all labelled frames."""
+    out: dict[str, Any] = {}
+    p, lab, ap = np.array(pred), np.array(labels), np.asarray(approach, bool)
+    scored = lab != ""
+    for c in ("left", "right"):
+        on = (lab == c) & ap
+        said = (p == c) & scored
+        out[c] = {"approach_frames": int(on.sum()),
+                  "approach_recall": float((p[on] == c).mean()) if on.any() else math.nan,
+                  "recall": float((p[lab == c] == c).mean()) if (lab == c).any() else math.nan,
+                  "called": int(said.sum()),
+                  "precision": float((lab[said] == c).mean()) if said.any() else math.nan}
+    both = ap & np.isin(lab, ("left", "right"))
+    out["approach_frames"] = int(both.sum())
+    out["approach_recall"] = float((p[both] == lab[both]).mean()) if both.any() else math.nan
+    said = np.isin(p, ("left", "right")) & scored
+    out["precision"] = float((p[said] == lab[said]).mean()) if said.any() else math.nan
+    return out
+
+
+def _predict(model, runs: list[Any], **how) -> list[str]:
+    """Predicted actions pooled over several traversals (each from its start)."""
     pred: list[str] = []
     for r in runs:
         kw = dict(how)
         if kw.pop("odometry", False):
             kw["odom"] = r.odom
         pred += model.predict_many(r.frames, **kw)
-    return action_scores(pred, [lab for ls in labels for lab in ls])
+    return pred
+
+
+def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
+    """Action scores pooled over several traversals (each from its start)."""
+    return action_scores(_predict(model, runs, **how), [lab for ls in labels for lab in ls])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -328,6 +434,10 @@ def main(argv: list[str] | None = None) -> int:
                 "image": _scores(m, on, labels, prior=False),
                 "prior": _scores(m, on, labels, prior=True),
                 "truth_trained": _scores(mt, on, labels, odometry=True),
+                "turns": turn_scores(
+                    _predict(m, on, odometry=True), [lab for ls in labels for lab in ls],
+                    np.concatenate([approach_frames(ls, r.truth) for ls, r in
+                                    zip(labels, on)])),
                 "ceiling": action_scores(
                     [a for r in on for a in ceiling(t.truth, odo_labels, r.truth)],
                     [lab for ls in labels for lab in ls])})
@@ -376,6 +486,22 @@ def format_md(r: dict[str, Any]) -> str:
             acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
+    lines += ["", "Turns on their approach (labelled a turn, not yet turning: the 0.5 m "
+              "before it) and the turn calls' precision over all scored frames:", "",
+              "| route | approach frames | approach recall | left: approach / all recall, "
+              "precision | right: approach / all recall, precision |", "|---|---|---|---|---|"]
+    for n, a in r["routes"].items():
+        if "turns" not in a:
+            continue
+        t = a["turns"]
+        cells = []
+        for c in ("left", "right"):
+            x = t[c]
+            cells.append(f"{f(x['approach_recall'])} / {f(x['recall'])}, "
+                         f"{f(x['precision'])} ({x['approach_frames']} / {x['called']})"
+                         if x["approach_frames"] or x["called"] else "-")
+        lines.append(f"| {n} | {t['approach_frames']} | {f(t['approach_recall'])} | "
+                     f"{cells[0]} | {cells[1]} |")
     sel = r["selection"]
     lines += ["", f"Route selection among {len(sel['routes'])} route models "
               f"({', '.join(sel['routes'])}), tested on the on-route second traversals of "
@@ -387,6 +513,16 @@ def format_md(r: dict[str, Any]) -> str:
                      f"{f(fs['accuracy'])} ({fs['correct']} / {fs['windows']}) | "
                      f"{f(fs['exclusive_accuracy'])} ({fs['exclusive_correct']} / "
                      f"{fs['exclusive_windows']}) |")
+        lines.append(f"| {how} | ... and sure (margin >= {sel[how]['sure_margin']:g}) | "
+                     f"precision {f(fs['sure_precision'])} ({fs['sure_correct']} / "
+                     f"{fs['sure']}) | covers {f(fs['sure_coverage'])} |")
+        for key in [k for k in sel[how] if k.startswith("forget_")]:
+            s_ = sel[how][key]
+            lines.append(f"| {how} | fading evidence, factor {key[7:]} | "
+                         f"{f(s_['accuracy'])} ({s_['correct']} / {s_['windows']}) | "
+                         f"{f(s_['exclusive_accuracy'])} ({s_['exclusive_correct']} / "
+                         f"{s_['exclusive_windows']}); sure: precision "
+                         f"{f(s_['sure_precision'])}, covers {f(s_['sure_coverage'])} |")
         for w in WINDOWS:
             s_ = sel[how][str(w)]
             lines.append(f"| {how} | window of {w} frames alone | {f(s_['accuracy'])} "
@@ -397,6 +533,13 @@ def format_md(r: dict[str, Any]) -> str:
         lines.append(f"| {how} | whole traversal | "
                      f"{sum(v == k for k, vs in whole.items() for v in vs)} / "
                      f"{sum(len(vs) for vs in whole.values())} | |")
+        b = sel[how]["became_sure"]
+        delays = [x["delay_m"] for x in b if "delay_m" in x]
+        lines.append(f"| {how} | sure for good from the start's evidence | "
+                     f"{sum(x['sure_frame'] is not None for x in b)} / {len(b)} traversals, "
+                     f"{sum(x['sure_right'] is False for x in b)} wrong | "
+                     + (f"{np.median(delays):.2f} m median after apart (max "
+                        f"{max(delays):.2f})" if delays else "-") + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -300,3 +300,92 @@ def test_route_eval_labels_by_the_models_own_rule(tmp_path, rng):
         turns = sum(lab != "forward" for lab in labels[rule] if lab)
         assert f"({turns} turn frames)" in text
     assert labels["heading"].count("left") != labels["bearing"].count("left")
+
+
+def _diverging_costs(shared=100, after=60, noise=0.05, seed=0):
+    """Constructed route costs (3 models x frames) of a traversal of route 0: routes 0 and
+    1 share their first ``shared`` frames (same costs, 1.5 +- noise: the same corridor),
+    route 2 is elsewhere from the start; after the shared part route 1 goes elsewhere
+    (its cost 2.7, another route's images) and then has no prototype there (4)."""
+    rng = np.random.default_rng(seed)
+    n = shared + after
+    c = np.empty((3, n))
+    c[0] = 1.5 + noise * rng.standard_normal(n)
+    c[1] = c[0]  # the same corridor: the same prototypes' distances
+    c[1, shared:shared + 20] = 2.7
+    c[1, shared + 20:] = 4.0
+    c[2] = 2.6 + noise * rng.standard_normal(n)
+    return c
+
+
+def test_selection_is_not_sure_where_two_routes_share_their_start():
+    from lowres_nav.network.classifier import SELECT_SURE, selection_trace
+
+    costs = _diverging_costs()
+    tr = selection_trace(costs)
+    # on the shared part: routes 0 and 1 tie, the margin is 0 (not sure), route 2 out
+    assert set(tr.chosen[:100].tolist()) <= {0, 1}
+    assert not tr.sure[:100].any() and np.all(tr.margin[:100] < 1e-9)
+    # once they diverge: route 0, sure once the runner-up is SELECT_SURE behind
+    # (1.2 a frame for 20 frames, then 2.5 a frame: 20 / 1.2 = 17 frames after apart)
+    assert tr.chosen[100:].tolist() == [0] * 60
+    assert abs(tr.sure_from - (99 + SELECT_SURE / 1.2)) <= 2
+    assert tr.sure[tr.sure_from:].all() and not tr.sure[:tr.sure_from].any()
+    # a route that is elsewhere from the start: sure early (1.1 a frame)
+    tr2 = selection_trace(costs[[0, 2]])
+    assert tr2.chosen.tolist() == [0] * 160 and abs(tr2.sure_from - SELECT_SURE / 1.1) <= 2
+
+
+def test_selection_never_sure_when_the_routes_do_not_diverge():
+    from lowres_nav.network.classifier import selection_trace
+
+    costs = _diverging_costs(shared=160, after=0)
+    tr = selection_trace(costs)
+    assert tr.sure_from is None and not tr.sure.any()
+
+
+def test_fading_evidence_forgets_an_early_mistake():
+    """Early frames that favour the wrong route (e.g. a start offset the other route's
+    teach run happened to share): from the start the wrong choice lasts until the sum
+    catches up; with a forgetting factor the evidence of the last ~1/(1-F) frames wins
+    sooner. The evidence itself is the recursion a[t] = F a[t-1] + c[t]."""
+    from lowres_nav.network.classifier import route_evidence, select_route
+
+    c = np.array([[3.0] * 50 + [1.5] * 100,
+                  [1.5] * 50 + [2.0] * 100])
+    a = route_evidence(c, 0.9)
+    assert a[1, 0] == pytest.approx(1.5) and a[1, 1] == pytest.approx(0.9 * 1.5 + 1.5)
+    assert np.allclose(route_evidence(c, 1.0), np.cumsum(c, axis=1))
+    # from the start: 50 frames 1.5 behind take 150 frames 0.5 ahead to make up
+    assert (select_route(c) == 1).all()
+    # fading by 0.95 a frame: the early lead (about 27.7) is gone some 26 frames on
+    fade = select_route(c, 0.95)
+    first = int(np.argmax(fade == 0))
+    assert 72 <= first <= 80 and (fade[first:] == 0).all() and (fade[:first] == 1).all()
+    with pytest.raises(InputError, match="forgetting"):
+        route_evidence(c, 0.0)
+
+
+def test_route_select_reports_its_margin_and_where_it_became_sure(tmp_path, rng):
+    """Two toy routes that share their first places, then go to other places: ``route
+    select`` on a traversal of the first says it, its margin, and the frame it became
+    sure at, after the frames where the two are the same."""
+    frames, labels, odom = _toy_route(rng, n_place=12)
+    other = frames.copy()
+    other[6 * 40:] = frames[6 * 40:][::-1]  # places 0-5 the same, then others
+    train(frames, labels, odom, prototypes=24).save(tmp_path / "a.model")
+    train(other, labels, odom, prototypes=24).save(tmp_path / "b.model")
+    fresh, _, _ = _toy_route(np.random.default_rng(9), n_place=12)
+    _sequence_folder(tmp_path / "seq", fresh, odom)
+    r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "select",
+                        str(tmp_path / "b.model"), str(tmp_path / "a.model"),
+                        "--sequence", str(tmp_path / "seq")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert f"selected: {tmp_path / 'a.model'} (margin " in r.stdout
+    line = [s for s in r.stdout.splitlines() if s.startswith("sure from frame")][0]
+    at = int(line.split()[3])
+    assert 6 * 40 - 20 <= at < 8 * 40  # where the two routes part, not before
+    r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "select",
+                        str(tmp_path / "a.model"), "--sequence", str(tmp_path / "seq"),
+                        "--forget", "1.5"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
