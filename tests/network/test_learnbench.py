@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from lowres_nav.network.classifier import select_route
 from lowres_nav.network.learnbench import alone_runs, ceiling, shared_along, shared_frames
@@ -97,3 +98,64 @@ def test_model_answers_replay_the_model_to_each_decision(rng):
     got = model_answers(model, frames, odom, events)
     assert [g["model"] for g in got] == ["forward", "left", "right"]
     assert got[2]["sides"] == ["right"] and got[0]["sides"] is None
+
+
+def test_approach_frames_are_the_turn_labels_before_the_robot_turns():
+    from lowres_nav.network.classifier import label_actions
+    from lowres_nav.network.learnbench import approach_frames, turn_scores
+
+    from .test_classifier import left_turn_path
+
+    x, y, th = left_turn_path()  # corner at frame 200, 1 cm a frame, 30-frame turn
+    truth = np.stack([x, y, th], axis=1)
+    labels = label_actions(x, y, th)
+    ap = approach_frames(labels, truth)
+    # the 0.5 m before the corner and the turn's first 15 deg (5 of its 30 frames)
+    assert np.nonzero(ap)[0].tolist() == list(range(150, 206))
+    pred = ["forward"] * 175 + ["left"] * (len(labels) - 175)  # says left 0.25 m late ...
+    sc = turn_scores(pred, labels, ap)
+    assert sc["left"]["approach_frames"] == 56
+    assert sc["left"]["approach_recall"] == pytest.approx(31 / 56)
+    # ... and keeps saying it after the turn: precision counts those as wrong
+    said = sum(p == "left" for p, lab in zip(pred, labels) if lab)
+    hit = sum(p == lab == "left" for p, lab in zip(pred, labels))
+    assert sc["left"]["precision"] == pytest.approx(hit / said) and hit / said < 0.5
+    assert sc["right"]["approach_frames"] == 0 and math.isnan(sc["right"]["approach_recall"])
+
+
+def test_selection_counts_sure_frames_and_where_they_became_sure():
+    """Two routes that share their first 100 frames: the from-start choice there is a
+    guess (counted over all frames, not over the distinguishable ones, and never sure);
+    after, right and sure about 17 frames after they part."""
+    from dataclasses import dataclass
+
+    from lowres_nav.network.learnbench import selection
+
+    from .test_classifier import _diverging_costs
+
+    costs = _diverging_costs()[:2]
+
+    @dataclass
+    class Fake:
+        row: int
+
+        def route_costs(self, frames, odom):
+            return costs[self.row]
+
+    @dataclass
+    class Run:
+        frames: np.ndarray
+        odom: np.ndarray
+
+    run = Run(np.zeros((160, 24, 32)), _path(160))
+    shared = np.zeros((1, 160), bool)
+    shared[0, :100] = True  # route b's teach run was on the same path
+    res = selection({"a": Fake(0), "b": Fake(1)}, {"a": [run]}, {"a": [shared]}, True)
+    fs = res["from_start"]
+    assert fs["windows"] == 160 and fs["exclusive_windows"] == 60
+    assert fs["exclusive_correct"] == 60 and fs["sure_precision"] == 1.0
+    assert fs["sure"] == fs["sure_correct"] and 40 <= fs["sure"] <= 46
+    b = res["became_sure"][0]
+    assert b["apart_frame"] == 100 and 14 <= b["delay_frames"] <= 19
+    assert b["sure_right"] is True and res["whole"] == {"a": ["a"]}
+    assert res["forget_0.99"]["sure_precision"] == 1.0
