@@ -69,9 +69,11 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 3
+VERSION = 4
 FRAME_W, FRAME_H = 32, 24
-_HEADER = struct.Struct("<8sHHHHHffBxffff")
+#: version 4: version 3's header and the prediction rule's place weight and turn bias
+_HEADER = struct.Struct("<8sHHHHHffBxffffff")
+_HEADER_V3 = struct.Struct("<8sHHHHHffBxffff")
 RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
@@ -84,6 +86,9 @@ SELECT_MISMATCH = 4.0
 #: this much (place-code distance summed over frames: some 20-40 frames of a clear
 #: difference, or 10 frames where the runner-up has no prototype)
 SELECT_SURE = 20.0
+#: the prediction rule's defaults for new models (:meth:`RouteModel._match_cost`)
+PLACE_WEIGHT = 0.0
+TURN_BIAS = 0.0
 LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
@@ -182,6 +187,12 @@ class RouteModel:
     #: with odometry: the search window around the odometry's progress, m, and heading
     window_m: float = 1.0
     window_rad: float = math.radians(40.0)
+    #: with odometry: how much the odometry's place counts beside the image, in sigma^2
+    #: a metre^2 of progress off (0: the image alone within the window, version 3)
+    place_weight: float = 0.0
+    #: with odometry: turn prototypes' squared distances are multiplied by
+    #: ``1 - turn_bias`` (0: none, version 3)
+    turn_bias: float = 0.0
 
     def __post_init__(self) -> None:
         self.prototypes = np.asarray(self.prototypes, np.float32)
@@ -220,9 +231,20 @@ class RouteModel:
         if (near & (dth <= self.window_rad)).any():
             near &= dth <= self.window_rad
         idx = np.nonzero(near)[0]
-        j = int(idx[np.argmin(d2[idx])])
+        j = int(idx[np.argmin(self._match_cost(d2[idx], idx))])
         self._cur = j
         return j, idx
+
+    def _match_cost(self, d2: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The cost of matching prototypes ``idx`` (squared image distances ``d2``) at
+        the odometry's progress: the image distance, turn prototypes' lessened by
+        ``turn_bias``, plus ``place_weight`` sigma^2 per m^2 of progress off."""
+        c = d2
+        if self.turn_bias:
+            c = np.where(self.actions[idx] != 1, c * (1.0 - self.turn_bias), c)
+        if self.place_weight:
+            c = c + self.place_weight * self.sigma ** 2 * (self.progress[idx] - self._odo) ** 2
+        return c
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
@@ -355,7 +377,8 @@ class RouteModel:
         scale = self._scale()
         head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
                             self.lookahead_m, self.threshold_deg, RULES.index(self.rule),
-                            self.end_m, scale, self.sigma, self.tau)
+                            self.end_m, scale, self.sigma, self.tau, self.place_weight,
+                            self.turn_bias)
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
         cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
@@ -376,18 +399,27 @@ class RouteModel:
 
     @classmethod
     def from_bytes(cls, data: bytes, source: str = "route model") -> "RouteModel":
-        if len(data) < _HEADER.size + 4 or data[:8] != MAGIC:
+        if len(data) < _HEADER_V3.size + 4 or data[:8] != MAGIC:
             raise InputError(f"{source}: not a lowres-nav route model")
         if struct.unpack("<I", data[-4:])[0] != zlib.crc32(data[:-4]):
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
         ver = struct.unpack_from("<H", data, 8)[0]
-        if ver != VERSION:
+        if ver not in (3, VERSION):
             why = " (it does not say its labelling rule nor where its route ends)" \
                 if ver == 2 else ""
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"{VERSION}{why}: train it again with lowres-nav route train")
-        _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
-            _HEADER.unpack_from(data)
+                             f"3 and {VERSION}{why}: train it again with lowres-nav route "
+                             "train")
+        header = _HEADER if ver == VERSION else _HEADER_V3
+        if len(data) < header.size + 4:
+            raise InputError(f"{source}: route model is corrupt ({len(data)} bytes)")
+        place_w = bias = 0.0  # version 3: the image alone within the odometry's window
+        if ver == VERSION:
+            (_, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau, place_w,
+             bias) = header.unpack_from(data)
+        else:
+            _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
+                header.unpack_from(data)
         if (w, h) != (FRAME_W, FRAME_H):
             raise InputError(f"{source}: route model is for {w}x{h} frames; this navigator "
                              f"works on {FRAME_W}x{FRAME_H}")
@@ -395,7 +427,7 @@ class RouteModel:
             raise InputError(f"{source}: route model uses place code {code}, this "
                              f"lowres-nav knows {CODE_ID}")
         half = CODE_DIM // 2
-        need = _HEADER.size + k * (half + 1 + 2 + 1) + 4
+        need = header.size + k * (half + 1 + 2 + 1) + 4
         if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
@@ -404,7 +436,10 @@ class RouteModel:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
         if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0:
             raise InputError(f"{source}: route model is corrupt (bad labelling rule or end)")
-        o = _HEADER.size
+        if not (math.isfinite(place_w) and place_w >= 0 and 0 <= bias < 1):
+            raise InputError(f"{source}: route model is corrupt (bad place weight or turn "
+                             "bias)")
+        o = header.size
         packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
         q = np.empty((k, CODE_DIM), np.float32)
         q[:, 0::2] = packed & 0x0F
@@ -418,7 +453,7 @@ class RouteModel:
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
-                   end_m=float(end))
+                   end_m=float(end), place_weight=float(place_w), turn_bias=float(bias))
 
 
 def route_evidence(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
@@ -525,7 +560,8 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
           prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
-          threshold_deg: float = 15.0, rule: str = "heading") -> RouteModel:
+          threshold_deg: float = 15.0, rule: str = "heading",
+          place_weight: float = PLACE_WEIGHT, turn_bias: float = TURN_BIAS) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
@@ -585,5 +621,6 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
     model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
-                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]))
+                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]),
+                       place_weight=place_weight, turn_bias=turn_bias)
     return model.quantised()  # predict with what the file holds

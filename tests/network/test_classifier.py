@@ -91,7 +91,7 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert np.mean([a == b for a, b in zip(searched, labels)]) > 0.9
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size == 44 + 24 * (45 + 1 + 2 + 1) + 4
+    assert size == path.stat().st_size == 52 + 24 * (45 + 1 + 2 + 1) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
     assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
@@ -210,6 +210,24 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
         old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
         with pytest.raises(InputError, match=f"version {ver}.*train it again"):
             load_model(old_path)
+    # version 3 (no place weight nor turn bias in its header): still read, its rule the
+    # image alone within the odometry's window, as it was trained to be used
+    v4 = train(frames, labels, odom, prototypes=24, place_weight=3.0, turn_bias=0.25)
+    body = bytearray(v4.to_bytes()[:-4])
+    v3 = body[:44] + body[52:]
+    struct.pack_into("<H", v3, 8, 3)
+    old_path = tmp_path / "v3.model"
+    old_path.write_bytes(bytes(v3) + struct.pack("<I", zlib.crc32(bytes(v3))))
+    back3 = load_model(old_path)
+    assert (back3.place_weight, back3.turn_bias) == (0.0, 0.0)
+    assert np.array_equal(back3.prototypes, v4.prototypes) and back3.end_m == v4.end_m
+    assert (v4.place_weight, v4.turn_bias) == (3.0, 0.25)  # stored in version 4
+    assert load_model(old_path).to_bytes()[8] == 4  # written again as version 4
+    odd4 = bytearray(body)
+    struct.pack_into("<f", odd4, 48, 1.5)  # a turn bias of 1.5: no distance left
+    bad.write_bytes(bytes(odd4) + struct.pack("<I", zlib.crc32(bytes(odd4))))
+    with pytest.raises(InputError, match="corrupt.*turn bias"):
+        load_model(bad)
     # a labelling rule this lowres-nav does not know (checksum valid)
     odd = bytearray(data[:-4])
     struct.pack_into("<B", odd, 26, 7)
