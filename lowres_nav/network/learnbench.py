@@ -308,23 +308,36 @@ def model_answers(model, frames: np.ndarray, odom: np.ndarray,
     return out
 
 
-def approach_frames(labels: list[str], truth: np.ndarray,
+def approach_frames(labels: list[str], truth: np.ndarray, passages: list[dict] | None = None,
                     max_turn_deg: float = 15.0) -> np.ndarray:
     """Per frame: is it on the approach to a turn? Labelled ``left`` or ``right`` (from
     0.5 m before the turn) while the true heading is still within ``max_turn_deg`` of
     the heading at the first frame of its label run (not yet turning): the frames where
-    a model driving alone must say the turn before the robot is at the junction."""
-    out = np.zeros(len(labels), bool)
+    a model driving alone must say the turn before the robot is at the junction.
+    ``passages`` (the summary's junction visits, :func:`..score.junction_passages`): only
+    label runs that end inside a junction visit that took that turn (not the swings of
+    the navigator's centring, which the rule labels too)."""
+    n = len(labels)
+    out = np.zeros(n, bool)
     lim = math.radians(max_turn_deg)
-    start = None
-    for i, lab in enumerate(labels):
-        if lab in ("left", "right"):
-            if start is None or labels[start] != lab:
-                start = i
-            d = abs(math.remainder(float(truth[i, 2] - truth[start, 2]), 2 * math.pi))
-            out[i] = d <= lim
-        else:
-            start = None
+    i = 0
+    while i < n:
+        lab = labels[i]
+        if lab not in ("left", "right"):
+            i += 1
+            continue
+        k = i
+        while k < n and labels[k] == lab:
+            k += 1
+        if passages is not None and not any(
+                p.get("action") == lab and p["frame_in"] <= k - 1 and
+                (p["frame_out"] is None or k - 1 <= p["frame_out"]) for p in passages):
+            i = k
+            continue
+        for q in range(i, k):
+            d = abs(math.remainder(float(truth[q, 2] - truth[i, 2]), 2 * math.pi))
+            out[q] = d <= lim
+        i = k
     return out
 
 
@@ -405,7 +418,7 @@ def main(argv: list[str] | None = None) -> int:
         taught = summ["route"]["taken"]
         alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
         # scored: each recorded second traversal up to where it left the taught route
-        on, cuts = [], {}
+        on, cuts, on_passages = [], {}, []
         for a in alone:
             if not (rec / a["run"] / "sequence").is_dir():
                 continue
@@ -420,6 +433,7 @@ def main(argv: list[str] | None = None) -> int:
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))
+                on_passages.append(route.get("passages", []))
         m, t = models[n], teach[n]
         mt = train(t.frames, _labels(t.truth), t.truth)
         labels = [_labels(r.truth) for r in on]
@@ -436,8 +450,8 @@ def main(argv: list[str] | None = None) -> int:
                 "truth_trained": _scores(mt, on, labels, odometry=True),
                 "turns": turn_scores(
                     _predict(m, on, odometry=True), [lab for ls in labels for lab in ls],
-                    np.concatenate([approach_frames(ls, r.truth) for ls, r in
-                                    zip(labels, on)])),
+                    np.concatenate([approach_frames(ls, r.truth, ps) for ls, r, ps in
+                                    zip(labels, on, on_passages)])),
                 "ceiling": action_scores(
                     [a for r in on for a in ceiling(t.truth, odo_labels, r.truth)],
                     [lab for ls in labels for lab in ls])})
@@ -486,8 +500,9 @@ def format_md(r: dict[str, Any]) -> str:
             acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
-    lines += ["", "Turns on their approach (labelled a turn, not yet turning: the 0.5 m "
-              "before it) and the turn calls' precision over all scored frames:", "",
+    lines += ["", "Junction turns on their approach (labelled a turn that the robot took at "
+              "a junction, not yet turning: the 0.5 m before it; approach frames / frames "
+              "called so) and the turn calls' precision over all scored frames:", "",
               "| route | approach frames | approach recall | left: approach / all recall, "
               "precision | right: approach / all recall, precision |", "|---|---|---|---|---|"]
     for n, a in r["routes"].items():

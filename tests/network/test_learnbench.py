@@ -112,6 +112,11 @@ def test_approach_frames_are_the_turn_labels_before_the_robot_turns():
     ap = approach_frames(labels, truth)
     # the 0.5 m before the corner and the turn's first 15 deg (5 of its 30 frames)
     assert np.nonzero(ap)[0].tolist() == list(range(150, 206))
+    # only turns taken at a junction (not the centring's swings, which the rule labels too)
+    at = [{"junction": "J", "action": "left", "frame_in": 190, "frame_out": 240}]
+    assert np.array_equal(approach_frames(labels, truth, at), ap)
+    assert not approach_frames(labels, truth, [dict(at[0], action="right")]).any()
+    assert not approach_frames(labels, truth, []).any()
     pred = ["forward"] * 175 + ["left"] * (len(labels) - 175)  # says left 0.25 m late ...
     sc = turn_scores(pred, labels, ap)
     assert sc["left"]["approach_frames"] == 56
