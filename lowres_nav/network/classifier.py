@@ -86,6 +86,11 @@ SELECT_MISMATCH = 4.0
 #: this much (place-code distance summed over frames: some 20-40 frames of a clear
 #: difference, or 10 frames where the runner-up has no prototype)
 SELECT_SURE = 20.0
+#: route selection: a frame's cost counts against a route only this far above the best
+#: route's at that frame (two routes' models on the same corridor differ by 0.2-0.3 std
+#: with a bias up to 0.23; on different corridors by a median 1.3-2.5). 0.5, 0.75, 1.0
+#: and 1.25 tried on campus second traversals (seed 1): 1.0 the fewest sure-and-wrong frames
+SELECT_DEADBAND = 1.0
 #: the prediction rule's defaults for new models (:meth:`RouteModel._match_cost`)
 PLACE_WEIGHT = 0.0
 TURN_BIAS = 0.0
@@ -456,14 +461,23 @@ class RouteModel:
                    end_m=float(end), place_weight=float(place_w), turn_bias=float(bias))
 
 
-def route_evidence(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
+def route_evidence(costs: np.ndarray, forget: float = 1.0,
+                   deadband: float = SELECT_DEADBAND) -> np.ndarray:
     """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> the evidence
-    against each model at every frame: ``a[t] = forget * a[t-1] + costs[t]`` (``forget``
-    1: the sum of all frames since the start; below 1 the past fades with a time constant
-    of ``1 / (1 - forget)`` frames, a sliding window that needs no buffer)."""
+    against each model at every frame: ``a[t] = forget * a[t-1] + e[t]``, where ``e`` is
+    a frame's cost above the best model's at that frame, less ``deadband`` (at least 0):
+    only a clear difference counts, not the small, often one-sided ones of two routes'
+    models on the same corridor (with ``deadband`` 0 the choice is that of the plain
+    sum of costs). ``forget`` 1: all frames since the start; below 1 the past fades with
+    a time constant of ``1 / (1 - forget)`` frames, a sliding window that needs no
+    buffer."""
     c = np.asarray(costs, dtype=float)
     if not 0.0 < forget <= 1.0:
         raise InputError(f"route selection: forgetting factor must be in (0, 1], got {forget}")
+    if deadband < 0:
+        raise InputError(f"route selection: dead band must be >= 0, got {deadband}")
+    if c.shape[0]:
+        c = np.maximum(c - c.min(axis=0, keepdims=True) - deadband, 0.0)
     if forget == 1.0:
         return np.cumsum(c, axis=1)
     out = np.empty_like(c)
@@ -474,11 +488,12 @@ def route_evidence(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
     return out
 
 
-def select_route(costs: np.ndarray, forget: float = 1.0) -> np.ndarray:
+def select_route(costs: np.ndarray, forget: float = 1.0,
+                 deadband: float = SELECT_DEADBAND) -> np.ndarray:
     """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> per frame, the
     index of the model chosen: the least evidence of :func:`route_evidence` (``forget``
     1: from all frames since the traversal's start)."""
-    return np.argmin(route_evidence(costs, forget), axis=0)
+    return np.argmin(route_evidence(costs, forget, deadband), axis=0)
 
 
 @dataclass
@@ -495,12 +510,13 @@ class Selection:
 
 
 def selection_trace(costs: np.ndarray, forget: float = 1.0,
-                    sure_margin: float = SELECT_SURE) -> Selection:
+                    sure_margin: float = SELECT_SURE,
+                    deadband: float = SELECT_DEADBAND) -> Selection:
     """Per frame of a traversal from its start, the model chosen (:func:`select_route`),
     its margin over the runner-up and whether the choice is *sure*: the margin at least
     ``sure_margin``. Where routes share their start the margins stay small (no image
     tells them apart there): the choice is a guess and is reported as not sure."""
-    a = route_evidence(costs, forget)
+    a = route_evidence(costs, forget, deadband)
     if a.shape[0] < 2:
         n = a.shape[1]
         return Selection(np.zeros(n, np.int64), np.full(n, np.inf), np.ones(n, bool),

@@ -37,6 +37,9 @@ def register(subparsers) -> None:
     s.add_argument("--sure", type=float, default=None, metavar="MARGIN",
                    help="evidence margin over the runner-up that makes the choice sure "
                         "(default SELECT_SURE of the classifier)")
+    s.add_argument("--deadband", type=float, default=None, metavar="D",
+                   help="a frame counts against a route only where its cost is more than D "
+                        "above the best route's (default SELECT_DEADBAND of the classifier)")
     s.add_argument("--forget", type=float, default=None, metavar="F",
                    help="fade the evidence by F a frame (0 < F <= 1; default 1: every frame "
                         "since the start counts)")
@@ -79,21 +82,25 @@ def _cmd_route(args) -> int:
               f"{fit:.3f}")
         return 0
     if args.route_command == "select":
-        from .classifier import (SELECT_MISMATCH, SELECT_SURE, route_evidence, route_progress,
-                                 selection_trace)
+        from .classifier import (SELECT_DEADBAND, SELECT_MISMATCH, SELECT_SURE,
+                                 route_evidence, route_progress, selection_trace)
 
         if args.forget is not None and not 0.0 < args.forget <= 1.0:
             raise UsageError("--forget must be in (0, 1]")
         seq = load_sequence(args.sequence)
         # each frame against the model's prototypes near its odometry path and heading
         # from the sequence's start (the route's place), a fixed cost where the route has
-        # none (it went elsewhere there); the evidence summed from the start
+        # none (it went elsewhere there); the evidence summed from the start, of the
+        # differences above the dead band
         models = [load_model(m) for m in args.models]
         costs = np.stack([m.route_costs(seq.frames, seq.odom) for m in models])
         forget = 1.0 if args.forget is None else args.forget
         sure = SELECT_SURE if args.sure is None else args.sure
-        tr = selection_trace(costs, forget, sure)
-        ev = route_evidence(costs, forget)[:, -1]
+        band = SELECT_DEADBAND if args.deadband is None else args.deadband
+        if band < 0:
+            raise UsageError("--deadband must be >= 0")
+        tr = selection_trace(costs, forget, sure, band)
+        ev = route_evidence(costs, forget, band)[:, -1]
         best = int(tr.chosen[-1])
         for i in np.argsort(ev):
             fit = (costs[i] < SELECT_MISMATCH).mean()

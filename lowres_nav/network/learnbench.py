@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .classifier import (SELECT_SURE, action_scores, label_actions, route_evidence,
+from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, label_actions, route_evidence,
                          route_progress, selection_trace, train)
 from .data import load_sequence
 
@@ -72,6 +72,14 @@ def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
         kw = {"route": None, "route_model": load_model(model_path)}
     run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
             mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
+
+
+def _world_of(name: str) -> str:
+    """The world of a route: only routes in the same world can share a corridor (other
+    worlds' routes start at the same coordinates, in another building)."""
+    from .bench import ROUTES as BENCH
+
+    return {**BENCH, **ROUTES}[name][0]
 
 
 def _labels(poses: np.ndarray) -> list[str]:
@@ -131,8 +139,14 @@ def _shared_weight(sh: np.ndarray, forget: float) -> np.ndarray:
     :func:`route_evidence` weighs it) that lies on one other route's same path."""
     if not len(sh):
         return np.zeros(sh.shape[1] if sh.ndim == 2 else 0)
-    num = route_evidence(sh.astype(float), forget)
-    den = route_evidence(np.ones((1, sh.shape[1])), forget)
+    num = np.empty(sh.shape)
+    acc = np.zeros(len(sh))
+    den = np.empty(sh.shape[1])
+    tot = 0.0
+    for t in range(sh.shape[1]):
+        acc = forget * acc + sh[:, t]
+        tot = forget * tot + 1.0
+        num[:, t], den[t] = acc, tot
     return (num / den).max(axis=0)
 
 
@@ -163,7 +177,8 @@ def _add(acc: dict[str, int], t: dict[str, int]) -> None:
 
 def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
               shared: dict[str, list[np.ndarray]], odometry: bool,
-              sure_margin: float = SELECT_SURE) -> dict[str, Any]:
+              sure_margin: float = SELECT_SURE,
+              deadband: float = SELECT_DEADBAND) -> dict[str, Any]:
     """Route selection over the traversals ``seconds[name]`` (of route ``name``) among
     all ``models``. ``odometry``: each frame costs :meth:`RouteModel.route_costs` (the
     image at the frame's path and heading along the route); else the image alone (its
@@ -184,7 +199,7 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
       over all windows and over the windows not half or more on one other route;
     * ``whole``: one choice per traversal (what ``lowres-nav route select`` prints)."""
     names = list(models)
-    res: dict[str, Any] = {"sure_margin": sure_margin}
+    res: dict[str, Any] = {"sure_margin": sure_margin, "deadband": deadband}
     costs = {}
     for n, runs in seconds.items():
         costs[n] = [np.stack([models[m].route_costs(r.frames, r.odom) if odometry else
@@ -196,7 +211,7 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
             for d, sh in zip(runs, shared[n]):
                 if d.shape[1] < w:
                     continue
-                c = np.cumsum(np.pad(d, ((0, 0), (1, 0))), axis=1)
+                c = np.pad(route_evidence(d, 1.0, deadband), ((0, 0), (1, 0)))
                 right = np.array(names)[np.argmin(c[:, w:] - c[:, :-w], axis=0)] == n
                 if len(sh):
                     cs = np.cumsum(np.pad(sh.astype(float), ((0, 0), (1, 0))), axis=1)
@@ -209,7 +224,7 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
         tot = {}
         for n, runs in costs.items():
             for d, sh in zip(runs, shared[n]):
-                tr = selection_trace(d, forget, sure_margin)
+                tr = selection_trace(d, forget, sure_margin, deadband)
                 right = np.array(names)[tr.chosen] == n
                 _add(tot, _tally(right, _shared_weight(sh, forget) >= 0.5, tr.sure))
         res[f"forget_{forget:g}"] = _rates(tot)
@@ -220,7 +235,7 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
     for n, runs in costs.items():
         p = per[n] = {"frames": 0, "correct": 0, "own_frames": 0, "own_correct": 0}
         for k, (d, sh) in enumerate(zip(runs, shared[n])):
-            tr = selection_trace(d, 1.0, sure_margin)
+            tr = selection_trace(d, 1.0, sure_margin, deadband)
             right = np.array(names)[tr.chosen] == n
             prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
                       else np.zeros(len(right), bool))
@@ -231,7 +246,7 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
             p["correct"] += t["correct"]
             p["own_frames"] += t["exclusive_windows"]
             p["own_correct"] += t["exclusive_correct"]
-            whole.setdefault(n, []).append(names[int(np.argmin(d.sum(axis=1)))])
+            whole.setdefault(n, []).append(names[int(tr.chosen[-1])])
             apart = int(np.argmax(own)) if own.any() else None
             path = route_progress(seconds[n][k].odom, 0.0)
             row: dict[str, Any] = {"route": n, "run": k, "frames": len(right),
@@ -457,7 +472,9 @@ def main(argv: list[str] | None = None) -> int:
                     [lab for ls in labels for lab in ls])})
         scored[n] = on
     tested = {n: runs for n, runs in scored.items() if runs}
-    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) for o in names if o != n])
+    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) if _world_of(o) ==
+                            _world_of(n) else np.zeros(len(r.truth), bool)
+                            for o in names if o != n])
                   for r in runs] for n, runs in tested.items()}
     sel = {"routes": names, "tested": list(tested),
            "image": selection(models, tested, shared, False),

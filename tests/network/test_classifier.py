@@ -340,7 +340,7 @@ def test_selection_is_not_sure_where_two_routes_share_their_start():
     from lowres_nav.network.classifier import SELECT_SURE, selection_trace
 
     costs = _diverging_costs()
-    tr = selection_trace(costs)
+    tr = selection_trace(costs, deadband=0.0)  # every difference counts
     # on the shared part: routes 0 and 1 tie, the margin is 0 (not sure), route 2 out
     assert set(tr.chosen[:100].tolist()) <= {0, 1}
     assert not tr.sure[:100].any() and np.all(tr.margin[:100] < 1e-9)
@@ -350,7 +350,7 @@ def test_selection_is_not_sure_where_two_routes_share_their_start():
     assert abs(tr.sure_from - (99 + SELECT_SURE / 1.2)) <= 2
     assert tr.sure[tr.sure_from:].all() and not tr.sure[:tr.sure_from].any()
     # a route that is elsewhere from the start: sure early (1.1 a frame)
-    tr2 = selection_trace(costs[[0, 2]])
+    tr2 = selection_trace(costs[[0, 2]], deadband=0.0)
     assert tr2.chosen.tolist() == [0] * 160 and abs(tr2.sure_from - SELECT_SURE / 1.1) <= 2
 
 
@@ -362,6 +362,28 @@ def test_selection_never_sure_when_the_routes_do_not_diverge():
     assert tr.sure_from is None and not tr.sure.any()
 
 
+def test_the_dead_band_keeps_a_same_corridor_bias_from_making_it_sure():
+    """Two routes' models on the same corridor: one fits a little better all along (0.25
+    less, +- 0.25), an image difference, not a place difference. Summed, that bias makes
+    a choice "sure" after some 80 frames; with the dead band only clear differences
+    count, and once the routes part (the other 1.5 worse) it is sure within 20 frames."""
+    from lowres_nav.network.classifier import SELECT_DEADBAND, SELECT_SURE, selection_trace
+
+    rng = np.random.default_rng(1)
+    n = 1500
+    c = np.empty((2, n))
+    c[0] = 1.6 + 0.1 * rng.standard_normal(n)
+    c[1] = c[0] + 0.25 + 0.25 * rng.standard_normal(n)
+    c[1, 1000:] = c[0, 1000:] + 1.5 + 0.1 * rng.standard_normal(500)
+    plain = selection_trace(c, deadband=0.0)
+    assert plain.sure[:1000].any() and int(np.argmax(plain.sure)) < 200
+    band = selection_trace(c)
+    assert SELECT_DEADBAND > 0.5 and not band.sure[:1000].any()
+    per_frame = 1.5 - SELECT_DEADBAND
+    assert band.sure_from is not None and band.chosen[-1] == 0
+    assert 1000 <= band.sure_from <= 1000 + SELECT_SURE / per_frame + 5
+
+
 def test_fading_evidence_forgets_an_early_mistake():
     """Early frames that favour the wrong route (e.g. a start offset the other route's
     teach run happened to share): from the start the wrong choice lasts until the sum
@@ -371,13 +393,17 @@ def test_fading_evidence_forgets_an_early_mistake():
 
     c = np.array([[3.0] * 50 + [1.5] * 100,
                   [1.5] * 50 + [2.0] * 100])
-    a = route_evidence(c, 0.9)
-    assert a[1, 0] == pytest.approx(1.5) and a[1, 1] == pytest.approx(0.9 * 1.5 + 1.5)
-    assert np.allclose(route_evidence(c, 1.0), np.cumsum(c, axis=1))
+    a = route_evidence(c, 0.9, deadband=0.0)  # above the best model's cost each frame
+    assert a[0, 0] == pytest.approx(1.5) and a[0, 1] == pytest.approx(0.9 * 1.5 + 1.5)
+    assert a[1, 0] == 0.0 and a[1, 50] == pytest.approx(0.5)
+    rel = c - c.min(axis=0)
+    assert np.allclose(route_evidence(c, 1.0, 0.0), np.cumsum(rel, axis=1))
+    assert np.allclose(route_evidence(c, 1.0, 0.25), np.cumsum(np.maximum(rel - 0.25, 0),
+                                                               axis=1))
     # from the start: 50 frames 1.5 behind take 150 frames 0.5 ahead to make up
-    assert (select_route(c) == 1).all()
+    assert (select_route(c, deadband=0.0) == 1).all()
     # fading by 0.95 a frame: the early lead (about 27.7) is gone some 26 frames on
-    fade = select_route(c, 0.95)
+    fade = select_route(c, 0.95, deadband=0.0)
     first = int(np.argmax(fade == 0))
     assert 72 <= first <= 80 and (fade[first:] == 0).all() and (fade[:first] == 1).all()
     with pytest.raises(InputError, match="forgetting"):

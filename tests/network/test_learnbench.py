@@ -155,7 +155,8 @@ def test_selection_counts_sure_frames_and_where_they_became_sure():
     run = Run(np.zeros((160, 24, 32)), _path(160))
     shared = np.zeros((1, 160), bool)
     shared[0, :100] = True  # route b's teach run was on the same path
-    res = selection({"a": Fake(0), "b": Fake(1)}, {"a": [run]}, {"a": [shared]}, True)
+    res = selection({"a": Fake(0), "b": Fake(1)}, {"a": [run]}, {"a": [shared]}, True,
+                    deadband=0.0)  # every difference counts: sure 17 frames after apart
     fs = res["from_start"]
     assert fs["windows"] == 160 and fs["exclusive_windows"] == 60
     assert fs["exclusive_correct"] == 60 and fs["sure_precision"] == 1.0
@@ -164,3 +165,14 @@ def test_selection_counts_sure_frames_and_where_they_became_sure():
     assert b["apart_frame"] == 100 and 14 <= b["delay_frames"] <= 19
     assert b["sure_right"] is True and res["whole"] == {"a": ["a"]}
     assert res["forget_0.99"]["sure_precision"] == 1.0
+    # with the dead band (1.0): 0.2 a frame for 20 frames, then 1.5: sure some 31 frames on
+    res = selection({"a": Fake(0), "b": Fake(1)}, {"a": [run]}, {"a": [shared]}, True,
+                    deadband=1.0)
+    assert 28 <= res["became_sure"][0]["delay_frames"] <= 34
+
+
+def test_only_routes_in_one_world_can_share_a_corridor():
+    from lowres_nav.network.learnbench import _world_of
+
+    assert _world_of("campus-4") == _world_of("campus-1") == "campus"
+    assert _world_of("school-2") == "school" != _world_of("wards-1")
