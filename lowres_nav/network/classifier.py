@@ -13,7 +13,8 @@ with less than ``lookahead_m`` of path after them are not labelled.
 Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
 place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
 into segments of equal progress (odometry path length plus 1 m per radian turned, so an in-place turn gets segments of its own), never across a change of label,
-with turn runs given ``turn_weight`` times their share; each prototype is the mean place
+with turn runs given ``turn_weight`` (4) times their share (finer steps along the
+approach to a turn); each prototype is the mean place
 code of its segment's frames and carries that segment's action and its progress. The
 place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
 the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, the 90
@@ -44,15 +45,30 @@ The route's end: the model keeps the teach run's odometry path length at its las
 (less ``end_margin_m``), and the follower, driving by the model alone, stops there (the
 teach run's route ended there: driving on looks for junctions the route never had).
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (3), uint16 frame
+Prediction rule options (stored in the file, version 4; 0 = version 3's rule, the
+default): ``turn_lead_m``, a ``forward`` match with odometry answers the first turn among
+the prototypes up to that far ahead on the same leg; ``turn_bias``, turn prototypes'
+squared distances times ``1 - turn_bias``. Both trade turn precision and accuracy for
+turn recall (measured in docs/networks.md); neither is on by default.
+
+Route selection (:func:`route_evidence`, :func:`select_route`, :func:`selection_trace`):
+per frame of a traversal from its start, each model's :meth:`RouteModel.route_costs`;
+the evidence against a model is the sum (or, with a forgetting factor, the fading sum)
+of its costs above the best model's at each frame less a dead band
+(``SELECT_DEADBAND``: only clear differences count); the least evidence is chosen, and
+the choice is *sure* where the runner-up's evidence is ``SELECT_SURE`` more.
+
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (4), uint16 frame
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
 float32 lookahead m and threshold deg, uint8 rule (0 heading, 1 bearing: the labelling
 rule the model was trained with), one pad byte, float32 the route's end (odometry path,
-m), float32 code scale, sigma, tau; then the prototypes as 4-bit codes (two a byte, low
-nibble first; value ``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path
-along the route in cm (k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of
-everything before it. With ``k`` = 120 (the default cap): 5 928 bytes. Version 2 files
-(no rule, no end: 5 922 bytes) are refused with a line that says to train again.
+m), float32 code scale, sigma, tau, turn lead (m), turn bias; then the prototypes as
+4-bit codes (two a byte, low nibble first; value ``(q - 8) * scale``; k x 45 bytes),
+uint8 actions (k), uint16 path along the route in cm (k), uint8 heading (k, 256 steps a
+turn); then a uint32 CRC-32 of everything before it. With ``k`` = 120 (the default
+cap): 5 936 bytes. Version 3 files (no turn lead nor bias: 5 928 bytes) load with the
+version-3 rule; version 2 files (no rule, no end: 5 922 bytes) are refused with a line
+that says to train again.
 """
 
 from __future__ import annotations
@@ -71,7 +87,7 @@ CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
 VERSION = 4
 FRAME_W, FRAME_H = 32, 24
-#: version 4: version 3's header and the prediction rule's place weight and turn bias
+#: version 4: version 3's header and the prediction rule's turn lead (m) and turn bias
 _HEADER = struct.Struct("<8sHHHHHffBxffffff")
 _HEADER_V3 = struct.Struct("<8sHHHHHffBxffff")
 RULES = ("heading", "bearing")  # the labelling rule's code in the header
@@ -92,7 +108,7 @@ SELECT_SURE = 20.0
 #: and 1.25 tried on campus second traversals (seed 1): 1.0 the fewest sure-and-wrong frames
 SELECT_DEADBAND = 1.0
 #: the prediction rule's defaults for new models (:meth:`RouteModel._match_cost`)
-PLACE_WEIGHT = 0.0
+TURN_LEAD_M = 0.0
 TURN_BIAS = 0.0
 LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
@@ -192,9 +208,9 @@ class RouteModel:
     #: with odometry: the search window around the odometry's progress, m, and heading
     window_m: float = 1.0
     window_rad: float = math.radians(40.0)
-    #: with odometry: how much the odometry's place counts beside the image, in sigma^2
-    #: a metre^2 of progress off (0: the image alone within the window, version 3)
-    place_weight: float = 0.0
+    #: with odometry: a forward match answers the turn of a prototype up to this far
+    #: ahead of it on the same leg (heading within ``window_rad``), m (0: version 3)
+    turn_lead_m: float = 0.0
     #: with odometry: turn prototypes' squared distances are multiplied by
     #: ``1 - turn_bias`` (0: none, version 3)
     turn_bias: float = 0.0
@@ -243,13 +259,25 @@ class RouteModel:
     def _match_cost(self, d2: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """The cost of matching prototypes ``idx`` (squared image distances ``d2``) at
         the odometry's progress: the image distance, turn prototypes' lessened by
-        ``turn_bias``, plus ``place_weight`` sigma^2 per m^2 of progress off."""
-        c = d2
+        ``turn_bias``."""
         if self.turn_bias:
-            c = np.where(self.actions[idx] != 1, c * (1.0 - self.turn_bias), c)
-        if self.place_weight:
-            c = c + self.place_weight * self.sigma ** 2 * (self.progress[idx] - self._odo) ** 2
-        return c
+            return np.where(self.actions[idx] != 1, d2 * (1.0 - self.turn_bias), d2)
+        return d2
+
+    def _action(self, j: int, lead: bool) -> int:
+        """The action answered for a match on prototype ``j``: its own, or with ``lead``
+        (the odometry rule) and a ``forward`` match, the first turn among the prototypes
+        up to ``turn_lead_m`` ahead of it on the same leg (the teach run turned there: a
+        second traversal's turn is a few tenths of a metre earlier or later)."""
+        a = int(self.actions[j])
+        if not lead or self.turn_lead_m <= 0 or a != 1:
+            return a
+        p = self.progress[j]
+        dth = np.abs(np.remainder(self.heading - self.heading[j] + math.pi, 2 * math.pi)
+                     - math.pi)
+        ahead = np.nonzero((self.progress > p) & (self.progress <= p + self.turn_lead_m)
+                           & (dth <= self.window_rad) & (self.actions != 1))[0]
+        return int(self.actions[ahead[0]]) if len(ahead) else a
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
@@ -276,10 +304,11 @@ class RouteModel:
         lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
         return self._cur, np.arange(lo, hi)
 
-    def _confidence(self, d2: np.ndarray, j: int, idx: np.ndarray) -> float:
+    def _confidence(self, d2: np.ndarray, a: int, idx: np.ndarray) -> float:
+        """The share of the searched prototypes' weight held by those of action ``a``."""
         w = np.exp(np.maximum(-(d2[idx] - d2[idx].min()) /
                               (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
-        return float(w[self.actions[idx] == self.actions[j]].sum() / w.sum())
+        return float(w[self.actions[idx] == a].sum() / w.sum())
 
     def predict(self, img: np.ndarray, odom=None) -> tuple[str, float]:
         """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
@@ -292,7 +321,8 @@ class RouteModel:
             j, idx = self._track_odometry(d2)
         else:
             j, idx = self._track(d2)
-        return CLASSES[int(self.actions[j])], self._confidence(d2, j, idx)
+        a = self._action(j, odom is not None)
+        return CLASSES[a], self._confidence(d2, a, idx)
 
     def at_end(self) -> bool:
         """Has the traversal's odometry (as given to :meth:`predict`) come as far along
@@ -332,7 +362,8 @@ class RouteModel:
 
     def predict_many(self, frames: np.ndarray, prior: bool = True,
                      odom: np.ndarray | None = None) -> list[str]:
-        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior, odom)]
+        lead = prior and odom is not None
+        return [CLASSES[self._action(int(i), lead)] for i in self.states(frames, prior, odom)]
 
     def frame_distances(self, frames: np.ndarray, odom: np.ndarray | None = None,
                         mismatch: float | None = None) -> np.ndarray:
@@ -382,7 +413,7 @@ class RouteModel:
         scale = self._scale()
         head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
                             self.lookahead_m, self.threshold_deg, RULES.index(self.rule),
-                            self.end_m, scale, self.sigma, self.tau, self.place_weight,
+                            self.end_m, scale, self.sigma, self.tau, self.turn_lead_m,
                             self.turn_bias)
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
@@ -418,9 +449,9 @@ class RouteModel:
         header = _HEADER if ver == VERSION else _HEADER_V3
         if len(data) < header.size + 4:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes)")
-        place_w = bias = 0.0  # version 3: the image alone within the odometry's window
+        lead = bias = 0.0  # version 3: the image alone within the odometry's window
         if ver == VERSION:
-            (_, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau, place_w,
+            (_, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau, lead,
              bias) = header.unpack_from(data)
         else:
             _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
@@ -441,8 +472,8 @@ class RouteModel:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
         if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0:
             raise InputError(f"{source}: route model is corrupt (bad labelling rule or end)")
-        if not (math.isfinite(place_w) and place_w >= 0 and 0 <= bias < 1):
-            raise InputError(f"{source}: route model is corrupt (bad place weight or turn "
+        if not (math.isfinite(lead) and 0 <= lead <= 5 and 0 <= bias < 1):
+            raise InputError(f"{source}: route model is corrupt (bad turn lead or turn "
                              "bias)")
         o = header.size
         packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
@@ -458,7 +489,7 @@ class RouteModel:
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
-                   end_m=float(end), place_weight=float(place_w), turn_bias=float(bias))
+                   end_m=float(end), turn_lead_m=float(lead), turn_bias=float(bias))
 
 
 def route_evidence(costs: np.ndarray, forget: float = 1.0,
@@ -574,10 +605,10 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 
 
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
-          prototypes: int = 120, turn_weight: float = 2.0,
+          prototypes: int = 120, turn_weight: float = 4.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
           threshold_deg: float = 15.0, rule: str = "heading",
-          place_weight: float = PLACE_WEIGHT, turn_bias: float = TURN_BIAS) -> RouteModel:
+          turn_lead_m: float = TURN_LEAD_M, turn_bias: float = TURN_BIAS) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
@@ -638,5 +669,5 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
     sigma = max(float(np.median(resid)), 1e-3)
     model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
                        sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]),
-                       place_weight=place_weight, turn_bias=turn_bias)
+                       turn_lead_m=turn_lead_m, turn_bias=turn_bias)
     return model.quantised()  # predict with what the file holds

@@ -30,7 +30,13 @@ def register(subparsers) -> None:
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
     t.add_argument("--prototypes", type=int, default=120, metavar="K",
-                   help="place prototypes along the route (default 120: 5,922 bytes)")
+                   help="place prototypes along the route (default 120: 5,936 bytes)")
+    t.add_argument("--turn-weight", type=float, default=4.0, metavar="W",
+                   help="turn label runs get W times their share of the prototypes "
+                        "(default 4)")
+    t.add_argument("--turn-lead", type=float, default=0.0, metavar="M",
+                   help="with odometry, a forward match answers a turn up to M m ahead on "
+                        "the same leg (default 0; stored in the model)")
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
@@ -68,9 +74,12 @@ def _cmd_route(args) -> int:
                              "truth")
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
+        if not (args.turn_weight > 0 and 0 <= args.turn_lead <= 5):
+            raise UsageError("--turn-weight must be > 0 and --turn-lead 0..5 m")
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold,
-                      rule=args.rule)
+                      rule=args.rule, turn_weight=args.turn_weight,
+                      turn_lead_m=args.turn_lead)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)

@@ -210,18 +210,18 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
         old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
         with pytest.raises(InputError, match=f"version {ver}.*train it again"):
             load_model(old_path)
-    # version 3 (no place weight nor turn bias in its header): still read, its rule the
+    # version 3 (no turn lead nor turn bias in its header): still read, its rule the
     # image alone within the odometry's window, as it was trained to be used
-    v4 = train(frames, labels, odom, prototypes=24, place_weight=3.0, turn_bias=0.25)
+    v4 = train(frames, labels, odom, prototypes=24, turn_lead_m=0.3, turn_bias=0.25)
     body = bytearray(v4.to_bytes()[:-4])
     v3 = body[:44] + body[52:]
     struct.pack_into("<H", v3, 8, 3)
     old_path = tmp_path / "v3.model"
     old_path.write_bytes(bytes(v3) + struct.pack("<I", zlib.crc32(bytes(v3))))
     back3 = load_model(old_path)
-    assert (back3.place_weight, back3.turn_bias) == (0.0, 0.0)
+    assert (back3.turn_lead_m, back3.turn_bias) == (0.0, 0.0)
     assert np.array_equal(back3.prototypes, v4.prototypes) and back3.end_m == v4.end_m
-    assert (v4.place_weight, v4.turn_bias) == (3.0, 0.25)  # stored in version 4
+    assert (v4.turn_lead_m, v4.turn_bias) == (pytest.approx(0.3), 0.25)  # stored, v4
     assert load_model(old_path).to_bytes()[8] == 4  # written again as version 4
     odd4 = bytearray(body)
     struct.pack_into("<f", odd4, 48, 1.5)  # a turn bias of 1.5: no distance left
@@ -433,3 +433,24 @@ def test_route_select_reports_its_margin_and_where_it_became_sure(tmp_path, rng)
                         str(tmp_path / "a.model"), "--sequence", str(tmp_path / "seq"),
                         "--forget", "1.5"], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_the_turn_lead_answers_a_turn_just_ahead_on_the_same_leg(tmp_path, rng):
+    """With ``turn_lead_m`` a forward match answers the turn of a prototype up to that far
+    ahead (the toy route's left is at 1.6-2.0 m): earlier by at most the lead and one
+    prototype, the same after it; the image-alone answer is untouched; stored."""
+    frames, labels, odom = _toy_route(rng)
+    fresh, _, _ = _toy_route(np.random.default_rng(7))
+    plain = train(frames, labels, odom, prototypes=24)
+    lead = train(frames, labels, odom, prototypes=24, turn_lead_m=0.3)
+    p0 = plain.predict_many(fresh, odom=odom)
+    p1 = lead.predict_many(fresh, odom=odom)
+    first0, first1 = p0.index("left"), p1.index("left")
+    assert first0 == 160 and 160 - 30 - 25 <= first1 < 160
+    assert p1[160:260] == p0[160:260] and p1[:first1] == p0[:first1]  # right at 3.2 m
+    assert lead.predict_many(fresh, prior=False) == plain.predict_many(fresh, prior=False)
+    lead.reset()
+    one = [lead.predict(f, tuple(o))[0] for f, o in zip(fresh, odom)]
+    assert one == p1
+    lead.save(tmp_path / "lead.model")
+    assert load_model(tmp_path / "lead.model").predict_many(fresh, odom=odom) == p1
