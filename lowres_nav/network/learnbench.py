@@ -229,6 +229,14 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
                 _add(tot, _tally(right, _shared_weight(sh, forget) >= 0.5, tr.sure))
         res[f"forget_{forget:g}"] = _rates(tot)
     tot = {}
+    for n, runs in costs.items():  # the plain sum of costs (no dead band): the old rule
+        for d, sh in zip(runs, shared[n]):
+            tr = selection_trace(d, 1.0, sure_margin, 0.0)
+            prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
+                      else np.zeros(d.shape[1], bool))
+            _add(tot, _tally(np.array(names)[tr.chosen] == n, prefix, tr.sure))
+    res["from_start_plain"] = _rates(tot)
+    tot = {}
     per: dict[str, Any] = {}
     whole: dict[str, list[str]] = {}
     became: list[dict[str, Any]] = []
@@ -458,15 +466,19 @@ def main(argv: list[str] | None = None) -> int:
                    "teach_taken": taught, "teach_completed": summ["route"]["completed"],
                    "alone": alone, "on_route_frames": cuts}
         if on:
+            flat = [lab for ls in labels for lab in ls]
+            ap = np.concatenate([approach_frames(ls, r.truth, ps) for ls, r, ps in
+                                 zip(labels, on, on_passages)])
+            prev = train(t.frames, odo_labels, t.odom, turn_weight=2.0)  # the previous
+            pp = _predict(prev, on, odometry=True)
+            rows[n]["turn_weight_2"] = {"accuracy": action_scores(pp, flat)["accuracy"],
+                                        "turns": turn_scores(pp, flat, ap)}
             rows[n].update({
                 "odometry": _scores(m, on, labels, odometry=True),
                 "image": _scores(m, on, labels, prior=False),
                 "prior": _scores(m, on, labels, prior=True),
                 "truth_trained": _scores(mt, on, labels, odometry=True),
-                "turns": turn_scores(
-                    _predict(m, on, odometry=True), [lab for ls in labels for lab in ls],
-                    np.concatenate([approach_frames(ls, r.truth, ps) for ls, r, ps in
-                                    zip(labels, on, on_passages)])),
+                "turns": turn_scores(_predict(m, on, odometry=True), flat, ap),
                 "ceiling": action_scores(
                     [a for r in on for a in ceiling(t.truth, odo_labels, r.truth)],
                     [lab for ls in labels for lab in ls])})
@@ -521,7 +533,9 @@ def format_md(r: dict[str, Any]) -> str:
               "a junction, not yet turning: the 0.5 m before it; approach frames / frames "
               "called so) and the turn calls' precision over all scored frames:", "",
               "| route | approach frames | approach recall | left: approach / all recall, "
-              "precision | right: approach / all recall, precision |", "|---|---|---|---|---|"]
+              "precision | right: approach / all recall, precision | turn precision | "
+              "turn weight 2 (before): accuracy, approach recall, turn precision |",
+              "|---|---|---|---|---|---|---|"]
     for n, a in r["routes"].items():
         if "turns" not in a:
             continue
@@ -532,8 +546,11 @@ def format_md(r: dict[str, Any]) -> str:
             cells.append(f"{f(x['approach_recall'])} / {f(x['recall'])}, "
                          f"{f(x['precision'])} ({x['approach_frames']} / {x['called']})"
                          if x["approach_frames"] or x["called"] else "-")
+        b2 = a.get("turn_weight_2")
+        before = (f"{f(b2['accuracy'])}, {f(b2['turns']['approach_recall'])}, "
+                  f"{f(b2['turns']['precision'])}" if b2 else "-")
         lines.append(f"| {n} | {t['approach_frames']} | {f(t['approach_recall'])} | "
-                     f"{cells[0]} | {cells[1]} |")
+                     f"{cells[0]} | {cells[1]} | {f(t['precision'])} | {before} |")
     sel = r["selection"]
     lines += ["", f"Route selection among {len(sel['routes'])} route models "
               f"({', '.join(sel['routes'])}), tested on the on-route second traversals of "
@@ -548,6 +565,11 @@ def format_md(r: dict[str, Any]) -> str:
         lines.append(f"| {how} | ... and sure (margin >= {sel[how]['sure_margin']:g}) | "
                      f"precision {f(fs['sure_precision'])} ({fs['sure_correct']} / "
                      f"{fs['sure']}) | covers {f(fs['sure_coverage'])} |")
+        p_ = sel[how]["from_start_plain"]
+        lines.append(f"| {how} | ... the plain sum (no dead band) | "
+                     f"{f(p_['accuracy'])}; sure: precision {f(p_['sure_precision'])} "
+                     f"({p_['sure_correct']} / {p_['sure']}) | {f(p_['exclusive_accuracy'])}; "
+                     f"sure covers {f(p_['sure_coverage'])} |")
         for key in [k for k in sel[how] if k.startswith("forget_")]:
             s_ = sel[how][key]
             lines.append(f"| {how} | fading evidence, factor {key[7:]} | "
