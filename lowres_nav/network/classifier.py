@@ -13,8 +13,7 @@ with less than ``lookahead_m`` of path after them are not labelled.
 Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
 place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
 into segments of equal progress (odometry path length plus 1 m per radian turned, so an in-place turn gets segments of its own), never across a change of label,
-with turn runs given ``turn_weight`` (4) times their share (finer steps along the
-approach to a turn); each prototype is the mean place
+with turn runs given ``turn_weight`` (2) times their share; each prototype is the mean place
 code of its segment's frames and carries that segment's action and its progress. The
 place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
 the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, the 90
@@ -605,7 +604,7 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 
 
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
-          prototypes: int = 120, turn_weight: float = 4.0,
+          prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
           threshold_deg: float = 15.0, rule: str = "heading",
           turn_lead_m: float = TURN_LEAD_M, turn_bias: float = TURN_BIAS) -> RouteModel:

@@ -31,9 +31,9 @@ def register(subparsers) -> None:
                    help="label from the odometry (default) or the simulator's true poses")
     t.add_argument("--prototypes", type=int, default=120, metavar="K",
                    help="place prototypes along the route (default 120: 5,936 bytes)")
-    t.add_argument("--turn-weight", type=float, default=4.0, metavar="W",
+    t.add_argument("--turn-weight", type=float, default=2.0, metavar="W",
                    help="turn label runs get W times their share of the prototypes "
-                        "(default 4)")
+                        "(default 2)")
     t.add_argument("--turn-lead", type=float, default=0.0, metavar="M",
                    help="with odometry, a forward match answers a turn up to M m ahead on "
                         "the same leg (default 0; stored in the model)")

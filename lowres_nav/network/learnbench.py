@@ -211,7 +211,9 @@ def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
             for d, sh in zip(runs, shared[n]):
                 if d.shape[1] < w:
                     continue
-                c = np.pad(route_evidence(d, 1.0, deadband), ((0, 0), (1, 0)))
+                # a window alone: the plain sum (no dead band: over a few frames the
+                # small differences are most of the evidence)
+                c = np.pad(route_evidence(d, 1.0, 0.0), ((0, 0), (1, 0)))
                 right = np.array(names)[np.argmin(c[:, w:] - c[:, :-w], axis=0)] == n
                 if len(sh):
                     cs = np.cumsum(np.pad(sh.astype(float), ((0, 0), (1, 0))), axis=1)
@@ -469,9 +471,9 @@ def main(argv: list[str] | None = None) -> int:
             flat = [lab for ls in labels for lab in ls]
             ap = np.concatenate([approach_frames(ls, r.truth, ps) for ls, r, ps in
                                  zip(labels, on, on_passages)])
-            prev = train(t.frames, odo_labels, t.odom, turn_weight=2.0)  # the previous
-            pp = _predict(prev, on, odometry=True)
-            rows[n]["turn_weight_2"] = {"accuracy": action_scores(pp, flat)["accuracy"],
+            alt = train(t.frames, odo_labels, t.odom, turn_weight=4.0)  # tried, not kept
+            pp = _predict(alt, on, odometry=True)
+            rows[n]["turn_weight_4"] = {"accuracy": action_scores(pp, flat)["accuracy"],
                                         "turns": turn_scores(pp, flat, ap)}
             rows[n].update({
                 "odometry": _scores(m, on, labels, odometry=True),
@@ -534,7 +536,7 @@ def format_md(r: dict[str, Any]) -> str:
               "called so) and the turn calls' precision over all scored frames:", "",
               "| route | approach frames | approach recall | left: approach / all recall, "
               "precision | right: approach / all recall, precision | turn precision | "
-              "turn weight 2 (before): accuracy, approach recall, turn precision |",
+              "turn weight 4 (tried): accuracy, approach recall, turn precision |",
               "|---|---|---|---|---|---|---|"]
     for n, a in r["routes"].items():
         if "turns" not in a:
@@ -546,7 +548,7 @@ def format_md(r: dict[str, Any]) -> str:
             cells.append(f"{f(x['approach_recall'])} / {f(x['recall'])}, "
                          f"{f(x['precision'])} ({x['approach_frames']} / {x['called']})"
                          if x["approach_frames"] or x["called"] else "-")
-        b2 = a.get("turn_weight_2")
+        b2 = a.get("turn_weight_4")
         before = (f"{f(b2['accuracy'])}, {f(b2['turns']['approach_recall'])}, "
                   f"{f(b2['turns']['precision'])}" if b2 else "-")
         lines.append(f"| {n} | {t['approach_frames']} | {f(t['approach_recall'])} | "
