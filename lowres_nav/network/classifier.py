@@ -13,7 +13,7 @@ with less than ``lookahead_m`` of path after them are not labelled.
 Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
 place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
 into segments of equal progress (odometry path length plus 1 m per radian turned, so an in-place turn gets segments of its own), never across a change of label,
-with turn runs given ``turn_weight`` times their share; each prototype is the mean place
+with turn runs given ``turn_weight`` (2) times their share; each prototype is the mean place
 code of its segment's frames and carries that segment's action and its progress. The
 place code (:func:`place_codes`, 90 values) is the frame pooled to 8x6 (4x4 means) and
 the magnitude of its horizontal gradient (on the 16x12 pooling) pooled to 7x6, the 90
@@ -44,15 +44,30 @@ The route's end: the model keeps the teach run's odometry path length at its las
 (less ``end_margin_m``), and the follower, driving by the model alone, stops there (the
 teach run's route ended there: driving on looks for junctions the route never had).
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (3), uint16 frame
+Prediction rule options (stored in the file, version 4; 0 = version 3's rule, the
+default): ``turn_lead_m``, a ``forward`` match with odometry answers the first turn among
+the prototypes up to that far ahead on the same leg; ``turn_bias``, turn prototypes'
+squared distances times ``1 - turn_bias``. Both trade turn precision and accuracy for
+turn recall (measured in docs/networks.md); neither is on by default.
+
+Route selection (:func:`route_evidence`, :func:`select_route`, :func:`selection_trace`):
+per frame of a traversal from its start, each model's :meth:`RouteModel.route_costs`;
+the evidence against a model is the sum (or, with a forgetting factor, the fading sum)
+of its costs above the best model's at each frame less a dead band
+(``SELECT_DEADBAND``: only clear differences count); the least evidence is chosen, and
+the choice is *sure* where the runner-up's evidence is ``SELECT_SURE`` more.
+
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (4), uint16 frame
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
 float32 lookahead m and threshold deg, uint8 rule (0 heading, 1 bearing: the labelling
 rule the model was trained with), one pad byte, float32 the route's end (odometry path,
-m), float32 code scale, sigma, tau; then the prototypes as 4-bit codes (two a byte, low
-nibble first; value ``(q - 8) * scale``; k x 45 bytes), uint8 actions (k), uint16 path
-along the route in cm (k), uint8 heading (k, 256 steps a turn); then a uint32 CRC-32 of
-everything before it. With ``k`` = 120 (the default cap): 5 928 bytes. Version 2 files
-(no rule, no end: 5 922 bytes) are refused with a line that says to train again.
+m), float32 code scale, sigma, tau, turn lead (m), turn bias; then the prototypes as
+4-bit codes (two a byte, low nibble first; value ``(q - 8) * scale``; k x 45 bytes),
+uint8 actions (k), uint16 path along the route in cm (k), uint8 heading (k, 256 steps a
+turn); then a uint32 CRC-32 of everything before it. With ``k`` = 120 (the default
+cap): 5 936 bytes. Version 3 files (no turn lead nor bias: 5 928 bytes) load with the
+version-3 rule; version 2 files (no rule, no end: 5 922 bytes) are refused with a line
+that says to train again.
 """
 
 from __future__ import annotations
@@ -69,18 +84,32 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 3
+VERSION = 4
 FRAME_W, FRAME_H = 32, 24
-_HEADER = struct.Struct("<8sHHHHHffBxffff")
+#: version 4: version 3's header and the prediction rule's turn lead (m) and turn bias
+_HEADER = struct.Struct("<8sHHHHHffBxffffff")
+_HEADER_V3 = struct.Struct("<8sHHHHHffBxffff")
 RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
 CODE_DIM = 48 + 42
 ROT_M_PER_RAD = 1.0  # progress: one metre per radian turned (an in-place turn advances)
-LL_FLOOR = 30.0
 #: route selection: the cost of a frame where the route has no prototype near its path and
 #: heading (place-code distances: 1.5-2 on the frame's own route, 2.5-3 on another's);
 #: 3, 4 and 6 chose the same routes on the campus second traversals, 4 the most often
-SELECT_MISMATCH = 4.0  # confidence weights: the least log-weight of one prototype
+SELECT_MISMATCH = 4.0
+#: route selection is *sure* once the runner-up's evidence exceeds the chosen route's by
+#: this much (place-code distance summed over frames: some 20-40 frames of a clear
+#: difference, or 10 frames where the runner-up has no prototype)
+SELECT_SURE = 20.0
+#: route selection: a frame's cost counts against a route only this far above the best
+#: route's at that frame (two routes' models on the same corridor differ by 0.2-0.3 std
+#: with a bias up to 0.23; on different corridors by a median 1.3-2.5). 0.5, 0.75, 1.0
+#: and 1.25 tried on campus second traversals (seed 1): 1.0 the fewest sure-and-wrong frames
+SELECT_DEADBAND = 1.0
+#: the prediction rule's defaults for new models (:meth:`RouteModel._match_cost`)
+TURN_LEAD_M = 0.0
+TURN_BIAS = 0.0
+LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 
 
 # ---------------------------------------------------------------------------
@@ -178,6 +207,12 @@ class RouteModel:
     #: with odometry: the search window around the odometry's progress, m, and heading
     window_m: float = 1.0
     window_rad: float = math.radians(40.0)
+    #: with odometry: a forward match answers the turn of a prototype up to this far
+    #: ahead of it on the same leg (heading within ``window_rad``), m (0: version 3)
+    turn_lead_m: float = 0.0
+    #: with odometry: turn prototypes' squared distances are multiplied by
+    #: ``1 - turn_bias`` (0: none, version 3)
+    turn_bias: float = 0.0
 
     def __post_init__(self) -> None:
         self.prototypes = np.asarray(self.prototypes, np.float32)
@@ -216,9 +251,32 @@ class RouteModel:
         if (near & (dth <= self.window_rad)).any():
             near &= dth <= self.window_rad
         idx = np.nonzero(near)[0]
-        j = int(idx[np.argmin(d2[idx])])
+        j = int(idx[np.argmin(self._match_cost(d2[idx], idx))])
         self._cur = j
         return j, idx
+
+    def _match_cost(self, d2: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The cost of matching prototypes ``idx`` (squared image distances ``d2``) at
+        the odometry's progress: the image distance, turn prototypes' lessened by
+        ``turn_bias``."""
+        if self.turn_bias:
+            return np.where(self.actions[idx] != 1, d2 * (1.0 - self.turn_bias), d2)
+        return d2
+
+    def _action(self, j: int, lead: bool) -> int:
+        """The action answered for a match on prototype ``j``: its own, or with ``lead``
+        (the odometry rule) and a ``forward`` match, the first turn among the prototypes
+        up to ``turn_lead_m`` ahead of it on the same leg (the teach run turned there: a
+        second traversal's turn is a few tenths of a metre earlier or later)."""
+        a = int(self.actions[j])
+        if not lead or self.turn_lead_m <= 0 or a != 1:
+            return a
+        p = self.progress[j]
+        dth = np.abs(np.remainder(self.heading - self.heading[j] + math.pi, 2 * math.pi)
+                     - math.pi)
+        ahead = np.nonzero((self.progress > p) & (self.progress <= p + self.turn_lead_m)
+                           & (dth <= self.window_rad) & (self.actions != 1))[0]
+        return int(self.actions[ahead[0]]) if len(ahead) else a
 
     def _distances2(self, frames: np.ndarray) -> np.ndarray:
         c = place_codes(frames)
@@ -245,10 +303,11 @@ class RouteModel:
         lo, hi = max(0, self._cur - self.back), min(k, self._cur + self.ahead + 1)
         return self._cur, np.arange(lo, hi)
 
-    def _confidence(self, d2: np.ndarray, j: int, idx: np.ndarray) -> float:
+    def _confidence(self, d2: np.ndarray, a: int, idx: np.ndarray) -> float:
+        """The share of the searched prototypes' weight held by those of action ``a``."""
         w = np.exp(np.maximum(-(d2[idx] - d2[idx].min()) /
                               (2.0 * (self.tau * self.sigma) ** 2), -LL_FLOOR))
-        return float(w[self.actions[idx] == self.actions[j]].sum() / w.sum())
+        return float(w[self.actions[idx] == a].sum() / w.sum())
 
     def predict(self, img: np.ndarray, odom=None) -> tuple[str, float]:
         """(action, confidence 0-1) for the next 24x32 frame of a traversal (the search
@@ -261,7 +320,8 @@ class RouteModel:
             j, idx = self._track_odometry(d2)
         else:
             j, idx = self._track(d2)
-        return CLASSES[int(self.actions[j])], self._confidence(d2, j, idx)
+        a = self._action(j, odom is not None)
+        return CLASSES[a], self._confidence(d2, a, idx)
 
     def at_end(self) -> bool:
         """Has the traversal's odometry (as given to :meth:`predict`) come as far along
@@ -301,7 +361,8 @@ class RouteModel:
 
     def predict_many(self, frames: np.ndarray, prior: bool = True,
                      odom: np.ndarray | None = None) -> list[str]:
-        return [CLASSES[int(self.actions[i])] for i in self.states(frames, prior, odom)]
+        lead = prior and odom is not None
+        return [CLASSES[self._action(int(i), lead)] for i in self.states(frames, prior, odom)]
 
     def frame_distances(self, frames: np.ndarray, odom: np.ndarray | None = None,
                         mismatch: float | None = None) -> np.ndarray:
@@ -351,7 +412,8 @@ class RouteModel:
         scale = self._scale()
         head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
                             self.lookahead_m, self.threshold_deg, RULES.index(self.rule),
-                            self.end_m, scale, self.sigma, self.tau)
+                            self.end_m, scale, self.sigma, self.tau, self.turn_lead_m,
+                            self.turn_bias)
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
         cm = np.clip(np.round(self.progress * 100.0), 0, 65535).astype("<u2")
@@ -372,18 +434,27 @@ class RouteModel:
 
     @classmethod
     def from_bytes(cls, data: bytes, source: str = "route model") -> "RouteModel":
-        if len(data) < _HEADER.size + 4 or data[:8] != MAGIC:
+        if len(data) < _HEADER_V3.size + 4 or data[:8] != MAGIC:
             raise InputError(f"{source}: not a lowres-nav route model")
         if struct.unpack("<I", data[-4:])[0] != zlib.crc32(data[:-4]):
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
         ver = struct.unpack_from("<H", data, 8)[0]
-        if ver != VERSION:
+        if ver not in (3, VERSION):
             why = " (it does not say its labelling rule nor where its route ends)" \
                 if ver == 2 else ""
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"{VERSION}{why}: train it again with lowres-nav route train")
-        _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
-            _HEADER.unpack_from(data)
+                             f"3 and {VERSION}{why}: train it again with lowres-nav route "
+                             "train")
+        header = _HEADER if ver == VERSION else _HEADER_V3
+        if len(data) < header.size + 4:
+            raise InputError(f"{source}: route model is corrupt ({len(data)} bytes)")
+        lead = bias = 0.0  # version 3: the image alone within the odometry's window
+        if ver == VERSION:
+            (_, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau, lead,
+             bias) = header.unpack_from(data)
+        else:
+            _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
+                header.unpack_from(data)
         if (w, h) != (FRAME_W, FRAME_H):
             raise InputError(f"{source}: route model is for {w}x{h} frames; this navigator "
                              f"works on {FRAME_W}x{FRAME_H}")
@@ -391,7 +462,7 @@ class RouteModel:
             raise InputError(f"{source}: route model uses place code {code}, this "
                              f"lowres-nav knows {CODE_ID}")
         half = CODE_DIM // 2
-        need = _HEADER.size + k * (half + 1 + 2 + 1) + 4
+        need = header.size + k * (half + 1 + 2 + 1) + 4
         if k < 1 or len(data) != need:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes, "
                              f"expected {need})")
@@ -400,7 +471,10 @@ class RouteModel:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
         if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0:
             raise InputError(f"{source}: route model is corrupt (bad labelling rule or end)")
-        o = _HEADER.size
+        if not (math.isfinite(lead) and 0 <= lead <= 5 and 0 <= bias < 1):
+            raise InputError(f"{source}: route model is corrupt (bad turn lead or turn "
+                             "bias)")
+        o = header.size
         packed = np.frombuffer(data, "<u1", k * half, o).reshape(k, half)
         q = np.empty((k, CODE_DIM), np.float32)
         q[:, 0::2] = packed & 0x0F
@@ -414,14 +488,79 @@ class RouteModel:
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
-                   end_m=float(end))
+                   end_m=float(end), turn_lead_m=float(lead), turn_bias=float(bias))
 
 
-def select_route(costs: np.ndarray) -> np.ndarray:
+def route_evidence(costs: np.ndarray, forget: float = 1.0,
+                   deadband: float = SELECT_DEADBAND) -> np.ndarray:
+    """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> the evidence
+    against each model at every frame: ``a[t] = forget * a[t-1] + e[t]``, where ``e`` is
+    a frame's cost above the best model's at that frame, less ``deadband`` (at least 0):
+    only a clear difference counts, not the small, often one-sided ones of two routes'
+    models on the same corridor (with ``deadband`` 0 the choice is that of the plain
+    sum of costs). ``forget`` 1: all frames since the start; below 1 the past fades with
+    a time constant of ``1 / (1 - forget)`` frames, a sliding window that needs no
+    buffer."""
+    c = np.asarray(costs, dtype=float)
+    if not 0.0 < forget <= 1.0:
+        raise InputError(f"route selection: forgetting factor must be in (0, 1], got {forget}")
+    if deadband < 0:
+        raise InputError(f"route selection: dead band must be >= 0, got {deadband}")
+    if c.shape[0]:
+        c = np.maximum(c - c.min(axis=0, keepdims=True) - deadband, 0.0)
+    if forget == 1.0:
+        return np.cumsum(c, axis=1)
+    out = np.empty_like(c)
+    acc = np.zeros(c.shape[0])
+    for t in range(c.shape[1]):
+        acc = forget * acc + c[:, t]
+        out[:, t] = acc
+    return out
+
+
+def select_route(costs: np.ndarray, forget: float = 1.0,
+                 deadband: float = SELECT_DEADBAND) -> np.ndarray:
     """``costs`` (models, frames) of :meth:`RouteModel.route_costs` -> per frame, the
-    index of the model chosen from all frames since the traversal's start (the least
-    sum of costs)."""
-    return np.argmin(np.cumsum(np.asarray(costs, dtype=float), axis=1), axis=0)
+    index of the model chosen: the least evidence of :func:`route_evidence` (``forget``
+    1: from all frames since the traversal's start)."""
+    return np.argmin(route_evidence(costs, forget, deadband), axis=0)
+
+
+@dataclass
+class Selection:
+    """Route selection along a traversal (:func:`selection_trace`), per frame."""
+    chosen: np.ndarray  # (n,) index of the model with the least evidence
+    #: (n,) the runner-up's evidence less the chosen one's (place-code distance units;
+    #: a frame on its own route costs 1.5-2, on another's 2.5-3, off it SELECT_MISMATCH)
+    margin: np.ndarray
+    sure: np.ndarray  # (n,) margin >= the sure margin
+    #: the frame from which the choice was sure and stayed so (and the same) to the end,
+    #: None if it never did
+    sure_from: int | None
+
+
+def selection_trace(costs: np.ndarray, forget: float = 1.0,
+                    sure_margin: float = SELECT_SURE,
+                    deadband: float = SELECT_DEADBAND) -> Selection:
+    """Per frame of a traversal from its start, the model chosen (:func:`select_route`),
+    its margin over the runner-up and whether the choice is *sure*: the margin at least
+    ``sure_margin``. Where routes share their start the margins stay small (no image
+    tells them apart there): the choice is a guess and is reported as not sure."""
+    a = route_evidence(costs, forget, deadband)
+    if a.shape[0] < 2:
+        n = a.shape[1]
+        return Selection(np.zeros(n, np.int64), np.full(n, np.inf), np.ones(n, bool),
+                         0 if n else None)
+    chosen = np.argmin(a, axis=0)
+    part = np.partition(a, 1, axis=0)
+    margin = part[1] - part[0]
+    sure = margin >= sure_margin
+    sure_from = None
+    if len(chosen) and sure[-1]:
+        steady = sure & (chosen == chosen[-1])
+        bad = np.nonzero(~steady)[0]
+        sure_from = int(bad[-1] + 1) if len(bad) else 0
+    return Selection(chosen, margin, sure, sure_from)
 
 
 def load_model(path: str | Path) -> RouteModel:
@@ -467,7 +606,8 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
           prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
-          threshold_deg: float = 15.0, rule: str = "heading") -> RouteModel:
+          threshold_deg: float = 15.0, rule: str = "heading",
+          turn_lead_m: float = TURN_LEAD_M, turn_bias: float = TURN_BIAS) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
@@ -527,5 +667,6 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
     model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
-                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]))
+                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]),
+                       turn_lead_m=turn_lead_m, turn_bias=turn_bias)
     return model.quantised()  # predict with what the file holds

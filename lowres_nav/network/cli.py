@@ -30,10 +30,25 @@ def register(subparsers) -> None:
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
     t.add_argument("--prototypes", type=int, default=120, metavar="K",
-                   help="place prototypes along the route (default 120: 5,922 bytes)")
+                   help="place prototypes along the route (default 120: 5,936 bytes)")
+    t.add_argument("--turn-weight", type=float, default=2.0, metavar="W",
+                   help="turn label runs get W times their share of the prototypes "
+                        "(default 2)")
+    t.add_argument("--turn-lead", type=float, default=0.0, metavar="M",
+                   help="with odometry, a forward match answers a turn up to M m ahead on "
+                        "the same leg (default 0; stored in the model)")
     s = sub.add_parser("select", help="which of several models fits a sequence")
     s.add_argument("models", nargs="+", metavar="MODEL")
     s.add_argument("--sequence", required=True, metavar="DIR")
+    s.add_argument("--sure", type=float, default=None, metavar="MARGIN",
+                   help="evidence margin over the runner-up that makes the choice sure "
+                        "(default SELECT_SURE of the classifier)")
+    s.add_argument("--deadband", type=float, default=None, metavar="D",
+                   help="a frame counts against a route only where its cost is more than D "
+                        "above the best route's (default SELECT_DEADBAND of the classifier)")
+    s.add_argument("--forget", type=float, default=None, metavar="F",
+                   help="fade the evidence by F a frame (0 < F <= 1; default 1: every frame "
+                        "since the start counts)")
     e = sub.add_parser("eval", help="action accuracy of a model on a labelled sequence")
     e.add_argument("model", metavar="MODEL")
     e.add_argument("--sequence", required=True, metavar="DIR")
@@ -59,9 +74,12 @@ def _cmd_route(args) -> int:
                              "truth")
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
+        if not (args.turn_weight > 0 and 0 <= args.turn_lead <= 5):
+            raise UsageError("--turn-weight must be > 0 and --turn-lead 0..5 m")
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold,
-                      rule=args.rule)
+                      rule=args.rule, turn_weight=args.turn_weight,
+                      turn_lead_m=args.turn_lead)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         size = model.save(out)
@@ -73,19 +91,42 @@ def _cmd_route(args) -> int:
               f"{fit:.3f}")
         return 0
     if args.route_command == "select":
+        from .classifier import (SELECT_DEADBAND, SELECT_MISMATCH, SELECT_SURE,
+                                 route_evidence, route_progress, selection_trace)
+
+        if args.forget is not None and not 0.0 < args.forget <= 1.0:
+            raise UsageError("--forget must be in (0, 1]")
         seq = load_sequence(args.sequence)
         # each frame against the model's prototypes near its odometry path and heading
         # from the sequence's start (the route's place), a fixed cost where the route has
-        # none (it went elsewhere there); the mean over the sequence
+        # none (it went elsewhere there); the evidence summed from the start, of the
+        # differences above the dead band
         models = [load_model(m) for m in args.models]
         costs = np.stack([m.route_costs(seq.frames, seq.odom) for m in models])
-        from .classifier import SELECT_MISMATCH
-
-        scores = sorted(zip(costs.mean(axis=1), (costs < SELECT_MISMATCH).mean(axis=1),
-                            args.models))
-        for d, fit, m in scores:
-            print(f"{d:8.4f}  {m}  ({fit:.0%} of the frames fit it better than a mismatch)")
-        print(f"selected: {scores[0][2]}")
+        forget = 1.0 if args.forget is None else args.forget
+        sure = SELECT_SURE if args.sure is None else args.sure
+        band = SELECT_DEADBAND if args.deadband is None else args.deadband
+        if band < 0:
+            raise UsageError("--deadband must be >= 0")
+        tr = selection_trace(costs, forget, sure, band)
+        ev = route_evidence(costs, forget, band)[:, -1]
+        best = int(tr.chosen[-1])
+        for i in np.argsort(ev):
+            fit = (costs[i] < SELECT_MISMATCH).mean()
+            print(f"{costs[i].mean():8.4f}  {args.models[i]}  ({fit:.0%} of the frames fit "
+                  f"it better than a mismatch; evidence {ev[i] - ev[best]:+.1f} over the "
+                  "best)")
+        path = route_progress(seq.odom, 0.0)
+        print(f"selected: {args.models[best]} (margin {float(tr.margin[-1]):.1f} over the "
+              f"runner-up; sure at >= {sure:g}" + ("" if forget == 1.0 else
+                                                   f"; evidence fading by {forget:g} a frame")
+              + ")")
+        if tr.sure_from is not None:
+            print(f"sure from frame {tr.sure_from} of {len(seq.frames)} ({path[tr.sure_from]:.2f} m along "
+                  f"the odometry), the same choice ever since")
+        else:
+            print(f"not sure: the last frames' margin is below {sure:g} (the sequence "
+                  "may be on a part two routes share, or on none of them)")
         return 0
     seq = load_sequence(args.sequence)
     model = load_model(args.model)

@@ -42,10 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from .classifier import action_scores, label_actions, route_progress, select_route, train
+from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, label_actions, route_evidence,
+                         route_progress, selection_trace, train)
 from .data import load_sequence
 
 WINDOWS = (1, 30, 150)
+#: forgetting factors of the fading route evidence (time constants 100, 300, 1000 frames)
+FORGET = (0.99, 0.9967, 0.999)
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
@@ -69,6 +72,14 @@ def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
         kw = {"route": None, "route_model": load_model(model_path)}
     run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
             mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
+
+
+def _world_of(name: str) -> str:
+    """The world of a route: only routes in the same world can share a corridor (other
+    worlds' routes start at the same coordinates, in another building)."""
+    from .bench import ROUTES as BENCH
+
+    return {**BENCH, **ROUTES}[name][0]
 
 
 def _labels(poses: np.ndarray) -> list[str]:
@@ -123,69 +134,141 @@ def shared_along(truth: np.ndarray, other: np.ndarray, radius: float = 0.5,
     return out
 
 
+def _shared_weight(sh: np.ndarray, forget: float) -> np.ndarray:
+    """(others, frames) -> per frame, the largest share of the evidence (weighted as
+    :func:`route_evidence` weighs it) that lies on one other route's same path."""
+    if not len(sh):
+        return np.zeros(sh.shape[1] if sh.ndim == 2 else 0)
+    num = np.empty(sh.shape)
+    acc = np.zeros(len(sh))
+    den = np.empty(sh.shape[1])
+    tot = 0.0
+    for t in range(sh.shape[1]):
+        acc = forget * acc + sh[:, t]
+        tot = forget * tot + 1.0
+        num[:, t], den[t] = acc, tot
+    return (num / den).max(axis=0)
+
+
+def _tally(right: np.ndarray, amb: np.ndarray, sure: np.ndarray | None = None
+           ) -> dict[str, int]:
+    out = {"windows": len(right), "correct": int(right.sum()),
+           "exclusive_windows": int((~amb).sum()), "exclusive_correct": int(right[~amb].sum())}
+    if sure is not None:
+        out.update({"sure": int(sure.sum()), "sure_correct": int(right[sure].sum()),
+                    "exclusive_sure": int((sure & ~amb).sum())})
+    return out
+
+
+def _rates(t: dict[str, int]) -> dict[str, Any]:
+    out: dict[str, Any] = dict(t)
+    out["accuracy"] = t["correct"] / max(1, t["windows"])
+    out["exclusive_accuracy"] = t["exclusive_correct"] / max(1, t["exclusive_windows"])
+    if "sure" in t:
+        out["sure_precision"] = t["sure_correct"] / max(1, t["sure"])
+        out["sure_coverage"] = t["exclusive_sure"] / max(1, t["exclusive_windows"])
+    return out
+
+
+def _add(acc: dict[str, int], t: dict[str, int]) -> None:
+    for k, v in t.items():
+        acc[k] = acc.get(k, 0) + v
+
+
 def selection(models: dict[str, Any], seconds: dict[str, list[Any]],
-              shared: dict[str, list[np.ndarray]], odometry: bool) -> dict[str, Any]:
+              shared: dict[str, list[np.ndarray]], odometry: bool,
+              sure_margin: float = SELECT_SURE,
+              deadband: float = SELECT_DEADBAND) -> dict[str, Any]:
     """Route selection over the traversals ``seconds[name]`` (of route ``name``) among
     all ``models``. ``odometry``: each frame costs :meth:`RouteModel.route_costs` (the
     image at the frame's path and heading along the route); else the image alone (its
     nearest prototype anywhere on the route). ``shared[name][k]`` (other routes, frames):
-    :func:`shared_along` for traversal k.
+    :func:`shared_along` for traversal k. What is selected, and counted:
 
     * ``from_start``: at every frame, the model with the least cost summed over all
-      frames since the start; counted over all frames, and over the *distinguishable*
-      frames: those where the path so far is not, all of it, another route's too;
+      frames since the start (:func:`selection_trace`, forgetting 1); counted over all
+      frames, and over the *distinguishable* frames: those where the path so far is not,
+      all of it, another route's too; ``sure``: the frames where the margin over the
+      runner-up is at least ``sure_margin``, their precision and the share of the
+      distinguishable frames they cover; ``became_sure``: per traversal, the frames from
+      where it became distinguishable to where it became sure for good;
+    * ``forget_F``: the same with evidence that fades (:func:`route_evidence`, factor F);
+      a frame counts as indistinguishable when half or more of its weighted evidence is
+      on one other route's same path;
     * per window of N frames alone (N = 1: the reference's per-frame style): counted
       over all windows and over the windows not half or more on one other route;
-    * ``whole``: one choice per traversal."""
+    * ``whole``: one choice per traversal (what ``lowres-nav route select`` prints)."""
     names = list(models)
-    res: dict[str, Any] = {}
+    res: dict[str, Any] = {"sure_margin": sure_margin, "deadband": deadband}
     costs = {}
     for n, runs in seconds.items():
         costs[n] = [np.stack([models[m].route_costs(r.frames, r.odom) if odometry else
                               models[m].frame_distances(r.frames) for m in names])
                     for r in runs]
     for w in WINDOWS:
-        tot = ok = tot_x = ok_x = 0
+        tot: dict[str, int] = {}
         for n, runs in costs.items():
             for d, sh in zip(runs, shared[n]):
                 if d.shape[1] < w:
                     continue
-                c = np.cumsum(np.pad(d, ((0, 0), (1, 0))), axis=1)
+                # a window alone: the plain sum (no dead band: over a few frames the
+                # small differences are most of the evidence)
+                c = np.pad(route_evidence(d, 1.0, 0.0), ((0, 0), (1, 0)))
                 right = np.array(names)[np.argmin(c[:, w:] - c[:, :-w], axis=0)] == n
                 if len(sh):
                     cs = np.cumsum(np.pad(sh.astype(float), ((0, 0), (1, 0))), axis=1)
                     amb = ((cs[:, w:] - cs[:, :-w]) / w >= 0.5).any(axis=0)
                 else:
                     amb = np.zeros(len(right), bool)
-                tot += len(right)
-                ok += int(right.sum())
-                tot_x += int((~amb).sum())
-                ok_x += int(right[~amb].sum())
-        res[str(w)] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
-                       "exclusive_windows": tot_x, "exclusive_correct": ok_x,
-                       "exclusive_accuracy": ok_x / max(1, tot_x)}
-    tot = ok = tot_x = ok_x = 0
+                _add(tot, _tally(right, amb))
+        res[str(w)] = _rates(tot)
+    for forget in FORGET:
+        tot = {}
+        for n, runs in costs.items():
+            for d, sh in zip(runs, shared[n]):
+                tr = selection_trace(d, forget, sure_margin, deadband)
+                right = np.array(names)[tr.chosen] == n
+                _add(tot, _tally(right, _shared_weight(sh, forget) >= 0.5, tr.sure))
+        res[f"forget_{forget:g}"] = _rates(tot)
+    tot = {}
+    for n, runs in costs.items():  # the plain sum of costs (no dead band): the old rule
+        for d, sh in zip(runs, shared[n]):
+            tr = selection_trace(d, 1.0, sure_margin, 0.0)
+            prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
+                      else np.zeros(d.shape[1], bool))
+            _add(tot, _tally(np.array(names)[tr.chosen] == n, prefix, tr.sure))
+    res["from_start_plain"] = _rates(tot)
+    tot = {}
     per: dict[str, Any] = {}
     whole: dict[str, list[str]] = {}
+    became: list[dict[str, Any]] = []
     for n, runs in costs.items():
         p = per[n] = {"frames": 0, "correct": 0, "own_frames": 0, "own_correct": 0}
-        for d, sh in zip(runs, shared[n]):
-            right = np.array(names)[select_route(d)] == n
+        for k, (d, sh) in enumerate(zip(runs, shared[n])):
+            tr = selection_trace(d, 1.0, sure_margin, deadband)
+            right = np.array(names)[tr.chosen] == n
             prefix = (np.logical_and.accumulate(sh, axis=1).any(axis=0) if len(sh)
                       else np.zeros(len(right), bool))
             own = ~prefix
-            p["frames"] += len(right)
-            p["correct"] += int(right.sum())
-            p["own_frames"] += int(own.sum())
-            p["own_correct"] += int(right[own].sum())
-            whole.setdefault(n, []).append(names[int(np.argmin(d.sum(axis=1)))])
-        tot += p["frames"]
-        ok += p["correct"]
-        tot_x += p["own_frames"]
-        ok_x += p["own_correct"]
-    res["from_start"] = {"windows": tot, "correct": ok, "accuracy": ok / max(1, tot),
-                         "exclusive_windows": tot_x, "exclusive_correct": ok_x,
-                         "exclusive_accuracy": ok_x / max(1, tot_x), "per_route": per}
+            t = _tally(right, prefix, tr.sure)
+            _add(tot, t)
+            p["frames"] += t["windows"]
+            p["correct"] += t["correct"]
+            p["own_frames"] += t["exclusive_windows"]
+            p["own_correct"] += t["exclusive_correct"]
+            whole.setdefault(n, []).append(names[int(tr.chosen[-1])])
+            apart = int(np.argmax(own)) if own.any() else None
+            path = route_progress(seconds[n][k].odom, 0.0)
+            row: dict[str, Any] = {"route": n, "run": k, "frames": len(right),
+                                   "apart_frame": apart, "sure_frame": tr.sure_from,
+                                   "sure_right": (None if tr.sure_from is None else
+                                                  bool(right[-1]))}
+            if apart is not None and tr.sure_from is not None:
+                row["delay_frames"] = tr.sure_from - apart
+                row["delay_m"] = round(float(path[tr.sure_from] - path[apart]), 2)
+            became.append(row)
+    res["from_start"] = {**_rates(tot), "per_route": per}
+    res["became_sure"] = became
     res["whole"] = whole
     return res
 
@@ -250,15 +333,76 @@ def model_answers(model, frames: np.ndarray, odom: np.ndarray,
     return out
 
 
-def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
-    """Action scores pooled over several traversals (each from its start)."""
+def approach_frames(labels: list[str], truth: np.ndarray, passages: list[dict] | None = None,
+                    max_turn_deg: float = 15.0) -> np.ndarray:
+    """Per frame: is it on the approach to a turn? Labelled ``left`` or ``right`` (from
+    0.5 m before the turn) while the true heading is still within ``max_turn_deg`` of
+    the heading at the first frame of its label run (not yet turning): the frames where
+    a model driving alone must say the turn before the robot is at the junction.
+    ``passages`` (the summary's junction visits, :func:`..score.junction_passages`): only
+    label runs that end inside a junction visit that took that turn (not the swings of
+    the navigator's centring, which the rule labels too)."""
+    n = len(labels)
+    out = np.zeros(n, bool)
+    lim = math.radians(max_turn_deg)
+    i = 0
+    while i < n:
+        lab = labels[i]
+        if lab not in ("left", "right"):
+            i += 1
+            continue
+        k = i
+        while k < n and labels[k] == lab:
+            k += 1
+        if passages is not None and not any(
+                p.get("action") == lab and p["frame_in"] <= k - 1 and
+                (p["frame_out"] is None or k - 1 <= p["frame_out"]) for p in passages):
+            i = k
+            continue
+        for q in range(i, k):
+            d = abs(math.remainder(float(truth[q, 2] - truth[i, 2]), 2 * math.pi))
+            out[q] = d <= lim
+        i = k
+    return out
+
+
+def turn_scores(pred: list[str], labels: list[str], approach: np.ndarray) -> dict[str, Any]:
+    """Per turn class: recall on the approach frames (:func:`approach_frames`), recall
+    over all its frames, and precision (of the frames the model called it, the share
+    labelled it) over all labelled frames."""
+    out: dict[str, Any] = {}
+    p, lab, ap = np.array(pred), np.array(labels), np.asarray(approach, bool)
+    scored = lab != ""
+    for c in ("left", "right"):
+        on = (lab == c) & ap
+        said = (p == c) & scored
+        out[c] = {"approach_frames": int(on.sum()),
+                  "approach_recall": float((p[on] == c).mean()) if on.any() else math.nan,
+                  "recall": float((p[lab == c] == c).mean()) if (lab == c).any() else math.nan,
+                  "called": int(said.sum()),
+                  "precision": float((lab[said] == c).mean()) if said.any() else math.nan}
+    both = ap & np.isin(lab, ("left", "right"))
+    out["approach_frames"] = int(both.sum())
+    out["approach_recall"] = float((p[both] == lab[both]).mean()) if both.any() else math.nan
+    said = np.isin(p, ("left", "right")) & scored
+    out["precision"] = float((p[said] == lab[said]).mean()) if said.any() else math.nan
+    return out
+
+
+def _predict(model, runs: list[Any], **how) -> list[str]:
+    """Predicted actions pooled over several traversals (each from its start)."""
     pred: list[str] = []
     for r in runs:
         kw = dict(how)
         if kw.pop("odometry", False):
             kw["odom"] = r.odom
         pred += model.predict_many(r.frames, **kw)
-    return action_scores(pred, [lab for ls in labels for lab in ls])
+    return pred
+
+
+def _scores(model, runs: list[Any], labels: list[list[str]], **how) -> dict[str, Any]:
+    """Action scores pooled over several traversals (each from its start)."""
+    return action_scores(_predict(model, runs, **how), [lab for ls in labels for lab in ls])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -299,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
         taught = summ["route"]["taken"]
         alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
         # scored: each recorded second traversal up to where it left the taught route
-        on, cuts = [], {}
+        on, cuts, on_passages = [], {}, []
         for a in alone:
             if not (rec / a["run"] / "sequence").is_dir():
                 continue
@@ -314,6 +458,7 @@ def main(argv: list[str] | None = None) -> int:
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))
+                on_passages.append(route.get("passages", []))
         m, t = models[n], teach[n]
         mt = train(t.frames, _labels(t.truth), t.truth)
         labels = [_labels(r.truth) for r in on]
@@ -323,17 +468,27 @@ def main(argv: list[str] | None = None) -> int:
                    "teach_taken": taught, "teach_completed": summ["route"]["completed"],
                    "alone": alone, "on_route_frames": cuts}
         if on:
+            flat = [lab for ls in labels for lab in ls]
+            ap = np.concatenate([approach_frames(ls, r.truth, ps) for ls, r, ps in
+                                 zip(labels, on, on_passages)])
+            alt = train(t.frames, odo_labels, t.odom, turn_weight=4.0)  # tried, not kept
+            pp = _predict(alt, on, odometry=True)
+            rows[n]["turn_weight_4"] = {"accuracy": action_scores(pp, flat)["accuracy"],
+                                        "turns": turn_scores(pp, flat, ap)}
             rows[n].update({
                 "odometry": _scores(m, on, labels, odometry=True),
                 "image": _scores(m, on, labels, prior=False),
                 "prior": _scores(m, on, labels, prior=True),
                 "truth_trained": _scores(mt, on, labels, odometry=True),
+                "turns": turn_scores(_predict(m, on, odometry=True), flat, ap),
                 "ceiling": action_scores(
                     [a for r in on for a in ceiling(t.truth, odo_labels, r.truth)],
                     [lab for ls in labels for lab in ls])})
         scored[n] = on
     tested = {n: runs for n, runs in scored.items() if runs}
-    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) for o in names if o != n])
+    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) if _world_of(o) ==
+                            _world_of(n) else np.zeros(len(r.truth), bool)
+                            for o in names if o != n])
                   for r in runs] for n, runs in tested.items()}
     sel = {"routes": names, "tested": list(tested),
            "image": selection(models, tested, shared, False),
@@ -376,6 +531,28 @@ def format_md(r: dict[str, Any]) -> str:
             acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
+    lines += ["", "Junction turns on their approach (labelled a turn that the robot took at "
+              "a junction, not yet turning: the 0.5 m before it; approach frames / frames "
+              "called so) and the turn calls' precision over all scored frames:", "",
+              "| route | approach frames | approach recall | left: approach / all recall, "
+              "precision | right: approach / all recall, precision | turn precision | "
+              "turn weight 4 (tried): accuracy, approach recall, turn precision |",
+              "|---|---|---|---|---|---|---|"]
+    for n, a in r["routes"].items():
+        if "turns" not in a:
+            continue
+        t = a["turns"]
+        cells = []
+        for c in ("left", "right"):
+            x = t[c]
+            cells.append(f"{f(x['approach_recall'])} / {f(x['recall'])}, "
+                         f"{f(x['precision'])} ({x['approach_frames']} / {x['called']})"
+                         if x["approach_frames"] or x["called"] else "-")
+        b2 = a.get("turn_weight_4")
+        before = (f"{f(b2['accuracy'])}, {f(b2['turns']['approach_recall'])}, "
+                  f"{f(b2['turns']['precision'])}" if b2 else "-")
+        lines.append(f"| {n} | {t['approach_frames']} | {f(t['approach_recall'])} | "
+                     f"{cells[0]} | {cells[1]} | {f(t['precision'])} | {before} |")
     sel = r["selection"]
     lines += ["", f"Route selection among {len(sel['routes'])} route models "
               f"({', '.join(sel['routes'])}), tested on the on-route second traversals of "
@@ -387,6 +564,21 @@ def format_md(r: dict[str, Any]) -> str:
                      f"{f(fs['accuracy'])} ({fs['correct']} / {fs['windows']}) | "
                      f"{f(fs['exclusive_accuracy'])} ({fs['exclusive_correct']} / "
                      f"{fs['exclusive_windows']}) |")
+        lines.append(f"| {how} | ... and sure (margin >= {sel[how]['sure_margin']:g}) | "
+                     f"precision {f(fs['sure_precision'])} ({fs['sure_correct']} / "
+                     f"{fs['sure']}) | covers {f(fs['sure_coverage'])} |")
+        p_ = sel[how]["from_start_plain"]
+        lines.append(f"| {how} | ... the plain sum (no dead band) | "
+                     f"{f(p_['accuracy'])}; sure: precision {f(p_['sure_precision'])} "
+                     f"({p_['sure_correct']} / {p_['sure']}) | {f(p_['exclusive_accuracy'])}; "
+                     f"sure covers {f(p_['sure_coverage'])} |")
+        for key in [k for k in sel[how] if k.startswith("forget_")]:
+            s_ = sel[how][key]
+            lines.append(f"| {how} | fading evidence, factor {key[7:]} | "
+                         f"{f(s_['accuracy'])} ({s_['correct']} / {s_['windows']}) | "
+                         f"{f(s_['exclusive_accuracy'])} ({s_['exclusive_correct']} / "
+                         f"{s_['exclusive_windows']}); sure: precision "
+                         f"{f(s_['sure_precision'])}, covers {f(s_['sure_coverage'])} |")
         for w in WINDOWS:
             s_ = sel[how][str(w)]
             lines.append(f"| {how} | window of {w} frames alone | {f(s_['accuracy'])} "
@@ -397,6 +589,13 @@ def format_md(r: dict[str, Any]) -> str:
         lines.append(f"| {how} | whole traversal | "
                      f"{sum(v == k for k, vs in whole.items() for v in vs)} / "
                      f"{sum(len(vs) for vs in whole.values())} | |")
+        b = sel[how]["became_sure"]
+        delays = [x["delay_m"] for x in b if "delay_m" in x]
+        lines.append(f"| {how} | sure for good from the start's evidence | "
+                     f"{sum(x['sure_frame'] is not None for x in b)} / {len(b)} traversals, "
+                     f"{sum(x['sure_right'] is False for x in b)} wrong | "
+                     + (f"{np.median(delays):.2f} m median after apart (max "
+                        f"{max(delays):.2f})" if delays else "-") + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -91,7 +91,7 @@ def test_place_model_predicts_the_action_of_its_place_and_round_trips(tmp_path, 
     assert np.mean([a == b for a, b in zip(searched, labels)]) > 0.9
     path = tmp_path / "r.model"
     size = model.save(path)
-    assert size == path.stat().st_size == 44 + 24 * (45 + 1 + 2 + 1) + 4
+    assert size == path.stat().st_size == 52 + 24 * (45 + 1 + 2 + 1) + 4
     back = load_model(path)
     assert back.to_bytes() == model.to_bytes()
     assert np.array_equal(back.prototypes, model.prototypes)  # train returns the stored form
@@ -210,6 +210,24 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
         old_path.write_bytes(bytes(old) + struct.pack("<I", zlib.crc32(bytes(old))))
         with pytest.raises(InputError, match=f"version {ver}.*train it again"):
             load_model(old_path)
+    # version 3 (no turn lead nor turn bias in its header): still read, its rule the
+    # image alone within the odometry's window, as it was trained to be used
+    v4 = train(frames, labels, odom, prototypes=24, turn_lead_m=0.3, turn_bias=0.25)
+    body = bytearray(v4.to_bytes()[:-4])
+    v3 = body[:44] + body[52:]
+    struct.pack_into("<H", v3, 8, 3)
+    old_path = tmp_path / "v3.model"
+    old_path.write_bytes(bytes(v3) + struct.pack("<I", zlib.crc32(bytes(v3))))
+    back3 = load_model(old_path)
+    assert (back3.turn_lead_m, back3.turn_bias) == (0.0, 0.0)
+    assert np.array_equal(back3.prototypes, v4.prototypes) and back3.end_m == v4.end_m
+    assert (v4.turn_lead_m, v4.turn_bias) == (pytest.approx(0.3), 0.25)  # stored, v4
+    assert load_model(old_path).to_bytes()[8] == 4  # written again as version 4
+    odd4 = bytearray(body)
+    struct.pack_into("<f", odd4, 48, 1.5)  # a turn bias of 1.5: no distance left
+    bad.write_bytes(bytes(odd4) + struct.pack("<I", zlib.crc32(bytes(odd4))))
+    with pytest.raises(InputError, match="corrupt.*turn bias"):
+        load_model(bad)
     # a labelling rule this lowres-nav does not know (checksum valid)
     odd = bytearray(data[:-4])
     struct.pack_into("<B", odd, 26, 7)
@@ -300,3 +318,139 @@ def test_route_eval_labels_by_the_models_own_rule(tmp_path, rng):
         turns = sum(lab != "forward" for lab in labels[rule] if lab)
         assert f"({turns} turn frames)" in text
     assert labels["heading"].count("left") != labels["bearing"].count("left")
+
+
+def _diverging_costs(shared=100, after=60, noise=0.05, seed=0):
+    """Constructed route costs (3 models x frames) of a traversal of route 0: routes 0 and
+    1 share their first ``shared`` frames (same costs, 1.5 +- noise: the same corridor),
+    route 2 is elsewhere from the start; after the shared part route 1 goes elsewhere
+    (its cost 2.7, another route's images) and then has no prototype there (4)."""
+    rng = np.random.default_rng(seed)
+    n = shared + after
+    c = np.empty((3, n))
+    c[0] = 1.5 + noise * rng.standard_normal(n)
+    c[1] = c[0]  # the same corridor: the same prototypes' distances
+    c[1, shared:shared + 20] = 2.7
+    c[1, shared + 20:] = 4.0
+    c[2] = 2.6 + noise * rng.standard_normal(n)
+    return c
+
+
+def test_selection_is_not_sure_where_two_routes_share_their_start():
+    from lowres_nav.network.classifier import SELECT_SURE, selection_trace
+
+    costs = _diverging_costs()
+    tr = selection_trace(costs, deadband=0.0)  # every difference counts
+    # on the shared part: routes 0 and 1 tie, the margin is 0 (not sure), route 2 out
+    assert set(tr.chosen[:100].tolist()) <= {0, 1}
+    assert not tr.sure[:100].any() and np.all(tr.margin[:100] < 1e-9)
+    # once they diverge: route 0, sure once the runner-up is SELECT_SURE behind
+    # (1.2 a frame for 20 frames, then 2.5 a frame: 20 / 1.2 = 17 frames after apart)
+    assert tr.chosen[100:].tolist() == [0] * 60
+    assert abs(tr.sure_from - (99 + SELECT_SURE / 1.2)) <= 2
+    assert tr.sure[tr.sure_from:].all() and not tr.sure[:tr.sure_from].any()
+    # a route that is elsewhere from the start: sure early (1.1 a frame)
+    tr2 = selection_trace(costs[[0, 2]], deadband=0.0)
+    assert tr2.chosen.tolist() == [0] * 160 and abs(tr2.sure_from - SELECT_SURE / 1.1) <= 2
+
+
+def test_selection_never_sure_when_the_routes_do_not_diverge():
+    from lowres_nav.network.classifier import selection_trace
+
+    costs = _diverging_costs(shared=160, after=0)
+    tr = selection_trace(costs)
+    assert tr.sure_from is None and not tr.sure.any()
+
+
+def test_the_dead_band_keeps_a_same_corridor_bias_from_making_it_sure():
+    """Two routes' models on the same corridor: one fits a little better all along (0.25
+    less, +- 0.25), an image difference, not a place difference. Summed, that bias makes
+    a choice "sure" after some 80 frames; with the dead band only clear differences
+    count, and once the routes part (the other 1.5 worse) it is sure within 20 frames."""
+    from lowres_nav.network.classifier import SELECT_DEADBAND, SELECT_SURE, selection_trace
+
+    rng = np.random.default_rng(1)
+    n = 1500
+    c = np.empty((2, n))
+    c[0] = 1.6 + 0.1 * rng.standard_normal(n)
+    c[1] = c[0] + 0.25 + 0.25 * rng.standard_normal(n)
+    c[1, 1000:] = c[0, 1000:] + 1.5 + 0.1 * rng.standard_normal(500)
+    plain = selection_trace(c, deadband=0.0)
+    assert plain.sure[:1000].any() and int(np.argmax(plain.sure)) < 200
+    band = selection_trace(c)
+    assert SELECT_DEADBAND > 0.5 and not band.sure[:1000].any()
+    per_frame = 1.5 - SELECT_DEADBAND
+    assert band.sure_from is not None and band.chosen[-1] == 0
+    assert 1000 <= band.sure_from <= 1000 + SELECT_SURE / per_frame + 5
+
+
+def test_fading_evidence_forgets_an_early_mistake():
+    """Early frames that favour the wrong route (e.g. a start offset the other route's
+    teach run happened to share): from the start the wrong choice lasts until the sum
+    catches up; with a forgetting factor the evidence of the last ~1/(1-F) frames wins
+    sooner. The evidence itself is the recursion a[t] = F a[t-1] + c[t]."""
+    from lowres_nav.network.classifier import route_evidence, select_route
+
+    c = np.array([[3.0] * 50 + [1.5] * 100,
+                  [1.5] * 50 + [2.0] * 100])
+    a = route_evidence(c, 0.9, deadband=0.0)  # above the best model's cost each frame
+    assert a[0, 0] == pytest.approx(1.5) and a[0, 1] == pytest.approx(0.9 * 1.5 + 1.5)
+    assert a[1, 0] == 0.0 and a[1, 50] == pytest.approx(0.5)
+    rel = c - c.min(axis=0)
+    assert np.allclose(route_evidence(c, 1.0, 0.0), np.cumsum(rel, axis=1))
+    assert np.allclose(route_evidence(c, 1.0, 0.25), np.cumsum(np.maximum(rel - 0.25, 0),
+                                                               axis=1))
+    # from the start: 50 frames 1.5 behind take 150 frames 0.5 ahead to make up
+    assert (select_route(c, deadband=0.0) == 1).all()
+    # fading by 0.95 a frame: the early lead (about 27.7) is gone some 26 frames on
+    fade = select_route(c, 0.95, deadband=0.0)
+    first = int(np.argmax(fade == 0))
+    assert 72 <= first <= 80 and (fade[first:] == 0).all() and (fade[:first] == 1).all()
+    with pytest.raises(InputError, match="forgetting"):
+        route_evidence(c, 0.0)
+
+
+def test_route_select_reports_its_margin_and_where_it_became_sure(tmp_path, rng):
+    """Two toy routes that share their first places, then go to other places: ``route
+    select`` on a traversal of the first says it, its margin, and the frame it became
+    sure at, after the frames where the two are the same."""
+    frames, labels, odom = _toy_route(rng, n_place=12)
+    other = frames.copy()
+    other[6 * 40:] = frames[6 * 40:][::-1]  # places 0-5 the same, then others
+    train(frames, labels, odom, prototypes=24).save(tmp_path / "a.model")
+    train(other, labels, odom, prototypes=24).save(tmp_path / "b.model")
+    fresh, _, _ = _toy_route(np.random.default_rng(9), n_place=12)
+    _sequence_folder(tmp_path / "seq", fresh, odom)
+    r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "select",
+                        str(tmp_path / "b.model"), str(tmp_path / "a.model"),
+                        "--sequence", str(tmp_path / "seq")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert f"selected: {tmp_path / 'a.model'} (margin " in r.stdout
+    line = [s for s in r.stdout.splitlines() if s.startswith("sure from frame")][0]
+    at = int(line.split()[3])
+    assert 6 * 40 - 20 <= at < 8 * 40  # where the two routes part, not before
+    r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "select",
+                        str(tmp_path / "a.model"), "--sequence", str(tmp_path / "seq"),
+                        "--forget", "1.5"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_the_turn_lead_answers_a_turn_just_ahead_on_the_same_leg(tmp_path, rng):
+    """With ``turn_lead_m`` a forward match answers the turn of a prototype up to that far
+    ahead (the toy route's left is at 1.6-2.0 m): earlier by at most the lead and one
+    prototype, the same after it; the image-alone answer is untouched; stored."""
+    frames, labels, odom = _toy_route(rng)
+    fresh, _, _ = _toy_route(np.random.default_rng(7))
+    plain = train(frames, labels, odom, prototypes=24)
+    lead = train(frames, labels, odom, prototypes=24, turn_lead_m=0.3)
+    p0 = plain.predict_many(fresh, odom=odom)
+    p1 = lead.predict_many(fresh, odom=odom)
+    first0, first1 = p0.index("left"), p1.index("left")
+    assert first0 == 160 and 160 - 30 - 25 <= first1 < 160
+    assert p1[160:260] == p0[160:260] and p1[:first1] == p0[:first1]  # right at 3.2 m
+    assert lead.predict_many(fresh, prior=False) == plain.predict_many(fresh, prior=False)
+    lead.reset()
+    one = [lead.predict(f, tuple(o))[0] for f, o in zip(fresh, odom)]
+    assert one == p1
+    lead.save(tmp_path / "lead.model")
+    assert load_model(tmp_path / "lead.model").predict_many(fresh, odom=odom) == p1
