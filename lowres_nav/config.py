@@ -73,6 +73,7 @@ class NavigatorConfig:
     end_confirm_frames: int = 12  # ... this many frames in a row = end of corridor
     end_approach_m: float = 0.6  # relative: after an end seen from afar, drive on this far, m
     collision_ttc_ratio: float = 0.2  # relative: ... at or below this = obstacle ahead
+    obstacle_confirm_frames: int = 1  # relative: ... this many frames in a row (the safety TTC stops at once)
     corridor_ttc_every: int = 10  # frames between samples of the corridor's own TTC
     corridor_ttc_samples: int = 60  # samples whose median is the corridor's TTC (20 s at 30 Hz)
     corridor_ttc_skip_s: float = 0.0  # s of driving in a corridor before its TTC is sampled
@@ -151,7 +152,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames", "light_outward_px",
+               "ttc_baseline_frames", "end_confirm_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),

@@ -194,6 +194,7 @@ class Navigator:
         self._corridor_ring.clear()
         self._corridor_tick = 0
         self._end_frames = 0  # consecutive driving frames under end_ttc_ratio
+        self._obstacle_frames = 0  # ... under collision_ttc_ratio
         self._foe_y = math.nan  # px below the centre where the last frames' motion pointed
         self._foe_ring.clear()
         self._apex: int | None = None  # the top triangle's apex row (None: the centre)
@@ -493,7 +494,7 @@ class Navigator:
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
-                    omega * self._homing_turn > 0:
+                    omega * self._homing_turn > 0 and not self._toward_axis(omega):
                 omega = 0.0
         # a corridor is straight: once the robot has settled in it (min_corridor_s of
         # driving, which leaves it free to line up after a start or a turn), lights or a
@@ -575,7 +576,7 @@ class Navigator:
         cfg = self.config
         tau = p.ttc_median
         if not (p.ttc_frames >= cfg.ttc_window and 0.0 < tau < math.inf):
-            self._end_frames = 0
+            self._end_frames = self._obstacle_frames = 0
             return False, False
         ring = self._corridor_ring
         self._corridor_tick += 1
@@ -602,8 +603,20 @@ class Navigator:
             return p.jeffrey >= cfg.jeffrey_end and ttc_s <= cfg.end_ttc_s, safety
         ratio = tau / base
         self._end_frames = self._end_frames + 1 if ratio <= cfg.end_ttc_ratio else 0
+        self._obstacle_frames = self._obstacle_frames + 1 if ratio <= cfg.collision_ttc_ratio \
+            else 0
         return self._end_frames >= cfg.end_confirm_frames, \
-            ratio <= cfg.collision_ttc_ratio or safety
+            self._obstacle_frames >= cfg.obstacle_confirm_frames or safety
+
+    def _toward_axis(self, omega: float) -> bool:
+        """With the heading hold on (``homing_heading_gain`` > 0, event frames): ``omega``
+        turns the robot back toward the corridor's heading, so the homing limit (which
+        guards against steering away from home) must not block it. Off: always False."""
+        if self.config.homing_heading_gain <= 0.0 or \
+                self._corridor_s < self.config.min_corridor_s:
+            return False
+        axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
+        return omega * (axis - self._heading) > 0.0
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
@@ -677,7 +690,7 @@ class Navigator:
         self._finish_turn(Percepts(img, self._dt, 0.0, math.nan, 0, None, 0.0, math.inf, 0, 0),
                           HOMING, "")
         self._approach_m = -1.0
-        self._end_frames = 0
+        self._end_frames = self._obstacle_frames = 0
         self._started = True
         self.mode = HOMING
         self._last_omega = 0.0

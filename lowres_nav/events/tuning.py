@@ -48,6 +48,13 @@ EVENT_FRAME_OVERRIDES = {
     # 1.5 m): drive 0.2 m on, not 0.6 (night seed 1, declared 0.51 m out, met the wall). The obstacle ratio stays the
     # camera's 0.2: at 0.12 ends came 0.35-0.6 m out and three of eight runs met the wall
     "end_approach_m": 0.2,
+    # phase 6: lights that end homing must stay within 3 px of the centre (the camera's 8)
+    # for 10 frames (the camera's 3): after the last ceiling light, and in no-lights all
+    # along, event frames show single-pixel "lights" on the ceiling's edges and the end
+    # wall's top corners 3.6-6 px out, for a few frames at a time (no-lights, straight)
+    "lights_found_col_px": 3.0, "lights_found_frames": 10,
+    # ... the obstacle ratio must hold for 6 frames, not one
+    "obstacle_confirm_frames": 6,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
