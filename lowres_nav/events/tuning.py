@@ -55,6 +55,10 @@ EVENT_FRAME_OVERRIDES = {
     "lights_found_col_px": 3.0, "lights_found_frames": 10,
     # ... the obstacle ratio must hold for 6 frames, not one
     "obstacle_confirm_frames": 6,
+    # ... and homing's own steering is capped at 0.1 rad from the home view (the camera's
+    # 0.2): its shift is wrong-signed a sixth of the time and drifted the heading 0.26 rad
+    # after the last light (clinic seed 0); the heading hold passes the cap (navigator.py)
+    "homing_max_turn_rad": 0.1,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
