@@ -205,6 +205,9 @@ class Navigator:
         self._corridor_turn = 0.0  # rad commanded since this corridor began (start or turn)
         self._heading = 0.0  # rad commanded since min_corridor_s in this corridor (no leak)
         self._axis_sum, self._axis_n = 0.0, 0  # _heading summed over lights-ahead frames
+        self._axis_ema: float | None = None  # homing_axis_memory_s > 0: their forgetting mean
+        self._axis_rate = 0.0  # rad/s: ... and the forgetting mean of their commanded turn rate
+        self._axis_t = 0.0  # s of corridor: the last lights-ahead frame
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -478,6 +481,7 @@ class Navigator:
                     # following lights ahead: the corridor's axis, for homing
                     self._axis_sum += self._heading
                     self._axis_n += 1
+                    self._follow_axis()
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
         else:
@@ -488,8 +492,7 @@ class Navigator:
             if cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
-                axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
-                omega += cfg.homing_heading_gain * (axis - self._heading)
+                omega += cfg.homing_heading_gain * (self._axis() - self._heading)
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
@@ -507,6 +510,7 @@ class Navigator:
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
+            self._axis_ema, self._axis_rate = None, 0.0
         else:
             self._corridor_turn += self._last_omega * self._dt
             self._heading += self._last_omega * self._dt
@@ -615,8 +619,38 @@ class Navigator:
         if self.config.homing_heading_gain <= 0.0 or \
                 self._corridor_s < self.config.min_corridor_s:
             return False
-        axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
-        return omega * (axis - self._heading) > 0.0
+        return omega * (self._axis() - self._heading) > 0.0
+
+    def _follow_axis(self) -> None:
+        """On a frame that follows lights ahead: update the forgetting mean of the heading
+        and of the commanded turn rate (``homing_axis_memory_s`` > 0)."""
+        memory = self.config.homing_axis_memory_s
+        if memory <= 0.0:
+            return
+        a = min(1.0, self._dt / memory)
+        if self._axis_ema is None:
+            self._axis_ema, self._axis_rate = self._heading, self._last_omega
+        else:
+            self._axis_ema += a * (self._heading - self._axis_ema)
+            self._axis_rate += a * (self._last_omega - self._axis_rate)
+        self._axis_t = self._corridor_s
+
+    def _axis(self) -> float:
+        """The corridor's heading for the heading hold (rad, commanded turns since
+        ``min_corridor_s``). By default the mean heading of the frames that followed lights
+        ahead (after 15 of them; else 0, the heading once settled). With
+        ``homing_axis_memory_s`` > 0: their forgetting mean, which lags a steady ramp
+        (the commands that correct a wheel bias: heading that changes although the robot
+        does not turn) by ramp x memory, carried forward at the ramp's rate to now. The
+        plain mean would send the robot back to the middle of that ramp: into a side wall
+        by the corridor's end (`distractor`, `dim`, `clinic` seed 2)."""
+        memory = self.config.homing_axis_memory_s
+        if memory > 0.0:
+            if self._axis_ema is None:
+                return 0.0
+            ahead = memory + (self._corridor_s - self._axis_t)
+            return self._axis_ema + self._axis_rate * ahead
+        return self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
@@ -706,6 +740,7 @@ class Navigator:
         self._corridor_s = 0.0
         self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
+        self._axis_ema, self._axis_rate = None, 0.0
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None

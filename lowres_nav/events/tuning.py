@@ -59,6 +59,10 @@ EVENT_FRAME_OVERRIDES = {
     # 0.2): its shift is wrong-signed a sixth of the time and drifted the heading 0.26 rad
     # after the last light (clinic seed 0); the heading hold passes the cap (navigator.py)
     "homing_max_turn_rad": 0.1,
+    # ... and the heading hold returns to the heading the lights were last followed on,
+    # carried on at the rate of the commands that kept it (a wheel bias), not to the mean
+    # heading of the whole corridor (distractor, dim, clinic seed 2: into a side wall)
+    "homing_axis_memory_s": 3.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,

@@ -9,6 +9,9 @@
 * ``homing_heading_gain`` with the homing limit: the limit that stops homing steering
   far from its home view no longer blocks the heading hold turning back to the corridor's
   heading (``straight`` seed 1: homing held a stray light's -0.2 rad into the side wall).
+* ``homing_axis_memory_s`` 3 s: the heading hold returns to the heading the lights were last
+  followed on, carried on at the rate of the commands that kept it (a wheel bias), not to
+  the mean heading of the whole corridor.
 * ``obstacle_confirm_frames`` 6: the relative obstacle test (filtered TTC at most
   ``collision_ttc_ratio`` of the corridor's) must hold for 6 frames in a row, not one;
   the safety TTC still stops at once.
@@ -168,3 +171,27 @@ def test_obstacle_ratio_must_hold_for_its_confirm_frames():
     assert _stops_on_a_dip(cfg, 8)  # a held one is
     assert _stops_on_a_dip(cfg.replace(obstacle_confirm_frames=1), 1)  # the old rule
     assert NavigatorConfig().obstacle_confirm_frames == 1  # the camera's is unchanged
+
+
+def _bias_then_homing(cfg: NavigatorConfig) -> float:
+    """Centre for 40 s on lights 0.5 px left of the centre (the steady +0.025 rad/s that
+    corrects a wheel bias: the robot drives straight while the commanded heading ramps up
+    by 1 rad), then lose the lights and home 5 s on a shift that says nothing; returns the
+    turn commanded while homing (rad)."""
+    nav = Navigator(cfg)
+    for _ in range(1200):
+        nav.decide(P(light_col=15.0))
+    turned = 0.0
+    for _ in range(150):
+        turned += nav.decide(P(light_col=None))[3] * DT
+    assert nav.mode == HOMING
+    return turned
+
+
+def test_heading_hold_carries_on_a_wheel_bias_correction():
+    cfg = event_navigator_config().replace(light_smoothing=1.0)
+    kept = _bias_then_homing(cfg)
+    assert 0.0 < kept < 0.2  # about 0.025 rad/s x 5 s, the bias correction carried on
+    # the plain mean (the old axis) sends the robot back to the ramp's middle: hard right
+    old = _bias_then_homing(cfg.replace(homing_axis_memory_s=0.0))
+    assert old < -0.15
