@@ -13,7 +13,10 @@ unchanged.
 Phases 4 and 5 switch on more rules for event frames only (homing that holds the
 corridor's heading, the corridor TTC sampled later and longer, a tight leaky turn budget,
 turns accepted after 8 centred frames, a shorter end approach);
-see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md.
+see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md. Phase 6 adds: homing ends only on
+lights within 3 px of the centre for 10 frames (stray single-cell "lights" on ceiling edges
+and end-wall corners), the obstacle ratio held 6 frames, homing's own steering capped at
+0.1 rad, and a heading hold that passes that cap and carries a wheel-bias correction on.
 
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
 recording use when no ``--config`` is given; a given config is used as it is.
