@@ -59,6 +59,7 @@ class NavigatorConfig:
     homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
     homing_max_turn_rad: float = 0.2  # rad: homing may not steer further than this from home
     homing_heading_gain: float = 0.0  # 1/s: homing also steers back to the corridor's heading by the commanded turns (0: off)
+    homing_axis_memory_s: float = 0.0  # s: that heading: 0 = the mean commanded heading of the lights-ahead frames; > 0 = their heading forgotten over this time constant and carried on at the rate it was changing (a wheel bias's steady correction)
     corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's start heading (0: off)
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
@@ -73,6 +74,7 @@ class NavigatorConfig:
     end_confirm_frames: int = 12  # ... this many frames in a row = end of corridor
     end_approach_m: float = 0.6  # relative: after an end seen from afar, drive on this far, m
     collision_ttc_ratio: float = 0.2  # relative: ... at or below this = obstacle ahead
+    obstacle_confirm_frames: int = 1  # relative: ... this many frames in a row (the safety TTC stops at once)
     corridor_ttc_every: int = 10  # frames between samples of the corridor's own TTC
     corridor_ttc_samples: int = 60  # samples whose median is the corridor's TTC (20 s at 30 Hz)
     corridor_ttc_skip_s: float = 0.0  # s of driving in a corridor before its TTC is sampled
@@ -151,7 +153,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames", "light_outward_px",
+               "ttc_baseline_frames", "end_confirm_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
@@ -161,7 +163,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_turn_memory_s", "homing_heading_gain", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -194,6 +194,7 @@ class Navigator:
         self._corridor_ring.clear()
         self._corridor_tick = 0
         self._end_frames = 0  # consecutive driving frames under end_ttc_ratio
+        self._obstacle_frames = 0  # ... under collision_ttc_ratio
         self._foe_y = math.nan  # px below the centre where the last frames' motion pointed
         self._foe_ring.clear()
         self._apex: int | None = None  # the top triangle's apex row (None: the centre)
@@ -204,6 +205,9 @@ class Navigator:
         self._corridor_turn = 0.0  # rad commanded since this corridor began (start or turn)
         self._heading = 0.0  # rad commanded since min_corridor_s in this corridor (no leak)
         self._axis_sum, self._axis_n = 0.0, 0  # _heading summed over lights-ahead frames
+        self._axis_ema: float | None = None  # homing_axis_memory_s > 0: their forgetting mean
+        self._axis_rate = 0.0  # rad/s: ... and the forgetting mean of their commanded turn rate
+        self._axis_t = 0.0  # s of corridor: the last lights-ahead frame
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -477,6 +481,7 @@ class Navigator:
                     # following lights ahead: the corridor's axis, for homing
                     self._axis_sum += self._heading
                     self._axis_n += 1
+                    self._follow_axis()
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
         else:
@@ -487,13 +492,12 @@ class Navigator:
             if cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
-                axis = self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
-                omega += cfg.homing_heading_gain * (axis - self._heading)
+                omega += cfg.homing_heading_gain * (self._axis() - self._heading)
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
-                    omega * self._homing_turn > 0:
+                    omega * self._homing_turn > 0 and not self._toward_axis(omega):
                 omega = 0.0
         # a corridor is straight: once the robot has settled in it (min_corridor_s of
         # driving, which leaves it free to line up after a start or a turn), lights or a
@@ -506,6 +510,7 @@ class Navigator:
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
+            self._axis_ema, self._axis_rate = None, 0.0
         else:
             self._corridor_turn += self._last_omega * self._dt
             self._heading += self._last_omega * self._dt
@@ -575,7 +580,7 @@ class Navigator:
         cfg = self.config
         tau = p.ttc_median
         if not (p.ttc_frames >= cfg.ttc_window and 0.0 < tau < math.inf):
-            self._end_frames = 0
+            self._end_frames = self._obstacle_frames = 0
             return False, False
         ring = self._corridor_ring
         self._corridor_tick += 1
@@ -602,8 +607,50 @@ class Navigator:
             return p.jeffrey >= cfg.jeffrey_end and ttc_s <= cfg.end_ttc_s, safety
         ratio = tau / base
         self._end_frames = self._end_frames + 1 if ratio <= cfg.end_ttc_ratio else 0
+        self._obstacle_frames = self._obstacle_frames + 1 if ratio <= cfg.collision_ttc_ratio \
+            else 0
         return self._end_frames >= cfg.end_confirm_frames, \
-            ratio <= cfg.collision_ttc_ratio or safety
+            self._obstacle_frames >= cfg.obstacle_confirm_frames or safety
+
+    def _toward_axis(self, omega: float) -> bool:
+        """With the heading hold on (``homing_heading_gain`` > 0, event frames): ``omega``
+        turns the robot back toward the corridor's heading, so the homing limit (which
+        guards against steering away from home) must not block it. Off: always False."""
+        if self.config.homing_heading_gain <= 0.0 or \
+                self._corridor_s < self.config.min_corridor_s:
+            return False
+        return omega * (self._axis() - self._heading) > 0.0
+
+    def _follow_axis(self) -> None:
+        """On a frame that follows lights ahead: update the forgetting mean of the heading
+        and of the commanded turn rate (``homing_axis_memory_s`` > 0)."""
+        memory = self.config.homing_axis_memory_s
+        if memory <= 0.0:
+            return
+        a = min(1.0, self._dt / memory)
+        if self._axis_ema is None:
+            self._axis_ema, self._axis_rate = self._heading, self._last_omega
+        else:
+            self._axis_ema += a * (self._heading - self._axis_ema)
+            self._axis_rate += a * (self._last_omega - self._axis_rate)
+        self._axis_t = self._corridor_s
+
+    def _axis(self) -> float:
+        """The corridor's heading for the heading hold (rad, commanded turns since
+        ``min_corridor_s``). By default the mean heading of the frames that followed lights
+        ahead (after 15 of them; else 0, the heading once settled). With
+        ``homing_axis_memory_s`` > 0: their forgetting mean, which lags a steady ramp
+        (the commands that correct a wheel bias: heading that changes although the robot
+        does not turn) by ramp x memory, carried forward at the ramp's rate to now. The
+        plain mean would send the robot back to the middle of that ramp: into a side wall
+        by the corridor's end (`distractor`, `dim`, `clinic` seed 2)."""
+        memory = self.config.homing_axis_memory_s
+        if memory > 0.0:
+            if self._axis_ema is None:
+                return 0.0
+            ahead = memory + (self._corridor_s - self._axis_t)
+            return self._axis_ema + self._axis_rate * ahead
+        return self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
@@ -677,7 +724,7 @@ class Navigator:
         self._finish_turn(Percepts(img, self._dt, 0.0, math.nan, 0, None, 0.0, math.inf, 0, 0),
                           HOMING, "")
         self._approach_m = -1.0
-        self._end_frames = 0
+        self._end_frames = self._obstacle_frames = 0
         self._started = True
         self.mode = HOMING
         self._last_omega = 0.0
@@ -693,6 +740,7 @@ class Navigator:
         self._corridor_s = 0.0
         self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
+        self._axis_ema, self._axis_rate = None, 0.0
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None

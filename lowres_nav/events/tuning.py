@@ -13,7 +13,10 @@ unchanged.
 Phases 4 and 5 switch on more rules for event frames only (homing that holds the
 corridor's heading, the corridor TTC sampled later and longer, a tight leaky turn budget,
 turns accepted after 8 centred frames, a shorter end approach);
-see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md.
+see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md. Phase 6 adds: homing ends only on
+lights within 3 px of the centre for 10 frames (stray single-cell "lights" on ceiling edges
+and end-wall corners), the obstacle ratio held 6 frames, homing's own steering capped at
+0.1 rad, and a heading hold that passes that cap and carries a wheel-bias correction on.
 
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
 recording use when no ``--config`` is given; a given config is used as it is.
@@ -48,6 +51,21 @@ EVENT_FRAME_OVERRIDES = {
     # 1.5 m): drive 0.2 m on, not 0.6 (night seed 1, declared 0.51 m out, met the wall). The obstacle ratio stays the
     # camera's 0.2: at 0.12 ends came 0.35-0.6 m out and three of eight runs met the wall
     "end_approach_m": 0.2,
+    # phase 6: lights that end homing must stay within 3 px of the centre (the camera's 8)
+    # for 10 frames (the camera's 3): after the last ceiling light, and in no-lights all
+    # along, event frames show single-pixel "lights" on the ceiling's edges and the end
+    # wall's top corners 3.6-6 px out, for a few frames at a time (no-lights, straight)
+    "lights_found_col_px": 3.0, "lights_found_frames": 10,
+    # ... the obstacle ratio must hold for 6 frames, not one
+    "obstacle_confirm_frames": 6,
+    # ... and homing's own steering is capped at 0.1 rad from the home view (the camera's
+    # 0.2): its shift is wrong-signed a sixth of the time and drifted the heading 0.26 rad
+    # after the last light (clinic seed 0); the heading hold passes the cap (navigator.py)
+    "homing_max_turn_rad": 0.1,
+    # ... and the heading hold returns to the heading the lights were last followed on,
+    # carried on at the rate of the commands that kept it (a wheel bias), not to the mean
+    # heading of the whole corridor (distractor, dim, clinic seed 2: into a side wall)
+    "homing_axis_memory_s": 3.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
