@@ -232,6 +232,10 @@ def _cmd_sim(args) -> int:
     if args.suite:
         if args.log_bag:
             raise UsageError("--log-bag records one run; it does not go with --suite")
+        for opt in ("teach", "route", "route_model"):
+            if getattr(args, opt, None) is not None:
+                raise UsageError(f"--{opt.replace('_', '-')} drives one world; it does not go "
+                                 "with --suite (see python -m lowres_nav.network.bench for routes)")
         return _cmd_suite(args)
     if args.repeat_suite:
         return _cmd_repeat_suite(args)
@@ -391,7 +395,8 @@ def _cmd_suite(args) -> int:
     res = run_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs, config=args.config,
                     seconds=args.seconds, plot=not args.no_plot, camera=args.camera,
                     sensor=args.sensor, events=event_options(args),
-                    illuminance_lux=args.illuminance)
+                    illuminance_lux=args.illuminance, record=args.record,
+                    record_size=_size(args.record_size))
     cam_note = args.camera or "each world's own (default webcam)"
     print(f"camera: {cam_note}" + ("" if args.sensor == "frames" else ", sensor: events"))
     print(format_table(res["rows"]), end="")

@@ -41,7 +41,8 @@ def _run_one(task: dict[str, Any]) -> dict[str, Any]:
         world = with_illuminance(world, task["illuminance_lux"])
     s = run_sim(world, task["out"], seed=task["seed"], seconds=task["seconds"],
                 config=cfg, plot=task["plot"], camera=task.get("camera"),
-                sensor=task.get("sensor", "frames"), events=task.get("events"))
+                sensor=task.get("sensor", "frames"), events=task.get("events"),
+                record=task.get("record", False), record_size=task.get("record_size"))
     max_wall = load_world(task["world"]).goal.end_max_wall_m
     ends = s["end_detections"]
     return {
@@ -134,12 +135,15 @@ def run_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: in
               plot: bool = True, stream: TextIO | None = None,
               camera: str | None = None, sensor: str = "frames",
               events: dict[str, Any] | None = None,
-              illuminance_lux: float | None = None) -> dict[str, Any]:
+              illuminance_lux: float | None = None, record: bool = False,
+              record_size: tuple[int, int] | None = None) -> dict[str, Any]:
     """Run every world (or ``worlds``) over seeds 0..K-1 with ``jobs`` processes,
     through camera profile ``camera`` (default: each world's own, else ``webcam``).
 
     ``sensor``/``events`` choose the robot's sensor (see :func:`.runner.run_sim`),
-    ``illuminance_lux`` relights every world (see :func:`.world.with_illuminance`).
+    ``illuminance_lux`` relights every world (see :func:`.world.with_illuminance`),
+    ``record``/``record_size`` record every run's frames into its folder as ``sim --record``
+    does (``sequence/``, what the seen-heading map correction reads).
 
     Returns ``{"rows": [...], "runs": [...], "wall_seconds": s, "ok": bool}``
     where ``ok`` is False when a world expected to pass did not.
@@ -155,7 +159,8 @@ def run_suite(out_dir: str | Path, *, worlds: list[str] | None = None, seeds: in
     tasks = [{"world": n, "seed": s, "out": str(out / "runs" / f"{meta[n][0]}-s{s}"),
               "config": str(config) if config else None, "seconds": seconds, "plot": plot,
               "camera": camera, "sensor": sensor, "events": events,
-              "illuminance_lux": illuminance_lux}
+              "illuminance_lux": illuminance_lux, "record": record,
+              "record_size": record_size}
              for n in names for s in range(seeds)]
     t0 = time.perf_counter()
     results: list[dict] = []

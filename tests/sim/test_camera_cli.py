@@ -127,3 +127,19 @@ def test_frame_statistics_on_constructed_frames():
     assert histogram_distance([img], [np.clip(img.astype(int) + 10, 0, 255).astype(np.uint8)]) \
         == pytest.approx(10.0, abs=0.6)
     assert math.isfinite(s.noise)
+
+
+def test_suite_records_frames_when_asked_and_refuses_one_run_options(tmp_path, capsys):
+    # --record used to be dropped silently by --suite: no frames for the seen-heading correction
+    main(["sim", "--suite", "--worlds", "straight", "--seeds", "1", "--seconds", "0.3",
+          "--jobs", "1", "--no-plot", "--record", "--record-size", "32x24",
+          "--out", str(tmp_path / "rec")])
+    frames = sorted((tmp_path / "rec" / "runs" / "straight-s0" / "sequence").glob("frame_*.png"))
+    assert len(frames) >= 5 and cv2.imread(str(frames[0]), 0).shape == (24, 32)
+    main(["sim", "--suite", "--worlds", "straight", "--seeds", "1", "--seconds", "0.3",
+          "--jobs", "1", "--no-plot", "--out", str(tmp_path / "plain")])
+    assert not (tmp_path / "plain" / "runs" / "straight-s0" / "sequence").exists()
+    capsys.readouterr()
+    assert main(["sim", "--suite", "--route", "L,F", "--out", str(tmp_path / "x")]) == 2
+    assert "--route drives one world" in capsys.readouterr().err
+    assert main(["sim", "--suite", "--teach", str(tmp_path / "t"), "--out", str(tmp_path / "x")]) == 2
