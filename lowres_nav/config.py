@@ -59,7 +59,10 @@ class NavigatorConfig:
     homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
     homing_max_turn_rad: float = 0.2  # rad: homing may not steer further than this from home
     homing_heading_gain: float = 0.0  # 1/s: homing also steers back to the corridor's heading by the commanded turns (0: off)
-    corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's start heading (0: off)
+    corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's settled heading (0: off)
+    corridor_settle_omega: float = 0.05  # rad/s: |centring command| under which the line-up counts as over
+    corridor_settle_s: float = 1.0  # s in a row under corridor_settle_omega (after min_corridor_s) that settle the heading (0: at min_corridor_s)
+    corridor_settle_max_s: float = 5.0  # s after min_corridor_s at which the heading counts as settled anyway
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
@@ -161,7 +164,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_turn_memory_s", "homing_heading_gain", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}
