@@ -81,27 +81,67 @@ def test_homing_never_steers_far_from_the_home_heading():
     assert min(omegas) < 0
 
 
+def _settle_frames(cfg):
+    """Frames of centred lights after min_corridor_s that settle the corridor's heading."""
+    return int(cfg.corridor_settle_s / DT) + 2
+
+
 def test_centering_never_turns_far_from_the_settled_corridor_heading():
     cfg = NavigatorConfig(light_smoothing=1.0, corridor_turn_memory_s=0.0)  # a plain sum
     nav = Navigator(cfg)
     settle = int(cfg.min_corridor_s / DT) + 2
     free = [nav.decide(P(light_col=5.0))[3] for _ in range(settle)]  # lining up: not limited
     assert min(free) > 0.0
+    run(nav, [P()] * _settle_frames(cfg))  # lined up: the lights centred, the heading settles
     turned = 0.0
     for _ in range(300):  # the next corridor's lights, far left, insist on turning left
         omega = nav.decide(P(light_col=5.0))[3]
         turned += omega * DT
     limit, frame = cfg.corridor_max_turn_rad, cfg.omega_max * DT  # the integral starts at
-    assert limit - 3 * frame <= turned <= limit + frame + 1e-9  # min_corridor_s, +-frames
+    assert limit - 3 * frame <= turned <= limit + frame + 1e-9  # the settling, +-frames
     assert omega == 0.0
     assert nav.decide(P(light_col=25.0))[3] < 0.0  # turning back is always allowed
     off = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_max_turn_rad=0.0))
     assert all(off.decide(P(light_col=5.0))[3] > 0.0 for _ in range(settle + 300))
 
 
+def test_corridor_turn_budget_does_not_count_the_line_up_then_lets_a_true_offset_be_centred():
+    # after a turn back the line-up outlasts min_corridor_s (lights 6.5 px right for 1.5 s
+    # more: 0.49 rad commanded), then the lights stay 3.5 px right (the robot off the
+    # centre-line): centring must go on correcting it, and a swing once settled is blocked
+    cfg = NavigatorConfig(light_smoothing=1.0)
+    assert 1.5 + 3.0 < cfg.corridor_settle_max_s  # the line-up and the offset end before it
+    line_up = [P(light_col=22.0)] * int((cfg.min_corridor_s + 1.5) / DT)
+    offset = [P(light_col=19.0)] * int(3.0 / DT)
+    for settle_s, blocked in ((cfg.corridor_settle_s, False), (0.0, True)):  # 0: the old rule
+        nav = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_settle_s=settle_s))
+        lined = [r[3] for r in run(nav, line_up)]
+        assert lined[0] < 0.0 and (lined[-1] == 0.0) is blocked  # the old rule counts it
+        omegas = [r[3] for r in run(nav, offset)]
+        assert (omegas[-1] == 0.0) is blocked
+        if not blocked:
+            assert omegas == pytest.approx([-cfg.k_center * 3.5] * len(offset))
+    run(nav := Navigator(cfg), line_up + offset + [P()] * _settle_frames(cfg))
+    turned = sum(nav.decide(P(light_col=5.0))[3] * DT for _ in range(int(5.0 / DT)))
+    assert turned <= cfg.corridor_max_turn_rad + cfg.omega_max * DT + 1e-9
+
+
+def test_corridor_turn_budget_counts_anyway_once_the_line_up_has_lasted_settle_max_s():
+    cfg = NavigatorConfig(light_smoothing=1.0)
+    nav = Navigator(cfg)
+    run(nav, [P(light_col=5.0)] * int(cfg.min_corridor_s / DT))
+    omegas = [nav.decide(P(light_col=5.0))[3] for _ in range(int(
+        (cfg.corridor_settle_max_s + 2.0) / DT))]  # lights far left that never centre
+    free = int(cfg.corridor_settle_max_s / DT) - 2
+    assert min(omegas[:free]) > 0.0
+    assert omegas[-1] == 0.0
+    turned_after = sum(om * DT for om in omegas[free + 3:])
+    assert turned_after <= cfg.corridor_max_turn_rad + 1e-9
+
+
 def _settled(cfg):
     nav = Navigator(cfg)
-    for _ in range(int(cfg.min_corridor_s / DT) + 2):
+    for _ in range(int(cfg.min_corridor_s / DT) + _settle_frames(cfg)):
         nav.decide(P())
     return nav
 
