@@ -61,7 +61,7 @@ class NavigatorConfig:
     homing_heading_gain: float = 0.0  # 1/s: homing also steers back to the corridor's heading by the commanded turns (0: off)
     corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's settled heading (0: off)
     corridor_settle_omega: float = 0.05  # rad/s: |centring command| under which the line-up counts as over
-    corridor_settle_s: float = 1.0  # s in a row under corridor_settle_omega (after min_corridor_s) that settle the heading (0: at min_corridor_s)
+    corridor_settle_s: float = 1.0  # s in a row under corridor_settle_omega that settle the heading, from min_corridor_s on (0: at min_corridor_s)
     corridor_settle_max_s: float = 5.0  # s after min_corridor_s at which the heading counts as settled anyway
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
     omega_max: float = 0.8  # |omega| limit while driving, rad/s

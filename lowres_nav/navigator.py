@@ -202,7 +202,7 @@ class Navigator:
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
-        self._settle_s = 0.0  # s of settled centring in a row (after min_corridor_s)
+        self._settle_s = 0.0  # s of settled centring in a row in this corridor
         self._settled = False  # the line-up is over: corridor_max_turn_rad counts from here
         self._heading = 0.0  # rad commanded since min_corridor_s in this corridor (no leak)
         self._axis_sum, self._axis_n = 0.0, 0  # _heading summed over lights-ahead frames
@@ -500,28 +500,26 @@ class Navigator:
         # a corridor is straight: once the robot has settled in it, lights or a view that
         # would turn it further than corridor_max_turn_rad from that heading are the next
         # corridor's, seen through an opening ahead (a wide lens sees them early). Settled:
-        # min_corridor_s driven, then centring on lights has commanded at most
+        # min_corridor_s driven, and centring on lights has commanded at most
         # corridor_settle_omega for corridor_settle_s in a row (the line-up after a start or
-        # a turn is over: it may take longer than min_corridor_s, and a budget that counted
-        # it blocked centring on a true offset for good), or corridor_settle_max_s passed.
+        # a turn is over: it may outlast min_corridor_s, and a budget that counted it then
+        # blocked centring on a true offset for good), or corridor_settle_max_s more passed.
         # The sum forgets with time constant corridor_turn_memory_s, but only while it does
         # not block: the slow steady correction of a wheel bias (a few mrad/s for minutes:
         # commanded turns the robot never makes) never reaches the limit, while a swing
         # toward other lights does, and stays blocked as long as they pull.
+        steady = self.mode == CENTERING and lights and abs(omega) <= cfg.corridor_settle_omega
+        self._settle_s = self._settle_s + self._dt if steady else 0.0
         if self._corridor_s < cfg.min_corridor_s:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
-            self._settle_s, self._settled = 0.0, False
+            self._settled = False
         else:
             self._heading += self._last_omega * self._dt
             if self._settled:
                 self._corridor_turn += self._last_omega * self._dt
-            else:
-                steady = self.mode == CENTERING and lights and \
-                    abs(omega) <= cfg.corridor_settle_omega
-                self._settle_s = self._settle_s + self._dt if steady else 0.0
-                self._settled = self._settle_s >= cfg.corridor_settle_s or \
-                    self._corridor_s - cfg.min_corridor_s >= cfg.corridor_settle_max_s
+            self._settled = self._settled or self._settle_s >= cfg.corridor_settle_s or \
+                self._corridor_s - cfg.min_corridor_s >= cfg.corridor_settle_max_s
         limit = cfg.corridor_max_turn_rad
         if limit > 0.0 and abs(self._corridor_turn) >= limit and omega * self._corridor_turn > 0:
             omega = 0.0
@@ -706,6 +704,7 @@ class Navigator:
         self._corridor_s = 0.0
         self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
+        self._settle_s = 0.0
         self._lights_lost = 0
         self._lights_found = 0
         self._light_col_smooth = None
