@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,9 @@ def register(subparsers) -> None:
     t.add_argument("teach_dir", metavar="TEACH_DIR",
                    help="run folder with sequence/ (sim --record) or a teach route folder")
     t.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
+    t.add_argument("--allow-incomplete", action="store_true",
+                   help="train even when TEACH_DIR's summary.json says its route was not "
+                        "completed (the model then repeats what that run did)")
     t.add_argument("--lookahead", type=float, default=0.5, metavar="M",
                    help="label lookahead along the path, m (default 0.5)")
     t.add_argument("--threshold", type=float, default=15.0, metavar="DEG",
@@ -59,7 +63,7 @@ def register(subparsers) -> None:
 
 def _cmd_route(args) -> int:
     from .classifier import label_actions, load_model, train
-    from .data import load_sequence
+    from .data import load_sequence, teach_incomplete
 
     if args.route_command is None:
         raise UsageError("route needs an action: train, select or eval (the network map is "
@@ -67,6 +71,12 @@ def _cmd_route(args) -> int:
     if args.route_command == "train":
         if not 2 <= args.prototypes <= 1000:
             raise UsageError("--prototypes must be 2..1000")
+        why = teach_incomplete(args.teach_dir)
+        if why and not args.allow_incomplete:
+            raise UsageError(f"{why}: train on a run that did its route, or pass "
+                             "--allow-incomplete")
+        if why:
+            print(f"warning: {why}; training anyway (--allow-incomplete)", file=sys.stderr)
         seq = load_sequence(args.teach_dir)
         poses = seq.odom if args.labels == "odometry" else seq.truth
         if poses is None:

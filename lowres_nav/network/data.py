@@ -13,6 +13,7 @@ Accepted folders:
 from __future__ import annotations
 
 import csv
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,3 +75,32 @@ def load_sequence(folder: str | Path) -> Sequence:
         t = _read_xyz(traj, ("x", "y", "theta"))
         truth = t if len(t) == len(files) else None
     return Sequence(np.stack(frames), odom, truth, str(d))
+
+
+def teach_incomplete(folder: str | Path) -> str | None:
+    """Why a run folder must not teach a route model, or None when it may.
+
+    A model repeats what its teach run did, so an instructed run whose ``summary.json``
+    route table says ``completed: false`` (it took other branches, fewer or more than
+    instructed, or stopped early) teaches a wrong route. Returns one line naming the
+    instructions and the branches taken; None for a completed route, for a run without
+    a route table (not instructed) and for a folder without ``summary.json`` (a teach
+    route folder, a live recording)."""
+    d = Path(folder)
+    if d.name == "sequence" and not (d / "summary.json").is_file():
+        d = d.parent
+    path = d / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        summ = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: cannot read the run summary ({exc})") from None
+    route = summ.get("route") if isinstance(summ, dict) else None
+    if not isinstance(route, dict) or route.get("completed", True):
+        return None
+    short = ",".join(str(x)[:1].upper() for x in route.get("taken", [])) or "-"
+    want = ",".join(str(x)[:1].upper() for x in route.get("instructions", [])) or "-"
+    why = summ.get("stop_reason") or "stopped"
+    return (f"{d}: the teach run did not complete its route (instructed {want}, took "
+            f"{short}; {why})")

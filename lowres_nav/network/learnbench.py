@@ -2,8 +2,10 @@
 REC_DIR [--record] [--alone 1,2,3]``).
 
 ``REC_DIR`` holds, per route NAME (of :data:`lowres_nav.network.bench.ROUTES` and
-:data:`ROUTES`), the teach run ``NAME-s0`` (instructed, seed 0, recorded at 32x24, as
-``lowres-nav sim --route ... --record --record-size 32x24`` writes it) and the second
+:data:`ROUTES`), the teach run ``NAME-sS`` (instructed, seed S, recorded at 32x24, as
+``lowres-nav sim --route ... --record --record-size 32x24`` writes it: the first of seeds
+0, 1, ... ``--teach-tries`` whose run completed its route, :func:`teach_run`; a route
+without one is left out, since its model would repeat a wrong route) and the second
 traversals ``NAME-alone-sK``: driven by the route's model *alone* (no instruction list;
 ``sim --route-model NAME.model``: the model chooses at every junction and its stored
 route end stops the drive), seed K, start moved 0.3 m left and turned 5 deg, no jitter,
@@ -24,7 +26,8 @@ recorded. For every route:
 * classifier-alone completion (:func:`alone_runs`): the taught branches, no more, the
   drive ended by the model's route end, nothing hit.
 
-``--record`` first drives the teach runs that are missing, ``--alone SEEDS`` the
+``--record`` first drives the teach runs that are missing (the next seed after each
+incomplete one, up to ``--teach-tries``), ``--alone SEEDS`` the
 second traversals that are missing (one at a time; each 2-5 minutes of one core).
 ``--turn-limit-off`` drives with ``corridor_max_turn_rad = 0`` (the earlier rounds').
 
@@ -38,13 +41,13 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, label_actions, route_evidence,
                          route_progress, selection_trace, train)
-from .data import load_sequence
+from .data import load_sequence, teach_incomplete
 
 WINDOWS = (1, 30, 150)
 #: forgetting factors of the fading route evidence (time constants 100, 300, 1000 frames)
@@ -52,6 +55,8 @@ FORGET = (0.99, 0.9967, 0.999)
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
+#: teach runs tried per route (seeds 0, 1, ...) before it is left out
+TEACH_TRIES = 4
 
 
 def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
@@ -72,6 +77,31 @@ def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
         kw = {"route": None, "route_model": load_model(model_path)}
     run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
             mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
+
+
+def teach_run(rec: Path, name: str, drive: Callable[[Path, int], None] | None = None,
+              tries: int = TEACH_TRIES) -> dict[str, Any]:
+    """The teach run of route ``name``: the first of ``NAME-s0``, ``NAME-s1``, ... (seed
+    0, 1, ...) that completed its route (:func:`..data.teach_incomplete`), at most
+    ``tries`` seeds. A seed whose run folder is missing is driven by ``drive(folder,
+    seed)`` when given, else the search stops there. Returns ``{"seed": the seed taught
+    or None, "dir": its folder name or None, "tried": [{"seed", "completed", "why"}]}``
+    (every seed looked at, in order)."""
+    tried: list[dict[str, Any]] = []
+    for seed in range(tries):
+        d = rec / f"{name}-s{seed}"
+        if not (d / "summary.json").is_file():
+            if drive is None:
+                break
+            drive(d, seed)
+            if not (d / "summary.json").is_file():
+                tried.append({"seed": seed, "completed": False, "why": "no summary.json"})
+                continue
+        why = teach_incomplete(d)
+        tried.append({"seed": seed, "completed": why is None, "why": why})
+        if why is None:
+            return {"seed": seed, "dir": d.name, "tried": tried}
+    return {"seed": None, "dir": None, "tried": tried}
 
 
 def _world_of(name: str) -> str:
@@ -415,20 +445,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alone", default="", metavar="S,S",
                     help="drive and record each route by its model alone with these seeds "
                          "(start 0.3 m aside, turned 5 deg), those missing")
+    ap.add_argument("--teach-tries", type=int, default=TEACH_TRIES, metavar="N",
+                    help="teach seeds 0..N-1 tried per route until one completes its route "
+                         f"(default {TEACH_TRIES}); a route without one is left out")
     ap.add_argument("--turn-limit-off", action="store_true",
                     help="drive with corridor_max_turn_rad = 0 (the earlier rounds)")
     args = ap.parse_args(argv)
     rec = Path(args.rec)
     routes = [n for n in args.routes.split(",") if n]
-    if args.record:
-        for n in routes:
-            if not (rec / f"{n}-s0" / "summary.json").is_file():
-                _drive(n, rec / f"{n}-s0", 0, offset=False, record=True, model_path=None,
-                       turn_limit_off=args.turn_limit_off)
-    names = [n for n in routes if (rec / f"{n}-s0" / "summary.json").is_file()]
+    if args.teach_tries < 1:
+        ap.error("--teach-tries must be >= 1")
+    taught_by: dict[str, dict[str, Any]] = {}
+    for n in routes:  # a model must be taught by a run that did its route
+        drive = ((lambda d, seed, n=n: _drive(n, d, seed, offset=False, record=True,
+                                              model_path=None,
+                                              turn_limit_off=args.turn_limit_off))
+                 if args.record else None)
+        taught_by[n] = teach_run(rec, n, drive, args.teach_tries)
+        t = taught_by[n]
+        seeds = ", ".join(f"s{x['seed']} " + ("completed" if x["completed"] else "incomplete")
+                          for x in t["tried"]) or "none recorded"
+        print(f"{n}: teach seeds tried: {seeds}" + (
+            f"; taught by {t['dir']}" if t["dir"] else "; left out (no complete teach run)"))
+    names = [n for n in routes if taught_by[n]["dir"]]
     models, teach = {}, {}
     for n in names:
-        teach[n] = load_sequence(rec / f"{n}-s0")
+        teach[n] = load_sequence(rec / taught_by[n]["dir"])
         models[n] = train(teach[n].frames, _labels(teach[n].odom), teach[n].odom)
         models[n].save(rec / f"{n}.model")
     for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
@@ -439,7 +481,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, Any] = {}
     scored: dict[str, list[Any]] = {}
     for n in names:
-        summ = json.loads((rec / f"{n}-s0" / "summary.json").read_text(encoding="utf-8"))
+        summ = json.loads((rec / taught_by[n]["dir"] / "summary.json").read_text(
+            encoding="utf-8"))
         taught = summ["route"]["taken"]
         alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
         # scored: each recorded second traversal up to where it left the taught route
@@ -463,7 +506,8 @@ def main(argv: list[str] | None = None) -> int:
         mt = train(t.frames, _labels(t.truth), t.truth)
         labels = [_labels(r.truth) for r in on]
         odo_labels = _labels(t.odom)
-        rows[n] = {"teach": f"{n}-s0", "model_bytes": len(m.to_bytes()),
+        rows[n] = {"teach": taught_by[n]["dir"], "teach_tried": taught_by[n]["tried"],
+                   "model_bytes": len(m.to_bytes()),
                    "prototypes": len(m.prototypes), "route_end_m": round(m.end_m, 2),
                    "teach_taken": taught, "teach_completed": summ["route"]["completed"],
                    "alone": alone, "on_route_frames": cuts}
@@ -498,7 +542,8 @@ def main(argv: list[str] | None = None) -> int:
         rows[n]["selection"] = p["own_correct"] / max(1, p["own_frames"])
         rows[n]["selection_frames"] = p["own_frames"]
         rows[n]["selection_all"] = p["correct"] / max(1, p["frames"])
-    result = {"routes": rows, "selection": sel}
+    result = {"routes": rows, "selection": sel,
+              "left_out": {n: taught_by[n]["tried"] for n in routes if n not in names}}
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     print(format_md(result))
     return 0

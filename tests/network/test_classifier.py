@@ -454,3 +454,47 @@ def test_the_turn_lead_answers_a_turn_just_ahead_on_the_same_leg(tmp_path, rng):
     assert one == p1
     lead.save(tmp_path / "lead.model")
     assert load_model(tmp_path / "lead.model").predict_many(fresh, odom=odom) == p1
+
+
+def test_route_train_refuses_a_teach_run_that_did_not_complete_its_route(tmp_path, rng):
+    """A model repeats what its teach run did: ``route train`` on a run whose summary says
+    the route was not completed exits 2 with one line; ``--allow-incomplete`` trains
+    anyway with a warning; a completed run, and a folder without summary, train."""
+    import json
+
+    x, y, th = left_turn_path(step=0.02, before=1.0, after=1.0)
+    frames = rng.integers(40, 60, (len(x), 24, 32)).astype(np.uint8)
+    _sequence_folder(tmp_path / "seq", frames, np.stack([x, y, th], axis=1))
+    route = {"instructions": ["right", "forward", "left", "forward"],
+             "taken": ["right", "forward", "left"], "completed": False}
+    summary = tmp_path / "seq" / "summary.json"
+    summary.write_text(json.dumps({"route": route, "stop_reason": "route done"}))
+    model = tmp_path / "m.model"
+
+    def train_cli(*extra):
+        return subprocess.run([sys.executable, "-m", "lowres_nav", "route", "train",
+                               str(tmp_path / "seq"), "--out", str(model), *extra],
+                              capture_output=True, text=True)
+
+    r = train_cli()
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "did not complete its route (instructed R,F,L,F, took R,F,L" in lines[0]
+    assert "--allow-incomplete" in lines[0]
+    assert not model.exists() and r.stdout == ""
+    # the sequence/ folder itself names the same run
+    r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "train",
+                        str(tmp_path / "seq" / "sequence"), "--out", str(model)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "did not complete" in r.stderr
+    r = train_cli("--allow-incomplete")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith("warning: ") and "training anyway" in r.stderr
+    assert model.is_file() and "route model ->" in r.stdout
+    model.unlink()
+    summary.write_text(json.dumps({"route": {**route, "completed": True}}))
+    r = train_cli()
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    summary.unlink()  # no summary (a live recording): nothing to check
+    assert train_cli().returncode == 0

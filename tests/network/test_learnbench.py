@@ -176,3 +176,51 @@ def test_only_routes_in_one_world_can_share_a_corridor():
 
     assert _world_of("campus-4") == _world_of("campus-1") == "campus"
     assert _world_of("school-2") == "school" != _world_of("wards-1")
+
+
+def _teach_summary(folder, completed):
+    folder.mkdir(parents=True)
+    route = {"instructions": ["left", "right"], "completed": completed,
+             "taken": ["left", "right"] if completed else ["left", "left"]}
+    (folder / "summary.json").write_text(json.dumps({"route": route}))
+
+
+def test_teach_run_retries_the_next_seed_until_one_completes(tmp_path):
+    from lowres_nav.network.learnbench import teach_run
+
+    outcomes = {0: False, 1: False, 2: True, 3: True}
+    driven = []
+
+    def drive(folder, seed):
+        driven.append(seed)
+        _teach_summary(folder, outcomes[seed])
+
+    t = teach_run(tmp_path, "r", drive, tries=4)
+    assert driven == [0, 1, 2]  # stops at the first that completed
+    assert t["seed"] == 2 and t["dir"] == "r-s2"
+    assert [(x["seed"], x["completed"]) for x in t["tried"]] == [(0, False), (1, False),
+                                                                  (2, True)]
+    assert "did not complete" in t["tried"][0]["why"]
+    # a second call drives nothing: the recorded runs are looked at again
+    assert teach_run(tmp_path, "r", drive, tries=4)["seed"] == 2 and driven == [0, 1, 2]
+
+
+def test_teach_run_is_bounded_and_needs_a_drive_for_missing_seeds(tmp_path):
+    from lowres_nav.network.learnbench import teach_run
+
+    driven = []
+
+    def drive(folder, seed):
+        driven.append(seed)
+        _teach_summary(folder, False)
+
+    t = teach_run(tmp_path, "r", drive, tries=3)
+    assert driven == [0, 1, 2] and t["seed"] is None and t["dir"] is None
+    assert len(t["tried"]) == 3
+    # without a drive (no --record) the search stops at the first missing seed
+    _teach_summary(tmp_path / "q-s0", False)
+    _teach_summary(tmp_path / "q-s2", True)
+    t = teach_run(tmp_path, "q", None, tries=4)
+    assert t["seed"] is None and [x["seed"] for x in t["tried"]] == [0]
+    _teach_summary(tmp_path / "q-s1", True)
+    assert teach_run(tmp_path, "q", None, tries=4)["dir"] == "q-s1"
