@@ -342,6 +342,61 @@ def on_route_frames(route: dict[str, Any], taught: list[str],
     return frames, len(done)
 
 
+#: follower events that decide a junction (``_take``), and those that read a stop as none
+DECISIONS = ("turned", "passed", "peeked", "end")
+NOT_A_JUNCTION = ("corner", "dead end")
+
+
+def failure_cause(taught: list[str], route: dict[str, Any], answers: list[dict[str, Any]],
+                  frame_of: Callable[[float], int], collision: dict[str, Any] | None,
+                  stop_reason: str, lead_frames: int = 30) -> dict[str, Any] | None:
+    """Why a classifier-alone run did not complete its taught route, or None if nothing
+    is wrong with its branches, ending or collisions.
+
+    At the first true junction visit (``route["passages"]``) whose branch is not the
+    taught one, the follower's decisions there (``answers``: :func:`model_answers`, at
+    frames ``frame_of(s_m)`` from ``lead_frames`` before the visit to its end) tell:
+
+    * ``follower: no decision`` -- it drove through without deciding (missed the junction);
+    * ``follower: not a junction`` -- it read the junction as a corner or a dead end;
+    * ``follower: other branch`` -- the model's answer was the taught branch, the robot took
+      another (the turn or the centring went wrong);
+    * ``model`` -- the model's answer was not the taught branch.
+
+    A run whose branches were all the taught ones: ``collision`` (where), ``past the end``
+    (a junction beyond the taught ones: the model's route end came too late), ``stopped
+    early`` (fewer: too soon, or the time ran out; ``stop_reason``)."""
+    done = [p for p in route.get("passages", []) if p.get("action") is not None]
+    for k, p in enumerate(done):
+        if k >= len(taught):
+            return {"cause": "past the end", "junction": p["junction"], "index": k,
+                    "took": p["action"]}
+        if p["action"] == taught[k]:
+            continue
+        hi = math.inf if p["frame_out"] is None else p["frame_out"]
+        there = [a for a in answers if p["frame_in"] - lead_frames <= frame_of(a["s_m"]) <= hi]
+        row = {"junction": p["junction"], "kind": p.get("kind"), "index": k,
+               "taught": taught[k], "took": p["action"]}
+        decided = [a for a in there if a["junction"] in DECISIONS]
+        if decided:
+            a = decided[0]
+            row.update(follower=a["action"], model=a["model"], decision=a["junction"])
+            row["cause"] = ("follower: other branch" if a["model"] == taught[k] else "model")
+        elif any(a["junction"] in NOT_A_JUNCTION for a in there):
+            a = next(a for a in there if a["junction"] in NOT_A_JUNCTION)
+            row.update(follower=a["action"], model=a["model"], decision=a["junction"],
+                       cause="follower: not a junction")
+        else:
+            row["cause"] = "follower: no decision"
+        return row
+    if collision:
+        return {"cause": "collision", "at": [collision.get("x"), collision.get("y")],
+                "t": collision.get("t")}
+    if len(done) < len(taught):
+        return {"cause": "stopped early", "junctions": len(done), "stop_reason": stop_reason}
+    return None
+
+
 def model_answers(model, frames: np.ndarray, odom: np.ndarray,
                   events: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """What the model's ``junction_action`` says at each of the follower's junction
@@ -498,6 +553,13 @@ def main(argv: list[str] | None = None) -> int:
             if not a["completed"]:  # the model's answers at the follower's decisions
                 a["model_answers"] = model_answers(models[n], seq.frames, seq.odom,
                                                    route.get("follower_events", []))
+                path = route_progress(seq.odom, 0.0)
+                s_run = json.loads((rec / a["run"] / "summary.json").read_text(
+                    encoding="utf-8"))
+                a["failure"] = failure_cause(
+                    taught, route, a["model_answers"],
+                    lambda s_m, path=path: int(np.searchsorted(path, s_m)),
+                    s_run.get("collision"), a["stop_reason"])
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))
@@ -576,6 +638,29 @@ def format_md(r: dict[str, Any]) -> str:
             acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
+    fails = [(x["run"], x["failure"]) for a in r["routes"].values() for x in a["alone"]
+             if not x["completed"] and x.get("failure")]
+    if fails:
+        lines += ["", "Classifier-alone runs not completed, the first cause "
+                  "(:func:`failure_cause`):", "", "| run | cause | where | detail |",
+                  "|---|---|---|---|"]
+        for run, fl in fails:
+            where = (f"{fl['junction']} ({fl.get('kind') or ''}, junction {fl['index'] + 1})"
+                     if "junction" in fl else
+                     f"x {fl['at'][0]}, y {fl['at'][1]}, t {fl['t']} s" if "at" in fl else "")
+            detail = ", ".join(f"{k} {fl[k]}" for k in ("taught", "took", "model", "follower",
+                                                        "decision", "stop_reason")
+                               if fl.get(k) is not None)
+            lines.append(f"| {run} | {fl['cause']} | {where} | {detail} |")
+    left = r.get("left_out") or {}
+    if left:
+        lines += ["", "Left out (no teach run completed its route): " + "; ".join(
+            f"{n} (seeds {', '.join(str(x['seed']) for x in t)})" for n, t in left.items())]
+    teach = {n: a.get("teach_tried", []) for n, a in r["routes"].items()}
+    if any(len(t) > 1 for t in teach.values()):
+        lines += ["", "Teach runs re-taught with the next seed: " + "; ".join(
+            f"{n}: seeds {', '.join(str(x['seed']) for x in t)} -> {r['routes'][n]['teach']}"
+            for n, t in teach.items() if len(t) > 1)]
     lines += ["", "Junction turns on their approach (labelled a turn that the robot took at "
               "a junction, not yet turning: the 0.5 m before it; approach frames / frames "
               "called so) and the turn calls' precision over all scored frames:", "",

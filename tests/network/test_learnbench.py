@@ -224,3 +224,43 @@ def test_teach_run_is_bounded_and_needs_a_drive_for_missing_seeds(tmp_path):
     assert t["seed"] is None and [x["seed"] for x in t["tried"]] == [0]
     _teach_summary(tmp_path / "q-s1", True)
     assert teach_run(tmp_path, "q", None, tries=4)["dir"] == "q-s1"
+
+
+def _passage(j, action, frame_in, frame_out, kind="X"):
+    return {"junction": j, "kind": kind, "frame_in": frame_in, "frame_out": frame_out,
+            "action": action}
+
+
+def test_failure_cause_tells_the_model_from_the_follower():
+    from lowres_nav.network.learnbench import failure_cause
+
+    taught = ["forward", "left"]
+    frame_of = int  # s_m in frames, for the test
+    route = {"passages": [_passage("J1", "forward", 100, 140), _passage("J2", "right", 300, 340)]}
+
+    def answers(model, kind="turned", action="right", at=320):
+        return [{"s_m": 120, "junction": "passed", "action": "forward", "model": "forward"},
+                {"s_m": at, "junction": kind, "action": action, "model": model}]
+
+    c = failure_cause(taught, route, answers("right"), frame_of, None, "route done")
+    assert c["cause"] == "model" and c["junction"] == "J2" and c["index"] == 1
+    assert (c["taught"], c["took"], c["model"]) == ("left", "right", "right")
+    c = failure_cause(taught, route, answers("left"), frame_of, None, "route done")
+    assert c["cause"] == "follower: other branch"
+    c = failure_cause(taught, route, answers("left", "corner", "right"), frame_of, None, "")
+    assert c["cause"] == "follower: not a junction" and c["decision"] == "corner"
+    # the only decision near J2 lies well before it: the follower drove through
+    c = failure_cause(taught, route, answers("left", at=200), frame_of, None, "")
+    assert c["cause"] == "follower: no decision"
+    # branches right, then a hit; a junction more; one fewer
+    ok = {"passages": [_passage("J1", "forward", 100, 140), _passage("J2", "left", 300, 340)]}
+    hit = {"t": 99.5, "x": 0.8, "y": 1.7}
+    c = failure_cause(taught, ok, [], frame_of, hit, "collision")
+    assert c["cause"] == "collision" and c["at"] == [0.8, 1.7]
+    assert failure_cause(taught, ok, [], frame_of, None, "route done") is None
+    more = {"passages": ok["passages"] + [_passage("J3", "forward", 500, 540)]}
+    assert failure_cause(taught, more, [], frame_of, None, "route done")["cause"] == \
+        "past the end"
+    fewer = {"passages": ok["passages"][:1]}
+    c = failure_cause(taught, fewer, [], frame_of, None, "time limit")
+    assert c["cause"] == "stopped early" and c["stop_reason"] == "time limit"
