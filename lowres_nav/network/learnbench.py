@@ -328,6 +328,22 @@ def alone_runs(rec: Path, name: str, taught: list[str],
     return out
 
 
+def model_at(model, frames: np.ndarray, odom: np.ndarray, at: list[int]) -> list[str]:
+    """The model's ``junction_action`` at frames ``at`` (indices), replayed on the run's
+    recorded frames and odometry: what it would have said had the follower asked there
+    (e.g. the centre of a junction the follower drove through without a decision)."""
+    want = set(int(i) for i in at)
+    last = max(want, default=-1)
+    got: dict[int, str] = {}
+    model.reset()
+    for i, (f, o) in enumerate(zip(frames[:last + 1], odom[:last + 1])):
+        model.predict(f, o)
+        if i in want:
+            got[i] = model.junction_action()
+    model.reset()
+    return [got.get(int(i), "") for i in at]
+
+
 def on_route_frames(route: dict[str, Any], taught: list[str],
                     frames: int) -> tuple[int, int]:
     """(frames, junctions): how many of a traversal's first frames were on the taught
@@ -560,6 +576,11 @@ def main(argv: list[str] | None = None) -> int:
                     taught, route, a["model_answers"],
                     lambda s_m, path=path: int(np.searchsorted(path, s_m)),
                     s_run.get("collision"), a["stop_reason"])
+                fl = a["failure"]
+                if fl and fl["cause"] == "follower: no decision":  # would the model have?
+                    p = [q for q in route["passages"] if q.get("action")][fl["index"]]
+                    mid = (p["frame_in"] + (p["frame_out"] or len(seq.frames) - 1)) // 2
+                    fl["model"] = model_at(models[n], seq.frames, seq.odom, [mid])[0]
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))

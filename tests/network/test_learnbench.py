@@ -264,3 +264,21 @@ def test_failure_cause_tells_the_model_from_the_follower():
     fewer = {"passages": ok["passages"][:1]}
     c = failure_cause(taught, fewer, [], frame_of, None, "time limit")
     assert c["cause"] == "stopped early" and c["stop_reason"] == "time limit"
+
+
+def test_model_at_replays_the_model_to_the_frames_asked(rng):
+    from lowres_nav.network.classifier import train
+    from lowres_nav.network.learnbench import model_answers, model_at
+
+    n = 300
+    odom = np.stack([np.arange(n) * 0.02, np.zeros(n), np.zeros(n)], axis=1)
+    frames = rng.integers(0, 255, (n, 24, 32)).astype(np.uint8)
+    labels = ["forward"] * 150 + ["left"] * 30 + ["forward"] * 120
+    m = train(frames, labels, odom, prototypes=30)
+    at = [20, 140, 160, 290]
+    got = model_at(m, frames, odom, at)
+    # the same as asking at decisions placed at those frames' path lengths
+    events = [{"s_m": float(odom[i, 0]), "junction": "passed", "action": "forward"}
+              for i in at]
+    assert got == [a["model"] for a in model_answers(m, frames, odom, events)]
+    assert got[0] == "forward" and "left" in got[1:3]
