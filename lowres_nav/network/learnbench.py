@@ -2,8 +2,10 @@
 REC_DIR [--record] [--alone 1,2,3]``).
 
 ``REC_DIR`` holds, per route NAME (of :data:`lowres_nav.network.bench.ROUTES` and
-:data:`ROUTES`), the teach run ``NAME-s0`` (instructed, seed 0, recorded at 32x24, as
-``lowres-nav sim --route ... --record --record-size 32x24`` writes it) and the second
+:data:`ROUTES`), the teach run ``NAME-sS`` (instructed, seed S, recorded at 32x24, as
+``lowres-nav sim --route ... --record --record-size 32x24`` writes it: the first of seeds
+0, 1, ... ``--teach-tries`` whose run completed its route, :func:`teach_run`; a route
+without one is left out, since its model would repeat a wrong route) and the second
 traversals ``NAME-alone-sK``: driven by the route's model *alone* (no instruction list;
 ``sim --route-model NAME.model``: the model chooses at every junction and its stored
 route end stops the drive), seed K, start moved 0.3 m left and turned 5 deg, no jitter,
@@ -24,7 +26,8 @@ recorded. For every route:
 * classifier-alone completion (:func:`alone_runs`): the taught branches, no more, the
   drive ended by the model's route end, nothing hit.
 
-``--record`` first drives the teach runs that are missing, ``--alone SEEDS`` the
+``--record`` first drives the teach runs that are missing (the next seed after each
+incomplete one, up to ``--teach-tries``), ``--alone SEEDS`` the
 second traversals that are missing (one at a time; each 2-5 minutes of one core).
 ``--turn-limit-off`` drives with ``corridor_max_turn_rad = 0`` (the earlier rounds').
 
@@ -38,13 +41,13 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, label_actions, route_evidence,
                          route_progress, selection_trace, train)
-from .data import load_sequence
+from .data import load_sequence, teach_incomplete
 
 WINDOWS = (1, 30, 150)
 #: forgetting factors of the fading route evidence (time constants 100, 300, 1000 frames)
@@ -52,6 +55,8 @@ FORGET = (0.99, 0.9967, 0.999)
 #: the bench's routes and two more on campus (4 junctions each)
 ROUTES = {"campus-4": ("campus", "R,F,L,F"), "campus-5": ("campus", "L,L,L,F")}
 SECONDS = 320.0
+#: teach runs tried per route (seeds 0, 1, ...) before it is left out
+TEACH_TRIES = 4
 
 
 def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
@@ -72,6 +77,31 @@ def _drive(name: str, out: Path, seed: int, *, offset: bool, record: bool,
         kw = {"route": None, "route_model": load_model(model_path)}
     run_sim(_world(world, offset), out, seed=seed, seconds=SECONDS, plot=False,
             mapping=False, record=record, record_size=(32, 24), config=cfg, **kw)
+
+
+def teach_run(rec: Path, name: str, drive: Callable[[Path, int], None] | None = None,
+              tries: int = TEACH_TRIES) -> dict[str, Any]:
+    """The teach run of route ``name``: the first of ``NAME-s0``, ``NAME-s1``, ... (seed
+    0, 1, ...) that completed its route (:func:`..data.teach_incomplete`), at most
+    ``tries`` seeds. A seed whose run folder is missing is driven by ``drive(folder,
+    seed)`` when given, else the search stops there. Returns ``{"seed": the seed taught
+    or None, "dir": its folder name or None, "tried": [{"seed", "completed", "why"}]}``
+    (every seed looked at, in order)."""
+    tried: list[dict[str, Any]] = []
+    for seed in range(tries):
+        d = rec / f"{name}-s{seed}"
+        if not (d / "summary.json").is_file():
+            if drive is None:
+                break
+            drive(d, seed)
+            if not (d / "summary.json").is_file():
+                tried.append({"seed": seed, "completed": False, "why": "no summary.json"})
+                continue
+        why = teach_incomplete(d)
+        tried.append({"seed": seed, "completed": why is None, "why": why})
+        if why is None:
+            return {"seed": seed, "dir": d.name, "tried": tried}
+    return {"seed": None, "dir": None, "tried": tried}
 
 
 def _world_of(name: str) -> str:
@@ -298,6 +328,22 @@ def alone_runs(rec: Path, name: str, taught: list[str],
     return out
 
 
+def model_at(model, frames: np.ndarray, odom: np.ndarray, at: list[int]) -> list[str]:
+    """The model's ``junction_action`` at frames ``at`` (indices), replayed on the run's
+    recorded frames and odometry: what it would have said had the follower asked there
+    (e.g. the centre of a junction the follower drove through without a decision)."""
+    want = set(int(i) for i in at)
+    last = max(want, default=-1)
+    got: dict[int, str] = {}
+    model.reset()
+    for i, (f, o) in enumerate(zip(frames[:last + 1], odom[:last + 1])):
+        model.predict(f, o)
+        if i in want:
+            got[i] = model.junction_action()
+    model.reset()
+    return [got.get(int(i), "") for i in at]
+
+
 def on_route_frames(route: dict[str, Any], taught: list[str],
                     frames: int) -> tuple[int, int]:
     """(frames, junctions): how many of a traversal's first frames were on the taught
@@ -310,6 +356,61 @@ def on_route_frames(route: dict[str, Any], taught: list[str],
         if k >= len(taught) or p["action"] != taught[k]:
             return int(p["frame_in"]), k
     return frames, len(done)
+
+
+#: follower events that decide a junction (``_take``), and those that read a stop as none
+DECISIONS = ("turned", "passed", "peeked", "end")
+NOT_A_JUNCTION = ("corner", "dead end")
+
+
+def failure_cause(taught: list[str], route: dict[str, Any], answers: list[dict[str, Any]],
+                  frame_of: Callable[[float], int], collision: dict[str, Any] | None,
+                  stop_reason: str, lead_frames: int = 30) -> dict[str, Any] | None:
+    """Why a classifier-alone run did not complete its taught route, or None if nothing
+    is wrong with its branches, ending or collisions.
+
+    At the first true junction visit (``route["passages"]``) whose branch is not the
+    taught one, the follower's decisions there (``answers``: :func:`model_answers`, at
+    frames ``frame_of(s_m)`` from ``lead_frames`` before the visit to its end) tell:
+
+    * ``follower: no decision`` -- it drove through without deciding (missed the junction);
+    * ``follower: not a junction`` -- it read the junction as a corner or a dead end;
+    * ``follower: other branch`` -- the model's answer was the taught branch, the robot took
+      another (the turn or the centring went wrong);
+    * ``model`` -- the model's answer was not the taught branch.
+
+    A run whose branches were all the taught ones: ``collision`` (where), ``past the end``
+    (a junction beyond the taught ones: the model's route end came too late), ``stopped
+    early`` (fewer: too soon, or the time ran out; ``stop_reason``)."""
+    done = [p for p in route.get("passages", []) if p.get("action") is not None]
+    for k, p in enumerate(done):
+        if k >= len(taught):
+            return {"cause": "past the end", "junction": p["junction"], "index": k,
+                    "took": p["action"]}
+        if p["action"] == taught[k]:
+            continue
+        hi = math.inf if p["frame_out"] is None else p["frame_out"]
+        there = [a for a in answers if p["frame_in"] - lead_frames <= frame_of(a["s_m"]) <= hi]
+        row = {"junction": p["junction"], "kind": p.get("kind"), "index": k,
+               "taught": taught[k], "took": p["action"]}
+        decided = [a for a in there if a["junction"] in DECISIONS]
+        if decided:
+            a = decided[0]
+            row.update(follower=a["action"], model=a["model"], decision=a["junction"])
+            row["cause"] = ("follower: other branch" if a["model"] == taught[k] else "model")
+        elif any(a["junction"] in NOT_A_JUNCTION for a in there):
+            a = next(a for a in there if a["junction"] in NOT_A_JUNCTION)
+            row.update(follower=a["action"], model=a["model"], decision=a["junction"],
+                       cause="follower: not a junction")
+        else:
+            row["cause"] = "follower: no decision"
+        return row
+    if collision:
+        return {"cause": "collision", "at": [collision.get("x"), collision.get("y")],
+                "t": collision.get("t")}
+    if len(done) < len(taught):
+        return {"cause": "stopped early", "junctions": len(done), "stop_reason": stop_reason}
+    return None
 
 
 def model_answers(model, frames: np.ndarray, odom: np.ndarray,
@@ -415,20 +516,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alone", default="", metavar="S,S",
                     help="drive and record each route by its model alone with these seeds "
                          "(start 0.3 m aside, turned 5 deg), those missing")
+    ap.add_argument("--teach-tries", type=int, default=TEACH_TRIES, metavar="N",
+                    help="teach seeds 0..N-1 tried per route until one completes its route "
+                         f"(default {TEACH_TRIES}); a route without one is left out")
     ap.add_argument("--turn-limit-off", action="store_true",
                     help="drive with corridor_max_turn_rad = 0 (the earlier rounds)")
     args = ap.parse_args(argv)
     rec = Path(args.rec)
     routes = [n for n in args.routes.split(",") if n]
-    if args.record:
-        for n in routes:
-            if not (rec / f"{n}-s0" / "summary.json").is_file():
-                _drive(n, rec / f"{n}-s0", 0, offset=False, record=True, model_path=None,
-                       turn_limit_off=args.turn_limit_off)
-    names = [n for n in routes if (rec / f"{n}-s0" / "summary.json").is_file()]
+    if args.teach_tries < 1:
+        ap.error("--teach-tries must be >= 1")
+    taught_by: dict[str, dict[str, Any]] = {}
+    for n in routes:  # a model must be taught by a run that did its route
+        drive = ((lambda d, seed, n=n: _drive(n, d, seed, offset=False, record=True,
+                                              model_path=None,
+                                              turn_limit_off=args.turn_limit_off))
+                 if args.record else None)
+        taught_by[n] = teach_run(rec, n, drive, args.teach_tries)
+        t = taught_by[n]
+        seeds = ", ".join(f"s{x['seed']} " + ("completed" if x["completed"] else "incomplete")
+                          for x in t["tried"]) or "none recorded"
+        print(f"{n}: teach seeds tried: {seeds}" + (
+            f"; taught by {t['dir']}" if t["dir"] else "; left out (no complete teach run)"))
+    names = [n for n in routes if taught_by[n]["dir"]]
     models, teach = {}, {}
     for n in names:
-        teach[n] = load_sequence(rec / f"{n}-s0")
+        teach[n] = load_sequence(rec / taught_by[n]["dir"])
         models[n] = train(teach[n].frames, _labels(teach[n].odom), teach[n].odom)
         models[n].save(rec / f"{n}.model")
     for seed in [int(v) for v in args.alone.split(",") if v.strip()]:
@@ -439,7 +552,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, Any] = {}
     scored: dict[str, list[Any]] = {}
     for n in names:
-        summ = json.loads((rec / f"{n}-s0" / "summary.json").read_text(encoding="utf-8"))
+        summ = json.loads((rec / taught_by[n]["dir"] / "summary.json").read_text(
+            encoding="utf-8"))
         taught = summ["route"]["taken"]
         alone = alone_runs(rec, n, taught, tuple(summ["final_pose"][:2]))
         # scored: each recorded second traversal up to where it left the taught route
@@ -455,6 +569,18 @@ def main(argv: list[str] | None = None) -> int:
             if not a["completed"]:  # the model's answers at the follower's decisions
                 a["model_answers"] = model_answers(models[n], seq.frames, seq.odom,
                                                    route.get("follower_events", []))
+                path = route_progress(seq.odom, 0.0)
+                s_run = json.loads((rec / a["run"] / "summary.json").read_text(
+                    encoding="utf-8"))
+                a["failure"] = failure_cause(
+                    taught, route, a["model_answers"],
+                    lambda s_m, path=path: int(np.searchsorted(path, s_m)),
+                    s_run.get("collision"), a["stop_reason"])
+                fl = a["failure"]
+                if fl and fl["cause"] == "follower: no decision":  # would the model have?
+                    p = [q for q in route["passages"] if q.get("action")][fl["index"]]
+                    mid = (p["frame_in"] + (p["frame_out"] or len(seq.frames) - 1)) // 2
+                    fl["model"] = model_at(models[n], seq.frames, seq.odom, [mid])[0]
             if junctions >= 1:  # scored once it passed a taught junction on route
                 on.append(replace(seq, frames=seq.frames[:cut], odom=seq.odom[:cut],
                                   truth=seq.truth[:cut]))
@@ -463,7 +589,8 @@ def main(argv: list[str] | None = None) -> int:
         mt = train(t.frames, _labels(t.truth), t.truth)
         labels = [_labels(r.truth) for r in on]
         odo_labels = _labels(t.odom)
-        rows[n] = {"teach": f"{n}-s0", "model_bytes": len(m.to_bytes()),
+        rows[n] = {"teach": taught_by[n]["dir"], "teach_tried": taught_by[n]["tried"],
+                   "model_bytes": len(m.to_bytes()),
                    "prototypes": len(m.prototypes), "route_end_m": round(m.end_m, 2),
                    "teach_taken": taught, "teach_completed": summ["route"]["completed"],
                    "alone": alone, "on_route_frames": cuts}
@@ -498,7 +625,8 @@ def main(argv: list[str] | None = None) -> int:
         rows[n]["selection"] = p["own_correct"] / max(1, p["own_frames"])
         rows[n]["selection_frames"] = p["own_frames"]
         rows[n]["selection_all"] = p["correct"] / max(1, p["frames"])
-    result = {"routes": rows, "selection": sel}
+    result = {"routes": rows, "selection": sel,
+              "left_out": {n: taught_by[n]["tried"] for n in routes if n not in names}}
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     print(format_md(result))
     return 0
@@ -531,6 +659,29 @@ def format_md(r: dict[str, Any]) -> str:
             acc = "no run past its first junction on route | | | | | | | -"
         lines.append(f"| {n} | {_short(a['teach_taken'])} | {acc} | {a['model_bytes']} B | "
                      f"{alone} |")
+    fails = [(x["run"], x["failure"]) for a in r["routes"].values() for x in a["alone"]
+             if not x["completed"] and x.get("failure")]
+    if fails:
+        lines += ["", "Classifier-alone runs not completed, the first cause "
+                  "(:func:`failure_cause`):", "", "| run | cause | where | detail |",
+                  "|---|---|---|---|"]
+        for run, fl in fails:
+            where = (f"{fl['junction']} ({fl.get('kind') or ''}, junction {fl['index'] + 1})"
+                     if "junction" in fl else
+                     f"x {fl['at'][0]}, y {fl['at'][1]}, t {fl['t']} s" if "at" in fl else "")
+            detail = ", ".join(f"{k} {fl[k]}" for k in ("taught", "took", "model", "follower",
+                                                        "decision", "stop_reason")
+                               if fl.get(k) is not None)
+            lines.append(f"| {run} | {fl['cause']} | {where} | {detail} |")
+    left = r.get("left_out") or {}
+    if left:
+        lines += ["", "Left out (no teach run completed its route): " + "; ".join(
+            f"{n} (seeds {', '.join(str(x['seed']) for x in t)})" for n, t in left.items())]
+    teach = {n: a.get("teach_tried", []) for n, a in r["routes"].items()}
+    if any(len(t) > 1 for t in teach.values()):
+        lines += ["", "Teach runs re-taught with the next seed: " + "; ".join(
+            f"{n}: seeds {', '.join(str(x['seed']) for x in t)} -> {r['routes'][n]['teach']}"
+            for n, t in teach.items() if len(t) > 1)]
     lines += ["", "Junction turns on their approach (labelled a turn that the robot took at "
               "a junction, not yet turning: the 0.5 m before it; approach frames / frames "
               "called so) and the turn calls' precision over all scored frames:", "",

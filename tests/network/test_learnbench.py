@@ -176,3 +176,109 @@ def test_only_routes_in_one_world_can_share_a_corridor():
 
     assert _world_of("campus-4") == _world_of("campus-1") == "campus"
     assert _world_of("school-2") == "school" != _world_of("wards-1")
+
+
+def _teach_summary(folder, completed):
+    folder.mkdir(parents=True)
+    route = {"instructions": ["left", "right"], "completed": completed,
+             "taken": ["left", "right"] if completed else ["left", "left"]}
+    (folder / "summary.json").write_text(json.dumps({"route": route}))
+
+
+def test_teach_run_retries_the_next_seed_until_one_completes(tmp_path):
+    from lowres_nav.network.learnbench import teach_run
+
+    outcomes = {0: False, 1: False, 2: True, 3: True}
+    driven = []
+
+    def drive(folder, seed):
+        driven.append(seed)
+        _teach_summary(folder, outcomes[seed])
+
+    t = teach_run(tmp_path, "r", drive, tries=4)
+    assert driven == [0, 1, 2]  # stops at the first that completed
+    assert t["seed"] == 2 and t["dir"] == "r-s2"
+    assert [(x["seed"], x["completed"]) for x in t["tried"]] == [(0, False), (1, False),
+                                                                  (2, True)]
+    assert "did not complete" in t["tried"][0]["why"]
+    # a second call drives nothing: the recorded runs are looked at again
+    assert teach_run(tmp_path, "r", drive, tries=4)["seed"] == 2 and driven == [0, 1, 2]
+
+
+def test_teach_run_is_bounded_and_needs_a_drive_for_missing_seeds(tmp_path):
+    from lowres_nav.network.learnbench import teach_run
+
+    driven = []
+
+    def drive(folder, seed):
+        driven.append(seed)
+        _teach_summary(folder, False)
+
+    t = teach_run(tmp_path, "r", drive, tries=3)
+    assert driven == [0, 1, 2] and t["seed"] is None and t["dir"] is None
+    assert len(t["tried"]) == 3
+    # without a drive (no --record) the search stops at the first missing seed
+    _teach_summary(tmp_path / "q-s0", False)
+    _teach_summary(tmp_path / "q-s2", True)
+    t = teach_run(tmp_path, "q", None, tries=4)
+    assert t["seed"] is None and [x["seed"] for x in t["tried"]] == [0]
+    _teach_summary(tmp_path / "q-s1", True)
+    assert teach_run(tmp_path, "q", None, tries=4)["dir"] == "q-s1"
+
+
+def _passage(j, action, frame_in, frame_out, kind="X"):
+    return {"junction": j, "kind": kind, "frame_in": frame_in, "frame_out": frame_out,
+            "action": action}
+
+
+def test_failure_cause_tells_the_model_from_the_follower():
+    from lowres_nav.network.learnbench import failure_cause
+
+    taught = ["forward", "left"]
+    frame_of = int  # s_m in frames, for the test
+    route = {"passages": [_passage("J1", "forward", 100, 140), _passage("J2", "right", 300, 340)]}
+
+    def answers(model, kind="turned", action="right", at=320):
+        return [{"s_m": 120, "junction": "passed", "action": "forward", "model": "forward"},
+                {"s_m": at, "junction": kind, "action": action, "model": model}]
+
+    c = failure_cause(taught, route, answers("right"), frame_of, None, "route done")
+    assert c["cause"] == "model" and c["junction"] == "J2" and c["index"] == 1
+    assert (c["taught"], c["took"], c["model"]) == ("left", "right", "right")
+    c = failure_cause(taught, route, answers("left"), frame_of, None, "route done")
+    assert c["cause"] == "follower: other branch"
+    c = failure_cause(taught, route, answers("left", "corner", "right"), frame_of, None, "")
+    assert c["cause"] == "follower: not a junction" and c["decision"] == "corner"
+    # the only decision near J2 lies well before it: the follower drove through
+    c = failure_cause(taught, route, answers("left", at=200), frame_of, None, "")
+    assert c["cause"] == "follower: no decision"
+    # branches right, then a hit; a junction more; one fewer
+    ok = {"passages": [_passage("J1", "forward", 100, 140), _passage("J2", "left", 300, 340)]}
+    hit = {"t": 99.5, "x": 0.8, "y": 1.7}
+    c = failure_cause(taught, ok, [], frame_of, hit, "collision")
+    assert c["cause"] == "collision" and c["at"] == [0.8, 1.7]
+    assert failure_cause(taught, ok, [], frame_of, None, "route done") is None
+    more = {"passages": ok["passages"] + [_passage("J3", "forward", 500, 540)]}
+    assert failure_cause(taught, more, [], frame_of, None, "route done")["cause"] == \
+        "past the end"
+    fewer = {"passages": ok["passages"][:1]}
+    c = failure_cause(taught, fewer, [], frame_of, None, "time limit")
+    assert c["cause"] == "stopped early" and c["stop_reason"] == "time limit"
+
+
+def test_model_at_replays_the_model_to_the_frames_asked(rng):
+    from lowres_nav.network.classifier import train
+    from lowres_nav.network.learnbench import model_answers, model_at
+
+    n = 300
+    odom = np.stack([np.arange(n) * 0.02, np.zeros(n), np.zeros(n)], axis=1)
+    frames = rng.integers(0, 255, (n, 24, 32)).astype(np.uint8)
+    labels = ["forward"] * 150 + ["left"] * 30 + ["forward"] * 120
+    m = train(frames, labels, odom, prototypes=30)
+    at = [20, 140, 160, 290]
+    got = model_at(m, frames, odom, at)
+    # the same as asking at decisions placed at those frames' path lengths
+    events = [{"s_m": float(odom[i, 0]), "junction": "passed", "action": "forward"}
+              for i in at]
+    assert got == [a["model"] for a in model_answers(m, frames, odom, events)]
+    assert got[0] == "forward" and "left" in got[1:3]
