@@ -208,6 +208,10 @@ class Navigator:
         self._axis_ema: float | None = None  # homing_axis_memory_s > 0: their forgetting mean
         self._axis_rate = 0.0  # rad/s: ... and the forgetting mean of their commanded turn rate
         self._axis_t = 0.0  # s of corridor: the last lights-ahead frame
+        self._vp_clock = 0.0  # s of frames since the run began (homing_vp_gain > 0)
+        self._vp_turn = 0.0  # rad commanded since the run began
+        self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
+        self._vp_heading = math.nan  # the last _seen_heading
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -387,6 +391,8 @@ class Navigator:
         calls this; tests may drive it directly from tables of percepts.
         """
         self._dt = p.dt
+        self._vp_clock += self._dt
+        self._vp_turn += self._last_omega * self._dt  # the last frame's command, driven since
         if self.mode in (CENTERING, HOMING):
             out = self._drive(p)
         elif self.mode == END_OF_CORRIDOR and self._approach_m >= 0.0:
@@ -408,6 +414,8 @@ class Navigator:
         cfg = self.config
         self._corridor_s += self._dt
         ttc_s = p.ttc_median * self._dt
+        if cfg.homing_vp_gain > 0.0:  # sightings gather while centring too
+            self._vp_heading = self._seen_heading(p.img)
         lights = p.n_light >= cfg.light_min_pixels
         blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
 
@@ -484,12 +492,22 @@ class Navigator:
                     self._follow_axis()
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
+            seen = self._vp_heading if cfg.homing_vp_gain > 0.0 else math.nan
+            if cfg.centre_vp_max_rad > 0.0 and abs(seen) >= cfg.centre_vp_max_rad and \
+                    omega * seen > 0.0:
+                # lights that would turn the robot further off the axis seen in the
+                # edges are not the corridor's (a stray on its ceiling edge: event frames)
+                omega = 0.0
         else:
             v = cfg.v_homing
             a = cfg.homing_smoothing
             self._shift_smooth = a * p.shift + (1.0 - a) * self._shift_smooth
             omega = self._k_homing * self._shift_smooth
-            if cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
+            seen = self._vp_heading if cfg.homing_vp_gain > 0.0 else math.nan
+            if math.isfinite(seen):
+                # the axis seen in the frame's edges: steer back to it (event frames)
+                omega -= cfg.homing_vp_gain * seen
+            elif cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
                 omega += cfg.homing_heading_gain * (self._axis() - self._heading)
@@ -497,7 +515,8 @@ class Navigator:
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
-                    omega * self._homing_turn > 0 and not self._toward_axis(omega):
+                    omega * self._homing_turn > 0 and not self._toward_axis(omega) and \
+                    not omega * seen < 0.0:
                 omega = 0.0
         # a corridor is straight: once the robot has settled in it (min_corridor_s of
         # driving, which leaves it free to line up after a start or a turn), lights or a
@@ -611,6 +630,27 @@ class Navigator:
             else 0
         return self._end_frames >= cfg.end_confirm_frames, \
             self._obstacle_frames >= cfg.obstacle_confirm_frames or safety
+
+    def _seen_heading(self, img: np.ndarray) -> float:
+        """With ``homing_vp_gain`` > 0: the heading off the corridor axis (rad, > 0 turned
+        left) seen in this frame's axis-parallel edges
+        (:func:`lowres_nav.events.heading.edge_heading`), as the median of the sightings
+        of the last ``homing_vp_window_s`` (each carried to now by the turns commanded
+        since; sightings beyond ``homing_vp_max_rad`` dropped): one frame's edges are
+        off by more than 0.2 rad about a tenth of the time (a side opening's edges, a
+        wall seen from close by). NaN without three sightings in the window."""
+        from .events.heading import edge_heading
+
+        cfg = self.config
+        now = self._vp_clock
+        phi = edge_heading(img)
+        if math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad:
+            self._vp_seen.append((now, self._vp_turn, phi))
+        while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:
+            self._vp_seen.popleft()
+        if len(self._vp_seen) < 3:
+            return math.nan
+        return float(np.median([h + self._vp_turn - turn for _, turn, h in self._vp_seen]))
 
     def _toward_axis(self, omega: float) -> bool:
         """With the heading hold on (``homing_heading_gain`` > 0, event frames): ``omega``

@@ -66,6 +66,14 @@ EVENT_FRAME_OVERRIDES = {
     # carried on at the rate of the commands that kept it (a wheel bias), not to the mean
     # heading of the whole corridor (distractor, dim, clinic seed 2: into a side wall)
     "homing_axis_memory_s": 3.0,
+    # phase 7: homing steers back to the corridor's axis seen in the event frame's
+    # axis-parallel edges (events/heading.py), where it is seen; the commanded-heading
+    # hold only where it is not
+    "homing_vp_gain": 0.8,
+    # ... and centring never turns the robot more than 0.12 rad off that axis: a stray
+    # "light" near the centre after the last real one swung it 0.2 rad (loop seed 2,
+    # straight seed 1) before homing took over again
+    "centre_vp_max_rad": 0.12,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
