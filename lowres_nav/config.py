@@ -62,6 +62,7 @@ class NavigatorConfig:
     homing_vp_gain: float = 0.0  # 1/s: homing steers back to the corridor axis seen in the frame's axis-parallel edges (events/heading.py; 0: off, event frames only)
     homing_vp_window_s: float = 1.5  # s: that heading is the median of the sightings of this long, each carried to now by the commanded turns since
     homing_vp_max_rad: float = 0.35  # rad: sightings further off than this are not used
+    homing_vp_min_seen: int = 5  # sightings in the window before the seen heading is used
     centre_vp_max_rad: float = 0.0  # rad: centring never turns the robot further off the axis seen in the edges than this (0: off; needs homing_vp_gain > 0)
     homing_axis_memory_s: float = 0.0  # s: that heading: 0 = the mean commanded heading of the lights-ahead frames; > 0 = their heading forgotten over this time constant and carried on at the rate it was changing (a wheel bias's steady correction)
     corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's start heading (0: off)
@@ -167,7 +168,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -416,6 +416,7 @@ class Navigator:
         ttc_s = p.ttc_median * self._dt
         if cfg.homing_vp_gain > 0.0:  # sightings gather while centring too
             self._vp_heading = self._seen_heading(p.img)
+            self._see_axis(self._vp_heading)
         lights = p.n_light >= cfg.light_min_pixels
         blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
 
@@ -489,7 +490,8 @@ class Navigator:
                     # following lights ahead: the corridor's axis, for homing
                     self._axis_sum += self._heading
                     self._axis_n += 1
-                    self._follow_axis()
+                    if not math.isfinite(self._vp_heading):  # else the seen axis, below
+                        self._follow_axis()
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
             seen = self._vp_heading if cfg.homing_vp_gain > 0.0 else math.nan
@@ -638,7 +640,7 @@ class Navigator:
         of the last ``homing_vp_window_s`` (each carried to now by the turns commanded
         since; sightings beyond ``homing_vp_max_rad`` dropped): one frame's edges are
         off by more than 0.2 rad about a tenth of the time (a side opening's edges, a
-        wall seen from close by). NaN without three sightings in the window."""
+        wall seen from close by). NaN with fewer than ``homing_vp_min_seen`` sightings in the window."""
         from .events.heading import edge_heading
 
         cfg = self.config
@@ -648,9 +650,26 @@ class Navigator:
             self._vp_seen.append((now, self._vp_turn, phi))
         while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:
             self._vp_seen.popleft()
-        if len(self._vp_seen) < 3:
+        if len(self._vp_seen) < max(1, cfg.homing_vp_min_seen):
             return math.nan
         return float(np.median([h + self._vp_turn - turn for _, turn, h in self._vp_seen]))
+
+    def _see_axis(self, seen: float) -> None:
+        """With ``homing_axis_memory_s`` > 0 and a seen heading (``homing_vp_gain`` > 0):
+        the heading hold's axis learns the commanded heading at which the robot would
+        face the axis seen in the edges (``_heading - seen``), forgotten over the same
+        memory, in place of the heading on which lights ahead were followed (a stray
+        "light" near the centre taught it a wrong axis: ``no-lights``, ``straight``)."""
+        memory = self.config.homing_axis_memory_s
+        if memory <= 0.0 or not math.isfinite(seen) or \
+                self._corridor_s < self.config.min_corridor_s:
+            return
+        target = self._heading - seen
+        if self._axis_ema is None:
+            self._axis_ema, self._axis_rate = target, 0.0
+        else:
+            self._axis_ema += min(1.0, self._dt / memory) * (target - self._axis_ema)
+        self._axis_t = self._corridor_s
 
     def _toward_axis(self, omega: float) -> bool:
         """With the heading hold on (``homing_heading_gain`` > 0, event frames): ``omega``

@@ -43,7 +43,8 @@ def edge_heading(img: np.ndarray, *, hfov_deg: float = DEFAULT_HFOV_DEG,
                  min_grad: float = 40.0, min_angle_deg: float = 15.0,
                  min_row_gap_px: float = 2.0, bandwidth_px: float = 0.6,
                  window_px: float = 1.5, max_offset_px: float | None = None,
-                 min_support: float = 0.25, min_side_fraction: float = 0.2) -> float:
+                 min_support: float = 0.25, min_side_fraction: float = 0.2,
+                 min_side_pixels: int = 1, max_level_fraction: float = 0.5) -> float:
     """Heading (rad, > 0 turned left of the axis) from the axis-parallel edges of a
     24x32 grey frame (module docstring); NaN when the frame does not give one.
 
@@ -67,6 +68,8 @@ def edge_heading(img: np.ndarray, *, hfov_deg: float = DEFAULT_HFOV_DEG,
     dc, dr = -gys / m, gxs / m
     sin_min = math.sin(math.radians(min_angle_deg))
     diagonal = (np.abs(dc) >= sin_min) & (np.abs(dr) >= sin_min)
+    if float(m[np.abs(dr) < sin_min].sum()) > max_level_fraction * float(m.sum()):
+        return math.nan
     far = np.abs(horizon - rows) >= min_row_gap_px
     ok = diagonal & far
     if ok.sum() < 4:
@@ -90,7 +93,8 @@ def edge_heading(img: np.ndarray, *, hfov_deg: float = DEFAULT_HFOV_DEG,
     if support < min_support * float(m.sum()):
         return math.nan
     for side in (-1.0, 1.0):
-        if float(m[near & (slope == side)].sum()) < min_side_fraction * support:
+        mine = near & (slope == side)
+        if float(m[mine].sum()) < min_side_fraction * support or mine.sum() < min_side_pixels:
             return math.nan
     vp = float(np.average(cross[near], weights=m[near]))
     return math.atan(vp / f)
