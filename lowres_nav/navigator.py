@@ -507,8 +507,10 @@ class Navigator:
             omega = self._k_homing * self._shift_smooth
             seen = self._vp_heading if cfg.homing_vp_gain > 0.0 else math.nan
             if math.isfinite(seen):
-                # the axis seen in the frame's edges: steer back to it (event frames)
-                omega -= cfg.homing_vp_gain * seen
+                # the axis seen in the frame's edges: steer back to it (event frames), in
+                # place of the shift (wrong-signed a sixth of the time on event frames;
+                # it cancelled the pull back to the axis in no-lights seed 0)
+                omega = -cfg.homing_vp_gain * seen
             elif cfg.homing_heading_gain > 0.0 and self._corridor_s >= cfg.min_corridor_s:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled

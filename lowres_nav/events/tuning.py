@@ -74,6 +74,11 @@ EVENT_FRAME_OVERRIDES = {
     # "light" near the centre after the last real one swung it 0.2 rad (loop seed 2,
     # straight seed 1) before homing took over again
     "centre_vp_max_rad": 0.12,
+    # ... and homing no longer steers by its shift against the home view (wrong-signed a
+    # sixth of the time; on the approach to an end wall, where no axis is seen, it drove
+    # loop seed 2 and straight seed 1 0.3 rad off into the side wall): homing is the
+    # heading hold, whose axis the seen edges keep true
+    "k_homing": 0.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
