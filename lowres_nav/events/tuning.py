@@ -66,6 +66,19 @@ EVENT_FRAME_OVERRIDES = {
     # carried on at the rate of the commands that kept it (a wheel bias), not to the mean
     # heading of the whole corridor (distractor, dim, clinic seed 2: into a side wall)
     "homing_axis_memory_s": 3.0,
+    # phase 7: homing steers back to the corridor's axis seen in the event frame's
+    # axis-parallel edges (events/heading.py), where it is seen; the commanded-heading
+    # hold only where it is not
+    "homing_vp_gain": 0.8,
+    # ... and centring never turns the robot more than 0.12 rad off that axis: a stray
+    # "light" near the centre after the last real one swung it 0.2 rad (loop seed 2,
+    # straight seed 1) before homing took over again
+    "centre_vp_max_rad": 0.12,
+    # ... and homing no longer steers by its shift against the home view (wrong-signed a
+    # sixth of the time; on the approach to an end wall, where no axis is seen, it drove
+    # loop seed 2 and straight seed 1 0.3 rad off into the side wall): homing is the
+    # heading hold, whose axis the seen edges keep true
+    "k_homing": 0.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
