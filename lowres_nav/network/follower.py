@@ -106,7 +106,9 @@ class FollowerConfig:
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
-    start_quiet_m: float = 2.0  # ... and after the start (the navigator re-centres first)
+    start_quiet_m: float = 1.0  # ... and after the start (the navigator re-centres first)
+    start_learn_m: float = 0.3  # the baselines learn from here on (learning and counting
+    #                             from 2.0 m missed library's X 4.5 m from the start)
     open_rows: float = 4.5  # floor rows ahead above this at a corridor end: no wall there
     blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
@@ -123,7 +125,8 @@ class FollowerConfig:
     #                             above it, without a step, counts this many (the horizon)
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
-    creep_max_m: float = 0.8  # ... for at most this far, before deciding (T, corner, dead end)
+    creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
+    #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
 
 
 @dataclass(frozen=True, slots=True)
@@ -250,7 +253,7 @@ class RouteFollower:
             d = math.remainder(theta - self._corridor_axis(), 2 * math.pi)
             rows = (rows[0] + cfg.k_heading_rows * d, rows[1] - cfg.k_heading_rows * d)
         counting = driving and self._s >= self._quiet_until
-        learning = driving and self._s >= cfg.start_quiet_m
+        learning = driving and self._s >= cfg.start_learn_m
         for ev in self._openings.update(rows, counting, learning, self._s, self._step_m):
             j = self._junction
             if ev.kind == "open":

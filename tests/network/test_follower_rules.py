@@ -427,3 +427,25 @@ def test_a_stop_after_a_one_sided_opening_is_a_corner_however_the_end_was_seen()
                            else frame(ahead=0), frames=900)
     assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
     assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_a_junction_soon_after_the_start_is_seen():
+    """The baselines learn from start_learn_m and openings count from start_quiet_m: an
+    X whose rise begins 1.4 m after the start and is over by 2.7 m (library's first X,
+    4.5 m on, was over by 3.1 m of travel) is counted; learning and counting only from
+    2 m had missed it."""
+    d = Drive(["forward", "left"])
+    d.drive(1.4, frame())
+    d.drive(1.3, frame(left=4, right=4))
+    d.drive(4.0, frame())
+    assert d.f.taken == ["forward"]
+
+
+def test_at_a_far_end_wall_the_creep_reaches_the_crossing_corridor():
+    """The navigator stopped 2.9 m short of library's corner far wall: a creep of 0.8 m
+    left the robot short of the corner's centre. With the floor ahead ending 1.6 m on,
+    the creep goes all the way there before the turn."""
+    d = Drive(["left", "forward"])
+    moved, turned = _stem_end(d, 1.6)
+    assert 1.55 <= moved <= 1.65 and abs(turned - math.pi / 2) < 0.05
+    assert d.f.taken == ["left"]
