@@ -449,3 +449,47 @@ def test_at_a_far_end_wall_the_creep_reaches_the_crossing_corridor():
     moved, turned = _stem_end(d, 1.6)
     assert 1.55 <= moved <= 1.65 and abs(turned - math.pi / 2) < 0.05
     assert d.f.taken == ["left"]
+
+
+class _Lights:
+    """A stand-in for the lights' heading reading: the robot's heading off the new
+    corridor's true axis, which lies ``off`` rad beside the odometry's 90 degrees (the
+    odometry's turn came out that much off); NaN (not seen) when ``seen`` is False."""
+
+    def __init__(self, d: Drive, axis: float, seen: bool = True) -> None:
+        self.d, self.axis, self.seen = d, axis, seen
+
+    def __call__(self, img) -> float:
+        if not self.seen:
+            return math.nan
+        return math.remainder(self.d.th - self.axis, 2 * math.pi)
+
+
+def _turn_at_stem(off: float, seen: bool = True, view: bool = True) -> Drive:
+    d = Drive(["left", "forward"])
+    if view:
+        d.f.view_heading = _Lights(d, math.pi / 2 + off, seen)
+    _stem_end(d, 0.0)
+    return d
+
+
+def test_a_turn_ends_on_the_axis_the_lights_show():
+    """After the odometry's 90 degrees, the lights' heading read over align_frames
+    standing frames is turned out: the new corridor's axis 0.15 rad beside the odometry's
+    90 degrees (school's turns came out 0.14-0.29 rad off) is reached within 0.03 rad;
+    without the reading the turn ends 0.15 rad off."""
+    d = _turn_at_stem(0.15)
+    assert abs(math.remainder(d.th - (math.pi / 2 + 0.15), 2 * math.pi)) < 0.03
+    assert d.f.taken == ["left"] and any(e.get("note") == "aligned on the lights"
+                                        for e in d.f.events)
+    bare = _turn_at_stem(0.15, view=False)
+    assert abs(math.remainder(bare.th - math.pi / 2, 2 * math.pi)) < 0.03
+
+
+def test_a_turn_is_not_aligned_on_lights_not_seen_or_too_far_off():
+    """Lights not seen (NaN), or a reading beyond align_max_rad (not the new corridor's
+    rows), leave the odometry's turn as it is."""
+    for d in (_turn_at_stem(0.15, seen=False), _turn_at_stem(0.6)):
+        assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.03
+        assert d.f.taken == ["left"]
+        assert not any(e.get("note") == "aligned on the lights" for e in d.f.events)
