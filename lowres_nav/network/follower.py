@@ -60,7 +60,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "creep", "turn", "peek", "align", "done")
+STATES = ("follow", "approach", "creep", "turn", "peek", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -127,10 +127,6 @@ class FollowerConfig:
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
-    align_frames: int = 6  # after a turn: standing frames whose lights' heading is read ...
-    align_seen: int = 4  # ... of which at least this many must see it (view_heading finite)
-    align_min_rad: float = 0.03  # ... their median off the axis by more than this is turned
-    align_max_rad: float = 0.35  # ... out, unless more than this (not the new corridor's lights)
 
 
 @dataclass(frozen=True, slots=True)
@@ -176,15 +172,8 @@ class RouteFollower:
 
     def __init__(self, navigator: Navigator, instructions: list[str],
                  config: FollowerConfig | None = None, model=None,
-                 max_junctions: int | None = None, view_heading=None) -> None:
+                 max_junctions: int | None = None) -> None:
         self.nav = navigator
-        #: frame -> the robot's heading off the corridor axis seen in the ceiling lights
-        #: (rad, > 0 turned left; NaN: not seen), e.g. a partial of
-        #: :func:`lowres_nav.vanishing.light_line_heading` with the camera's geometry;
-        #: None: turns are on the wheel odometry alone
-        self.view_heading = view_heading
-        self._align: list[float] | None = None  # lights' headings read after a turn
-        self._aligned = False  # the turn under way is the alignment itself
         self.instructions = list(instructions)
         self.cfg = config if config is not None else FollowerConfig()
         self.model = model
@@ -515,25 +504,6 @@ class RouteFollower:
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
-    def _end_align(self, odom_theta: float) -> None:
-        """After ``align_frames`` standing frames at a turn's end: the median heading the
-        lights show, when at least ``align_seen`` frames saw it and it is off the axis by
-        ``align_min_rad``..``align_max_rad``, is turned out (a short turn to
-        ``odom_theta - phi``); otherwise the turn ends as the odometry made it."""
-        seen = [a for a in self._align if math.isfinite(a)]
-        self._align = None
-        self._aligned = True
-        self.state = "turn"
-        phi = float(np.median(seen)) if len(seen) >= self.cfg.align_seen else math.nan
-        if self.cfg.align_min_rad < abs(phi) <= self.cfg.align_max_rad:
-            self.events.append({"s_m": round(self._s, 3), "note": "aligned on the lights",
-                                "rad": round(-phi, 3), "after": self._pending})
-            self._turn_target = odom_theta - phi
-            self._turn_far = False
-            self._turn_dir = -1.0 if phi > 0 else 1.0
-        else:
-            self._turn_target = odom_theta
-
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
@@ -665,11 +635,6 @@ class RouteFollower:
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
-        if self.state == "align":
-            self._align.append(self.view_heading(frame))
-            v, omega, mode = 0.0, 0.0, TURNING
-            if len(self._align) >= cfg.align_frames:
-                self._end_align(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
             if self._turn_far and abs(err) > math.pi / 2:
@@ -677,14 +642,7 @@ class RouteFollower:
             if abs(err) <= cfg.turn_tol_rad and self._pending == "peek":
                 self.state = "peek"
                 v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
-            elif abs(err) <= cfg.turn_tol_rad and self.view_heading is not None and \
-                    not self._aligned:
-                # the odometry's 90 degrees came out up to 0.2-0.3 rad off the new corridor
-                # (school, library): stand and read its lights' heading (state align)
-                self.state, self._align = "align", []
-                v, omega, mode = 0.0, 0.0, TURNING
             elif abs(err) <= cfg.turn_tol_rad:
-                self._aligned = False
                 self._finish_turn_now()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:
