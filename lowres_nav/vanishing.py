@@ -100,17 +100,27 @@ def line_heading(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, *, f: 
     if inside.sum() < min_pairs:
         return math.nan
     cross, pw = cross[inside], pw[inside]
-    step = bandwidth_px / 3.0
-    edges = np.arange(-span, span + step, step)
-    hist, _ = np.histogram(cross, bins=edges, weights=pw)
-    k = np.arange(-9, 10) * step
-    smooth = np.convolve(hist, np.exp(-0.5 * (k / bandwidth_px) ** 2), mode="same")
-    peak = 0.5 * (edges[:-1] + edges[1:])[int(np.argmax(smooth))]
-    near = np.abs(cross - peak) <= window_px
+    near = densest_crossings(cross, pw, span, bandwidth_px, window_px)
     if near.sum() < min_pairs:
         return math.nan
     vp = float(np.average(cross[near], weights=pw[near]))
     return math.atan(vp / f)
+
+
+def densest_crossings(cross: np.ndarray, weights: np.ndarray, span: float,
+                      bandwidth_px: float, window_px: float) -> np.ndarray:
+    """Where lines cross the horizon row most densely: the crossings ``cross`` (px from the
+    principal column, all within ``+-span``) weighted by ``weights`` are binned at a third
+    of ``bandwidth_px``, smoothed with a Gaussian of that width (px), and the mask of the
+    crossings within ``window_px`` of the peak is returned (shared by the light-row and
+    the event-edge headings)."""
+    step = bandwidth_px / 3.0
+    edges = np.arange(-span, span + step, step)
+    hist, _ = np.histogram(cross, bins=edges, weights=weights)
+    k = np.arange(-9, 10) * step
+    smooth = np.convolve(hist, np.exp(-0.5 * (k / bandwidth_px) ** 2), mode="same")
+    peak = 0.5 * (edges[:-1] + edges[1:])[int(np.argmax(smooth))]
+    return np.abs(cross - peak) <= window_px
 
 
 def _row_runs(rows, cols, w, anchor=None):

@@ -32,7 +32,7 @@ import math
 import cv2
 import numpy as np
 
-from ..vanishing import camera_geometry
+from ..vanishing import camera_geometry, densest_crossings
 
 DEFAULT_HFOV_DEG = 64.0
 DEFAULT_TILT_DEG = 12.0
@@ -82,13 +82,7 @@ def edge_heading(img: np.ndarray, *, hfov_deg: float = DEFAULT_HFOV_DEG,
     if inside.sum() < 4:
         return math.nan
     cross, slope, m = cross[inside], slope[inside], m[inside]
-    step = bandwidth_px / 3.0
-    edges = np.arange(-span, span + step, step)
-    hist, _ = np.histogram(cross, bins=edges, weights=m)
-    k = np.arange(-9, 10) * step
-    smooth = np.convolve(hist, np.exp(-0.5 * (k / bandwidth_px) ** 2), mode="same")
-    peak = 0.5 * (edges[:-1] + edges[1:])[int(np.argmax(smooth))]
-    near = np.abs(cross - peak) <= window_px
+    near = densest_crossings(cross, m, span, bandwidth_px, window_px)
     support = float(m[near].sum())
     if support < min_support * float(m.sum()):
         return math.nan
