@@ -537,6 +537,7 @@ class Selection:
     #: the frame from which the choice was sure and stayed so (and the same) to the end,
     #: None if it never did
     sure_from: int | None
+    evidence: np.ndarray  # (M, n) each model's evidence (:func:`route_evidence`)
 
 
 def selection_trace(costs: np.ndarray, forget: float = 1.0,
@@ -550,7 +551,7 @@ def selection_trace(costs: np.ndarray, forget: float = 1.0,
     if a.shape[0] < 2:
         n = a.shape[1]
         return Selection(np.zeros(n, np.int64), np.full(n, np.inf), np.ones(n, bool),
-                         0 if n else None)
+                         0 if n else None, a)
     chosen = np.argmin(a, axis=0)
     part = np.partition(a, 1, axis=0)
     margin = part[1] - part[0]
@@ -560,7 +561,7 @@ def selection_trace(costs: np.ndarray, forget: float = 1.0,
         steady = sure & (chosen == chosen[-1])
         bad = np.nonzero(~steady)[0]
         sure_from = int(bad[-1] + 1) if len(bad) else 0
-    return Selection(chosen, margin, sure, sure_from)
+    return Selection(chosen, margin, sure, sure_from, a)
 
 
 def load_model(path: str | Path) -> RouteModel:

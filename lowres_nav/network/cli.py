@@ -71,6 +71,8 @@ def _cmd_route(args) -> int:
     if args.route_command == "train":
         if not 2 <= args.prototypes <= 1000:
             raise UsageError("--prototypes must be 2..1000")
+        if not (args.turn_weight > 0 and 0 <= args.turn_lead <= 5):
+            raise UsageError("--turn-weight must be > 0 and --turn-lead 0..5 m")
         why = teach_incomplete(args.teach_dir)
         if why and not args.allow_incomplete:
             raise UsageError(f"{why}: train on a run that did its route, or pass "
@@ -84,8 +86,6 @@ def _cmd_route(args) -> int:
                              "truth")
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
                                args.threshold, args.rule)
-        if not (args.turn_weight > 0 and 0 <= args.turn_lead <= 5):
-            raise UsageError("--turn-weight must be > 0 and --turn-lead 0..5 m")
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold,
                       rule=args.rule, turn_weight=args.turn_weight,
@@ -102,7 +102,7 @@ def _cmd_route(args) -> int:
         return 0
     if args.route_command == "select":
         from .classifier import (SELECT_DEADBAND, SELECT_MISMATCH, SELECT_SURE,
-                                 route_evidence, route_progress, selection_trace)
+                                 route_progress, selection_trace)
 
         if args.forget is not None and not 0.0 < args.forget <= 1.0:
             raise UsageError("--forget must be in (0, 1]")
@@ -119,7 +119,7 @@ def _cmd_route(args) -> int:
         if band < 0:
             raise UsageError("--deadband must be >= 0")
         tr = selection_trace(costs, forget, sure, band)
-        ev = route_evidence(costs, forget, band)[:, -1]
+        ev = tr.evidence[:, -1]
         best = int(tr.chosen[-1])
         for i in np.argsort(ev):
             fit = (costs[i] < SELECT_MISMATCH).mean()

@@ -13,7 +13,6 @@ Accepted folders:
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import numpy as np
 
 from .. import metrics
 from ..errors import InputError
+from ..runlog import read_json
 
 
 @dataclass
@@ -92,10 +92,7 @@ def teach_incomplete(folder: str | Path) -> str | None:
     path = d / "summary.json"
     if not path.is_file():
         return None
-    try:
-        summ = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: cannot read the run summary ({exc})") from None
+    summ = read_json(path, "run summary")
     route = summ.get("route") if isinstance(summ, dict) else None
     if not isinstance(route, dict) or route.get("completed", True):
         return None
