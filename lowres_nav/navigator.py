@@ -673,16 +673,8 @@ class Navigator:
         face the axis seen in the edges (``_heading - seen``), forgotten over the same
         memory, in place of the heading on which lights ahead were followed (a stray
         "light" near the centre taught it a wrong axis: ``no-lights``, ``straight``)."""
-        memory = self.config.homing_axis_memory_s
-        if memory <= 0.0 or not math.isfinite(seen) or \
-                self._corridor_s < self.config.min_corridor_s:
-            return
-        target = self._heading - seen
-        if self._axis_ema is None:
-            self._axis_ema, self._axis_rate = target, 0.0
-        else:
-            self._axis_ema += min(1.0, self._dt / memory) * (target - self._axis_ema)
-        self._axis_t = self._corridor_s
+        if math.isfinite(seen) and self._corridor_s >= self.config.min_corridor_s:
+            self._learn_axis(self._heading - seen, None)
 
     def _toward_axis(self, omega: float) -> bool:
         """With the heading hold on (``homing_heading_gain`` > 0, event frames): ``omega``
@@ -696,15 +688,22 @@ class Navigator:
     def _follow_axis(self) -> None:
         """On a frame that follows lights ahead: update the forgetting mean of the heading
         and of the commanded turn rate (``homing_axis_memory_s`` > 0)."""
+        self._learn_axis(self._heading, self._last_omega)
+
+    def _learn_axis(self, heading: float, rate: float | None) -> None:
+        """With ``homing_axis_memory_s`` > 0: move the heading hold's axis toward
+        ``heading`` (rad, commanded since ``min_corridor_s``) and, unless ``rate`` is None,
+        its ramp rate toward ``rate`` (rad/s), both forgetting over that memory."""
         memory = self.config.homing_axis_memory_s
         if memory <= 0.0:
             return
         a = min(1.0, self._dt / memory)
         if self._axis_ema is None:
-            self._axis_ema, self._axis_rate = self._heading, self._last_omega
+            self._axis_ema, self._axis_rate = heading, (0.0 if rate is None else rate)
         else:
-            self._axis_ema += a * (self._heading - self._axis_ema)
-            self._axis_rate += a * (self._last_omega - self._axis_rate)
+            self._axis_ema += a * (heading - self._axis_ema)
+            if rate is not None:
+                self._axis_rate += a * (rate - self._axis_rate)
         self._axis_t = self._corridor_s
 
     def _axis(self) -> float:
