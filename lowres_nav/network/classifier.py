@@ -508,12 +508,19 @@ def route_evidence(costs: np.ndarray, forget: float = 1.0,
         raise InputError(f"route selection: dead band must be >= 0, got {deadband}")
     if c.shape[0]:
         c = np.maximum(c - c.min(axis=0, keepdims=True) - deadband, 0.0)
+    return faded_cumsum(c, forget)
+
+
+def faded_cumsum(x: np.ndarray, forget: float) -> np.ndarray:
+    """(rows, frames) -> ``a[:, t] = forget * a[:, t-1] + x[:, t]`` (``forget`` 1: the
+    plain cumulative sum along the frames)."""
+    x = np.asarray(x, dtype=float)
     if forget == 1.0:
-        return np.cumsum(c, axis=1)
-    out = np.empty_like(c)
-    acc = np.zeros(c.shape[0])
-    for t in range(c.shape[1]):
-        acc = forget * acc + c[:, t]
+        return np.cumsum(x, axis=1)
+    out = np.empty_like(x)
+    acc = np.zeros(x.shape[0])
+    for t in range(x.shape[1]):
+        acc = forget * acc + x[:, t]
         out[:, t] = acc
     return out
 

@@ -45,8 +45,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, label_actions, route_evidence,
-                         route_progress, selection_trace, train)
+from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, faded_cumsum, label_actions,
+                         route_evidence, route_progress, selection_trace, train)
 from .data import load_sequence, teach_incomplete
 
 WINDOWS = (1, 30, 150)
@@ -169,14 +169,8 @@ def _shared_weight(sh: np.ndarray, forget: float) -> np.ndarray:
     :func:`route_evidence` weighs it) that lies on one other route's same path."""
     if not len(sh):
         return np.zeros(sh.shape[1] if sh.ndim == 2 else 0)
-    num = np.empty(sh.shape)
-    acc = np.zeros(len(sh))
-    den = np.empty(sh.shape[1])
-    tot = 0.0
-    for t in range(sh.shape[1]):
-        acc = forget * acc + sh[:, t]
-        tot = forget * tot + 1.0
-        num[:, t], den[t] = acc, tot
+    num = faded_cumsum(sh, forget)
+    den = faded_cumsum(np.ones((1, sh.shape[1])), forget)[0]
     return (num / den).max(axis=0)
 
 
