@@ -54,7 +54,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
-from .junctions import Junction, OpeningDetector
+from .junctions import Junction, OpeningDetector, other_side
 from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
 from .percepts import floor_ahead, floor_rows
 
@@ -410,7 +410,7 @@ class RouteFollower:
             # a dead end; peek to the instructed side first, then the other; walls both
             # ways: a dead end after all (see _peek_end)
             want = self._wanted_at_stop()
-            self._corner("right" if want == "left" else "left", odom_theta, openings_seen=0)
+            self._corner(other_side(want), odom_theta, openings_seen=0)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
@@ -426,8 +426,7 @@ class RouteFollower:
         (:meth:`_model_action`) stands for the instruction, as at a junction."""
         want = self._wanted_at_stop()
         if want in ("left", "right"):
-            other = "right" if side == "left" else "left"
-            self._start_peek(Peek(other=other, seen=side, want=want), odom_theta)
+            self._start_peek(Peek(other=other_side(side), seen=side, want=want), odom_theta)
             return
         self.events.append({"s_m": round(self._s, 3), "junction": "corner", "action": side,
                             **info})
