@@ -59,7 +59,7 @@ class NavigatorConfig:
     homing_smoothing: float = 0.3  # EMA weight of the newest homing shift
     homing_max_turn_rad: float = 0.2  # rad: homing may not steer further than this from home
     homing_heading_gain: float = 0.0  # 1/s: homing also steers back to the corridor's heading by the commanded turns (0: off)
-    homing_vp_gain: float = 0.0  # 1/s: homing steers back to the corridor axis seen in the frame's axis-parallel edges (events/heading.py; 0: off, event frames only)
+    homing_vp_gain: float = 0.0  # 1/s: homing steers back to the corridor axis seen in the frame's axis-parallel edges (edge_heading.py; 0: off, event frames only)
     homing_vp_window_s: float = 1.5  # s: that heading is the median of the sightings of this long, each carried to now by the commanded turns since
     homing_vp_max_rad: float = 0.35  # rad: sightings further off than this are not used
     homing_vp_min_seen: int = 5  # sightings in the window before the seen heading is used

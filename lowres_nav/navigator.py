@@ -24,6 +24,7 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
+from .edge_heading import edge_heading
 from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
 
@@ -649,12 +650,11 @@ class Navigator:
     def _seen_heading(self, img: np.ndarray) -> float:
         """With ``homing_vp_gain`` > 0: the heading off the corridor axis (rad, > 0 turned
         left) seen in this frame's axis-parallel edges
-        (:func:`lowres_nav.events.heading.edge_heading`), as the median of the sightings
+        (:func:`lowres_nav.edge_heading.edge_heading`), as the median of the sightings
         of the last ``homing_vp_window_s`` (each carried to now by the turns commanded
         since; sightings beyond ``homing_vp_max_rad`` dropped): one frame's edges are
         off by more than 0.2 rad about a tenth of the time (a side opening's edges, a
         wall seen from close by). NaN with fewer than ``homing_vp_min_seen`` sightings in the window."""
-        from .events.heading import edge_heading
 
         cfg = self.config
         now = self._vp_clock

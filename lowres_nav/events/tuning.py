@@ -67,7 +67,7 @@ EVENT_FRAME_OVERRIDES = {
     # heading of the whole corridor (distractor, dim, clinic seed 2: into a side wall)
     "homing_axis_memory_s": 3.0,
     # phase 7: homing steers back to the corridor's axis seen in the event frame's
-    # axis-parallel edges (events/heading.py), where it is seen; the commanded-heading
+    # axis-parallel edges (edge_heading.py), where it is seen; the commanded-heading
     # hold only where it is not
     "homing_vp_gain": 0.8,
     # ... and centring never turns the robot more than 0.12 rad off that axis: a stray

@@ -1,6 +1,6 @@
 """Phase 7: the heading seen in the event frame's axis-parallel edges, and homing on it.
 
-* :func:`lowres_nav.events.heading.edge_heading` on integrated event frames built from
+* :func:`lowres_nav.edge_heading.edge_heading` on integrated event frames built from
   hand-made event lists: events along the four ceiling-wall and floor-wall edges of a
   corridor, lines through the vanishing point of a robot turned ``phi`` off the axis,
   give ``phi``; one edge alone, or vertical edges only, give no heading.
@@ -19,7 +19,7 @@ import numpy as np
 from lowres_nav import Navigator
 from lowres_nav.events.core import US, Events
 from lowres_nav.events.frames import EventFramer, FrameSpec
-from lowres_nav.events.heading import edge_heading
+from lowres_nav.edge_heading import edge_heading
 from lowres_nav.events.tuning import event_navigator_config
 from lowres_nav.navigator import HOMING, Percepts
 from lowres_nav.vanishing import camera_geometry

@@ -1,6 +1,6 @@
 """The robot's heading relative to the corridor axis, seen in one 32x24 event frame.
 
-A percept for event frames, beside :mod:`lowres_nav.vanishing` (which finds the
+A percept (made for event frames), beside :mod:`lowres_nav.vanishing` (which finds the
 vanishing point of the rows of ceiling lights in camera frames). Event frames show
 lights poorly once they have passed, but they show every edge of the corridor well: the
 ceiling-wall and floor-wall edges, the skirting, a handrail. Those lines are parallel
@@ -32,7 +32,7 @@ import math
 import cv2
 import numpy as np
 
-from ..vanishing import camera_geometry, densest_crossings
+from .vanishing import camera_geometry, densest_crossings
 
 DEFAULT_HFOV_DEG = 64.0
 DEFAULT_TILT_DEG = 12.0
