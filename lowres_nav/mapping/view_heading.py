@@ -21,6 +21,12 @@ import numpy as np
 from ..vanishing import DEFAULT_HFOV_DEG, light_line_heading, light_params
 
 SEQUENCE_DIR = "sequence"
+# the crossings that make a vanishing point: any two light runs define a line, so one pair
+# alone is no evidence of a row of lights (a light and a bright patch of wall cross the
+# horizon row anywhere); the map asks for two pairs agreeing (three runs on one row of
+# lights, or two rows of two). On the simulator's recorded runs one pair had put the first
+# axis of `t-junction` s0 1 degree off; three pairs leave too few frames in `dim`
+VIEW_MIN_PAIRS = 2
 
 
 def _summary_camera(run_dir: Path) -> dict:
@@ -36,16 +42,19 @@ class FrameHeadings:
 
     ``FrameHeadings.of_run(run_dir, hfov_deg, tilt_deg)`` is None when the folder has
     no ``sequence/frame_000000.png``. Calling the object with frame indices returns
-    their headings (rad; NaN where the lights give none or the frame is missing).
+    their headings (rad; NaN where the lights give none or the frame is missing, or where
+    fewer than ``min_pairs`` pairs of light runs cross the horizon row at the vanishing
+    point: :data:`VIEW_MIN_PAIRS`).
     """
 
     def __init__(self, folder: str | Path, *, hfov_deg: float, tilt_deg: float,
                  params: dict | None = None, lens: str = "pinhole", k1: float = 0.0,
-                 k2: float = 0.0) -> None:
+                 k2: float = 0.0, min_pairs: int = VIEW_MIN_PAIRS) -> None:
         self.folder = Path(folder)
         self.hfov_deg, self.tilt_deg = float(hfov_deg), float(tilt_deg)
         self.lens, self.k1, self.k2 = lens, float(k1), float(k2)
         self.params = params if params is not None else light_params()
+        self.min_pairs = int(min_pairs)  # light_line_heading's: agreeing pairs of light runs
         self._seen: dict[int, float] = {}  # frame index -> heading, each frame read once
 
     @classmethod
@@ -86,7 +95,7 @@ class FrameHeadings:
                                  cv2.IMREAD_GRAYSCALE)
                 self._seen[int(i)] = math.nan if img is None else light_line_heading(
                     img, hfov_deg=self.hfov_deg, tilt_deg=self.tilt_deg, params=self.params,
-                    lens=self.lens, k1=self.k1, k2=self.k2)
+                    lens=self.lens, k1=self.k1, k2=self.k2, min_pairs=self.min_pairs)
             out[k] = self._seen[int(i)]
         return out
 

@@ -156,3 +156,28 @@ def test_map_cli_rejects_a_bad_tilt(tmp_path, capsys):
     assert main(["map", str(tmp_path), "--tilt", "75"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("lowres-nav: error: --tilt")
+
+
+def _dots(points):
+    img = np.full((24, 32), 40, np.uint8)
+    for r, c in points:
+        img[r, c] = 250
+    return img
+
+
+def test_one_pair_of_light_runs_is_not_a_vanishing_point(tmp_path):
+    from lowres_nav.vanishing import light_line_heading
+
+    run = tmp_path / "run"
+    (run / "sequence").mkdir(parents=True)
+    one_pair = _dots([(2, 15), (2, 16), (6, 15)])  # a light two pixels wide, one more below
+    three_runs = _dots([(2, 15), (3, 15), (7, 14)])  # one row of lights: three pairs
+    cv2.imwrite(str(run / "sequence" / "frame_000000.png"), one_pair)
+    cv2.imwrite(str(run / "sequence" / "frame_000001.png"), three_runs)
+    # the percept alone takes any pair; the map's reader asks for two agreeing pairs
+    assert np.isfinite(light_line_heading(one_pair, tilt_deg=12.0))
+    view = FrameHeadings.of_run(run, tilt_deg=12.0)
+    assert view.min_pairs == 2
+    got = view([0, 1])
+    assert np.isnan(got[0])
+    assert got[1] == light_line_heading(three_runs, tilt_deg=12.0)
