@@ -157,7 +157,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          min_view_fraction: float = 0.25, view_agree_rad: float = math.radians(2.0),
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
                          view_modes: tuple[str, ...] | None = ("centering",),
-                         view_window_m: float = 0.5,
+                         view_window_m: float = 1.0,
                          hold_modes: tuple[str, ...] = (), drift_check: bool = True,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
@@ -200,7 +200,10 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     not measured). The first axis is then taken over the first ``view_window_m`` of
     the first stretch (from its start: seen, the robot's swing onto the centre line
     does not matter, and the odometry's own heading error, zero at the start pose,
-    is smallest there): when at least ``min_view_frames`` and ``min_view_fraction``
+    is smallest there; the window is a metre, not less: at 32x24 pixels the seen
+    heading's error depends on where the lights fall on the pixel grid, so the frames of
+    one pose share one error, and only more path averages it): when at least
+    ``min_view_frames`` and ``min_view_fraction``
     of those frames have a seen misalignment, the first axis is the median over them
     of the odometry heading minus it. That is, unless fewer than ``min_view_agree`` of
     them put the axis within ``view_agree_rad`` of that median (the view follows

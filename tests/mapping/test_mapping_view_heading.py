@@ -181,3 +181,19 @@ def test_one_pair_of_light_runs_is_not_a_vanishing_point(tmp_path):
     got = view([0, 1])
     assert np.isnan(got[0])
     assert got[1] == light_line_heading(three_runs, tilt_deg=12.0)
+
+
+def test_the_seen_axis_averages_a_view_error_that_changes_with_the_pose():
+    # at 32x24 pixels the view's error depends on where the lights fall on the pixel grid:
+    # every frame of a stretch of poses shares one error (here +1.5 degrees over the first
+    # 0.5 m, -1.5 over the next); a metre's window averages it, half a metre keeps it
+    t, mode, truth, raw = _swing_drive(y0=0.0, phi0=0.0, drift_per_m=0.0)
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(truth.x), np.diff(truth.y)))))
+    bias = np.where(s % 1.0 < 0.5, math.radians(1.5), math.radians(-1.5))
+    seen = truth.theta + bias  # the axis is 0
+    short = correct_heading_axes(t, mode, raw, view_heading=seen, view_window_m=0.5,
+                                 follow_view_m=0.0)
+    corr = correct_heading_axes(t, mode, raw, view_heading=seen, follow_view_m=0.0)
+    assert short.source == corr.source == "seen"
+    assert abs(math.degrees(short.theta[-1])) > 1.2
+    assert abs(math.degrees(corr.theta[-1])) < 0.5
