@@ -204,8 +204,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     heading's error depends on where the lights fall on the pixel grid, so the frames of
     one pose share one error, and only more path averages it): when at least
     ``min_view_frames`` and ``min_view_fraction``
-    of those frames have a seen misalignment, the first axis is the median over them
-    of the odometry heading minus it. That is, unless fewer than ``min_view_agree`` of
+    of those frames (and ``min_view_fraction`` of the whole first stretch's) have a seen
+    misalignment, the first axis is the median over them of the odometry heading minus
+    it. That is, unless fewer than ``min_view_agree`` of
     them put the axis within ``view_agree_rad`` of that median (the view follows
     something else than the corridor's lights): then the odometry's axis stays. Only
     frames in ``view_modes`` count (``centering``: the navigator centres on the lights
@@ -291,6 +292,8 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             v_end = max(a + 1, min(b, int(np.searchsorted(dist, dist[a] + view_window_m))))
             seen = _seen_axis(th, a, v_end, view_heading, min_view_frames, min_view_fraction,
                               view_agree_rad, min_view_agree, lit)
+            if seen is not None and not _seen_along(view_heading, a, b, lit, min_view_fraction):
+                seen = None  # a good window on a corridor whose lights the view mostly misses
             if seen is not None:
                 axis = seen
         else:
@@ -397,6 +400,20 @@ def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
         return None
     return axis
 
+
+
+def _seen_along(view_heading, a, b, lit, min_fraction) -> bool:
+    """Whether the view sees the lights' line on at least ``min_fraction`` of frames
+    ``a .. b - 1`` (those in ``lit``, when given): a view that sees it on a few only (the
+    fisheye's view of `office`'s small downlights, its white walls as bright as they are:
+    18 % of the first corridor's frames, most of them 5 degrees or more off) is following
+    something else on those too, also when they agree over the first metre."""
+    idx = np.arange(a, b)
+    if lit is not None:
+        idx = idx[lit[a:b]]
+    if idx.size == 0:
+        return False
+    return bool(np.mean(np.isfinite(_view_at(view_heading, idx))) >= min_fraction)
 
 
 def _view_at(view_heading, idx, lit=None) -> np.ndarray:

@@ -64,9 +64,10 @@ def test_the_seen_misalignment_fixes_the_first_axis():
 
     again = correct_heading_axes(t, mode, raw, view_heading=view)
     assert np.allclose(again.theta, corr.theta)
-    # first the axis window (the first 3 m), then the first corridor for the swing
-    assert len(asked) == 2 and asked[0][0] == 0 and len(asked[0]) < 200
-    assert len(asked[1]) > 900
+    # first the axis window (the first metre), then the first corridor: how much of it the
+    # view sees, and the swing
+    assert len(asked) == 3 and asked[0][0] == 0 and len(asked[0]) < 200
+    assert len(asked[1]) > 900 and len(asked[2]) > 900
 
 
 def test_the_path_follows_the_seen_swing_onto_the_centre_line():
@@ -197,3 +198,18 @@ def test_the_seen_axis_averages_a_view_error_that_changes_with_the_pose():
     assert short.source == corr.source == "seen"
     assert abs(math.degrees(short.theta[-1])) > 1.2
     assert abs(math.degrees(corr.theta[-1])) < 0.5
+
+
+def test_a_view_that_misses_most_of_the_first_corridor_keeps_the_odometry_axis():
+    # the lights' line seen on every frame of the first metre (and agreeing there), on few
+    # frames after it: 20 % of the first corridor in all, less than min_view_fraction
+    t, mode, truth, raw = _swing_drive()
+    s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(truth.x), np.diff(truth.y)))))
+    seen = np.where(s < 1.0, truth.theta, np.nan)
+    seen[::10] = truth.theta[::10]
+    assert np.isfinite(seen).mean() < 0.25
+    odo_only = correct_heading_axes(t, mode, raw)
+    got = correct_heading_axes(t, mode, raw, view_heading=seen)
+    assert got.source == "odometry" and np.array_equal(got.theta, odo_only.theta)
+    seen[::3] = truth.theta[::3]  # a third of them: the view serves
+    assert correct_heading_axes(t, mode, raw, view_heading=seen).source == "seen"
