@@ -44,6 +44,13 @@ DRIFT_START_MISALIGN_RAD = math.radians(12.0)
 DRIFT_START_M = 2.0
 DRIFT_RAD_PER_M = math.radians(1.0)
 DRIFT_TURN_ERROR = 0.05
+# the path over which the drift check takes the median difference: a wrong axis (a seen
+# first axis off, a turn rounded to the wrong multiple of 90 degrees) holds for the rest of
+# a corridor, while a real swerve off the axis in a driving mode (the fisheye's `clinic` and
+# `library` s0: 24 degrees out and back within a metre), which the flat axis erases, is
+# shorter; at 0.5 m the check sent those two runs to raw although their corrected paths were
+# 2-10 times better
+DRIFT_WINDOW_M = 3.0
 
 
 @dataclass
@@ -329,7 +336,7 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
 def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIFT_MISALIGN_RAD,
                    start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                    start_m: float = DRIFT_START_M, drift_rad_per_m: float = DRIFT_RAD_PER_M,
-                   turn_error: float = DRIFT_TURN_ERROR, window_m: float = 0.5) -> bool:
+                   turn_error: float = DRIFT_TURN_ERROR, window_m: float = DRIFT_WINDOW_M) -> bool:
     """Whether the corrected path's heading differs from the odometry's, on every frame,
     by no more than the odometry's heading error can have grown to there plus the robot's
     misalignment to the axis: ``misalign_rad + drift_rad_per_m * path_m + turn_error *
@@ -338,7 +345,9 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
     ``misalign_rad`` over the first ``start_m`` (a start angled off the axis, before the
     robot has swung onto the centre line); the difference is the median over ``window_m``
     of path around the frame (turning in place, the frames of a turn are one point of
-    path: their median). The odometry starts at the true
+    path: their median; a swerve out and back shorter than half the window, which the
+    flat axis erases, does not break it; a wrong axis, which holds for the rest of a
+    corridor, does). The odometry starts at the true
     pose, so a correction that moves its heading further than that is wrong (the
     misalignment: the robot's weave about the centre line and its swing onto it, which
     the flat axis leaves out)."""

@@ -343,3 +343,23 @@ def test_true_runs_finds_every_run_of_true_entries():
     assert true_runs([]) == []
     assert true_runs([False, False]) == []
     assert true_runs([True, True, False, True, False, False, True]) == [(0, 2), (3, 4), (6, 7)]
+
+
+def test_a_short_swerve_off_the_axis_does_not_send_the_path_to_raw():
+    # 20 m along x, exact odometry (the path is only the truth re-laid along the axis); the
+    # robot swerves 24 degrees out and back over 1 m at 6 m, which the flat axis erases:
+    # the corrected heading is then 24 degrees off the odometry's there, past the bound,
+    # but only for a metre; a wrong axis lasts
+    from lowres_nav.mapping.odometry import drift_explains
+
+    step = 0.02
+    s = np.arange(0.0, 20.0, step)
+    th = np.where(np.abs(s - 6.5) < 0.5, math.radians(24.0) * (1.0 - np.abs(s - 6.5) / 0.5), 0.0)
+    x = np.concatenate(([0.0], np.cumsum(step * np.cos(th[:-1]))))
+    y = np.concatenate(([0.0], np.cumsum(step * np.sin(th[:-1]))))
+    raw = Path2D(x, y, th)
+    flat = Path2D(x, y, np.zeros_like(th))
+    assert drift_explains(flat, raw)
+    assert not drift_explains(flat, raw, window_m=0.5)  # the check as it was
+    wrong = Path2D(x, y, np.where(s > 6.0, math.radians(24.0), 0.0))  # an axis off for 14 m
+    assert not drift_explains(wrong, raw)
