@@ -46,9 +46,9 @@ DRIFT_RAD_PER_M = math.radians(1.0)
 DRIFT_TURN_ERROR = 0.05
 # the path over which the drift check takes the median difference: a wrong axis (a seen
 # first axis off, a turn rounded to the wrong multiple of 90 degrees) holds for the rest of
-# a corridor, while a real swerve off the axis in a driving mode (the fisheye's `clinic` and
-# `library` s0: 24 degrees out and back within a metre), which the flat axis erases, is
-# shorter; at 0.5 m the check sent those two runs to raw although their corrected paths were
+# a corridor, while a real swerve off the axis in a driving mode (the fisheye's `clinic` s0:
+# 24 degrees out and back within a metre), which the flat axis erases, is shorter; at 0.5 m
+# the check sent `clinic` and `library` s0 (wide) to raw although their corrected paths were
 # 2-10 times better
 DRIFT_WINDOW_M = 3.0
 
