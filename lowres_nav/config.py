@@ -63,6 +63,9 @@ class NavigatorConfig:
     homing_vp_window_s: float = 1.5  # s: that heading is the median of the sightings of this long, each carried to now by the commanded turns since
     homing_vp_max_rad: float = 0.35  # rad: sightings further off than this are not used
     homing_vp_min_seen: int = 5  # sightings in the window before the seen heading is used
+    homing_vp_min_grad: float = 40.0  # grey levels per px: the weakest gradient edge_heading takes as an edge
+    end_vp_veto: bool = False  # no end from the TTC ratio while the axis is seen in the edges (the corridor visibly goes on; needs homing_vp_gain > 0)
+    start_entropy_bits: float = 0.0  # bits: the very first view without lights is "not a corridor" below this (0: entropy_high)
     centre_vp_max_rad: float = 0.0  # rad: centring never turns the robot further off the axis seen in the edges than this (0: off; needs homing_vp_gain > 0)
     homing_axis_memory_s: float = 0.0  # s: that heading: 0 = the mean commanded heading of the lights-ahead frames; > 0 = their heading forgotten over this time constant and carried on at the rate it was changing (a wheel bias's steady correction)
     corridor_max_turn_rad: float = 0.35  # rad: centering/homing may not steer further from the corridor's settled heading (0: off)
@@ -163,7 +166,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
                "ttc_baseline_frames", "end_confirm_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
-_BOOL_FIELDS = {"reject_low_bright"}
+_BOOL_FIELDS = {"reject_low_bright", "end_vp_veto"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
@@ -171,7 +174,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -426,7 +426,8 @@ class Navigator:
         # 0. the very first view: no lights and a poor view = not facing a corridor
         if not self._started:
             self._started = True
-            if not lights and (p.entropy < cfg.entropy_high or blank):
+            rich = cfg.start_entropy_bits if cfg.start_entropy_bits > 0.0 else cfg.entropy_high
+            if not lights and (p.entropy < rich or blank):
                 self._enter_stop(WALL_STOP, self._open_side(p.img))
                 return WALL_STOP, "start_not_corridor", 0.0, 0.0, False
 
@@ -438,6 +439,10 @@ class Navigator:
             end = p.jeffrey >= cfg.jeffrey_end and 0.0 < ttc_s <= cfg.end_ttc_s
             obstacle = (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                         and p.entropy < cfg.entropy_high)
+        if end and cfg.end_vp_veto and math.isfinite(self._vp_heading):
+            # the corridor's edges still converge on its axis ahead: it goes on, and the
+            # TTC dip is not its end wall (event frames: false ends 6-10 m out)
+            end = False
         if driven and end:
             self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
             if cfg.end_rule == "relative" and cfg.end_approach_m > 0.0:
@@ -658,7 +663,7 @@ class Navigator:
 
         cfg = self.config
         now = self._vp_clock
-        phi = edge_heading(img)
+        phi = edge_heading(img, min_grad=cfg.homing_vp_min_grad)
         if math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad:
             self._vp_seen.append((now, self._vp_turn, phi))
         while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:

@@ -79,6 +79,19 @@ EVENT_FRAME_OVERRIDES = {
     # loop seed 2 and straight seed 1 0.3 rad off into the side wall): homing is the
     # heading hold, whose axis the seen edges keep true
     "k_homing": 0.0,
+    # phase 8: edge_heading takes gradients down to 15 grey levels per px as edges (the
+    # camera-era 40 left no-lights' faint ceiling edges unseen on 96 % of its frames: after
+    # a false end the robot homed back 20 s with no sighting, a wheel bias took it 0.27 rad
+    # off into the side wall, seed 2)
+    "homing_vp_min_grad": 15.0,
+    # ... no end from the TTC ratio while the axis is seen in the edges: the corridor
+    # visibly goes on (false ends 6-10 m out in mixed-lights, office, glass-door; the seen
+    # heading is valid in none of the frames within 2 m of an end wall, traced runs)
+    "end_vp_veto": True,
+    # ... the first view without lights is "not a corridor" only below 4.2 bits (the
+    # camera's 4.5): office's downlit first event frames have 4.31-4.61 bits, a wall's
+    # 3.86-3.97 (facing-wall); office seed 1 lost 29 s turning at its start
+    "start_entropy_bits": 4.2,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
