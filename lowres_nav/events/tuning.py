@@ -84,6 +84,12 @@ EVENT_FRAME_OVERRIDES = {
     # a false end the robot homed back 20 s with no sighting, a wheel bias took it 0.27 rad
     # off into the side wall, seed 2)
     "homing_vp_min_grad": 15.0,
+    # ... and sightings further than 0.25 rad off are dropped (0.35 before): over ten traced
+    # runs (1926 sightings at 15 grey levels per px) 91 % of those between 0.25 and 0.35 rad
+    # were more than 0.1 rad wrong (a side opening's or an end wall's edges), 5 % of those
+    # within 0.1; the robot was more than 0.2 rad off in 3 % of the frames. mixed-lights seed
+    # 0 followed them 0.13 rad off toward its junction's opening and met the corner
+    "homing_vp_max_rad": 0.25,
     # ... no end from the TTC ratio while the axis is seen in the edges: the corridor
     # visibly goes on (false ends 6-10 m out in mixed-lights, office, glass-door; the seen
     # heading is valid in none of the frames within 2 m of an end wall, traced runs)

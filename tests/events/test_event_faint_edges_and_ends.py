@@ -8,6 +8,9 @@ door frames drawn with many (strong vertical edges, which set the frame's adapti
 * ``homing_vp_min_grad`` (15 grey levels per px on event frames; 40 before): the faint
   edges are seen, and homing returns to the axis after a slip; with 40 they are not seen
   and the slip stays (no-lights seed 2 met the side wall so).
+* ``homing_vp_max_rad`` (0.25 rad on event frames; 0.35 before): edges that put the axis
+  0.3 rad off (a side opening's, an end wall's: nine in ten such sightings were wrong) do
+  not turn the robot; with 0.35 homing followed them.
 * ``end_vp_veto``: a dip of the time to contact to 0.22 of the corridor's while those
   edges are seen is not an end (false ends 6-10 m out); the same dip on frames without
   them (an end wall filling the view) is. The phase 7 rules declared the first.
@@ -124,6 +127,24 @@ def test_homing_returns_to_the_axis_of_faint_edges():
     assert abs(_heading_after_slip(cfg)) < 0.05
     # with the phase 7 floor nothing is seen: the commanded-heading hold keeps the slip
     assert abs(_heading_after_slip(cfg.replace(homing_vp_min_grad=40.0)) - 0.2) < 0.01
+
+
+def test_sightings_far_off_the_axis_do_not_turn_the_robot():
+    def omega(cfg) -> float:
+        nav = Navigator(cfg.replace(kernel="numpy"))
+        scene = _Scene(0.3, seed=9)
+        nav.mode = HOMING
+        nav._corridor_s = 10.0
+        nav.set_home(scene.frame(0.3))
+        for _ in range(45):
+            w = _homing(nav, scene.frame(0.3))[3]
+            nav._last_omega = 0.0  # the robot holds still in heading
+        return w
+    cfg = event_navigator_config()
+    assert cfg.homing_vp_max_rad <= 0.25
+    assert omega(cfg) == 0.0
+    # with the phase 7 limit (0.35 rad) homing turns 0.24 rad/s toward the false axis
+    assert omega(cfg.replace(homing_vp_max_rad=0.35)) < -0.15
 
 
 def _first_end(cfg, edge_events: int, dip_frames: int = 40) -> int | None:
