@@ -64,7 +64,6 @@ class NavigatorConfig:
     homing_vp_max_rad: float = 0.35  # rad: sightings further off than this are not used
     homing_vp_min_seen: int = 5  # sightings in the window before the seen heading is used
     homing_vp_min_grad: float = 40.0  # grey levels per px: the weakest gradient edge_heading takes as an edge
-    end_vp_veto: bool = False  # no end from the TTC ratio while the axis is seen in the edges (the corridor visibly goes on; needs homing_vp_gain > 0)
     start_entropy_bits: float = 0.0  # bits: the very first view without lights is "not a corridor" below this (0: entropy_high)
     centre_vp_max_rad: float = 0.0  # rad: centring never turns the robot further off the axis seen in the edges than this (0: off; needs homing_vp_gain > 0)
     homing_axis_memory_s: float = 0.0  # s: that heading: 0 = the mean commanded heading of the lights-ahead frames; > 0 = their heading forgotten over this time constant and carried on at the rate it was changing (a wheel bias's steady correction)
@@ -166,7 +165,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
                "ttc_baseline_frames", "end_confirm_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
-_BOOL_FIELDS = {"reject_low_bright", "end_vp_veto"}
+_BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),

@@ -439,10 +439,6 @@ class Navigator:
             end = p.jeffrey >= cfg.jeffrey_end and 0.0 < ttc_s <= cfg.end_ttc_s
             obstacle = (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                         and p.entropy < cfg.entropy_high)
-        if end and cfg.end_vp_veto and math.isfinite(self._vp_heading):
-            # the corridor's edges still converge on its axis ahead: it goes on, and the
-            # TTC dip is not its end wall (event frames: false ends 6-10 m out)
-            end = False
         if driven and end:
             self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
             if cfg.end_rule == "relative" and cfg.end_approach_m > 0.0:

@@ -90,10 +90,6 @@ EVENT_FRAME_OVERRIDES = {
     # within 0.1; the robot was more than 0.2 rad off in 3 % of the frames. mixed-lights seed
     # 0 followed them 0.13 rad off toward its junction's opening and met the corner
     "homing_vp_max_rad": 0.25,
-    # ... no end from the TTC ratio while the axis is seen in the edges: the corridor
-    # visibly goes on (false ends 6-10 m out in mixed-lights, office, glass-door; the seen
-    # heading is valid in none of the frames within 2 m of an end wall, traced runs)
-    "end_vp_veto": True,
     # ... the first view without lights is "not a corridor" only below 4.2 bits (the
     # camera's 4.5): office's downlit first event frames have 4.31-4.61 bits, a wall's
     # 3.86-3.97 (facing-wall); office seed 1 lost 29 s turning at its start

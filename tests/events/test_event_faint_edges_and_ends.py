@@ -1,4 +1,4 @@
-"""Phase 8: faint corridor edges, ends vetoed while the corridor visibly goes on, the start.
+"""Phase 8: faint corridor edges, sightings far off the axis, the start.
 
 Integrated event frames built from hand-made event lists: a corridor's four axis-parallel
 edges through the vanishing point of a robot turned ``phi`` off the axis, drawn with few
@@ -11,9 +11,6 @@ door frames drawn with many (strong vertical edges, which set the frame's adapti
 * ``homing_vp_max_rad`` (0.25 rad on event frames; 0.35 before): edges that put the axis
   0.3 rad off (a side opening's, an end wall's: nine in ten such sightings were wrong) do
   not turn the robot; with 0.35 homing followed them.
-* ``end_vp_veto``: a dip of the time to contact to 0.22 of the corridor's while those
-  edges are seen is not an end (false ends 6-10 m out); the same dip on frames without
-  them (an end wall filling the view) is. The phase 7 rules declared the first.
 * ``start_entropy_bits``: a first view of 4.3 bits without lights is a corridor on event
   frames (office's downlit start), one of 3.9 bits is a wall (facing-wall).
 """
@@ -29,7 +26,7 @@ from lowres_nav.edge_heading import edge_heading
 from lowres_nav.events.core import US, Events
 from lowres_nav.events.frames import EventFramer, FrameSpec
 from lowres_nav.events.tuning import event_navigator_config
-from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, HOMING, WALL_STOP, Percepts
+from lowres_nav.navigator import CENTERING, HOMING, WALL_STOP, Percepts
 from lowres_nav.vanishing import camera_geometry
 
 SENSOR = (320, 240)  # 10 x 10 sensor pixels per working cell
@@ -145,39 +142,6 @@ def test_sightings_far_off_the_axis_do_not_turn_the_robot():
     assert omega(cfg) == 0.0
     # with the phase 7 limit (0.35 rad) homing turns 0.24 rad/s toward the false axis
     assert omega(cfg.replace(homing_vp_max_rad=0.35)) < -0.15
-
-
-def _first_end(cfg, edge_events: int, dip_frames: int = 40) -> int | None:
-    """Centring down a corridor (a light straight ahead) with a time to contact of 300
-    frames for 8 s, then a dip to 66 frames (0.22 of it: below the end ratio, above the
-    obstacle ratio, which stays a stop) for ``dip_frames``, on frames
-    with corridor edges (``edge_events`` > 0) or without: the frame of the dip at which
-    an end was declared, None if none was."""
-    nav = Navigator(cfg.replace(kernel="numpy"))
-    scene = _Scene(0.0, edge_events=edge_events, seed=7)
-    for k in range(8 * FPS + dip_frames):
-        dip = k >= 8 * FPS
-        p = Percepts(scene.frame(0.0), 1.0 / FPS, 5.5, 5.5, 6, 15.5, 0.3,
-                     66.0 if dip else 300.0, 15, 0, 0.2)
-        mode, event, _, _, _ = nav.decide(p)
-        nav._last_omega = 0.0
-        if mode == END_OF_CORRIDOR:
-            assert dip, (k, event)
-            return k - 8 * FPS
-        assert mode == CENTERING, (k, mode, event)
-    return None
-
-
-def test_no_end_while_the_corridor_is_seen_going_on():
-    cfg = event_navigator_config()
-    assert cfg.end_vp_veto
-    assert _first_end(cfg, edge_events=200) is None
-    # the same dip where no corridor edges are seen (an end wall ahead): an end
-    k = _first_end(cfg, edge_events=0)
-    assert k is not None and k < 20, k
-    # the phase 7 rules took the dip for an end wall
-    k = _first_end(cfg.replace(end_vp_veto=False), edge_events=60)
-    assert k is not None and k < 20, k
 
 
 def _first_view(cfg, entropy: float) -> str:
