@@ -426,7 +426,8 @@ class Navigator:
         # 0. the very first view: no lights and a poor view = not facing a corridor
         if not self._started:
             self._started = True
-            if not lights and (p.entropy < cfg.entropy_high or blank):
+            rich = cfg.start_entropy_bits if cfg.start_entropy_bits > 0.0 else cfg.entropy_high
+            if not lights and (p.entropy < rich or blank):
                 self._enter_stop(WALL_STOP, self._open_side(p.img))
                 return WALL_STOP, "start_not_corridor", 0.0, 0.0, False
 
@@ -658,7 +659,7 @@ class Navigator:
 
         cfg = self.config
         now = self._vp_clock
-        phi = edge_heading(img)
+        phi = edge_heading(img, min_grad=cfg.homing_vp_min_grad)
         if math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad:
             self._vp_seen.append((now, self._vp_turn, phi))
         while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:
