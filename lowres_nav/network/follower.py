@@ -60,7 +60,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "creep", "turn", "peek", "done")
+STATES = ("follow", "approach", "creep", "turn", "peek", "align", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -127,6 +127,13 @@ class FollowerConfig:
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
+    align_frames: int = 6  # after a turn: standing frames whose lights' heading is read ...
+    align_seen: int = 5  # ... of which at least this many consecutive must see it ...
+    align_spread_rad: float = 0.04  # ... and agree within this (max - min, rad) ...
+    align_min_rad: float = 0.03  # ... their median off the axis by more than this is turned
+    align_max_rad: float = 0.15  # ... out, unless more than this (0.35 until round 5: wrong
+    #                              readings, a crossing corridor's light, turned school's
+    #                              turns 0.19-0.29 rad further off)
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +168,29 @@ _OWN_FIELDS = tuple(f.name for f in fields(RouteRecord) if f.name != "nav")
 _OWN_ROW = operator.attrgetter(*_OWN_FIELDS)
 
 
+def align_reading(headings: list[float], cfg: FollowerConfig) -> float:
+    """The correction an alignment after a turn trusts (rad, > 0: the robot is turned left
+    of the lights' axis), from the lights' headings read on standing frames (NaN: not
+    seen); NaN when none is trusted. The longest run of consecutive frames that saw the
+    lights must be at least ``align_seen`` long and agree within ``align_spread_rad``
+    (max - min), and its median must lie in ``align_min_rad``..``align_max_rad``: a wrong
+    reading (a crossing corridor's light, a single light) flickers between frames or lies
+    far off, where an odometry turn's error stays within 0.3 rad and mostly within 0.15."""
+    best: list[float] = []
+    run: list[float] = []
+    for a in list(headings) + [math.nan]:
+        if math.isfinite(a):
+            run.append(float(a))
+            continue
+        if len(run) > len(best):
+            best = run
+        run = []
+    if len(best) < cfg.align_seen or max(best) - min(best) > cfg.align_spread_rad:
+        return math.nan
+    phi = float(np.median(best))
+    return phi if cfg.align_min_rad < abs(phi) <= cfg.align_max_rad else math.nan
+
+
 class RouteFollower:
     """``step(frame, t, odom)`` once per frame; ``odom`` is the wheel odometry pose
     (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
@@ -172,8 +202,15 @@ class RouteFollower:
 
     def __init__(self, navigator: Navigator, instructions: list[str],
                  config: FollowerConfig | None = None, model=None,
-                 max_junctions: int | None = None) -> None:
+                 max_junctions: int | None = None, view_heading=None) -> None:
         self.nav = navigator
+        #: frame -> the robot's heading off the corridor axis seen in the ceiling lights
+        #: (rad, > 0 turned left; NaN: not seen), e.g. a partial of
+        #: :func:`lowres_nav.vanishing.light_line_heading` with the camera's geometry;
+        #: None: turns are on the wheel odometry alone
+        self.view_heading = view_heading
+        self._align: list[float] | None = None  # lights' headings read after a turn
+        self._aligned = False  # the turn under way is the alignment itself
         self.instructions = list(instructions)
         self.cfg = config if config is not None else FollowerConfig()
         self.model = model
@@ -503,6 +540,25 @@ class RouteFollower:
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
+    def _end_align(self, odom_theta: float) -> None:
+        """After ``align_frames`` standing frames at a turn's end: the median heading the
+        lights show is turned out (a short turn to ``odom_theta - phi``) when at least
+        ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
+        and it is off the axis by ``align_min_rad``..``align_max_rad``; otherwise the turn
+        ends as the odometry made it."""
+        phi = align_reading(self._align, self.cfg)
+        self._align = None
+        self._aligned = True
+        self.state = "turn"
+        if math.isfinite(phi):
+            self.events.append({"s_m": round(self._s, 3), "note": "aligned on the lights",
+                                "rad": round(-phi, 3), "after": self._pending})
+            self._turn_target = odom_theta - phi
+            self._turn_far = False
+            self._turn_dir = -1.0 if phi > 0 else 1.0
+        else:
+            self._turn_target = odom_theta
+
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
@@ -634,6 +690,11 @@ class RouteFollower:
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
+        if self.state == "align":
+            self._align.append(self.view_heading(frame))
+            v, omega, mode = 0.0, 0.0, TURNING
+            if len(self._align) >= cfg.align_frames:
+                self._end_align(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
             if self._turn_far and abs(err) > math.pi / 2:
@@ -641,7 +702,14 @@ class RouteFollower:
             if abs(err) <= cfg.turn_tol_rad and self._pending == "peek":
                 self.state = "peek"
                 v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
+            elif abs(err) <= cfg.turn_tol_rad and self.view_heading is not None and \
+                    not self._aligned:
+                # the odometry's 90 degrees came out up to 0.2-0.3 rad off the new corridor
+                # (school, library): stand and read its lights' heading (state align)
+                self.state, self._align = "align", []
+                v, omega, mode = 0.0, 0.0, TURNING
             elif abs(err) <= cfg.turn_tol_rad:
+                self._aligned = False
                 self._finish_turn_now()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:

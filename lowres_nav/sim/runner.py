@@ -161,6 +161,19 @@ def _r(x: float | None, nd: int = 4):
 # ---------------------------------------------------------------------------
 # the run
 # ---------------------------------------------------------------------------
+def _view_heading(cam):
+    """The route follower's reading of the robot's heading off the corridor axis from the
+    ceiling lights (:func:`lowres_nav.vanishing.light_line_heading`, rad, > 0 turned left)
+    with this camera's geometry."""
+    from functools import partial
+
+    from ..vanishing import light_line_heading
+
+    lens = "pinhole" if cam.is_ideal else cam.lens
+    return partial(light_line_heading, hfov_deg=cam.hfov_deg, tilt_deg=cam.tilt_deg, lens=lens,
+                   k1=float(getattr(cam, "k1", 0.0)), k2=float(getattr(cam, "k2", 0.0)))
+
+
 def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
             seconds: float | None = None, config: NavigatorConfig | None = None,
             record: bool = False, record_size: tuple[int, int] | None = None,
@@ -237,7 +250,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         from ..network.follower import RouteFollower
 
         follower = RouteFollower(nav, list(route or []), model=route_model,
-                                 max_junctions=route_junctions)
+                                 max_junctions=route_junctions,
+                                 view_heading=_view_heading(world.camera))
     true_poses: list[tuple[float, float, float]] = []
     drive_starts: list[dict[str, Any]] = []
     prev_mode = None

@@ -449,3 +449,72 @@ def test_at_a_far_end_wall_the_creep_reaches_the_crossing_corridor():
     moved, turned = _stem_end(d, 1.6)
     assert 1.55 <= moved <= 1.65 and abs(turned - math.pi / 2) < 0.05
     assert d.f.taken == ["left"]
+
+
+class _Lights:
+    """A stand-in for the lights' heading reading: the robot's heading off the new
+    corridor's true axis, which lies ``off`` rad beside the odometry's 90 degrees (the
+    odometry's turn came out that much off); NaN (not seen) when ``seen`` is False;
+    ``flicker``: a wrong reading (a crossing corridor's light) that jumps by this much
+    on every other call."""
+
+    def __init__(self, d: Drive, axis: float, seen: bool = True, flicker: float = 0.0) -> None:
+        self.d, self.axis, self.seen, self.flicker, self.n = d, axis, seen, flicker, 0
+
+    def __call__(self, img) -> float:
+        if not self.seen:
+            return math.nan
+        self.n += 1
+        return math.remainder(self.d.th - self.axis, 2 * math.pi) + self.flicker * (self.n % 2)
+
+
+def _turn_at_stem(off: float, seen: bool = True, view: bool = True,
+                  flicker: float = 0.0) -> Drive:
+    d = Drive(["left", "forward"])
+    if view:
+        d.f.view_heading = _Lights(d, math.pi / 2 + off, seen, flicker)
+    _stem_end(d, 0.0)
+    return d
+
+
+def _aligned(d: Drive) -> bool:
+    return any(e.get("note") == "aligned on the lights" for e in d.f.events)
+
+
+def test_a_turn_ends_on_the_axis_the_lights_show():
+    """After the odometry's 90 degrees, the lights' heading read over align_frames
+    standing frames is turned out: the new corridor's axis 0.12 rad beside the odometry's
+    90 degrees (school's turns came out 0.14-0.29 rad off) is reached within 0.03 rad;
+    without the reading the turn ends 0.12 rad off."""
+    for off in (0.12, -0.12):
+        d = _turn_at_stem(off)
+        assert abs(math.remainder(d.th - (math.pi / 2 + off), 2 * math.pi)) < 0.03
+        assert d.f.taken == ["left"] and _aligned(d)
+    bare = _turn_at_stem(0.12, view=False)
+    assert abs(math.remainder(bare.th - math.pi / 2, 2 * math.pi)) < 0.03
+
+
+def test_a_turn_is_not_aligned_on_lights_not_seen_too_far_off_or_disagreeing():
+    """Lights not seen (NaN), a reading beyond align_max_rad = 0.15 rad (0.25: school's
+    wrong readings were 0.19-0.29 rad, round 4; a crossing corridor's lights at 0.6), or
+    readings that jump between frames by more than align_spread_rad (a crossing
+    corridor's light seen on every other frame) leave the odometry's turn as it is."""
+    for d in (_turn_at_stem(0.12, seen=False), _turn_at_stem(0.25), _turn_at_stem(0.6),
+              _turn_at_stem(0.05, flicker=0.08)):
+        assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.03
+        assert d.f.taken == ["left"]
+        assert not _aligned(d)
+
+
+def test_align_reading_needs_consecutive_agreeing_frames():
+    """The trusted correction is the median of the longest run of consecutive seen
+    frames: 5 of 6 seen in a row and within 0.04 rad gives their median; 5 of 6 seen but
+    split by a NaN, or a run spread 0.06 rad, gives none."""
+    from lowres_nav.network.follower import align_reading
+
+    cfg = FollowerConfig()
+    nan = math.nan
+    assert abs(align_reading([nan, 0.10, 0.11, 0.09, 0.10, 0.12], cfg) - 0.10) < 1e-9
+    assert math.isnan(align_reading([0.10, 0.11, nan, 0.09, 0.10, 0.12], cfg))
+    assert math.isnan(align_reading([0.07, 0.13, 0.10, 0.10, 0.10, 0.10], cfg))
+    assert math.isnan(align_reading([0.01, 0.02, 0.01, 0.02, 0.01, 0.02], cfg))
