@@ -123,6 +123,8 @@ class FollowerConfig:
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
     #                             above it, without a step, counts this many (the horizon)
+    peek_forward: bool = True  # a one-sided junction is looked into before it uses a
+    #                            "forward" (a door's recess had used one on wards-2)
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
@@ -239,6 +241,8 @@ class RouteFollower:
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
+        self._same_corridor = False  # the turn under way returns to the corridor's axis
+        self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -342,6 +346,16 @@ class RouteFollower:
             j.pass_s = self._target_s + self.cfg.pass_m
             return
         self._approach_peek = False
+        if want == "forward" and len(j.sides) == 1 and self.cfg.peek_forward:
+            # one side seen and "forward" next: a door's recess raises one side's rows as a
+            # side corridor does (wards-2 seed 2 had used the X's "forward" at a door).
+            # Look into the seen side from the centre first (_peek_end): a corridor there
+            # uses the "forward", a wall uses nothing; then on along the axis
+            self.state, self._pending = "approach", "forward"
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._approach_peek = True
+            self._target_s = j.centre(self.cfg.lookahead_m)
+            return
         if want in j.sides or (want in ("left", "right") and len(j.sides) == 1):
             # turn into that side at the centre; a turn to the side not seen (one seen:
             # the far side of an X is often missed off-centre) is looked at there first
@@ -470,9 +484,11 @@ class RouteFollower:
         self._start_turn(side, odom_theta)
 
     def _peek_at_centre(self, odom_theta: float) -> None:
-        """At a junction's centre: turn to the instructed side and look there before the
-        instruction counts (:meth:`_peek_end`)."""
-        self._start_peek(Peek(other=self._pending, at_centre=True), odom_theta)
+        """At a junction's centre: turn to the instructed side (for a "forward", to the
+        one side seen) and look there before the instruction counts (:meth:`_peek_end`)."""
+        side = self._pending if self._pending != "forward" else self._approach_sides[0]
+        self._junction = None
+        self._start_peek(Peek(other=side, at_centre=True, want=self._pending), odom_theta)
 
     def _start_peek(self, peek: Peek, odom_theta: float) -> None:
         """Turn 90 degrees to ``peek.other`` from the corridor's axis, then stand and look
@@ -498,6 +514,19 @@ class RouteFollower:
         ahead = pk.median_ahead()
         found = verdict(pk, self.cfg.peek_open_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
+        if pk.at_centre and pk.want == "forward":
+            # a "forward" at a one-sided junction: a corridor on the seen side is the
+            # junction (the "forward" is used); a wall is a door's recess (nothing used).
+            # Back to the axis either way, the corridor's baselines kept
+            if found == BRANCH:
+                self._take("forward", "peeked")
+                self.events[-1].update(info)
+            else:
+                self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
+                                    "seen side: not a junction", **info})
+            self._start_turn("ahead", odom_theta)
+            self._turn_base, self._same_corridor = math.nan, True
+            return
         if found == BRANCH:  # a corridor on the instructed side: the instruction
             self._take(pk.other, "peeked")
             self.events[-1].update(info)
@@ -562,6 +591,12 @@ class RouteFollower:
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
+        if self._same_corridor:  # back on the axis after a look: the same corridor
+            self._same_corridor = False
+            self._quiet_until = self._s + self.cfg.quiet_m
+            self._hold_until = self._s + self.cfg.pass_m  # still in the junction
+            self._junction = None
+            return
         self._forget_openings()
 
     def _forget_openings(self) -> None:
@@ -610,7 +645,8 @@ class RouteFollower:
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
         rows = self._update_openings(img, driving, theta)
-        in_junction = self._junction is not None or self.state == "approach"
+        in_junction = self._junction is not None or self.state == "approach" or \
+            self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
@@ -658,7 +694,11 @@ class RouteFollower:
             corner = self._end_seen and len(self._approach_sides) == 1
             if self._approach_peek and (self._s >= self._target_s or (
                     rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0 and \
+                        self._pending == "forward":  # stopped short: the corridor end decides
+                    self.state = "follow"
+                    self._at_end(theta)
+                elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)

@@ -518,3 +518,37 @@ def test_align_reading_needs_consecutive_agreeing_frames():
     assert math.isnan(align_reading([0.10, 0.11, nan, 0.09, 0.10, 0.12], cfg))
     assert math.isnan(align_reading([0.07, 0.13, 0.10, 0.10, 0.10, 0.10], cfg))
     assert math.isnan(align_reading([0.01, 0.02, 0.01, 0.02, 0.01, 0.02], cfg))
+
+
+def test_a_forward_at_a_one_sided_opening_is_looked_at_before_it_counts():
+    """A door's recess raises one side's rows as a side corridor does (wards-2 seed 2 had
+    used the X's "forward" at a door, then turned one junction early). With "forward"
+    next and one side seen, the follower looks into that side from the centre: floor
+    there uses the "forward"; a wall uses nothing, and the next (real) junction takes
+    it. Either way it hands back facing the corridor's axis."""
+    real = Drive(["forward", "left"])
+    _approach_with_left_opening(real)
+    turned = _run_until_handback(real, lambda dth: frame(ahead=6))
+    assert real.f.taken == ["forward"] and abs(turned) < 0.05
+    assert any(e.get("junction") == "peeked" and e.get("peek") == "left"
+               for e in real.f.events)
+    door = Drive(["forward", "left"])
+    _approach_with_left_opening(door)
+    turned = _run_until_handback(door, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                 else frame(ahead=0))
+    assert door.f.taken == [] and abs(turned) < 0.05
+    assert any("not a junction" in e.get("note", "") for e in door.f.events)
+    door.drive(6.0, frame())
+    assert door.f.taken == []  # past it: still unused
+    door.drive(1.2, frame(left=4, right=4))  # a real X: the "forward" goes there
+    door.drive(4.0, frame())
+    assert door.f.taken == ["forward"]
+
+
+def test_a_forward_look_is_not_made_at_a_two_sided_junction():
+    """Both sides seen: "forward" is taken passing through, without a look."""
+    d = Drive(["forward", "left"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    d.drive(4.0, frame())
+    assert d.f.taken == ["forward"] and not any("peek" in e for e in d.f.events)
