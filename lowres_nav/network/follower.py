@@ -517,7 +517,7 @@ class RouteFollower:
         if pk.at_centre and pk.want == "forward":
             # a "forward" at a one-sided junction: a corridor on the seen side is the
             # junction (the "forward" is used); a wall is a door's recess (nothing used).
-            # Back to the axis either way, the corridor's baselines kept
+            # Back to the axis either way (:meth:`_finish_turn_now`)
             if found == BRANCH:
                 self._take("forward", "peeked")
                 self.events[-1].update(info)
@@ -591,11 +591,15 @@ class RouteFollower:
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
-        if self._same_corridor:  # back on the axis after a look: the same corridor
+        if self._same_corridor:  # back on the axis after a look: the same corridor (its
+            # axis kept and held for pass_m, still in the junction), new baselines: the
+            # robot re-centres after the stop, and baselines kept from before the junction
+            # (0.4 m off-centre on wards-2) had counted that as the next opening's start
             self._same_corridor = False
             self._quiet_until = self._s + self.cfg.quiet_m
-            self._hold_until = self._s + self.cfg.pass_m  # still in the junction
+            self._hold_until = self._s + self.cfg.pass_m
             self._junction = None
+            self._openings.forget()
             return
         self._forget_openings()
 

@@ -552,3 +552,20 @@ def test_a_forward_look_is_not_made_at_a_two_sided_junction():
     d.drive(1.2, frame(left=4, right=4))
     d.drive(4.0, frame())
     assert d.f.taken == ["forward"] and not any("peek" in e for e in d.f.events)
+
+
+def test_after_a_forward_look_the_baselines_start_again():
+    """The robot re-centres after the look's stop: on wards-2 the baselines kept from
+    before the junction (the robot 0.4 m off-centre there) had counted the re-centring
+    as the start of the next opening, which then stayed open too long and was dropped
+    (the annex T missed; a door beside the other side hid its fall). After a look, a
+    right side two rows higher than before the junction (the other side as before) is
+    the new level, not an opening."""
+    d = Drive(["forward", "left"])
+    d.drive(6.0, frame(left=3, right=2))
+    d.drive(1.2, frame(left=5, right=2))  # the left side opens (a door's recess)
+    _run_until_handback(d, lambda dth: frame(left=3, right=2, ahead=6) if abs(dth) < 0.1
+                        else frame(ahead=0))
+    assert d.f.taken == []
+    recs = [d.step(frame(left=3, right=4)) for _ in range(int(3.0 / (V * DT)))]
+    assert not any(r.opening_right or r.opening_left for r in recs)
