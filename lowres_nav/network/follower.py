@@ -704,6 +704,12 @@ class RouteFollower:
                     self._at_end(theta)
                 elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
+                elif self._pending == "forward" and (corner or not floor_ahead(img) >
+                                                     cfg.blocked_rows):
+                    # a wall ahead of a one-sided opening: a corner, not a junction; the
+                    # corridor's end decides (no instruction used). Looking there had found
+                    # the corner's branch and used the "forward" (clinic-2 seed 1)
+                    self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)
             elif self._s >= self._target_s and not corner:

@@ -569,3 +569,19 @@ def test_after_a_forward_look_the_baselines_start_again():
     assert d.f.taken == []
     recs = [d.step(frame(left=3, right=4)) for _ in range(int(3.0 / (V * DT)))]
     assert not any(r.opening_right or r.opening_left for r in recs)
+
+
+def test_a_forward_at_a_corner_is_not_looked_at_and_uses_nothing():
+    """A corner's one opening with "forward" next and the wall ahead at the centre
+    (clinic-2 seed 1): no look (it would find the corner's branch and use the
+    "forward"); the navigator's stop at the wall decides: a corner, turned into, the
+    "forward" still unused."""
+    d = Drive(["forward", "left"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4))                 # the corner's opening (left)
+    d.drive(2.5, frame(ahead=0))                # on to the centre: the wall ahead
+    assert d.f.taken == [] and not any("peek" in e for e in d.f.events)
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert any(e.get("junction") == "corner" for e in d.f.events)
