@@ -60,7 +60,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "creep", "turn", "peek", "done")
+STATES = ("follow", "approach", "creep", "turn", "peek", "align", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -123,10 +123,19 @@ class FollowerConfig:
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
     #                             above it, without a step, counts this many (the horizon)
+    peek_forward: bool = True  # a one-sided junction is looked into before it uses a
+    #                            "forward" (a door's recess had used one on wards-2)
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
+    align_frames: int = 6  # after a turn: standing frames whose lights' heading is read ...
+    align_seen: int = 5  # ... of which at least this many consecutive must see it ...
+    align_spread_rad: float = 0.04  # ... and agree within this (max - min, rad) ...
+    align_min_rad: float = 0.03  # ... their median off the axis by more than this is turned
+    align_max_rad: float = 0.15  # ... out, unless more than this (0.35 until round 5: wrong
+    #                              readings, a crossing corridor's light, turned school's
+    #                              turns 0.19-0.29 rad further off)
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +170,29 @@ _OWN_FIELDS = tuple(f.name for f in fields(RouteRecord) if f.name != "nav")
 _OWN_ROW = operator.attrgetter(*_OWN_FIELDS)
 
 
+def align_reading(headings: list[float], cfg: FollowerConfig) -> float:
+    """The correction an alignment after a turn trusts (rad, > 0: the robot is turned left
+    of the lights' axis), from the lights' headings read on standing frames (NaN: not
+    seen); NaN when none is trusted. The longest run of consecutive frames that saw the
+    lights must be at least ``align_seen`` long and agree within ``align_spread_rad``
+    (max - min), and its median must lie in ``align_min_rad``..``align_max_rad``: a wrong
+    reading (a crossing corridor's light, a single light) flickers between frames or lies
+    far off, where an odometry turn's error stays within 0.3 rad and mostly within 0.15."""
+    best: list[float] = []
+    run: list[float] = []
+    for a in list(headings) + [math.nan]:
+        if math.isfinite(a):
+            run.append(float(a))
+            continue
+        if len(run) > len(best):
+            best = run
+        run = []
+    if len(best) < cfg.align_seen or max(best) - min(best) > cfg.align_spread_rad:
+        return math.nan
+    phi = float(np.median(best))
+    return phi if cfg.align_min_rad < abs(phi) <= cfg.align_max_rad else math.nan
+
+
 class RouteFollower:
     """``step(frame, t, odom)`` once per frame; ``odom`` is the wheel odometry pose
     (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
@@ -172,8 +204,15 @@ class RouteFollower:
 
     def __init__(self, navigator: Navigator, instructions: list[str],
                  config: FollowerConfig | None = None, model=None,
-                 max_junctions: int | None = None) -> None:
+                 max_junctions: int | None = None, view_heading=None) -> None:
         self.nav = navigator
+        #: frame -> the robot's heading off the corridor axis seen in the ceiling lights
+        #: (rad, > 0 turned left; NaN: not seen), e.g. a partial of
+        #: :func:`lowres_nav.vanishing.light_line_heading` with the camera's geometry;
+        #: None: turns are on the wheel odometry alone
+        self.view_heading = view_heading
+        self._align: list[float] | None = None  # lights' headings read after a turn
+        self._aligned = False  # the turn under way is the alignment itself
         self.instructions = list(instructions)
         self.cfg = config if config is not None else FollowerConfig()
         self.model = model
@@ -202,6 +241,8 @@ class RouteFollower:
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
+        self._same_corridor = False  # the turn under way returns to the corridor's axis
+        self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -305,6 +346,16 @@ class RouteFollower:
             j.pass_s = self._target_s + self.cfg.pass_m
             return
         self._approach_peek = False
+        if want == "forward" and len(j.sides) == 1 and self.cfg.peek_forward:
+            # one side seen and "forward" next: a door's recess raises one side's rows as a
+            # side corridor does (wards-2 seed 2 had used the X's "forward" at a door).
+            # Look into the seen side from the centre first (_peek_end): a corridor there
+            # uses the "forward", a wall uses nothing; then on along the axis
+            self.state, self._pending = "approach", "forward"
+            self._end_seen, self._approach_sides = False, tuple(j.sides)
+            self._approach_peek = True
+            self._target_s = j.centre(self.cfg.lookahead_m)
+            return
         if want in j.sides or (want in ("left", "right") and len(j.sides) == 1):
             # turn into that side at the centre; a turn to the side not seen (one seen:
             # the far side of an X is often missed off-centre) is looked at there first
@@ -433,9 +484,11 @@ class RouteFollower:
         self._start_turn(side, odom_theta)
 
     def _peek_at_centre(self, odom_theta: float) -> None:
-        """At a junction's centre: turn to the instructed side and look there before the
-        instruction counts (:meth:`_peek_end`)."""
-        self._start_peek(Peek(other=self._pending, at_centre=True), odom_theta)
+        """At a junction's centre: turn to the instructed side (for a "forward", to the
+        one side seen) and look there before the instruction counts (:meth:`_peek_end`)."""
+        side = self._pending if self._pending != "forward" else self._approach_sides[0]
+        self._junction = None
+        self._start_peek(Peek(other=side, at_centre=True, want=self._pending), odom_theta)
 
     def _start_peek(self, peek: Peek, odom_theta: float) -> None:
         """Turn 90 degrees to ``peek.other`` from the corridor's axis, then stand and look
@@ -461,6 +514,19 @@ class RouteFollower:
         ahead = pk.median_ahead()
         found = verdict(pk, self.cfg.peek_open_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
+        if pk.at_centre and pk.want == "forward":
+            # a "forward" at a one-sided junction: a corridor on the seen side is the
+            # junction (the "forward" is used); a wall is a door's recess (nothing used).
+            # Back to the axis either way (:meth:`_finish_turn_now`)
+            if found == BRANCH:
+                self._take("forward", "peeked")
+                self.events[-1].update(info)
+            else:
+                self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
+                                    "seen side: not a junction", **info})
+            self._start_turn("ahead", odom_theta)
+            self._turn_base, self._same_corridor = math.nan, True
+            return
         if found == BRANCH:  # a corridor on the instructed side: the instruction
             self._take(pk.other, "peeked")
             self.events[-1].update(info)
@@ -503,9 +569,38 @@ class RouteFollower:
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
+    def _end_align(self, odom_theta: float) -> None:
+        """After ``align_frames`` standing frames at a turn's end: the median heading the
+        lights show is turned out (a short turn to ``odom_theta - phi``) when at least
+        ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
+        and it is off the axis by ``align_min_rad``..``align_max_rad``; otherwise the turn
+        ends as the odometry made it."""
+        phi = align_reading(self._align, self.cfg)
+        self._align = None
+        self._aligned = True
+        self.state = "turn"
+        if math.isfinite(phi):
+            self.events.append({"s_m": round(self._s, 3), "note": "aligned on the lights",
+                                "rad": round(-phi, 3), "after": self._pending})
+            self._turn_target = odom_theta - phi
+            self._turn_far = False
+            self._turn_dir = -1.0 if phi > 0 else 1.0
+        else:
+            self._turn_target = odom_theta
+
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
+        if self._same_corridor:  # back on the axis after a look: the same corridor (its
+            # axis kept and held for pass_m, still in the junction), new baselines: the
+            # robot re-centres after the stop, and baselines kept from before the junction
+            # (0.4 m off-centre on wards-2) had counted that as the next opening's start
+            self._same_corridor = False
+            self._quiet_until = self._s + self.cfg.quiet_m
+            self._hold_until = self._s + self.cfg.pass_m
+            self._junction = None
+            self._openings.forget()
+            return
         self._forget_openings()
 
     def _forget_openings(self) -> None:
@@ -554,7 +649,8 @@ class RouteFollower:
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
         rows = self._update_openings(img, driving, theta)
-        in_junction = self._junction is not None or self.state == "approach"
+        in_junction = self._junction is not None or self.state == "approach" or \
+            self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
@@ -602,8 +698,18 @@ class RouteFollower:
             corner = self._end_seen and len(self._approach_sides) == 1
             if self._approach_peek and (self._s >= self._target_s or (
                     rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
+                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0 and \
+                        self._pending == "forward":  # stopped short: the corridor end decides
+                    self.state = "follow"
+                    self._at_end(theta)
+                elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
+                elif self._pending == "forward" and (corner or not floor_ahead(img) >
+                                                     cfg.blocked_rows):
+                    # a wall ahead of a one-sided opening: a corner, not a junction; the
+                    # corridor's end decides (no instruction used). Looking there had found
+                    # the corner's branch and used the "forward" (clinic-2 seed 1)
+                    self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)
             elif self._s >= self._target_s and not corner:
@@ -634,6 +740,11 @@ class RouteFollower:
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
+        if self.state == "align":
+            self._align.append(self.view_heading(frame))
+            v, omega, mode = 0.0, 0.0, TURNING
+            if len(self._align) >= cfg.align_frames:
+                self._end_align(theta)
         if self.state == "turn":
             err = math.remainder(self._turn_target - theta, 2 * math.pi)
             if self._turn_far and abs(err) > math.pi / 2:
@@ -641,7 +752,14 @@ class RouteFollower:
             if abs(err) <= cfg.turn_tol_rad and self._pending == "peek":
                 self.state = "peek"
                 v, omega, mode, event = 0.0, 0.0, TURNING, "route_peek"
+            elif abs(err) <= cfg.turn_tol_rad and self.view_heading is not None and \
+                    not self._aligned:
+                # the odometry's 90 degrees came out up to 0.2-0.3 rad off the new corridor
+                # (school, library): stand and read its lights' heading (state align)
+                self.state, self._align = "align", []
+                v, omega, mode = 0.0, 0.0, TURNING
             elif abs(err) <= cfg.turn_tol_rad:
+                self._aligned = False
                 self._finish_turn_now()
                 v, omega, mode, event = 0.0, 0.0, TURNING, f"route_{self._pending}_done"
             else:
