@@ -211,6 +211,8 @@ class Navigator:
         self._axis_ema: float | None = None  # homing_axis_memory_s > 0: their forgetting mean
         self._axis_rate = 0.0  # rad/s: ... and the forgetting mean of their commanded turn rate
         self._axis_t = 0.0  # s of corridor: the last lights-ahead frame
+        self._hold_ema: float | None = None  # the held axis (axis_hold_rad): rad, commanded
+        self._hold_n = 0  # ... well-centred frames that taught it in this corridor
         self._vp_clock = 0.0  # s of frames since the run began (homing_vp_gain > 0)
         self._vp_turn = 0.0  # rad commanded since the run began
         self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
@@ -485,8 +487,12 @@ class Navigator:
             if lights and p.light_col is not None:
                 a = cfg.light_smoothing
                 s = self._light_col_smooth
-                s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
+                if s is not None and self._light_jumps(p, s):
+                    pass  # a light leaving the view, a far speck: keep the column followed
+                else:
+                    s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
                 self._light_col_smooth = s
+                self._teach_hold(p)
                 omega = -self._k_center * (s - metrics.CENTER_COL)
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
@@ -503,6 +509,7 @@ class Navigator:
                 # lights that would turn the robot further off the axis seen in the
                 # edges are not the corridor's (a stray on its ceiling edge: event frames)
                 omega = 0.0
+            omega = self._hold_centring(omega)
         else:
             v = cfg.v_homing
             a = cfg.homing_smoothing
@@ -518,12 +525,16 @@ class Navigator:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
                 omega += cfg.homing_heading_gain * (self._axis() - self._heading)
+            held = self._held_off()
+            if math.isfinite(held):
+                # the axis held from centring: steer back to it (the lights are lost)
+                omega += -cfg.axis_hold_gain * held
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
                     omega * self._homing_turn > 0 and not self._toward_axis(omega) and \
-                    not omega * seen < 0.0:
+                    not omega * seen < 0.0 and not omega * held < 0.0:
                 omega = 0.0
         # a corridor is straight: once the robot has settled in it, lights or a view that
         # would turn it further than corridor_max_turn_rad from that heading are the next
@@ -542,6 +553,7 @@ class Navigator:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
             self._axis_ema, self._axis_rate = None, 0.0
+            self._hold_ema, self._hold_n = None, 0
             self._settled = False
         else:
             self._heading += self._last_omega * self._dt
@@ -723,6 +735,60 @@ class Navigator:
             return self._axis_ema + self._axis_rate * ahead
         return self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
 
+    def _light_jumps(self, p: "Percepts", smooth: float) -> bool:
+        """With ``light_jump_px`` > 0: this frame's light column is a weak sample (at most
+        ``light_jump_pixels`` light pixels) more than ``light_jump_px`` (for a 64 deg lens)
+        from the smoothed column ``smooth`` (px). Such a sample is a light leaving the top
+        of the view (its last pixel or two sit at its edge: ``campus`` R,F,L,F seed 0 saw
+        the column go 15.4 -> 11.5 px as 6 light pixels fell to 2, and the swing took the
+        robot 0.2 rad off the axis into a wall) or a far speck, not the corridor's line."""
+        cfg = self.config
+        return cfg.light_jump_px > 0.0 and p.n_light <= cfg.light_jump_pixels and \
+            abs(p.light_col - smooth) > cfg.light_jump_px * cfg.px_scale
+
+    def _teach_hold(self, p: "Percepts") -> None:
+        """With ``axis_hold_rad`` > 0: a frame whose lights stand within ``axis_hold_col_px``
+        of the centre with at least ``axis_hold_min_pixels`` pixels, from
+        ``min_corridor_s`` on, teaches the held axis: the forgetting mean (time constant
+        ``axis_hold_memory_s``) of the commanded heading. It is not carried on at the taught
+        frames' turn rate: a line-up's turn rate, carried on, moved the axis 0.3 rad
+        (``campus`` R,F,L,F seed 0). A wheel bias's steady correction (commanded heading
+        that ramps although the robot does not turn) makes the mean lag by ramp x memory."""
+        cfg = self.config
+        if cfg.axis_hold_rad <= 0.0 or self._corridor_s < cfg.min_corridor_s or \
+                p.n_light < cfg.axis_hold_min_pixels or \
+                abs(p.light_col - metrics.CENTER_COL) > cfg.axis_hold_col_px * cfg.px_scale:
+            return
+        a = min(1.0, self._dt / max(cfg.axis_hold_memory_s, self._dt))
+        if self._hold_ema is None:
+            self._hold_ema = self._heading
+        else:
+            self._hold_ema += a * (self._heading - self._hold_ema)
+        self._hold_n += 1
+
+    def _held_off(self) -> float:
+        """How far the commanded heading is off the held axis (rad, > 0 turned left of
+        it); NaN while it is not held (``axis_hold_rad`` 0, or fewer than
+        ``axis_hold_min_frames`` frames taught it in this corridor)."""
+        cfg = self.config
+        if cfg.axis_hold_rad <= 0.0 or self._hold_ema is None or \
+                self._hold_n < cfg.axis_hold_min_frames:
+            return math.nan
+        return self._heading - self._hold_ema
+
+    def _hold_centring(self, omega: float) -> float:
+        """Bound centring's swing: once the commanded heading is ``axis_hold_rad`` or more
+        off the held axis, a command that turns further off is replaced by one back to it
+        (``axis_hold_gain``); a command back toward it stands. Lights off a narrow
+        corridor's centre line, or one leaving the view, pull centring off the axis and
+        nothing brought it back (``campus`` R,F,L,F, ``library``)."""
+        held = self._held_off()
+        if not math.isfinite(held) or abs(held) < self.config.axis_hold_rad:
+            return omega
+        if omega * held >= 0.0:  # further off (or nothing): back to the axis instead
+            return -self.config.axis_hold_gain * held
+        return omega
+
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
         ``end_approach_m`` (commanded speed x time), unless the view goes blank or the
@@ -812,6 +878,7 @@ class Navigator:
         self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
         self._axis_ema, self._axis_rate = None, 0.0
+        self._hold_ema, self._hold_n = None, 0
         self._settle_s = 0.0
         self._lights_lost = 0
         self._lights_found = 0
