@@ -769,9 +769,11 @@ class Navigator:
     def _held_off(self) -> float:
         """How far the commanded heading is off the held axis (rad, > 0 turned left of
         it); NaN while it is not held (``axis_hold_rad`` 0, or fewer than
-        ``axis_hold_min_frames`` frames taught it in this corridor)."""
+        ``axis_hold_min_frames`` frames taught it in this corridor, or the axis seen in the
+        edges steers instead: ``homing_vp_gain`` > 0, the event frames, where a stray
+        "light" near the centre teaches a commanded-heading axis a wrong one)."""
         cfg = self.config
-        if cfg.axis_hold_rad <= 0.0 or self._hold_ema is None or \
+        if cfg.axis_hold_rad <= 0.0 or cfg.homing_vp_gain > 0.0 or self._hold_ema is None or \
                 self._hold_n < cfg.axis_hold_min_frames:
             return math.nan
         return self._heading - self._hold_ema
