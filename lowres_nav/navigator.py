@@ -487,13 +487,13 @@ class Navigator:
             if lights and p.light_col is not None:
                 a = cfg.light_smoothing
                 s = self._light_col_smooth
-                if s is not None and self._light_jumps(p, s):
-                    pass  # a light leaving the view, a far speck: keep the column followed
-                else:
+                if not self._light_jumps(p, metrics.CENTER_COL if s is None else s):
                     s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
+                # else a light leaving the view, a far speck: keep the column followed (none
+                # yet, just after lights were found far off the centre: hold course)
                 self._light_col_smooth = s
                 self._teach_hold(p)
-                omega = -self._k_center * (s - metrics.CENTER_COL)
+                omega = 0.0 if s is None else -self._k_center * (s - metrics.CENTER_COL)
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
                     # following lights ahead: the corridor's axis, for homing
@@ -738,7 +738,9 @@ class Navigator:
     def _light_jumps(self, p: "Percepts", smooth: float) -> bool:
         """With ``light_jump_px`` > 0: this frame's light column is a weak sample (at most
         ``light_jump_pixels`` light pixels) more than ``light_jump_px`` (for a 64 deg lens)
-        from the smoothed column ``smooth`` (px). Such a sample is a light leaving the top
+        from the smoothed column ``smooth`` (px; the centre column just after lights were
+        found: ``library-2`` re-found single-pixel lights 3.5 px right and swung 0.1 rad
+        toward them, into the wall, three times in a corridor). Such a sample is a light leaving the top
         of the view (its last pixel or two sit at its edge: ``campus`` R,F,L,F seed 0 saw
         the column go 15.4 -> 11.5 px as 6 light pixels fell to 2, and the swing took the
         robot 0.2 rad off the axis into a wall) or a far speck, not the corridor's line."""

@@ -36,6 +36,10 @@ def test_a_weak_light_that_jumps_is_not_followed():
     # a strong light there is followed (turn left), and so is a weak one close by
     assert nav.decide(P(light_col=11.5, n_light=6))[3] > 0.0
     assert nav.decide(P(light_col=13.0, n_light=2))[3] > 0.0
+    # just after lights were found, a weak light far from the centre is not followed
+    nav = Navigator(cfg)
+    assert nav.decide(P(light_col=19.5, n_light=1))[3] == 0.0
+    assert nav.decide(P(light_col=19.5, n_light=4))[3] < 0.0
     # the old rule (off) follows the weak jump
     old = Navigator(cfg.replace(light_jump_px=0.0))
     old.decide(P())
