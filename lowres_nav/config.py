@@ -72,6 +72,7 @@ class NavigatorConfig:
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
     light_jump_px: float = 3.0  # px: a weak light sample this far from the smoothed column is not followed (0: off)
     light_jump_pixels: int = 2  # ... weak: at most this many light pixels (a light leaving the view, a far speck)
+    light_jump_frames: int = 15  # ... unless such samples come this many frames in a row: then they are followed
     axis_hold_rad: float = 0.1  # rad: centring may not turn the robot further than this off the held corridor axis (0: off)
     axis_hold_gain: float = 0.5  # 1/s: beyond that bound, and while homing, steer back to the held axis
     axis_hold_memory_s: float = 5.0  # s: the held axis is the commanded heading of well-centred frames, forgotten over this time
@@ -169,7 +170,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames", "light_jump_pixels", "axis_hold_min_pixels", "axis_hold_min_frames", "obstacle_confirm_frames", "light_outward_px",
+               "ttc_baseline_frames", "end_confirm_frames", "light_jump_pixels", "light_jump_frames", "axis_hold_min_pixels", "axis_hold_min_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
@@ -179,7 +180,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"light_jump_px", "light_jump_pixels", "axis_hold_rad", "axis_hold_gain", "axis_hold_memory_s", "axis_hold_col_px", "axis_hold_min_pixels", "axis_hold_min_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"light_jump_px", "light_jump_pixels", "light_jump_frames", "axis_hold_rad", "axis_hold_gain", "axis_hold_memory_s", "axis_hold_col_px", "axis_hold_min_pixels", "axis_hold_min_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -201,6 +201,7 @@ class Navigator:
         self._apex: int | None = None  # the top triangle's apex row (None: the centre)
         self._approach_m = -1.0  # m driven since an end was declared (-1: not approaching)
         self._light_col_smooth: float | None = None
+        self._jump_frames = 0  # frames in a row of weak light samples that jumped
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
@@ -487,7 +488,11 @@ class Navigator:
             if lights and p.light_col is not None:
                 a = cfg.light_smoothing
                 s = self._light_col_smooth
-                if not self._light_jumps(p, metrics.CENTER_COL if s is None else s):
+                jumped = self._light_jumps(p, metrics.CENTER_COL if s is None else s)
+                self._jump_frames = self._jump_frames + 1 if jumped else 0
+                if self._jump_frames >= max(1, cfg.light_jump_frames):
+                    s, self._jump_frames = p.light_col, 0  # it stays: the lights are there
+                elif not jumped:
                     s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
                 # else a light leaving the view, a far speck: keep the column followed (none
                 # yet, just after lights were found far off the centre: hold course)
@@ -743,7 +748,10 @@ class Navigator:
         toward them, into the wall, three times in a corridor). Such a sample is a light leaving the top
         of the view (its last pixel or two sit at its edge: ``campus`` R,F,L,F seed 0 saw
         the column go 15.4 -> 11.5 px as 6 light pixels fell to 2, and the swing took the
-        robot 0.2 rad off the axis into a wall) or a far speck, not the corridor's line."""
+        robot 0.2 rad off the axis into a wall) or a far speck, not the corridor's line.
+        Weak samples that jump for ``light_jump_frames`` frames in a row are taken (the
+        smoothing restarts at them): held for good, a frozen column kept a robot 0.2 rad off
+        the axis from turning back to lights 9 px left (``library-2`` seed 2)."""
         cfg = self.config
         return cfg.light_jump_px > 0.0 and p.n_light <= cfg.light_jump_pixels and \
             abs(p.light_col - smooth) > cfg.light_jump_px * cfg.px_scale

@@ -36,6 +36,11 @@ def test_a_weak_light_that_jumps_is_not_followed():
     # a strong light there is followed (turn left), and so is a weak one close by
     assert nav.decide(P(light_col=11.5, n_light=6))[3] > 0.0
     assert nav.decide(P(light_col=13.0, n_light=2))[3] > 0.0
+    # weak samples that stay there are followed after light_jump_frames frames in a row
+    nav = Navigator(cfg)
+    nav.decide(P())
+    held = [nav.decide(P(light_col=11.5, n_light=2))[3] for _ in range(cfg.light_jump_frames)]
+    assert all(o == pytest.approx(0.0) for o in held[:-1]) and held[-1] > 0.1
     # just after lights were found, a weak light far from the centre is not followed
     nav = Navigator(cfg)
     assert nav.decide(P(light_col=19.5, n_light=1))[3] == 0.0
