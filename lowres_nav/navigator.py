@@ -514,7 +514,7 @@ class Navigator:
                 # lights that would turn the robot further off the axis seen in the
                 # edges are not the corridor's (a stray on its ceiling edge: event frames)
                 omega = 0.0
-            omega = self._hold_centring(omega)
+            omega = self._hold_centring(omega, p)
         else:
             v = cfg.v_homing
             a = cfg.homing_smoothing
@@ -788,12 +788,18 @@ class Navigator:
             return math.nan
         return self._heading - self._hold_ema
 
-    def _hold_centring(self, omega: float) -> float:
-        """Bound centring's swing: once the commanded heading is ``axis_hold_rad`` or more
-        off the held axis, a command that turns further off is replaced by one back to it
-        (``axis_hold_gain``); a command back toward it stands. Lights off a narrow
-        corridor's centre line, or one leaving the view, pull centring off the axis and
-        nothing brought it back (``campus`` R,F,L,F, ``library``)."""
+    def _hold_centring(self, omega: float, p: "Percepts") -> float:
+        """Bound centring's swing on weak lights (fewer than ``axis_hold_min_pixels``, or
+        none this frame): once the commanded heading is ``axis_hold_rad`` or more off the
+        held axis, a command that turns further off is replaced by one back to it
+        (``axis_hold_gain``); a command back toward it stands. The last pixels of a light
+        leaving the view, or far specks, pulled centring off the axis and nothing brought
+        it back (``campus`` R,F,L,F, ``library``). Strong lights are followed as before:
+        the commanded heading drifts from the true one under a wheel bias's correction,
+        and a bound on it steered `office` seed 0 (wide) away from lights 8 px left,
+        into the wall."""
+        if p.n_light >= self.config.axis_hold_min_pixels:
+            return omega
         held = self._held_off()
         if not math.isfinite(held) or abs(held) < self.config.axis_hold_rad:
             return omega

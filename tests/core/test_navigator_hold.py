@@ -51,28 +51,40 @@ def test_a_weak_light_that_jumps_is_not_followed():
     assert old.decide(P(light_col=11.5, n_light=2))[3] > 0.1
 
 
-def test_centring_swing_is_bounded_by_the_held_axis():
-    cfg = NavigatorConfig(light_smoothing=1.0)
-    nav = _taught(cfg)
-    turned = 0.0
-    for _ in range(int(5.0 / DT)):  # lights 10 px left insist on turning left for 5 s
-        omega = nav.decide(P(light_col=5.5))[3]
+def _swing(nav, n_light, seconds=5.0):
+    """Weak lights 10 px left (light_jump_frames in a row: followed) for ``seconds``:
+    the commanded turn and the last command."""
+    turned, omega = 0.0, 0.0
+    for _ in range(int(seconds / DT)):
+        omega = nav.decide(P(light_col=5.5, n_light=n_light))[3]
         turned += omega * DT
+    return turned, omega
+
+
+def test_centring_swing_on_weak_lights_is_bounded_by_the_held_axis():
+    cfg = NavigatorConfig(light_smoothing=1.0)
+    turned, omega = _swing(_taught(cfg), 2)
     assert turned <= cfg.axis_hold_rad + cfg.omega_max * DT + 1e-9
     assert omega < 0.0  # beyond the bound: back toward the axis, not held there
-    # lights pulling back toward the axis are followed as before
-    assert nav.decide(P(light_col=25.5))[3] < -0.3
     # without the held axis only the corridor budget (0.35 rad) stops the swing
-    off = _taught(cfg.replace(axis_hold_rad=0.0))
-    turned = sum(off.decide(P(light_col=5.5))[3] * DT for _ in range(int(5.0 / DT)))
+    turned, _ = _swing(_taught(cfg.replace(axis_hold_rad=0.0)), 2)
     assert turned > 2 * cfg.axis_hold_rad
+    # strong lights are followed past the bound (a wheel bias moves the commanded
+    # heading off the true one); the corridor budget still stops them
+    turned, _ = _swing(_taught(cfg), cfg.axis_hold_min_pixels)
+    assert turned > 2 * cfg.axis_hold_rad
+    # weak lights pulling back toward the axis are followed
+    nav = _taught(cfg)
+    _swing(nav, 2)
+    assert nav.decide(P(light_col=8.5, n_light=2))[3] < 0.0  # still left of centre: back
+    assert nav.decide(P(light_col=19.0, n_light=4))[3] < -0.1  # strong, right: followed
 
 
 def test_homing_steers_back_to_the_held_axis():
     cfg = NavigatorConfig(light_smoothing=1.0)
     nav = _taught(cfg)
     heading = 0.0
-    for _ in range(6):  # a swing of 0.15 rad left on lights at the edge of the bound
+    for _ in range(6):  # a swing left on strong lights
         heading += nav.decide(P(light_col=5.5))[3] * DT
     for _ in range(cfg.lights_lost_frames):  # then the lights are lost
         heading += nav.decide(P(light_col=None))[3] * DT
