@@ -340,6 +340,31 @@ class RouteModel:
                 return CLASSES[int(self.actions[i])]
         return "forward"
 
+    @property
+    def odometry_m(self) -> float:
+        """The traversal's odometry path length so far (m, as given to :meth:`predict`)."""
+        return self._odo
+
+    def turn_place(self, ahead_m: float = 1.5) -> tuple[str, float] | None:
+        """The teach run's turn at the last match: ``(action, progress)``, the turn
+        (``left`` / ``right``) of the matched prototype, or of the first turn prototype
+        up to ``ahead_m`` after it, and the odometry path length (m) of the last
+        prototype of that turn's run, i.e. where the teach run stood turning in place
+        (the label turns ``lookahead_m`` before it). None: no turn there."""
+        j = self._cur
+        if int(self.actions[j]) == 1:
+            after = np.nonzero((np.arange(len(self.actions)) > j) &
+                               (self.progress <= self.progress[j] + ahead_m) &
+                               (self.actions != 1))[0]
+            if not len(after):
+                return None
+            j = int(after[0])
+        a = int(self.actions[j])
+        k = j
+        while k + 1 < len(self.actions) and int(self.actions[k + 1]) == a:
+            k += 1
+        return CLASSES[a], float(self.progress[k])
+
     def states(self, frames: np.ndarray, prior: bool = True,
                odom: np.ndarray | None = None) -> np.ndarray:
         """The matched prototype per frame of a traversal from its start (``prior``

@@ -127,6 +127,12 @@ class FollowerConfig:
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
+    # driving by a route model alone, no opening seen: the model's turn is a junction cue
+    cue_frames: int = 12  # the model's last this many frames ...
+    cue_votes: int = 10  # ... of which this many say the same turn ...
+    cue_confidence: float = 0.6  # ... at this confidence or more: look that way at its place
+    cue_quiet_m: float = 2.0  # no cue this far after the model was asked or a turn or stop
+    cue_same_m: float = 1.5  # one cue per taught turn: not again within this of its place
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,6 +208,12 @@ class RouteFollower:
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
+        # the model cue (see _model_cue): the model's recent (action, confidence), the
+        # cue under way, the taught turn places already looked at or asked about
+        self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
+        self._cue: dict[str, Any] | None = None
+        self._cue_used: list[float] = []
+        self._cue_quiet_until = self.cfg.start_quiet_m
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -217,12 +229,75 @@ class RouteFollower:
     def _model_action(self) -> str:
         """No instruction list: what the route model says the teach run did at this
         place (its ``junction_action``), else the majority action of its last frames."""
+        self._cue_asked()
         if hasattr(self.model, "junction_action"):
             return self.model.junction_action()
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)
         return "forward"
+
+    def _cue_asked(self) -> None:
+        """The model was asked (or a cue looked): the taught turn near here is spent."""
+        self._cue = None
+        self._cue_quiet_until = self._s + self.cfg.cue_quiet_m
+        place = getattr(self.model, "turn_place", lambda: None)()
+        if place is not None:
+            self._cue_used.append(place[1])
+
+    def _cue_side(self) -> str | None:
+        """``left`` / ``right`` when at least ``cue_votes`` of the model's last
+        ``cue_frames`` frames said that turn at ``cue_confidence`` or more, else None."""
+        if len(self._cue_votes) < self.cfg.cue_frames:
+            return None
+        for side in ("left", "right"):
+            n = sum(1 for a, c in self._cue_votes if a == side and c >= self.cfg.cue_confidence)
+            if n >= self.cfg.cue_votes:
+                return side
+        return None
+
+    def _model_cue(self, rec: FrameRecord, odom_theta: float) -> None:
+        """Driving by a route model alone, with no opening seen: the model's turn is a
+        junction cue. The side-opening percept misses some branches (the far side of an
+        X off-centre, a T's branch seen across a wide bar: clinic-2's first X and
+        wards-2's T, round 5), and the model was then never asked. When the model says
+        one turn with confidence (:meth:`_cue_side`) the follower drives on to the
+        taught turn's place along the odometry (:meth:`RouteModel.turn_place`; at once if
+        already past it) and there looks to that side as at a one-sided junction's
+        centre (:meth:`_peek_at_centre`): a corridor is turned into, a wall sends it back
+        to the axis and on. Nothing is turned into without that look. A detected
+        junction, a corridor end (the navigator's stop), the route's end or any turn
+        cancels the cue: those decide as before."""
+        cfg = self.cfg
+        if self.instructions or not hasattr(self.model, "turn_place"):
+            return
+        if self.state != "follow" or rec.mode not in ("centering", "homing") or \
+                self._done_at == self._done_at:
+            self._cue = None
+            if self.state != "follow" or rec.mode == TURNING:
+                self._cue_quiet_until = self._s + cfg.cue_quiet_m
+            return
+        if self._junction is not None:  # an opening was seen: the junction decides
+            self._cue = None
+            return
+        if self._cue is None:
+            side = self._cue_side() if self._s >= self._cue_quiet_until else None
+            place = self.model.turn_place() if side is not None else None
+            if place is None or place[0] != side or \
+                    any(abs(place[1] - u) < cfg.cue_same_m for u in self._cue_used):
+                return
+            self._cue = {"side": side, "place_m": place[1],
+                         "target_s": self._s + place[1] - self.model.odometry_m}
+            self.events.append({"s_m": round(self._s, 3), "note": "model cue",
+                                "side": side, "at_s_m": round(self._cue["target_s"], 3)})
+        if self._s >= self._cue["target_s"]:
+            side = self._cue["side"]
+            self._cue_used.append(self._cue["place_m"])
+            self._cue = None
+            self._cue_quiet_until = self._s + cfg.cue_quiet_m
+            self._last_sides = ()
+            self._pending = side
+            self._peek_at_centre(odom_theta)
 
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the
@@ -547,6 +622,7 @@ class RouteFollower:
         if self.model is not None:
             action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
+            self._cue_votes.append((action, conf))
             if not self.instructions and self._done_at != self._done_at and \
                     getattr(self.model, "at_end", bool)():  # the taught route ends here
                 self._done_at = self._s
@@ -567,6 +643,7 @@ class RouteFollower:
                     self.state = "done"
                 else:
                     self._at_end(theta)
+        self._model_cue(rec, theta)  # driving by a model alone: its turn as a cue
         if self.state == "creep":
             # toward the end wall until the floor ahead ends (a wall ~1.1 m ahead: about
             # a crossing corridor's centre-line) or creep_max_m, holding the axis

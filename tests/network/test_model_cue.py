@@ -1,0 +1,126 @@
+"""Driving by a route model alone: the model's turn is a junction cue when no opening
+was seen (round 5: clinic-2's first X and wards-2's T were driven through undecided)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lowres_nav.network.classifier import label_actions, train
+from lowres_nav.network.follower import FollowerConfig, RouteFollower
+
+from .test_follower_rules import DT, V, Drive, frame
+
+TURN_AT = 8.0  # m along the corridor where the teach run turned left in place
+
+
+def _teach_left_turn():
+    """A teach run on the constructed corridor: ``TURN_AT`` m straight, a 90-degree left
+    turn in place, 4 m on; labelled by the reference's rule from its poses."""
+    n1 = int(TURN_AT / (V * DT)) + 1
+    straight = np.stack([np.arange(n1) * V * DT, np.zeros(n1), np.zeros(n1)], axis=1)
+    turn = np.stack([np.full(60, straight[-1, 0]), np.zeros(60),
+                     np.linspace(0, math.pi / 2, 61)[1:]], axis=1)
+    n2 = int(4.0 / (V * DT))
+    on = np.stack([np.full(n2, straight[-1, 0]), np.arange(1, n2 + 1) * V * DT,
+                   np.full(n2, math.pi / 2)], axis=1)
+    odom = np.concatenate([straight, turn, on])
+    labels = label_actions(odom[:, 0], odom[:, 1], odom[:, 2])
+    return train(np.stack([frame()] * len(odom)), labels, odom, prototypes=40)
+
+
+def test_turn_place_is_where_the_teach_run_turned():
+    model = _teach_left_turn()
+    assert model.turn_place() is None  # at the start: no turn within 1.5 m
+    for k in range(int((TURN_AT - 1.0) / (V * DT))):  # 1 m before the turn
+        model.predict(frame(), (k * V * DT, 0.0, 0.0))
+    action, place = model.turn_place()
+    assert action == "left" and abs(place - TURN_AT) < 0.05
+    assert abs(model.odometry_m - (TURN_AT - 1.0)) < 0.05
+
+
+def _drive_through(look, metres: float = 12.0):
+    """Drive the taught corridor by the model alone, no opening ever seen; the frames
+    show ``look(heading change)``. Returns the drive."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=_teach_left_turn())
+    for _ in range(int(metres / (V * DT)) + 600):
+        d.step(look(math.remainder(d.th, 2 * math.pi)))
+        if d.x >= metres:
+            break
+    return d
+
+
+def test_a_model_turn_with_no_opening_seen_is_looked_at_and_taken():
+    """No opening seen, the model says "left" on the approach: the follower looks left at
+    the taught turn's place and, a corridor there, turns into it. Before the cue it drove
+    straight through (the model was never asked)."""
+    d = _drive_through(lambda dth: frame(ahead=6))
+    assert d.f.taken == ["left"]
+    assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.05
+    # not before the taught place (these frames all look alike: the model's "left"
+    # comes only as the robot passes it, and the look is then at once)
+    assert TURN_AT - 0.05 <= d.x <= TURN_AT + 0.6
+    assert any(e.get("note") == "model cue" and e["side"] == "left" for e in d.f.events)
+
+
+def test_a_model_cue_with_a_wall_there_drives_on_and_is_not_repeated():
+    """The look finds a wall (the odometry's place was wrong, or the turn was not there):
+    back to the axis and on, nothing taken, no second look at the same taught turn."""
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=0),
+                       metres=11.0)  # (the model's route ends at 11.5 m)
+    assert d.f.taken == []
+    assert d.x >= 11.0 and abs(math.remainder(d.th, 2 * math.pi)) < 0.05
+    assert sum(e.get("note") == "model cue" for e in d.f.events) == 1
+    turned = [r for r in d.recs if r.omega > 0.1]
+    assert turned, "it looked to the left"
+
+
+class SaysLeftEarly:
+    """A stand-in route model: "left" (confidence 1) from 1.5 m before ``TURN_AT`` to
+    1 m after it, and the taught turn's place at ``TURN_AT``."""
+
+    def __init__(self) -> None:
+        self.odometry_m, self._last = 0.0, None
+
+    def predict(self, img, odom):
+        if self._last is not None:
+            self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
+        self._last = odom
+        near = TURN_AT - 1.5 <= self.odometry_m <= TURN_AT + 1.0
+        return ("left" if near else "forward"), 1.0
+
+    def turn_place(self):
+        return ("left", TURN_AT) if abs(self.odometry_m - TURN_AT) <= 1.5 else None
+
+    def junction_action(self):
+        return "left" if abs(self.odometry_m - TURN_AT) <= 1.0 else "forward"
+
+    def at_end(self):
+        return False
+
+
+def test_an_early_model_turn_waits_for_the_taught_place():
+    """The model says "left" 1.5 m before the taught turn: the follower drives on to the
+    turn's place along the odometry and looks there, not where the model first said it."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    for _ in range(int(12.0 / (V * DT)) + 600):
+        d.step(frame())
+        if d.x >= 12.0 or d.f.taken:
+            break
+    assert d.f.taken == ["left"]
+    assert abs(d.x - TURN_AT) < 0.05
+    cue = next(e for e in d.f.events if e.get("note") == "model cue")
+    assert cue["s_m"] < TURN_AT - 1.0 and abs(cue["at_s_m"] - TURN_AT) < 0.05
+
+
+def test_no_cue_with_instructions():
+    """With an instruction list the model does not decide: no cue, driven straight on."""
+    model = _teach_left_turn()
+    d = Drive(["forward"])
+    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(), model=model)
+    d.drive(12.0, frame())
+    assert d.f.taken == [] and abs(d.th) < 1e-9
+    assert not any(e.get("note") == "model cue" for e in d.f.events)
