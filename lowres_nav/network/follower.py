@@ -133,6 +133,7 @@ class FollowerConfig:
     cue_confidence: float = 0.6  # ... at this confidence or more: look that way at its place
     cue_quiet_m: float = 2.0  # no cue this far after the model was asked or a turn or stop
     cue_same_m: float = 1.5  # one cue per taught turn: not again within this of its place
+    cue_retry_m: float = 0.8  # a look finding no corridor: one more look this much further
 
 
 @dataclass(frozen=True, slots=True)
@@ -214,6 +215,7 @@ class RouteFollower:
         self._cue: dict[str, Any] | None = None
         self._cue_used: list[float] = []
         self._cue_quiet_until = self.cfg.start_quiet_m
+        self._cue_look: dict[str, Any] | None = None  # the cue's look under way
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -265,20 +267,33 @@ class RouteFollower:
         taught turn's place along the odometry (:meth:`RouteModel.turn_place`; at once if
         already past it) and there looks to that side as at a one-sided junction's
         centre (:meth:`_peek_at_centre`): a corridor is turned into, a wall sends it back
-        to the axis and on. Nothing is turned into without that look. A detected
+        to the axis and on, to look once more ``cue_retry_m`` further (the teach run may
+        have turned short of the branch's centre: wards-2's T, its look 1 m short found
+        floor at the opening's edge, a repeat's there did not). Nothing is turned into
+        without a look. A detected
         junction, a corridor end (the navigator's stop), the route's end or any turn
         cancels the cue: those decide as before."""
         cfg = self.cfg
         if self.instructions or not hasattr(self.model, "turn_place"):
             return
-        if self.state != "follow" or rec.mode not in ("centering", "homing") or \
-                self._done_at == self._done_at:
-            self._cue = None
-            if self.state != "follow" or rec.mode == TURNING:
-                self._cue_quiet_until = self._s + cfg.cue_quiet_m
+        look = self._cue_look
+        if look is not None and self.state == "follow":  # the look is over
+            self._cue_look = None
+            if len(self.taken) == look["taken"] and look["tries"] < 2 and \
+                    self._done_at != self._done_at:
+                # no corridor there: the teach run may have turned short of the branch's
+                # centre (its own look found floor at the opening's edge), so look once
+                # more a little further on
+                self._cue = {**look["cue"], "target_s": self._s + cfg.cue_retry_m,
+                             "tries": look["tries"]}
+        if self.state != "follow" or rec.mode == TURNING or self._done_at == self._done_at:
+            self._cue = None  # a turn, a stop (a corridor end decides) or the route's end
+            self._cue_quiet_until = self._s + cfg.cue_quiet_m
             return
         if self._junction is not None:  # an opening was seen: the junction decides
             self._cue = None
+            return
+        if rec.mode not in ("centering", "homing"):  # not driving on this frame
             return
         if self._cue is None:
             side = self._cue_side() if self._s >= self._cue_quiet_until else None
@@ -287,13 +302,14 @@ class RouteFollower:
                     any(abs(place[1] - u) < cfg.cue_same_m for u in self._cue_used):
                 return
             self._cue = {"side": side, "place_m": place[1],
-                         "target_s": self._s + place[1] - self.model.odometry_m}
+                         "target_s": self._s + place[1] - self.model.odometry_m, "tries": 0}
             self.events.append({"s_m": round(self._s, 3), "note": "model cue",
                                 "side": side, "at_s_m": round(self._cue["target_s"], 3)})
         if self._s >= self._cue["target_s"]:
-            side = self._cue["side"]
-            self._cue_used.append(self._cue["place_m"])
+            cue, side = self._cue, self._cue["side"]
+            self._cue_used.append(cue["place_m"])
             self._cue = None
+            self._cue_look = {"cue": cue, "tries": cue["tries"] + 1, "taken": len(self.taken)}
             self._cue_quiet_until = self._s + cfg.cue_quiet_m
             self._last_sides = ()
             self._pending = side

@@ -65,16 +65,31 @@ def test_a_model_turn_with_no_opening_seen_is_looked_at_and_taken():
     assert any(e.get("note") == "model cue" and e["side"] == "left" for e in d.f.events)
 
 
-def test_a_model_cue_with_a_wall_there_drives_on_and_is_not_repeated():
-    """The look finds a wall (the odometry's place was wrong, or the turn was not there):
-    back to the axis and on, nothing taken, no second look at the same taught turn."""
+def test_a_model_cue_with_a_wall_there_looks_once_more_then_drives_on():
+    """The look finds a wall (the teach run turned short of the branch, or the turn was
+    not there): back to the axis and on, one more look 0.8 m further, then nothing more
+    for that taught turn; nothing taken."""
     d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=0),
                        metres=11.0)  # (the model's route ends at 11.5 m)
     assert d.f.taken == []
     assert d.x >= 11.0 and abs(math.remainder(d.th, 2 * math.pi)) < 0.05
     assert sum(e.get("note") == "model cue" for e in d.f.events) == 1
-    turned = [r for r in d.recs if r.omega > 0.1]
-    assert turned, "it looked to the left"
+    looks = [e["s_m"] for e in d.f.events if e.get("peek") == "left"]
+    assert len(looks) == 2 and abs(looks[1] - looks[0] - 0.8) < 0.05
+
+
+def test_a_second_look_finds_the_branch_further_on():
+    """The branch begins 0.5 m past where the first look was: the second look finds it
+    and the follower turns there."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    for _ in range(int(12.0 / (V * DT)) + 900):
+        open_left = d.x > TURN_AT + 0.5 and abs(math.remainder(d.th - math.pi / 2,
+                                                                2 * math.pi)) < 0.1
+        d.step(frame(ahead=6) if open_left or abs(d.th) < 0.1 else frame(ahead=0))
+        if d.x >= 12.0 or d.f.taken:
+            break
+    assert d.f.taken == ["left"] and abs(d.x - (TURN_AT + 0.8)) < 0.05
 
 
 class SaysLeftEarly:
