@@ -134,6 +134,8 @@ class FollowerConfig:
     cue_quiet_m: float = 2.0  # no cue this far after the model was asked or a turn or stop
     cue_same_m: float = 1.5  # one cue per taught turn: not again within this of its place
     cue_retry_m: float = 0.8  # a look finding no corridor: one more look this much further
+    cue_memory_m: float = 2.5  # asked at a junction, the model's "forward" gives way to a
+    #                            turn it said with confidence within this much path before
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,6 +218,7 @@ class RouteFollower:
         self._cue_used: list[float] = []
         self._cue_quiet_until = self.cfg.start_quiet_m
         self._cue_look: dict[str, Any] | None = None  # the cue's look under way
+        self._cue_seen: tuple[str, float] | None = None  # last confident turn, path (m)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -228,12 +231,25 @@ class RouteFollower:
             return self.instructions[k] if k < len(self.instructions) else None
         return None
 
-    def _model_action(self) -> str:
+    def _model_action(self, recall: bool = False) -> str:
         """No instruction list: what the route model says the teach run did at this
-        place (its ``junction_action``), else the majority action of its last frames."""
+        place (its ``junction_action``), else the majority action of its last frames.
+        ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
+        turn the model said with confidence within ``cue_memory_m`` before."""
         self._cue_asked()
         if hasattr(self.model, "junction_action"):
-            return self.model.junction_action()
+            action = self.model.junction_action()
+            seen = self._cue_seen
+            if recall and action == "forward" and seen is not None and \
+                    self._s - seen[1] <= self.cfg.cue_memory_m:
+                # the model was sure of a turn on the approach, and the centre's match is
+                # past it: the odometry's place is off after a detour (wards-1: a dead end
+                # and back added 1.2 m of path; the centre's match was then the teach
+                # run's "forward" after the turn)
+                self.events.append({"s_m": round(self._s, 3), "note": "model: the turn "
+                                    "it was sure of on the approach", "side": seen[0]})
+                return seen[0]
+            return action
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)
@@ -276,6 +292,12 @@ class RouteFollower:
         cfg = self.cfg
         if self.instructions or not hasattr(self.model, "turn_place"):
             return
+        if self.state == "turn" or rec.mode == TURNING:
+            self._cue_seen = None  # a new corridor
+        elif self.state in ("follow", "approach") and rec.mode in ("centering", "homing"):
+            side = self._cue_side()
+            if side is not None:
+                self._cue_seen = (side, self._s)
         look = self._cue_look
         if look is not None and self.state == "follow":  # the look is over
             self._cue_look = None
@@ -674,7 +696,7 @@ class RouteFollower:
                 omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-            want = self._model_action()
+            want = self._model_action(recall=True)
             if want != "forward" and (want in self._approach_sides or
                                       len(self._approach_sides) == 1):
                 # a turn to the side not seen (one seen) is looked at first, as an

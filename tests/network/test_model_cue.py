@@ -139,3 +139,53 @@ def test_no_cue_with_instructions():
     d.drive(12.0, frame())
     assert d.f.taken == [] and abs(d.th) < 1e-9
     assert not any(e.get("note") == "model cue" for e in d.f.events)
+
+
+class SaysTurnOnTheApproach:
+    """A stand-in route model whose junction answer is "forward" everywhere (its match at
+    the centre is past the teach run's turn) but which says ``turn`` (confidence 1)
+    from ``from_m`` to ``to_m`` of path; no turn place (no cue)."""
+
+    def __init__(self, turn: str, from_m: float, to_m: float) -> None:
+        self.turn, self.span = turn, (from_m, to_m)
+        self.odometry_m, self._last = 0.0, None
+
+    def predict(self, img, odom):
+        if self._last is not None:
+            self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
+        self._last = odom
+        on = self.span[0] <= self.odometry_m <= self.span[1]
+        return (self.turn if on else "forward"), 1.0
+
+    def turn_place(self):
+        return None
+
+    def junction_action(self):
+        return "forward"
+
+    def at_end(self):
+        return False
+
+
+def _x_junction_by(model) -> Drive:
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))  # both sides of an X open; its centre ~8.6 m
+    for _ in range(900):
+        d.step(frame())
+        if d.f.taken:
+            break
+    return d
+
+
+def test_at_a_junction_a_turn_the_model_was_sure_of_on_the_approach_wins_over_forward():
+    """wards-1 (round 6): after a dead end and back the odometry's place was 1.2 m off;
+    the model said "right" with confidence on the approach to the X, but "forward" at its
+    centre (the teach run's frames after the turn). The turn is taken."""
+    d = _x_junction_by(SaysTurnOnTheApproach("right", 6.8, 7.6))
+    assert d.f.taken == ["right"]
+    assert any(e.get("note", "").startswith("model: the turn") for e in d.f.events)
+    # a turn said more than cue_memory_m (2.5 m) before the centre is not this junction's
+    d = _x_junction_by(SaysTurnOnTheApproach("right", 4.0, 5.0))
+    assert d.f.taken == ["forward"]
