@@ -696,7 +696,8 @@ class RouteFollower:
                 omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-            want = self._model_action(recall=True)
+            # (recall at the centre while driving; a stop decides as a stop does)
+            want = self._model_action(recall=not (rec.mode == END_OF_CORRIDOR and rec.v == 0.0))
             if want != "forward" and (want in self._approach_sides or
                                       len(self._approach_sides) == 1):
                 # a turn to the side not seen (one seen) is looked at first, as an
