@@ -136,6 +136,15 @@ class FollowerConfig:
     align_max_rad: float = 0.15  # ... out, unless more than this (0.35 until round 5: wrong
     #                              readings, a crossing corridor's light, turned school's
     #                              turns 0.19-0.29 rad further off)
+    # driving by a route model alone, no opening seen: the model's turn is a junction cue
+    cue_frames: int = 12  # the model's last this many frames ...
+    cue_votes: int = 10  # ... of which this many say the same turn ...
+    cue_confidence: float = 0.6  # ... at this confidence or more: look that way at its place
+    cue_quiet_m: float = 2.0  # no cue this far after the model was asked or a turn or stop
+    cue_same_m: float = 1.5  # one cue per taught turn: not again within this of its place
+    cue_retry_m: float = 0.8  # a look finding no corridor: one more look this much further
+    cue_memory_m: float = 2.5  # asked at a junction, the model's "forward" gives way to a
+    #                            turn it said with confidence within this much path before
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,6 +252,14 @@ class RouteFollower:
         self._creep_from = math.nan  # path length where a creep to an end wall began
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
+        # the model cue (see _model_cue): the model's recent (action, confidence), the
+        # cue under way, the taught turn places already looked at or asked about
+        self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
+        self._cue: dict[str, Any] | None = None
+        self._cue_used: list[float] = []
+        self._cue_quiet_until = self.cfg.start_quiet_m
+        self._cue_look: dict[str, Any] | None = None  # the cue's look under way
+        self._cue_seen: tuple[str, float] | None = None  # last confident turn, path (m)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -255,15 +272,111 @@ class RouteFollower:
             return self.instructions[k] if k < len(self.instructions) else None
         return None
 
-    def _model_action(self) -> str:
+    def _model_action(self, recall: bool = False) -> str:
         """No instruction list: what the route model says the teach run did at this
-        place (its ``junction_action``), else the majority action of its last frames."""
+        place (its ``junction_action``), else the majority action of its last frames.
+        ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
+        turn the model said with confidence within ``cue_memory_m`` before."""
+        self._cue_asked()
         if hasattr(self.model, "junction_action"):
-            return self.model.junction_action()
+            action = self.model.junction_action()
+            seen = self._cue_seen
+            if recall and action == "forward" and seen is not None and \
+                    self._s - seen[1] <= self.cfg.cue_memory_m:
+                # the model was sure of a turn on the approach, and the centre's match is
+                # past it: the odometry's place is off after a detour (wards-1: a dead end
+                # and back added 1.2 m of path; the centre's match was then the teach
+                # run's "forward" after the turn)
+                self.events.append({"s_m": round(self._s, 3), "note": "model: the turn "
+                                    "it was sure of on the approach", "side": seen[0]})
+                return seen[0]
+            return action
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)
         return "forward"
+
+    def _cue_asked(self) -> None:
+        """The model was asked (or a cue looked): the taught turn near here is spent."""
+        self._cue = None
+        self._cue_quiet_until = self._s + self.cfg.cue_quiet_m
+        place = getattr(self.model, "turn_place", lambda: None)()
+        if place is not None:
+            self._cue_used.append(place[1])
+
+    def _cue_side(self) -> str | None:
+        """``left`` / ``right`` when at least ``cue_votes`` of the model's last
+        ``cue_frames`` frames said that turn at ``cue_confidence`` or more, else None."""
+        if len(self._cue_votes) < self.cfg.cue_frames:
+            return None
+        for side in ("left", "right"):
+            n = sum(1 for a, c in self._cue_votes if a == side and c >= self.cfg.cue_confidence)
+            if n >= self.cfg.cue_votes:
+                return side
+        return None
+
+    def _model_cue(self, rec: FrameRecord, odom_theta: float) -> None:
+        """Driving by a route model alone, with no opening seen: the model's turn is a
+        junction cue. The side-opening percept misses some branches (the far side of an
+        X off-centre, a T's branch seen across a wide bar: clinic-2's first X and
+        wards-2's T, round 5), and the model was then never asked. When the model says
+        one turn with confidence (:meth:`_cue_side`) the follower drives on to the
+        taught turn's place along the odometry (:meth:`RouteModel.turn_place`; at once if
+        already past it) and there looks to that side as at a one-sided junction's
+        centre (:meth:`_peek_at_centre`): a corridor is turned into, a wall sends it back
+        to the axis and on, to look once more ``cue_retry_m`` further (the teach run may
+        have turned short of the branch's centre: wards-2's T, its look 1 m short found
+        floor at the opening's edge, a repeat's there did not). Nothing is turned into
+        without a look. A detected
+        junction, a corridor end (the navigator's stop), the route's end or any turn
+        cancels the cue: those decide as before."""
+        cfg = self.cfg
+        if self.instructions or not hasattr(self.model, "turn_place"):
+            return
+        if self.state == "turn" or rec.mode == TURNING:
+            self._cue_seen = None  # a new corridor
+        elif self.state in ("follow", "approach") and rec.mode in ("centering", "homing"):
+            side = self._cue_side()
+            if side is not None:
+                self._cue_seen = (side, self._s)
+        look = self._cue_look
+        if look is not None and self.state == "follow":  # the look is over
+            self._cue_look = None
+            if len(self.taken) == look["taken"] and look["tries"] < 2 and \
+                    self._done_at != self._done_at:
+                # no corridor there: the teach run may have turned short of the branch's
+                # centre (its own look found floor at the opening's edge), so look once
+                # more a little further on
+                self._cue = {**look["cue"], "target_s": self._s + cfg.cue_retry_m,
+                             "tries": look["tries"]}
+        if self.state != "follow" or rec.mode == TURNING or self._done_at == self._done_at:
+            self._cue = None  # a turn, a stop (a corridor end decides) or the route's end
+            self._cue_quiet_until = self._s + cfg.cue_quiet_m
+            return
+        if self._junction is not None:  # an opening was seen: the junction decides
+            self._cue = None
+            return
+        if rec.mode not in ("centering", "homing"):  # not driving on this frame
+            return
+        if self._cue is None:
+            side = self._cue_side() if self._s >= self._cue_quiet_until else None
+            place = self.model.turn_place() if side is not None else None
+            if place is None or place[0] != side or \
+                    any(abs(place[1] - u) < cfg.cue_same_m for u in self._cue_used):
+                return
+            self._cue = {"side": side, "place_m": place[1],
+                         "target_s": self._s + place[1] - self.model.odometry_m, "tries": 0}
+            self.events.append({"s_m": round(self._s, 3), "note": "model cue",
+                                "side": side, "at_s_m": round(self._cue["target_s"], 3)})
+        if self._s >= self._cue["target_s"]:
+            cue, side = self._cue, self._cue["side"]
+            self._cue_used.append(cue["place_m"])
+            self._cue = None
+            self._cue_look = {"cue": cue, "tries": cue["tries"] + 1, "taken": len(self.taken)}
+            self._cue_quiet_until = self._s + cfg.cue_quiet_m
+            self._last_sides = ()
+            self._pending = side
+            self._peek_at_centre(odom_theta)
 
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the
@@ -642,6 +755,7 @@ class RouteFollower:
         if self.model is not None:
             action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
+            self._cue_votes.append((action, conf))
             if not self.instructions and self._done_at != self._done_at and \
                     getattr(self.model, "at_end", bool)():  # the taught route ends here
                 self._done_at = self._s
@@ -663,6 +777,7 @@ class RouteFollower:
                     self.state = "done"
                 else:
                     self._at_end(theta)
+        self._model_cue(rec, theta)  # driving by a model alone: its turn as a cue
         if self.state == "creep":
             # toward the end wall until the floor ahead ends (a wall ~1.1 m ahead: about
             # a crossing corridor's centre-line) or creep_max_m, holding the axis
@@ -677,7 +792,8 @@ class RouteFollower:
                 omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "approach" and self._pending == "model" and (
                 self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-            want = self._model_action()
+            # (recall at the centre while driving; a stop decides as a stop does)
+            want = self._model_action(recall=not (rec.mode == END_OF_CORRIDOR and rec.v == 0.0))
             if want != "forward" and (want in self._approach_sides or
                                       len(self._approach_sides) == 1):
                 # a turn to the side not seen (one seen) is looked at first, as an
