@@ -393,6 +393,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-accel", type=float, metavar="M_S2",
                    help="wheel acceleration limit, m/s^2 (default from DriveConfig)")
     p.add_argument("--duration", type=float, metavar="S", help="exit after S seconds")
+    p.add_argument("--after-first-command", type=float, metavar="S",
+                   help="exit S seconds after the first wheel command arrives (a base that "
+                        "dies mid-run, whatever the client's start-up time; --duration "
+                        "still caps the whole life)")
     p.add_argument("--ready", type=Path, metavar="FILE",
                    help="create FILE once the bus is open (for scripts); with socketcand it "
                         "holds 'ready HOST:PORT'")
@@ -453,7 +457,13 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr, flush=True)
         if args.ready:
             args.ready.write_text(f"ready {server.host}:{server.port}\n" if server else "ready\n")
-        stop.wait(args.duration)
+        if args.after_first_command is None:
+            stop.wait(args.duration)
+        else:
+            end = math.inf if args.duration is None else time.monotonic() + args.duration
+            while emu.stats.commands == 0 and not stop.is_set() and time.monotonic() < end:
+                stop.wait(0.02)
+            stop.wait(max(0.0, min(args.after_first_command, end - time.monotonic())))
     finally:
         emu.stop()
         bus.shutdown()

@@ -529,10 +529,12 @@ def test_end_to_end_through_the_emulator_in_another_process(tmp_path):
 
 def test_emulator_dying_mid_run_is_a_base_fault(tmp_path):
     pytest.importorskip("lowres_nav.sim.render")
-    # the emulator lives 5 s: long enough for the run to connect after its start-up
-    # (the kernel's warm-up, about a second more, comes before the base is opened)
+    # the emulator dies 3 s after the first wheel command (at most 60 s after its start),
+    # however long the run's start-up takes on a loaded machine (the kernel's warm-up
+    # comes before the base is opened)
     r, emu_proc, _, audit = _run_against_emulator(
-        tmp_path, ["--protocol", "twist", "--duration", "5"], "twist", ["--duration", "30"])
+        tmp_path, ["--protocol", "twist", "--duration", "60", "--after-first-command", "3"],
+        "twist", ["--duration", "30"])
     assert r.returncode == 3, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     # the emulator's exit closes the TCP stream: the next send fails (broken pipe), or,

@@ -96,7 +96,7 @@ class EmulatorProcess:
         return json.loads(self.summary.read_text())
 
 
-def wait_for(pred, timeout: float = 5.0, interval: float = 0.005):
+def wait_for(pred, timeout: float = 15.0, interval: float = 0.005):
     """Poll ``pred()`` until truthy (returns it) or the timeout passes (returns the last value).
 
     Used to wait for threads; tests assert on the returned state, not on time.

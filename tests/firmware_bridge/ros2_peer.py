@@ -9,8 +9,10 @@ tests.firmware_bridge.ros2_peer MODE ...``) with the loopback DDS config:
 - ``camera``: publishes the images of ``--folder`` as ``sensor_msgs/Image``
   (mono8 or bgr8) or ``CompressedImage`` (png) on ``--topic`` at ``--rate`` Hz.
 
-Every mode exits after ``--seconds`` s; ``--ready FILE`` is created once its
-DDS entities exist.
+Every mode exits after ``--seconds`` s (``robot`` with ``--after-first-twist S``: S s
+after the first Twist it hears, so a slow start-up of the run under test on a loaded
+machine does not eat its driving time); ``--ready FILE`` is created once its DDS
+entities exist.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def main(argv=None) -> int:
     p.add_argument("--rate", type=float, default=30.0)
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--ready", type=Path)
+    p.add_argument("--after-first-twist", type=float, default=None)
     a = p.parse_args(argv)
     end = time.monotonic() + a.seconds
     if a.mode == "listen":
@@ -72,6 +75,8 @@ def main(argv=None) -> int:
                 if isinstance(s, m.Twist):
                     v, w = s.linear.x, s.angular.z
                     heard += 1
+                    if heard == 1 and a.after_first_twist is not None:
+                        end = min(end, time.monotonic() + a.after_first_twist)
             now = time.monotonic()
             dt, last = now - last, now
             mid = th + 0.5 * w * dt

@@ -180,10 +180,12 @@ def test_run_publishes_twists_a_subscriber_in_another_process_sees(tmp_path, dds
 def test_odometry_from_a_ros2_robot_poses_the_camera_and_its_loss_is_a_fault(tmp_path,
                                                                               dds_domain):
     pytest.importorskip("lowres_nav.sim.render")
-    # the robot lives 8 s: the run's start-up (with the kernel's warm-up before the base
-    # opens) leaves it several seconds of driving before the odometry stops
-    robot = _peer("robot", tmp_path, "--domain", str(dds_domain), "--seconds", "8",
-                  "--rate", "50", "--out", str(tmp_path / "robot.json"))
+    # the robot lives 6 s from the first Twist it hears (at most 60 s), so however long
+    # the run's start-up takes on a loaded machine (the kernel's warm-up comes before
+    # the base opens), it drives for several seconds before the odometry stops
+    robot = _peer("robot", tmp_path, "--domain", str(dds_domain), "--seconds", "60",
+                  "--after-first-twist", "6", "--rate", "50",
+                  "--out", str(tmp_path / "robot.json"))
     try:
         r = _run(tmp_path, "--camera", "sim:straight", "--base",
                  f"ros2:/cmd_vel?odom=/odom&domain={dds_domain}&timeout=0.5", "--duration", "30")
