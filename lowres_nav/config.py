@@ -72,10 +72,10 @@ class NavigatorConfig:
     corridor_settle_s: float = 1.0  # s in a row under corridor_settle_omega that settle the heading, from min_corridor_s on (0: at min_corridor_s)
     corridor_settle_max_s: float = 5.0  # s after min_corridor_s at which the heading counts as settled anyway
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
-    light_jump_px: float = 3.0  # px: a weak light sample this far from the smoothed column is not followed (0: off)
+    light_jump_px: float = 0.0  # px: a weak light sample this far from the smoothed column is not followed (0: off, the default; 3 tried: docs/navigator.md)
     light_jump_pixels: int = 2  # ... weak: at most this many light pixels (a light leaving the view, a far speck)
     light_jump_frames: int = 15  # ... unless such samples come this many frames in a row: then they are followed
-    axis_hold_rad: float = 0.1  # rad: centring may not turn the robot further than this off the held corridor axis (0: off)
+    axis_hold_rad: float = 0.0  # rad: centring may not turn the robot further than this off the held corridor axis (0: off, the default; 0.1 tried: docs/navigator.md)
     axis_hold_gain: float = 0.5  # 1/s: beyond that bound, and while homing, steer back to the held axis
     axis_hold_memory_s: float = 5.0  # s: the held axis is the commanded heading of well-centred frames, forgotten over this time
     axis_hold_col_px: float = 3.0  # px: frames with lights within this of the centre teach the held axis ...

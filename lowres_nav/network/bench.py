@@ -3,7 +3,8 @@
 Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards: not
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
-any follower run on it; library: the same, round 4; see :data:`HELD_OUT`):
+any follower run on it; library: the same, round 4; museum: the same, fifth session;
+see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -48,10 +49,15 @@ ROUTES = {
     # 9 / 12 m apart), written with these routes before any follower run on it
     "library-1": ("library", "F,L,R,F"),  # X, T, T from its stem, corner, X
     "library-2": ("library", "L,F,R,F,L"),  # X, corner, T, corner, X, T, X
+    # held out (fifth session): museum (a 2.6 m gallery under an off-centre row of
+    # downlights, 1.8-2.3 m corridors), written with these routes by the lead before any
+    # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10), no tuning
+    "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
+    "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
 }
 #: worlds not used for tuning the follower (reported separately); clinic was held out
 #: at its first run, then fixes were made from its runs (docs/networks.md)
-HELD_OUT = ("clinic", "school", "library")
+HELD_OUT = ("clinic", "school", "library", "museum")
 SECONDS = 320.0
 
 

@@ -1,5 +1,7 @@
 """Narrow corridors: a weak light that jumps is not followed, centring's swing is bounded by
-the held corridor axis, and homing steers back to it (``light_jump_*``, ``axis_hold_*``)."""
+the held corridor axis, and homing steers back to it (``light_jump_*``, ``axis_hold_*``).
+Both rules are off by default (they cost ``office`` seed 2 through the webcam a collision:
+docs/navigator.md); the tests switch them on with the values tried."""
 
 import math
 
@@ -9,6 +11,7 @@ import pytest
 from lowres_nav import Navigator, NavigatorConfig
 from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
+ON = {"light_jump_px": 3.0, "axis_hold_rad": 0.1}  # the rules on, as tried
 IMG = np.full((24, 32), 100, np.uint8)
 DT = 1 / 30
 
@@ -28,7 +31,7 @@ def _taught(cfg):
 
 
 def test_a_weak_light_that_jumps_is_not_followed():
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, **ON)
     nav = Navigator(cfg)
     nav.decide(P())  # lights ahead
     # the light leaves the top of the view: its last 2 pixels 4 px left of the centre
@@ -62,7 +65,7 @@ def _swing(nav, n_light, seconds=5.0):
 
 
 def test_centring_swing_on_weak_lights_is_bounded_by_the_held_axis():
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, **ON)
     turned, omega = _swing(_taught(cfg), 2)
     assert turned <= cfg.axis_hold_rad + cfg.omega_max * DT + 1e-9
     assert omega < 0.0  # beyond the bound: back toward the axis, not held there
@@ -81,7 +84,7 @@ def test_centring_swing_on_weak_lights_is_bounded_by_the_held_axis():
 
 
 def test_homing_steers_back_to_the_held_axis():
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, **ON)
     nav = _taught(cfg)
     heading = 0.0
     for _ in range(6):  # a swing left on strong lights
@@ -105,7 +108,7 @@ def test_homing_steers_back_to_the_held_axis():
 
 
 def test_the_held_axis_is_taught_only_by_well_centred_lights():
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, **ON)
     nav = Navigator(cfg)
     for _ in range(int((cfg.min_corridor_s + 2.0) / DT)):  # weak or off-centre lights only
         nav.decide(P(light_col=15.5, n_light=2))
@@ -121,7 +124,7 @@ def test_the_held_axis_is_taught_only_by_well_centred_lights():
 def test_a_wheel_bias_correction_is_not_blocked_by_the_held_axis():
     # a biased wheel makes centring command 10 mrad/s for a minute while the heading holds
     # (the light 0.2 px left of centre): the forgetting mean lags the ramp by 0.01 x memory
-    cfg = NavigatorConfig(light_smoothing=1.0)
+    cfg = NavigatorConfig(light_smoothing=1.0, **ON)
     assert 0.01 * cfg.axis_hold_memory_s < cfg.axis_hold_rad
     nav = _taught(cfg)
     bias_col = 15.5 - 0.01 / cfg.k_center

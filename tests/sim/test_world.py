@@ -31,9 +31,9 @@ def test_every_required_world_ships_and_loads():
         assert w.description
         assert w.expected in ("ok", "known-failure")
         assert w.inside(w.start_pose[0], w.start_pose[1])
-        # physically sensible corridors: 1.6-2.4 m wide (most 2 m), 2.5-3 m ceiling,
-        # camera 0.3-0.5 m
-        assert all(1.6 <= s.width <= 2.4 for s in w.segments)
+        # physically sensible corridors: 1.6-2.6 m wide (most 2 m; museum's gallery
+        # 2.6 m), 2.5-3 m ceiling, camera 0.3-0.5 m
+        assert all(1.6 <= s.width <= 2.6 for s in w.segments)
         assert 2.5 <= w.ceiling_m <= 3.0
         assert 0.3 <= w.camera.height_m <= 0.5
         assert 60.0 <= w.camera.hfov_deg <= 70.0
