@@ -23,9 +23,9 @@ from lowres_nav.edge_heading import edge_heading
 from lowres_nav.events.tuning import event_navigator_config
 from lowres_nav.navigator import HOMING, Percepts
 from lowres_nav.vanishing import camera_geometry
+from tests.homing_slip import FPS, heading_after_slip, homing_decision
 
 SENSOR = (320, 240)  # 10 x 10 sensor pixels per working cell
-FPS = 30
 FRAME_US = US // FPS
 F, CX, _, HORIZON = camera_geometry(32, 24, 64.0, 12.0)  # the simulator's event camera, 32x24
 # where the corridor's four edges leave the view (working cells, col, row), seen from its axis
@@ -96,27 +96,8 @@ def test_one_edge_or_vertical_edges_give_no_heading():
     assert all(math.isnan(edge_heading(scene.frame(0.1))) for _ in range(5))
 
 
-def _homing(nav: Navigator, img: np.ndarray, dt: float = 1.0 / FPS):
-    """One homing frame's decision on ``img`` (nothing else in view: no lights, no
-    homing shift, no time to contact)."""
-    return nav.decide(Percepts(img, dt, 6.0, 6.0, 0, None, 0.1, math.inf, 15, 0, 0.2))
-
-
-def _drive_after_slip(cfg, phi0: float = 0.2, seconds: float = 5.0) -> float:
-    """Homing in a corridor after a slip turned the robot ``phi0`` off the axis without
-    a command: the robot turns by what it commands, frames show the true heading. The
-    final heading (rad)."""
-    nav = Navigator(cfg.replace(kernel="numpy"))
-    scene = _Scene(phi0, seed=3)
-    phi = phi0
-    nav.mode = HOMING
-    nav._corridor_s = 10.0  # settled in the corridor, the heading hold on
-    nav.set_home(scene.frame(phi))
-    for _ in range(int(seconds * FPS)):
-        mode, _, _, omega, _ = _homing(nav, scene.frame(phi))
-        assert mode == HOMING
-        phi += omega / FPS
-    return phi
+def _drive_after_slip(cfg, phi0: float = 0.2) -> float:
+    return heading_after_slip(cfg, _Scene(phi0, seed=3), phi0)
 
 
 def test_homing_returns_to_the_axis_seen_in_the_edges():
@@ -138,7 +119,7 @@ def test_one_wrong_sighting_does_not_turn_the_robot_away():
     omegas = []
     for k in range(20):
         img = bad.frame(-0.3) if k % 3 == 2 else good.frame(0.1)
-        omegas.append(_homing(nav, img)[3])
+        omegas.append(homing_decision(nav, img)[3])
         nav._last_omega = 0.0  # the robot holds still in heading (test the sightings alone)
     assert all(w < 0.0 for w in omegas[8:]), omegas  # turned left: always steer right
 
@@ -186,7 +167,7 @@ def _hold_after_stray(cfg, phi0: float = 0.1) -> float:
     nav.set_home(scene.frame(phi))
     flat = np.full((24, 32), 128, np.uint8)
     for _ in range(150):
-        mode, _, _, omega, _ = _homing(nav, flat)
+        mode, _, _, omega, _ = homing_decision(nav, flat)
         assert mode == HOMING
         phi += omega / FPS
     return phi

@@ -28,9 +28,9 @@ from lowres_nav.events.frames import EventFramer, FrameSpec
 from lowres_nav.events.tuning import event_navigator_config
 from lowres_nav.navigator import CENTERING, HOMING, WALL_STOP, Percepts
 from lowres_nav.vanishing import camera_geometry
+from tests.homing_slip import FPS, heading_after_slip, homing_decision
 
 SENSOR = (320, 240)  # 10 x 10 sensor pixels per working cell
-FPS = 30
 FRAME_US = US // FPS
 F, CX, _, HORIZON = camera_geometry(32, 24, 64.0, 12.0)
 # where the corridor's four edges leave the view (working cells, col, row), from its axis
@@ -99,24 +99,9 @@ def test_faint_corridor_edges_are_seen_beside_strong_door_frames():
         assert all(math.isnan(edge_heading(f, min_grad=40.0)) for f in frames), phi
 
 
-def _homing(nav: Navigator, img: np.ndarray):
-    return nav.decide(Percepts(img, 1.0 / FPS, 6.0, 6.0, 0, None, 0.1, math.inf, 15, 0, 0.2))
-
-
-def _heading_after_slip(cfg, phi0: float = 0.2, seconds: float = 5.0) -> float:
-    """Homing on faint-edged frames after a slip turned the robot ``phi0`` off the axis
-    without a command (the robot turns by what it commands): the final heading (rad)."""
-    nav = Navigator(cfg.replace(kernel="numpy"))
-    scene = _Scene(phi0, seed=3)
-    phi = phi0
-    nav.mode = HOMING
-    nav._corridor_s = 10.0
-    nav.set_home(scene.frame(phi))
-    for _ in range(int(seconds * FPS)):
-        mode, _, _, omega, _ = _homing(nav, scene.frame(phi))
-        assert mode == HOMING
-        phi += omega / FPS
-    return phi
+def _heading_after_slip(cfg, phi0: float = 0.2) -> float:
+    """Homing on faint-edged frames after a slip (tests/homing_slip.py)."""
+    return heading_after_slip(cfg, _Scene(phi0, seed=3), phi0)
 
 
 def test_homing_returns_to_the_axis_of_faint_edges():
@@ -134,7 +119,7 @@ def test_sightings_far_off_the_axis_do_not_turn_the_robot():
         nav._corridor_s = 10.0
         nav.set_home(scene.frame(0.3))
         for _ in range(45):
-            w = _homing(nav, scene.frame(0.3))[3]
+            w = homing_decision(nav, scene.frame(0.3))[3]
             nav._last_omega = 0.0  # the robot holds still in heading
         return w
     cfg = event_navigator_config()
