@@ -709,19 +709,19 @@ class RouteFollower:
             # robot re-centres after the stop, and baselines kept from before the junction
             # (0.4 m off-centre on wards-2) had counted that as the next opening's start
             self._same_corridor = False
-            self._quiet_until = self._s + self.cfg.quiet_m
             self._hold_until = self._s + self.cfg.pass_m
-            self._junction = None
-            self._openings.forget()
+            self._forget_openings(keep_axis=True)
             return
         self._forget_openings()
 
-    def _forget_openings(self) -> None:
+    def _forget_openings(self, keep_axis: bool = False) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
-        counted again for ``quiet_m`` metres."""
+        counted again for ``quiet_m`` metres. ``keep_axis``: the same corridor (back on
+        its axis after a look), whose axis stays."""
         self._quiet_until = self._s + self.cfg.quiet_m
         self._junction = None
-        self._axis.clear()
+        if not keep_axis:
+            self._axis.clear()
         self._openings.forget()
 
     #: the live loop passes the base's odometry to step()
@@ -768,11 +768,11 @@ class RouteFollower:
         if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
+        stopped = rec.mode == END_OF_CORRIDOR and rec.v == 0.0  # standing at a corridor end
 
         if self.state == "follow":
             self._resolve_passing()
-            if self.state == "follow" and rec.mode == END_OF_CORRIDOR and rec.v == 0.0 \
-                    and not self.finished:
+            if self.state == "follow" and stopped and not self.finished:
                 if self._done_at == self._done_at:  # route finished: a wall ends it too
                     self.state = "done"
                 else:
@@ -791,9 +791,9 @@ class RouteFollower:
                 v, mode = cfg.creep_v, END_OF_CORRIDOR
                 omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "approach" and self._pending == "model" and (
-                self._s >= self._target_s or (rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
+                self._s >= self._target_s or stopped):
             # (recall at the centre while driving; a stop decides as a stop does)
-            want = self._model_action(recall=not (rec.mode == END_OF_CORRIDOR and rec.v == 0.0))
+            want = self._model_action(recall=not stopped)
             if want != "forward" and (want in self._approach_sides or
                                       len(self._approach_sides) == 1):
                 # a turn to the side not seen (one seen) is looked at first, as an
@@ -802,7 +802,7 @@ class RouteFollower:
                 self._approach_peek = want not in self._approach_sides
             else:  # forward through it (or the corridor ends: _at_end decides)
                 self.state = "follow"
-                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0:
+                if stopped:
                     self._at_end(theta)
                 else:
                     self._take("forward", "passed")
@@ -812,13 +812,11 @@ class RouteFollower:
             # instruction used); otherwise turn at the centre (or where the robot stopped)
             self._end_seen |= rec.end_of_corridor
             corner = self._end_seen and len(self._approach_sides) == 1
-            if self._approach_peek and (self._s >= self._target_s or (
-                    rec.mode == END_OF_CORRIDOR and rec.v == 0.0)):
-                if rec.mode == END_OF_CORRIDOR and rec.v == 0.0 and \
-                        self._pending == "forward":  # stopped short: the corridor end decides
+            if self._approach_peek and (self._s >= self._target_s or stopped):
+                if stopped and self._pending == "forward":  # short of it: the corridor end decides
                     self.state = "follow"
                     self._at_end(theta)
-                elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # a corridor end: as such
+                elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 elif self._pending == "forward" and (corner or not floor_ahead(img) >
                                                      cfg.blocked_rows):
@@ -841,7 +839,7 @@ class RouteFollower:
                 else:
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
-            elif rec.mode == END_OF_CORRIDOR and rec.v == 0.0:  # stopped short of it
+            elif stopped:  # stopped short of it
                 # one side open and a wall ahead: a corner or a T from its stem, however
                 # the end was seen (its first frame can come before the junction is
                 # decided, 1 m after the opening closed: a corner had been turned into as
