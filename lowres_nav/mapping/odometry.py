@@ -51,6 +51,11 @@ DRIFT_TURN_ERROR = 0.05
 # the check sent `clinic` and `library` s0 (wide) to raw although their corrected paths were
 # 2-10 times better
 DRIFT_WINDOW_M = 3.0
+# a swerve (see _hold_swerves): the odometry's heading this far off its stretch's for at
+# least SWERVE_MIN_M of path, on at most SWERVE_MAX_FRACTION of the stretch
+SWERVE_RAD = math.radians(12.0)
+SWERVE_MIN_M = 0.3
+SWERVE_MAX_FRACTION = 0.4
 
 
 @dataclass
@@ -169,7 +174,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
-                         turn_error: float = DRIFT_TURN_ERROR) -> Path2D:
+                         turn_error: float = DRIFT_TURN_ERROR,
+                         swerve_rad: float = SWERVE_RAD) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -232,6 +238,11 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     degrees off it) the correction is carried over from the frames around the run, so
     the path follows the odometry's heading changes there (:func:`_hold_where_lost`).
 
+    ``swerve_rad`` (0: off): on a stretch, where the odometry's heading is that far off the
+    stretch's own for a while (a real drive off the axis, e.g. toward the lights of the
+    corridor ahead of a junction; :func:`_hold_swerves`), the correction is carried over
+    from around it, so the path follows the odometry's heading changes there.
+
     ``drift_check``: the corrected path must differ from the odometry's only by what the
     odometry's heading error and the robot's misalignment can explain
     (:func:`drift_explains`, with ``misalign_rad``, ``start_misalign_rad``,
@@ -247,7 +258,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 min_view_frames=min_view_frames, min_view_fraction=min_view_fraction,
                 view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
                 follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
-                hold_modes=hold_modes, max_follow_rad=max(misalign_rad, start_misalign_rad))
+                hold_modes=hold_modes, max_follow_rad=max(misalign_rad, start_misalign_rad),
+                swerve_rad=swerve_rad)
     path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
     if not drift_check or path.source == "raw":
         return path
@@ -264,7 +276,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
                turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
                min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
-               view_window_m, hold_modes, max_follow_rad) -> Path2D:
+               view_window_m, hold_modes, max_follow_rad, swerve_rad=0.0) -> Path2D:
     """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -318,6 +330,8 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
         if hold_modes:
             _hold_where_lost(corr, mode, a, b, hold_modes, ds)
+        if swerve_rad > 0.0:
+            _hold_swerves(corr, a, b, dist, swerve_rad)
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -386,6 +400,50 @@ def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float =
             corr[i:j] = before
         else:
             corr[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
+
+
+def _hold_swerves(corr, a, b, dist, swerve_rad, min_m: float = SWERVE_MIN_M,
+                  max_fraction: float = SWERVE_MAX_FRACTION) -> None:
+    """On stretch ``[a, b)``, over every *swerve* the correction is carried over from the
+    intervals around it, so the path follows the odometry's heading changes there. A
+    swerve: at least ``min_m`` of path (m) on which the odometry's heading is more than
+    ``swerve_rad`` (rad) off the stretch's own (the correction's robust straight-line fit
+    along the path, which takes up the odometry's slow drift), widened to where it is back
+    within a quarter of that; together they may cover at most ``max_fraction`` of the
+    stretch (more is the stretch's heading, not a swerve). The flat axis holds the robot's
+    weave about the centre line; a swerve is a real drive off it (a wide lens's robot turns
+    toward the lights of a corridor ahead of a junction for a metre or two), which flattened
+    puts the path beside the corridor."""
+    c = corr[a:b]
+    s = 0.5 * (dist[a:b] + dist[a + 1:b + 1])
+    if len(c) < 3 or s[-1] - s[0] < 2.0 * min_m:
+        return
+    keep = np.ones(len(c), dtype=bool)
+    for _ in range(3):  # a straight line through the stretch's correction, swerves left out
+        if keep.sum() < 2:
+            return
+        res = c - np.polyval(np.polyfit(s[keep], c[keep], 1), s)
+        keep = np.abs(res) <= 0.5 * swerve_rad
+    runs = []
+    for i, j in true_runs(np.abs(res) > swerve_rad):
+        while i > 0 and abs(res[i - 1]) > 0.25 * swerve_rad:
+            i -= 1
+        while j < len(c) and abs(res[j]) > 0.25 * swerve_rad:
+            j += 1
+        if s[j - 1] - s[i] >= min_m and not (runs and i <= runs[-1][1]):
+            runs.append((i, j))
+    step = np.diff(dist[a:b + 1])
+    if not runs or sum(step[i:j].sum() for i, j in runs) > max_fraction * step.sum():
+        return
+    for i, j in runs:
+        before = c[i - 1] if i > 0 else None
+        after = c[j] if j < len(c) else None
+        if before is None:
+            c[i:j] = after
+        elif after is None:
+            c[i:j] = before
+        else:
+            c[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
 
 
 def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,

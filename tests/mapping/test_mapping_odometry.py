@@ -119,7 +119,7 @@ def test_no_odometry_is_a_one_line_error(tmp_path):
 # the corridor-axis correction (the maps' default)
 # ---------------------------------------------------------------------------
 def _corridor_drive(legs, drift_per_m=0.0, walk_std=0.0, turn_scale=1.0, wiggle=0.0,
-                    curve_m=0.0, step=0.02, seed=0):
+                    curve_m=0.0, step=0.02, seed=0, swerve=None):
     """A robot following straight corridors [(axis_deg, length_m)] joined by turns.
 
     The true heading holds the corridor axis plus a wiggle of amplitude ``wiggle`` rad
@@ -127,7 +127,8 @@ def _corridor_drive(legs, drift_per_m=0.0, walk_std=0.0, turn_scale=1.0, wiggle=
     (``turning``) or, with ``curve_m`` > 0, driven in a ``centering`` arc that long.
     The odometry's distances are exact; its heading drifts by ``drift_per_m`` rad per
     metre, takes a random walk of ``walk_std`` rad per step, reads turns
-    ``turn_scale`` times their size."""
+    ``turn_scale`` times their size. ``swerve`` (leg, from_m, to_m, rad): on that leg the
+    robot drives ``rad`` off its axis from ``from_m`` to ``to_m`` (ramps of 0.3 m)."""
     rng = np.random.default_rng(seed)
     x = y = ox = oy = s = 0.0
     rows = []
@@ -160,7 +161,13 @@ def _corridor_drive(legs, drift_per_m=0.0, walk_std=0.0, turn_scale=1.0, wiggle=
                                  "turning"))
             axis += d
         for i in range(int(round(length / step))):
-            err = move(axis + wiggle * math.sin(2 * math.pi * i * step / 3.0), "centering", err)
+            off = 0.0
+            if swerve is not None and swerve[0] == k:
+                d_m = i * step
+                ramp = min(max((d_m - swerve[1]) / 0.3, 0.0), 1.0, max((swerve[2] - d_m) / 0.3, 0.0))
+                off = swerve[3] * ramp
+            err = move(axis + off + wiggle * math.sin(2 * math.pi * i * step / 3.0), "centering",
+                       err)
     t = np.arange(len(rows)) * DT
     mode = np.array([r[6] for r in rows], dtype=object)
     truth = Path2D(*(np.array([r[k] for r in rows]) for k in (0, 1, 2)))
@@ -217,6 +224,35 @@ def test_a_turn_driven_in_a_driving_mode_is_not_a_corridor():
     assert corr.theta[-1] == pytest.approx(math.pi / 2, abs=1e-3)
     uncut = correct_heading_axes(t, mode, raw, turn_rad_per_m=0.0)  # one stretch: no snap
     assert uncut.final_error(truth) > 0.5
+
+
+@pytest.mark.parametrize("out_and_back", [False, True])
+def test_a_swerve_off_the_axis_is_followed_not_flattened(out_and_back):
+    # a wide lens's robot drives 20 degrees off the corridor for 2 m before a junction
+    # (toward the next corridor's lights), then turns there, or swerves out and back: the
+    # flat axis would put that part of the path beside the corridor (and the drift check
+    # then gave the raw path back); the correction follows the odometry over the swerve
+    to = 13.0 if out_and_back else 12.0
+    t, mode, truth, raw = _corridor_drive([(0, 12.0), (90, 8.0)], drift_per_m=0.008,
+                                          wiggle=0.02, swerve=(0, 10.0, to, math.radians(20)))
+    flat = correct_heading_axes(t, mode, raw, swerve_rad=0.0)
+    corr = correct_heading_axes(t, mode, raw)
+    assert corr.source == "odometry"
+    assert corr.final_error(truth) < 0.5 * raw.final_error(truth)
+    assert _mean_error(corr, truth) < 0.5 * _mean_error(raw, truth)
+    assert corr.final_error(truth) < 0.5 * flat.final_error(truth)
+    assert _mean_error(corr, truth) < 0.7 * _mean_error(flat, truth)
+    # over the swerve the corrected heading is the true one within the odometry's drift
+    i = int(np.argmin(np.abs(truth.x - 11.0)))
+    assert abs(corr.theta[i] - truth.theta[i]) < math.radians(3.0)
+
+
+def test_a_weave_is_not_a_swerve():
+    # the centring's weave (+-6 degrees, period 3 m) stays under the swerve threshold:
+    # the path past the settling keeps one heading, the axis
+    t, mode, truth, raw = _corridor_drive([(0, 25.0)], drift_per_m=0.01, wiggle=0.1)
+    corr = correct_heading_axes(t, mode, raw)
+    assert np.ptp(corr.theta[300:]) < 1e-9
 
 
 def test_corridor_axes_without_a_stretch_give_the_raw_path():

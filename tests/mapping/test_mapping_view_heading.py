@@ -118,7 +118,7 @@ def test_a_seen_misalignment_a_centred_robot_cannot_have_is_not_followed():
     seen = truth.theta.copy()
     seen[-100:] -= math.radians(18.0)
     old = correct_heading_axes(t, mode, raw, view_heading=seen, misalign_rad=math.inf,
-                               start_misalign_rad=math.inf, drift_check=False)
+                               start_misalign_rad=math.inf, drift_check=False, swerve_rad=0.0)
     new = correct_heading_axes(t, mode, raw, view_heading=seen)
     assert abs(math.degrees(old.theta[-1] - truth.theta[-1])) > 15.0
     assert abs(math.degrees(new.theta[-1] - truth.theta[-1])) < 1.0
