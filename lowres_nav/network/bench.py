@@ -4,7 +4,7 @@ Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards:
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
-see :data:`HELD_OUT`):
+hotel: the same, sixth; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -54,10 +54,15 @@ ROUTES = {
     # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10), no tuning
     "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
+    # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim
+    # centred downlights, 1.9-2.4 m corridors), written with these routes by the lead
+    # before any follower or navigator run on it; no tuning
+    "hotel-1": ("hotel", "F,F,L,F,F"),  # X, T, T from its stem, corner, T, corner, X
+    "hotel-2": ("hotel", "L,F,R,F,L"),  # X, corner, T, corner, T, T, X
 }
 #: worlds not used for tuning the follower (reported separately); clinic was held out
 #: at its first run, then fixes were made from its runs (docs/networks.md)
-HELD_OUT = ("clinic", "school", "library", "museum")
+HELD_OUT = ("clinic", "school", "library", "museum", "hotel")
 SECONDS = 320.0
 
 
