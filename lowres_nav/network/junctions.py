@@ -8,7 +8,9 @@ Two parts, both free of the follower's state machine:
   rise ``rise_min``..``rise_max`` over its lagged running baseline on ``confirm`` of
   the last 12 frames (none NaN), counted beyond the other side's fall; it closes
   after ``release`` frames below ``rise_release``; a side open for longer than
-  ``max_open_m`` is the robot moving across its corridor and is dropped. Each call of
+  ``max_open_m`` is the robot moving across its corridor and is dropped, its level
+  before the rise's second half the new baseline (a side corridor's rise at the end of
+  such a stretch opens the side again). Each call of
   :meth:`OpeningDetector.update` returns what happened this frame as
   :class:`OpeningEvent` s, in the order the sides were looked at (left, then right).
 * :class:`Junction` collects the openings (path length at onset and at offset, in
@@ -50,6 +52,7 @@ class SideState:
     closed: int = 0  # consecutive frames below rise_release while open
     last_rise: float = math.nan  # rows: the last finite rise over the baseline ...
     last_rise_s: float = -math.inf  # ... and the path length (m) where it was seen
+    trace: list = field(default_factory=list)  # (path m, rows) of the finite frames while open
 
 
 @dataclass
@@ -143,6 +146,36 @@ class OpeningDetector:
             return other.last_rise
         return math.nan
 
+    def _rebase(self, side: SideState, s: float) -> float | None:
+        """A side risen for longer than ``max_open_m``: its new baseline at once (no
+        blind stretch while a new one fills) is its level over the first half of the
+        stretch, the level the robot moved to. If the newest frames rise over that
+        level as an opening does (by ``rise_min`` or more, to ``reopen_rows`` rows or
+        more: the far wall of a side corridor), the side opens again from where that
+        rise began (returned, m of path; None: it stays closed). On wards-2 (seeds 2
+        and 4) the re-centring after a look raised the right side's rows by a row for
+        2 m, the annex T's rise (4.4-5 rows) joined it, and the level at the drop, the
+        T's own, became the baseline: the T was never counted."""
+        cfg = self.cfg
+        trace, side.trace = side.trace, []
+        half = side.onset_s + 0.5 * (s - side.onset_s)
+        first = [v for at, v in trace if at <= half] or [v for _, v in trace]
+        level = float(np.median(first))
+        side.open = False
+        side.base.clear()
+        side.base.extend([level] * (cfg.baseline_lag + cfg.baseline_min))
+        side.recent.clear()
+        k = len(trace)
+        while k > 0 and trace[k - 1][1] - level >= cfg.rise_min and \
+                trace[k - 1][1] >= cfg.reopen_rows:
+            k -= 1
+        if len(trace) - k < cfg.confirm or trace[-1][1] - level > cfg.rise_max:
+            return None
+        side.open, side.closed = True, 0
+        side.onset_s = trace[k][0]
+        side.trace = trace[k:]
+        return side.onset_s
+
     def update(self, rows: tuple[float, float], counting: bool, learning: bool,
                s: float, step_m: float) -> list[OpeningEvent]:
         """One frame. ``rows``: (left, right) floor rows, heading-compensated;
@@ -183,22 +216,22 @@ class OpeningDetector:
                 if sum(side.recent) >= cfg.confirm:
                     side.open, side.closed = True, 0
                     side.onset_s = s - cfg.confirm * step_m
+                    side.trace = [(s, value)]
                     events.append(OpeningEvent("open", name, side.onset_s))
                 elif ok and not hit and not frozen and (not math.isfinite(rise) or
                                                         rise < cfg.rise_min):
                     side.base.append(value)
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
+                side.trace.append((s, value))
                 low = not math.isfinite(rise) or rise < cfg.rise_release
                 side.closed = side.closed + 1 if low else 0
                 if s - side.onset_s > cfg.max_open_m and side.closed < cfg.release:
                     # risen for longer than any side corridor: the robot moved across its
-                    # corridor (e.g. re-centring), not an opening: the level now is the new
-                    # baseline at once (no blind stretch while a new one fills), no junction
-                    side.open = False
-                    side.base.clear()
-                    side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
-                    side.recent.clear()
+                    # corridor (e.g. re-centring), not an opening, no junction
                     events.append(OpeningEvent("drop", name))
+                    again = self._rebase(side, s)
+                    if again is not None:
+                        events.append(OpeningEvent("open", name, again))
                     continue
                 if side.closed >= cfg.release:
                     side.open = False

@@ -128,3 +128,35 @@ def test_floor_ahead_far_floor_counts_a_long_corridor_not_a_wall():
     half = long.copy()
     half[:, 16:20] = 150  # half the central columns (12-19) on a wall to the bottom row
     assert floor_ahead(half, far_rows=6.0) == 3.0
+
+
+def test_a_side_corridor_at_the_end_of_a_rise_too_long_opens_again():
+    """wards-2 seeds 2 and 4: a re-centring raised the right side by a row for 2.5 m and
+    the annex T's rise joined it; the drop made the T's level the baseline and the T was
+    never counted. The new baseline is the level of the stretch's first half, and the
+    T's rise over it opens the side again from where it began."""
+    cfg = FollowerConfig()
+    det = OpeningDetector(cfg)
+    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(det, (2.0, 3.2), 2.5, s)  # the re-centring: one row up
+    assert [(e.kind, e.side) for e in ev] == [("open", "right")]
+    rise_at = s
+    s, ev = _feed(det, (2.0, 4.6), 1.5, s)  # the side corridor
+    assert [(e.kind, e.side) for e in ev] == [("drop", "right"), ("open", "right")]
+    assert rise_at - 0.05 < ev[1].at_s < rise_at + 0.1
+    s, ev = _feed(det, (2.0, 3.2), 0.5, s)  # past it: back to the re-centred level
+    assert [(e.kind, e.side) for e in ev] == [("close", "right")]
+    assert 1.2 < ev[0].at_s - rise_at < 1.6
+
+
+def test_a_drift_rising_on_at_the_end_of_a_rise_too_long_stays_dropped():
+    """The same stretch ending in a further rise that does not reach a side corridor's
+    depth (``reopen_rows``): the robot moving on across its corridor, not an opening."""
+    cfg = FollowerConfig()
+    det = OpeningDetector(cfg)
+    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(det, (2.0, 3.0), 2.5, s)
+    s, ev2 = _feed(det, (2.0, 3.9), 1.5, s)
+    assert [(e.kind, e.side) for e in ev + ev2] == [("open", "right"), ("drop", "right")]
+    _, ev = _feed(det, (2.0, 3.9), 1.0, s)
+    assert ev == [] and not det.is_open("right")
