@@ -114,6 +114,9 @@ class FollowerConfig:
     #                             from 2.0 m missed library's X 4.5 m from the start)
     open_rows: float = 4.5  # floor rows ahead above this at a corridor end: no wall there
     blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
+    corner_light_pixels: int = 5  # at a one-sided junction's centre, this many bright
+    #                               ceiling pixels in view or more: no corner (the corridor
+    #                               goes on), however short the floor ahead reads
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
@@ -835,7 +838,12 @@ class RouteFollower:
                 # it and look before the instruction counts (a door's edge seen off-centre
                 # had been turned into: a wall 1 m ahead); both sides: a junction
                 ahead = floor_ahead(img)
-                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows:
+                # ceiling lights in view ahead: the corridor goes on (a corner's end wall
+                # has none above it); the floor there was read short by a robot turned
+                # toward a side wall (school-2 seed 4: 2.5 rows at the T at x = 14, 11
+                # light pixels, taken for a corner: the T's "left" was never used)
+                lit = rec.light_pixels >= cfg.corner_light_pixels
+                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)

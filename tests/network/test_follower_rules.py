@@ -41,6 +41,7 @@ class ScriptedNav:
 
     def __init__(self) -> None:
         self.mode, self.v, self.img, self.resumed = CENTERING, V, frame(), 0
+        self.lights = 0  # bright ceiling pixels reported (light_pixels)
         self.last_image = None
         #: True: end_of_corridor only on the first frame of an end (as the Navigator
         #: flags it); False: on every frame in END_OF_CORRIDOR
@@ -51,7 +52,8 @@ class ScriptedNav:
         end = self.mode == END_OF_CORRIDOR
         flag = end and not (self.end_once and self._was_end)
         self._was_end = end
-        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v, end_of_corridor=flag)
+        return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v, end_of_corridor=flag,
+                       light_pixels=self.lights)
 
     def executed(self, omega) -> None:
         pass
@@ -584,4 +586,29 @@ def test_a_forward_at_a_corner_is_not_looked_at_and_uses_nothing():
     turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
                            else frame(ahead=0), frames=900)
     assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_lights_ahead_at_a_one_sided_centre_are_no_corner():
+    """school-2 seed 4: at the T at x = 14 (its branch on the left, the hall going on)
+    the robot, turned toward the side wall, read 2.5 rows of floor ahead at the centre,
+    taken for a corner's wall: the "left" was never used. With ceiling lights in view
+    the corridor goes on: the follower looks into the instructed side and uses the
+    instruction. Without lights the same reading is still a corner (its two looks)."""
+    def look(dth):  # along the hall: floor read short; the branch left; a wall right
+        return frame(ahead=2) if abs(dth) < 0.1 else \
+            frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
+
+    runs = {}
+    for lights in (12, 0):
+        d = Drive(["left", "forward"])
+        d.nav.lights = lights
+        _approach_with_left_opening(d)
+        runs[lights] = (d, _run_until_handback(d, look))
+    d, turned = runs[12]
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    assert [e["peek"] for e in d.f.events if "peek" in e] == ["left"]
+    d, turned = runs[0]
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert [e["peek"] for e in d.f.events if "peek" in e] == ["right", "left"]
     assert any(e.get("junction") == "corner" for e in d.f.events)
