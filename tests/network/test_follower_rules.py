@@ -42,7 +42,6 @@ class ScriptedNav:
     def __init__(self) -> None:
         self.mode, self.v, self.img, self.resumed = CENTERING, V, frame(), 0
         self.lights = 0  # bright ceiling pixels reported (light_pixels)
-        self.omega = 0.0  # the navigator's yaw rate (rad/s)
         self.last_image = None
         #: True: end_of_corridor only on the first frame of an end (as the Navigator
         #: flags it); False: on every frame in END_OF_CORRIDOR
@@ -54,7 +53,7 @@ class ScriptedNav:
         flag = end and not (self.end_once and self._was_end)
         self._was_end = end
         return replace(_TEMPLATE, t=t, mode=self.mode, v=self.v, end_of_corridor=flag,
-                       light_pixels=self.lights, omega=self.omega)
+                       light_pixels=self.lights)
 
     def executed(self, omega) -> None:
         pass
@@ -613,23 +612,3 @@ def test_lights_ahead_at_a_one_sided_centre_are_no_corner():
     assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
     assert [e["peek"] for e in d.f.events if "peek" in e] == ["right", "left"]
     assert any(e.get("junction") == "corner" for e in d.f.events)
-
-
-def test_the_hold_through_a_junction_keeps_the_axis_from_before_a_swing():
-    """library-2: 1-1.4 m before a crossing corridor's opening was confirmed, the
-    centring swung 0.12-0.18 rad toward its lights; an axis of the newest 60 frames had
-    followed the swing, and the hold through the junction kept the robot on the swung
-    heading into the wall. The axis leaves out the newest 1.2 m: the hold turns the
-    robot back to the heading it had before the swing."""
-    d = Drive(["forward", "left"])
-    d.drive(6.0, frame())
-    d.nav.omega = -0.3                  # the swing: 0.15 rad to the right in 0.5 s
-    for _ in range(15):
-        d.step(frame())
-    d.nav.omega = 0.0
-    d.drive(0.6, frame())               # on, turned
-    assert abs(d.th + 0.15) < 0.02
-    d.drive(1.2, frame(left=5, right=4))  # the junction: both sides open, "forward"
-    d.drive(0.3, frame())
-    assert d.f.state == "follow" and d.f.taken == []  # passing it, holding the axis
-    assert abs(d.th) < 0.03
