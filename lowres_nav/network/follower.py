@@ -121,12 +121,7 @@ class FollowerConfig:
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
     end_m: float = 4.0  # after the last instruction: drive this far on (or to a wall), stop
-    axis_frames: int = 60  # driving frames whose median heading is the corridor's axis ...
-    axis_lag: int = 90  # ... leaving out the newest this many (1.2 m), once there are
-    #                     10 older: the centring swings 0.12-0.2 rad toward a crossing
-    #                     corridor's lights 1-1.4 m before its opening is confirmed, and an
-    #                     axis of the newest frames had followed it (library-2: the hold
-    #                     through the junction then drove 0.15 rad off into a wall)
+    axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
@@ -255,8 +250,7 @@ class RouteFollower:
         self._pending = ""  # the action being carried out
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
-        self._axis: deque = deque(maxlen=self.cfg.axis_frames + self.cfg.axis_lag)
-        #                                     (odometry headings, driving: the axis)
+        self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
@@ -515,9 +509,9 @@ class RouteFollower:
             self._take_deferred()
 
     def _start_turn(self, action: str, odom_theta: float) -> None:
-        """Turn by 90 (180) degrees from the corridor's axis (:meth:`_corridor_axis`:
-        corridors are straight and meet at right angles), or from the heading now
-        without one."""
+        """Turn by 90 (180) degrees from the corridor's axis: the median odometry
+        heading of the last ``axis_frames`` driving frames (corridors are straight and
+        meet at right angles), or from the heading now without them."""
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
                  "ahead": 0.0}[action]
@@ -531,15 +525,8 @@ class RouteFollower:
             > math.pi / 2
 
     def _corridor_axis(self) -> float:
-        """The corridor's axis (rad, odometry): the median heading of ``axis_frames``
-        driving frames before the newest ``axis_lag`` (all of them while fewer than 10
-        are that old: just after a turn)."""
-        hist = list(self._axis)
-        lag = self.cfg.axis_lag
-        if len(hist) - lag >= 10:
-            hist = hist[:-lag] if lag else hist
-        ref = hist[-1]
-        return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in hist]))
+        ref = self._axis[-1]
+        return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
 
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
         """The navigator stands at the end of a corridor: a junction it stopped inside
