@@ -94,8 +94,9 @@ class FollowerConfig:
     #                          a 2.4 m hall: ~2.5 m): not an opening
     min_open_m: float = 0.35  # ... or shorter than this: not an opening either
     reopen_rows: float = 4.0  # a rise at the end of a stretch open too long opens the side
-    #                           again only if it reaches this many rows (a side corridor's
-    #                           far wall: 4-5 rows; the side wall after a re-centring: ~3)
+    #                           again from where it began if it has reached this many rows
+    #                           (a side corridor's far wall: 4-5 rows; a side wall after a
+    #                           re-centring: ~3), else as any rise does, from the drop on
     fall_hold_m: float = 2.0  # a side reading NaN (a door passing it) keeps its last rise
     #                           (a fall: the robot moved across) for this far of travel
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN

@@ -9,7 +9,7 @@ Two parts, both free of the follower's state machine:
   the last 12 frames (none NaN), counted beyond the other side's fall; it closes
   after ``release`` frames below ``rise_release``; a side open for longer than
   ``max_open_m`` is the robot moving across its corridor and is dropped, its level
-  before the rise's second half the new baseline (a side corridor's rise at the end of
+  over the stretch's first half the new baseline (a side corridor's rise at the end of
   such a stretch opens the side again). Each call of
   :meth:`OpeningDetector.update` returns what happened this frame as
   :class:`OpeningEvent` s, in the order the sides were looked at (left, then right).
@@ -149,10 +149,11 @@ class OpeningDetector:
     def _rebase(self, side: SideState, s: float) -> float | None:
         """A side risen for longer than ``max_open_m``: its new baseline at once (no
         blind stretch while a new one fills) is its level over the first half of the
-        stretch, the level the robot moved to. If the newest frames rise over that
-        level as an opening does (by ``rise_min`` or more, to ``reopen_rows`` rows or
-        more: the far wall of a side corridor), the side opens again from where that
-        rise began (returned, m of path; None: it stays closed). On wards-2 (seeds 2
+        stretch, the level the robot moved to; a rise over it opens the side again as
+        any rise does. If the newest frames have already risen over that level as an
+        opening does (by ``rise_min`` or more, to ``reopen_rows`` rows or more: the far
+        wall of a side corridor), the side opens again at once, from where that rise
+        began (returned, m of path; None: closed for now). On wards-2 (seeds 2
         and 4) the re-centring after a look raised the right side's rows by a row for
         2 m, the annex T's rise (4.4-5 rows) joined it, and the level at the drop, the
         T's own, became the baseline: the T was never counted."""

@@ -149,14 +149,17 @@ def test_a_side_corridor_at_the_end_of_a_rise_too_long_opens_again():
     assert 1.2 < ev[0].at_s - rise_at < 1.6
 
 
-def test_a_drift_rising_on_at_the_end_of_a_rise_too_long_stays_dropped():
-    """The same stretch ending in a further rise that does not reach a side corridor's
-    depth (``reopen_rows``): the robot moving on across its corridor, not an opening."""
+def test_a_shallow_rise_at_the_end_of_a_rise_too_long_is_not_dated_back():
+    """The same stretch ending in a rise that does not reach a side corridor's depth
+    (``reopen_rows``): no opening from where it began; over the new baseline it opens as
+    any rise does, counted from the drop on."""
     cfg = FollowerConfig()
     det = OpeningDetector(cfg)
-    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
-    s, ev = _feed(det, (2.0, 3.0), 2.5, s)
-    s, ev2 = _feed(det, (2.0, 3.9), 1.5, s)
-    assert [(e.kind, e.side) for e in ev + ev2] == [("open", "right"), ("drop", "right")]
-    _, ev = _feed(det, (2.0, 3.9), 1.0, s)
-    assert ev == [] and not det.is_open("right")
+    s, _ = _feed(det, (2.0, 1.5), 4.0, 0.0)
+    s, ev = _feed(det, (2.0, 2.6), 2.5, s)
+    rise_at = s
+    s, ev2 = _feed(det, (2.0, 3.8), 1.5, s)  # 1.2 rows over the stretch, under 4 rows
+    kinds = [(e.kind, e.side) for e in ev + ev2]
+    assert kinds == [("open", "right"), ("drop", "right"), ("open", "right")]
+    drop_at = ev[0].at_s + cfg.max_open_m
+    assert ev2[-1].at_s > drop_at - 0.05 > rise_at + 0.5
