@@ -93,6 +93,10 @@ class FollowerConfig:
     max_open_m: float = 3.5  # open longer than this (a 2 m opening: ~1.4 m, a 1.8 m one off
     #                          a 2.4 m hall: ~2.5 m): not an opening
     min_open_m: float = 0.35  # ... or shorter than this: not an opening either
+    reopen_rows: float = 4.0  # a rise at the end of a stretch open too long opens the side
+    #                           again from where it began if it has reached this many rows
+    #                           (a side corridor's far wall: 4-5 rows; a side wall after a
+    #                           re-centring: ~3), else as any rise does, from the drop on
     fall_hold_m: float = 2.0  # a side reading NaN (a door passing it) keeps its last rise
     #                           (a fall: the robot moved across) for this far of travel
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN
@@ -111,6 +115,9 @@ class FollowerConfig:
     #                             from 2.0 m missed library's X 4.5 m from the start)
     open_rows: float = 4.5  # floor rows ahead above this at a corridor end: no wall there
     blocked_rows: float = 2.5  # floor rows ahead at or below this (or none): a wall < ~1.7 m ahead
+    corner_light_pixels: int = 5  # at a one-sided junction's centre, this many bright
+    #                               ceiling pixels in view or more: no corner (the corridor
+    #                               goes on), however short the floor ahead reads
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
@@ -832,7 +839,12 @@ class RouteFollower:
                 # it and look before the instruction counts (a door's edge seen off-centre
                 # had been turned into: a wall 1 m ahead); both sides: a junction
                 ahead = floor_ahead(img)
-                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows:
+                # ceiling lights in view ahead: the corridor goes on (a corner's end wall
+                # has none above it); the floor there was read short by a robot turned
+                # toward a side wall (school-2 seed 4: 2.5 rows at the T at x = 14, 11
+                # light pixels, taken for a corner: the T's "left" was never used)
+                lit = rec.light_pixels >= cfg.corner_light_pixels
+                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)
