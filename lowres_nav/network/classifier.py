@@ -8,7 +8,12 @@ The heading "there" is that of the last frame whose path position is within
 ``lookahead_m``: a robot that turns in place at a junction has its new heading
 there, so a 90 degree turn is labelled ``left`` from 0.5 m before it. (``rule =
 "bearing"`` uses the bearing to the point ``lookahead_m`` ahead instead.) Frames
-with less than ``lookahead_m`` of path after them are not labelled.
+with less than ``lookahead_m`` of path after them are not labelled. A *look* (an
+in-place turn out and back, :func:`look_spans`: the follower looks into a side before a
+``forward``) is not a turn of the route: its frames keep the label of the pose it began
+from (``looks``, the default since version 5; the plain rule labelled them with the
+turn back, and the model then said "left" at a junction its teach run had passed after
+looking right).
 
 Model (:class:`RouteModel`, a model of *places* along the route): the turn happens at a
 place, so the model keeps ``k`` place prototypes in route order. The teach run is cut
@@ -57,15 +62,17 @@ of its costs above the best model's at each frame less a dead band
 (``SELECT_DEADBAND``: only clear differences count); the least evidence is chosen, and
 the choice is *sure* where the runner-up's evidence is ``SELECT_SURE`` more.
 
-File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (4), uint16 frame
+File format (little-endian): magic ``b"LRNROUTE"``, uint16 version (5), uint16 frame
 width, height (32, 24), uint16 place-code id (1: the 90-value code above), uint16 ``k``,
 float32 lookahead m and threshold deg, uint8 rule (0 heading, 1 bearing: the labelling
-rule the model was trained with), one pad byte, float32 the route's end (odometry path,
+rule the model was trained with), uint8 flags (bit 0: looks labelled as where they
+began; version 4's pad byte, read as 0), float32 the route's end (odometry path,
 m), float32 code scale, sigma, tau, turn lead (m), turn bias; then the prototypes as
 4-bit codes (two a byte, low nibble first; value ``(q - 8) * scale``; k x 45 bytes),
 uint8 actions (k), uint16 path along the route in cm (k), uint8 heading (k, 256 steps a
 turn); then a uint32 CRC-32 of everything before it. With ``k`` = 120 (the default
-cap): 5 936 bytes. Version 3 files (no turn lead nor bias: 5 928 bytes) load with the
+cap): 5 936 bytes. Version 4 files (the same bytes, looks labelled by the plain rule) load
+as such; version 3 files (no turn lead nor bias: 5 928 bytes) load with the
 version-3 rule; version 2 files (no rule, no end: 5 922 bytes) are refused with a line
 that says to train again.
 """
@@ -84,10 +91,12 @@ from ..errors import InputError
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
-VERSION = 4
+VERSION = 5
 FRAME_W, FRAME_H = 32, 24
-#: version 4: version 3's header and the prediction rule's turn lead (m) and turn bias
-_HEADER = struct.Struct("<8sHHHHHffBxffffff")
+#: version 4: version 3's header and the prediction rule's turn lead (m) and turn bias;
+#: version 5: the same, its pad byte holding flags
+_HEADER = struct.Struct("<8sHHHHHffBBffffff")
+FLAG_LOOKS = 1  # header flag (version 5): the labels kept looks to their start's label
 _HEADER_V3 = struct.Struct("<8sHHHHHffBxffff")
 RULES = ("heading", "bearing")  # the labelling rule's code in the header
 CODE_ID = 1  # the place code: 8x6 means + 7x6 |horizontal gradient|
@@ -115,9 +124,45 @@ LL_FLOOR = 30.0  # confidence weights: the least log-weight of one prototype
 # ---------------------------------------------------------------------------
 # labelling
 # ---------------------------------------------------------------------------
+STILL_M = 0.002  # a frame that moved less than this (m) from the one before stands still
+
+
+def look_spans(x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+               threshold_deg: float = 15.0, still_m: float = STILL_M) -> list[tuple[int, int]]:
+    """The *looks* of a run: in-place turns out and back. A look is a stretch of frames
+    standing still (each moved less than ``still_m`` m from the one before) in which the
+    heading went more than ``threshold_deg`` off the heading the stretch began with and
+    ended within ``threshold_deg`` of it (the follower's look into a side before a
+    ``forward``, or at a branch it found walled). Returns ``(first, last)`` frame index
+    pairs, ``first`` the last frame before the robot stood (the pose the look began from)."""
+    x, y, theta = (np.asarray(a, dtype=float) for a in (x, y, theta))
+    still = np.hypot(np.diff(x), np.diff(y)) < still_m  # still[i]: frame i+1 did not move
+    thr = math.radians(threshold_deg)
+    spans, i, n = [], 0, len(still)
+    while i < n:
+        if not still[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and still[j + 1]:
+            j += 1
+        a, b = i, j + 1  # frames a (where it stopped) .. b stood at one place
+        off = np.abs(np.remainder(theta[a:b + 1] - theta[a] + math.pi, 2 * math.pi) - math.pi)
+        if off.max() > thr and off[-1] <= thr:
+            spans.append((a, b))
+        i = j + 1
+    return spans
+
+
 def label_actions(x: np.ndarray, y: np.ndarray, theta: np.ndarray, lookahead_m: float = 0.5,
-                  threshold_deg: float = 15.0, rule: str = "heading") -> list[str]:
-    """One label per pose (``left``/``forward``/``right``, or ``""`` near the end)."""
+                  threshold_deg: float = 15.0, rule: str = "heading",
+                  looks: bool = True) -> list[str]:
+    """One label per pose (``left``/``forward``/``right``, or ``""`` near the end).
+    ``looks``: the frames of a look (:func:`look_spans`: an in-place turn out and back,
+    which the route does not take) keep the label of the pose the look began from;
+    without it (the reference's rule as it stands) the frames turned away are labelled
+    with the turn back (a look right at a junction the route goes straight through
+    made "left" frames there: the teach runs' looks of a one-sided ``forward``)."""
     if lookahead_m <= 0 or not 0 < threshold_deg < 180:
         raise InputError("labels need lookahead_m > 0 and 0 < threshold_deg < 180")
     if rule not in ("heading", "bearing"):
@@ -138,6 +183,9 @@ def label_actions(x: np.ndarray, y: np.ndarray, theta: np.ndarray, lookahead_m: 
             k = min(n - 1, int(np.searchsorted(s, s[i] + lookahead_m - 1e-9)))
             d = math.remainder(math.atan2(y[k] - y[i], x[k] - x[i]) - theta[i], 2 * math.pi)
         out.append("left" if d > thr else ("right" if d < -thr else "forward"))
+    if looks:
+        for a, b in look_spans(x, y, theta, threshold_deg):
+            out[a:b + 1] = [out[a]] * (b + 1 - a)
     return out
 
 
@@ -195,6 +243,7 @@ class RouteModel:
     lookahead_m: float = 0.5
     threshold_deg: float = 15.0
     rule: str = "heading"  # the labelling rule (label_actions) the model was trained with
+    looks: bool = False  # ... with looks labelled as where they began (version 5)
     #: the route's end: the teach run's odometry path length at its last frame, m
     end_m: float = math.nan
     end_margin_m: float = 0.5  # at_end() this far before it
@@ -437,7 +486,7 @@ class RouteModel:
         scale = self._scale()
         head = _HEADER.pack(MAGIC, VERSION, FRAME_W, FRAME_H, CODE_ID, len(self.prototypes),
                             self.lookahead_m, self.threshold_deg, RULES.index(self.rule),
-                            self.end_m, scale, self.sigma, self.tau, self.turn_lead_m,
+                            FLAG_LOOKS if self.looks else 0, self.end_m, scale, self.sigma, self.tau, self.turn_lead_m,
                             self.turn_bias)
         q = (np.clip(np.round(self.prototypes / scale), -8, 7) + 8).astype(np.uint8)
         packed = (q[:, 0::2] | (q[:, 1::2] << 4)).astype("<u1")
@@ -464,19 +513,21 @@ class RouteModel:
         if struct.unpack("<I", data[-4:])[0] != zlib.crc32(data[:-4]):
             raise InputError(f"{source}: route model is corrupt (checksum mismatch)")
         ver = struct.unpack_from("<H", data, 8)[0]
-        if ver not in (3, VERSION):
+        if ver not in (3, 4, VERSION):
             why = " (it does not say its labelling rule nor where its route ends)" \
                 if ver == 2 else ""
             raise InputError(f"{source}: route model version {ver}, this lowres-nav reads "
-                             f"3 and {VERSION}{why}: train it again with lowres-nav route "
+                             f"3 to {VERSION}{why}: train it again with lowres-nav route "
                              "train")
-        header = _HEADER if ver == VERSION else _HEADER_V3
+        header = _HEADER if ver >= 4 else _HEADER_V3
         if len(data) < header.size + 4:
             raise InputError(f"{source}: route model is corrupt ({len(data)} bytes)")
         lead = bias = 0.0  # version 3: the image alone within the odometry's window
-        if ver == VERSION:
-            (_, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau, lead,
+        flags = 0  # versions 3, 4: looks labelled by the plain rule
+        if ver >= 4:
+            (_, _, w, h, code, k, look, thr, rule, flags, end, scale, sigma, tau, lead,
              bias) = header.unpack_from(data)
+            flags = flags if ver >= 5 else 0
         else:
             _, _, w, h, code, k, look, thr, rule, end, scale, sigma, tau = \
                 header.unpack_from(data)
@@ -494,7 +545,8 @@ class RouteModel:
         if not all(math.isfinite(v) for v in (scale, sigma, tau)) or \
                 min(scale, sigma, tau) <= 0:
             raise InputError(f"{source}: route model is corrupt (bad scale or sigma)")
-        if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0:
+        if rule >= len(RULES) or not (look > 0 and 0 < thr < 180) or end < 0 or \
+                flags & ~FLAG_LOOKS:
             raise InputError(f"{source}: route model is corrupt (bad labelling rule or end)")
         if not (math.isfinite(lead) and 0 <= lead <= 5 and 0 <= bias < 1):
             raise InputError(f"{source}: route model is corrupt (bad turn lead or turn "
@@ -513,7 +565,7 @@ class RouteModel:
         return cls((q - 8.0) * np.float32(scale), acts.copy(), cm.astype(np.float64) / 100.0,
                    hd.astype(np.float64) * (2 * math.pi / 256.0),
                    float(sigma), float(tau), float(look), float(thr), rule=RULES[rule],
-                   end_m=float(end), turn_lead_m=float(lead), turn_bias=float(bias))
+                   looks=bool(flags & FLAG_LOOKS), end_m=float(end), turn_lead_m=float(lead), turn_bias=float(bias))
 
 
 def route_evidence(costs: np.ndarray, forget: float = 1.0,
@@ -639,13 +691,13 @@ def route_progress(odom: np.ndarray, rot_m_per_rad: float = ROT_M_PER_RAD) -> np
 def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
           prototypes: int = 120, turn_weight: float = 2.0,
           tau: float = 2.0, lookahead_m: float = 0.5,
-          threshold_deg: float = 15.0, rule: str = "heading",
+          threshold_deg: float = 15.0, rule: str = "heading", looks: bool = True,
           turn_lead_m: float = TURN_LEAD_M, turn_bias: float = TURN_BIAS) -> RouteModel:
     """Cut the labelled teach frames into at most ``prototypes`` segments along the
     route and keep each segment's mean place code and action (``""`` labels skipped).
     ``odom`` (n, 3): the poses the labels were made from (the prototypes' path along the
     route and heading, and the progress that cuts the segments, :func:`route_progress`).
-    ``lookahead_m``, ``threshold_deg`` and ``rule`` are what the labels were made with
+    ``lookahead_m``, ``threshold_deg``, ``rule`` and ``looks`` are what the labels were made with
     (stored, so that ``route eval`` labels a sequence the same way); the route's end is
     the odometry path length at the last frame. Returns the model as its file stores it."""
     frames = np.asarray(frames)
@@ -700,6 +752,7 @@ def train(frames: np.ndarray, labels: list[str], odom: np.ndarray, *,
             resid.extend(np.sqrt(((c - centre) ** 2).sum(axis=1)).tolist())
     sigma = max(float(np.median(resid)), 1e-3)
     model = RouteModel(np.stack(protos), np.array(acts), np.array(where), np.array(heads),
-                       sigma, tau, lookahead_m, threshold_deg, rule=rule, end_m=float(path[-1]),
+                       sigma, tau, lookahead_m, threshold_deg, rule=rule, looks=looks,
+                       end_m=float(path[-1]),
                        turn_lead_m=turn_lead_m, turn_bias=turn_bias)
     return model.quantised()  # predict with what the file holds

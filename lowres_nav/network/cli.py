@@ -33,6 +33,10 @@ def register(subparsers) -> None:
                    help="compare the heading there (default) or the bearing to the point")
     t.add_argument("--labels", choices=("odometry", "truth"), default="odometry",
                    help="label from the odometry (default) or the simulator's true poses")
+    t.add_argument("--looks-as-turns", action="store_true",
+                   help="label the teach run's looks (in-place turns out and back) by the "
+                        "plain rule, as turns back; default: as where each look began "
+                        "(the route went on there)")
     t.add_argument("--prototypes", type=int, default=120, metavar="K",
                    help="place prototypes along the route (default 120: 5,936 bytes)")
     t.add_argument("--turn-weight", type=float, default=2.0, metavar="W",
@@ -84,11 +88,12 @@ def _cmd_route(args) -> int:
         if poses is None:
             raise UsageError(f"{args.teach_dir}: no true poses (trajectory.csv) for --labels "
                              "truth")
+        looks = not args.looks_as_turns
         labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], args.lookahead,
-                               args.threshold, args.rule)
+                               args.threshold, args.rule, looks)
         model = train(seq.frames, labels, poses, prototypes=args.prototypes,
                       lookahead_m=args.lookahead, threshold_deg=args.threshold,
-                      rule=args.rule, turn_weight=args.turn_weight,
+                      rule=args.rule, looks=looks, turn_weight=args.turn_weight,
                       turn_lead_m=args.turn_lead)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -97,7 +102,7 @@ def _cmd_route(args) -> int:
         fit = _accuracy(model.predict_many(seq.frames, odom=poses), labels)
         print(f"route model -> {out}: {size} bytes ({size / 1024:.2f} KB); {len(seq.frames)} "
               f"frames, labels {counts} ({args.rule} rule, {args.lookahead:g} m, "
-              f"{args.threshold:g} deg); route end {model.end_m:.2f} m; training accuracy "
+              f"{args.threshold:g} deg{'' if looks else ', looks as turns'}); route end {model.end_m:.2f} m; training accuracy "
               f"{fit:.3f}")
         return 0
     if args.route_command == "select":
@@ -146,11 +151,12 @@ def _cmd_route(args) -> int:
                          "odometry")
     # labelled by the rule the model was trained with (stored in its header)
     labels = label_actions(poses[:, 0], poses[:, 1], poses[:, 2], model.lookahead_m,
-                           model.threshold_deg, model.rule)
+                           model.threshold_deg, model.rule, model.looks)
     from .classifier import action_scores
 
     print(f"labels: {model.rule} rule, lookahead {model.lookahead_m:g} m, threshold "
-          f"{model.threshold_deg:g} deg, from the {args.labels} poses")
+          f"{model.threshold_deg:g} deg, looks {'as where they began' if model.looks else 'as turns'}, "
+          f"from the {args.labels} poses")
     runs = (("image at the odometry's place (what the follower uses)",
              dict(odom=seq.odom)),
             ("image search along the route, no odometry", dict(prior=True)),

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from lowres_nav.errors import InputError
-from lowres_nav.network.classifier import RouteModel, label_actions, load_model, train
+from lowres_nav.network.classifier import (VERSION, RouteModel, label_actions, load_model,
+                                           look_spans, train)
 
 
 def left_turn_path(step=0.01, before=2.0, after=2.0, turn_frames=30, sign=1.0):
@@ -57,6 +58,89 @@ def test_right_turn_threshold_and_lookahead_are_configurable():
     assert "right" not in label_actions(x, y * 0, bend, 0.5, 15.0)
     with pytest.raises(InputError):
         label_actions(x, y, th, 0.0, 15.0)
+
+
+def look_path(step=0.01, before=2.0, after=2.0, turn_frames=30, side=-1.0, then=0.0):
+    """Straight ``before`` m east, an in-place look: 90 deg to ``side`` (-1 right) over
+    ``turn_frames`` frames, 6 frames standing, back over ``turn_frames`` frames and on by
+    ``then`` rad (0: back to east, a look; else a turn after the look), then ``after`` m
+    on in the heading it ended with."""
+    xs, ys, ths = [], [], []
+    for k in range(int(round(before / step)) + 1):
+        xs.append(k * step), ys.append(0.0), ths.append(0.0)
+    out = side * math.pi / 2
+    turn = list(np.linspace(0, out, turn_frames + 1)[1:]) + [out] * 6 + \
+        list(np.linspace(out, then, turn_frames + 1)[1:])
+    for t in turn:
+        xs.append(before), ys.append(0.0), ths.append(t)
+    for k in range(1, int(round(after / step)) + 1):
+        xs.append(before + k * step * math.cos(then))
+        ys.append(k * step * math.sin(then)), ths.append(then)
+    return np.array(xs), np.array(ys), np.array(ths)
+
+
+def test_a_look_out_and_back_is_not_labelled_as_a_turn():
+    """The follower's look into a side before a ``forward`` (an in-place turn out and
+    back) is not a turn of the route: labelled ``forward`` (where the look began), not
+    with the turn back (``left`` after a look right: the teach runs of round 6 made the
+    route models say "left" at junctions the route went straight through)."""
+    x, y, th = look_path()
+    assert look_spans(x, y, th) == [(200, 266)]  # from the pose it stopped in to the last
+    assert set(label_actions(x, y, th)[:-50]) == {"forward"}
+    plain = label_actions(x, y, th, looks=False)  # the reference's rule as it stands
+    assert plain.count("left") > 30 and "right" not in plain
+    # a look that ends in a turn (nothing on the side looked at: into the other) is a turn
+    x, y, th = look_path(side=1.0, then=-math.pi / 2)
+    assert look_spans(x, y, th) == []
+    labels = label_actions(x, y, th)
+    assert labels == label_actions(x, y, th, looks=False)
+    assert labels.index("right") == pytest.approx(150, abs=1) and "left" not in labels[:200]
+    # a real turn is a turn whatever the option
+    x, y, th = left_turn_path()
+    assert look_spans(x, y, th) == [] and label_actions(x, y, th) == \
+        label_actions(x, y, th, looks=False)
+
+
+def test_a_model_taught_with_a_look_says_forward_there(rng):
+    """A teach run that looked right at a junction and drove on: the model's answer at
+    the junction is ``forward`` (with the plain labels its look's frames said "left",
+    and ``junction_action`` found that "left" at the junction's centre)."""
+    x, y, th = look_path(before=4.0, after=3.0)
+    n = len(x)
+    frames = rng.integers(40, 60, (n, 24, 32)).astype(np.uint8)
+    odom = np.stack([x, y, th], axis=1)
+    new = train(frames, label_actions(x, y, th), odom, prototypes=40)
+    old = train(frames, label_actions(x, y, th, looks=False), odom, prototypes=40,
+                looks=False)
+    answers = {}
+    for name, model in (("new", new), ("old", old)):
+        model.reset()
+        for k in range(int(3.7 / 0.01)):  # driven to 0.3 m before the look's place
+            model.predict(frames[k], odom[k])
+        answers[name] = model.junction_action()
+    assert answers == {"new": "forward", "old": "left"}
+    assert new.looks and not old.looks
+
+
+def test_the_look_flag_is_stored_and_older_models_keep_their_rule(tmp_path, rng):
+    import struct
+    import zlib
+
+    frames, labels, odom = _toy_route(rng)
+    for looks in (True, False):
+        train(frames, labels, odom, prototypes=24, looks=looks).save(tmp_path / "m.model")
+        assert load_model(tmp_path / "m.model").looks is looks
+    data = train(frames, labels, odom, prototypes=24).to_bytes()
+    assert len(train(*_toy_route(rng, per=100), prototypes=120).to_bytes()) == 5936
+    v4 = bytearray(data[:-4])
+    struct.pack_into("<H", v4, 8, 4)  # a version-4 file: its pad byte is not a flag
+    (tmp_path / "v4.model").write_bytes(bytes(v4) + struct.pack("<I", zlib.crc32(bytes(v4))))
+    assert load_model(tmp_path / "v4.model").looks is False
+    odd = bytearray(data[:-4])
+    struct.pack_into("<B", odd, 27, 6)  # flags this lowres-nav does not know
+    (tmp_path / "odd.model").write_bytes(bytes(odd) + struct.pack("<I", zlib.crc32(bytes(odd))))
+    with pytest.raises(InputError, match="corrupt"):
+        load_model(tmp_path / "odd.model")
 
 
 def _toy_route(rng, n_place=12, per=40):
@@ -222,7 +306,7 @@ def test_corrupt_and_wrong_size_models(tmp_path, rng):
     assert (back3.turn_lead_m, back3.turn_bias) == (0.0, 0.0)
     assert np.array_equal(back3.prototypes, v4.prototypes) and back3.end_m == v4.end_m
     assert (v4.turn_lead_m, v4.turn_bias) == (pytest.approx(0.3), 0.25)  # stored, v4
-    assert load_model(old_path).to_bytes()[8] == 4  # written again as version 4
+    assert load_model(old_path).to_bytes()[8] == VERSION  # written again as the current
     odd4 = bytearray(body)
     struct.pack_into("<f", odd4, 48, 1.5)  # a turn bias of 1.5: no distance left
     bad.write_bytes(bytes(odd4) + struct.pack("<I", zlib.crc32(bytes(odd4))))
@@ -311,7 +395,8 @@ def test_route_eval_labels_by_the_models_own_rule(tmp_path, rng):
         r = subprocess.run([sys.executable, "-m", "lowres_nav", "route", "eval", str(model),
                             "--sequence", str(tmp_path / "seq")], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
-        assert r.stdout.startswith(f"labels: {rule} rule, lookahead 0.5 m, threshold 15 deg")
+        assert r.stdout.startswith(f"labels: {rule} rule, lookahead 0.5 m, threshold 15 deg, "
+                                   "looks as where they began")
         out[rule] = r.stdout
     labels = {rule: label_actions(x, y, th, 0.5, 15.0, rule) for rule in out}
     for rule, text in out.items():
