@@ -327,7 +327,9 @@ class RouteFollower:
         to the axis and on, to look once more ``cue_retry_m`` further (the teach run may
         have turned short of the branch's centre: wards-2's T, its look 1 m short found
         floor at the opening's edge, a repeat's there did not). Nothing is turned into
-        without a look. A detected
+        without a look, and there is no look with a wall close ahead (``floor_ahead`` at
+        or below ``blocked_rows``): a turn taught there was at a corridor's end, which
+        the navigator's stop decides. A detected
         junction, a corridor end (the navigator's stop), the route's end or any turn
         cancels the cue: those decide as before."""
         cfg = self.cfg
@@ -372,6 +374,18 @@ class RouteFollower:
             cue, side = self._cue, self._cue["side"]
             self._cue_used.append(cue["place_m"])
             self._cue = None
+            ahead = floor_ahead(self.nav.last_image)
+            if not ahead > cfg.blocked_rows:
+                # a wall close ahead: the taught turn was at a corridor's end (a dead end
+                # the teach run turned back from, a T's stem): the navigator's stop there
+                # decides (_at_end: creep, look, the model asked), not a look from here
+                # (wards-1 seed 2, round 7: a look 0.6 m short of a dead end's wall, then
+                # the navigator's own wall stop and turning search; lost for good)
+                self.events.append({"s_m": round(self._s, 3), "note": "model cue: a wall "
+                                    "ahead, the corridor's end decides", "side": side,
+                                    "floor_ahead": round(ahead, 2)})
+                self._cue_quiet_until = self._s + cfg.cue_quiet_m
+                return
             self._cue_look = {"cue": cue, "tries": cue["tries"] + 1, "taken": len(self.taken)}
             self._cue_quiet_until = self._s + cfg.cue_quiet_m
             self._last_sides = ()

@@ -116,6 +116,22 @@ class SaysLeftEarly:
         return False
 
 
+def test_no_cue_look_with_a_wall_close_ahead():
+    """The taught turn's place has a wall close ahead (the teach run turned back at a
+    dead end there, or at a T's stem): no look from there, the corridor's end decides
+    (wards-1 seed 2, round 7: a look 0.6 m short of a dead end's wall, then the
+    navigator's own wall stop and turning search, lost for good). With floor ahead the
+    same cue looks (test above)."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    for _ in range(int(9.0 / (V * DT))):
+        d.step(frame(ahead=6) if d.x < TURN_AT - 0.5 else frame(ahead=0))
+    assert d.f.taken == [] and abs(d.th) < 1e-9 and d.x >= 8.9  # no turn, driven on
+    assert not any("peek" in e for e in d.f.events)
+    note = [e for e in d.f.events if e.get("note", "").startswith("model cue: a wall")]
+    assert len(note) == 1 and abs(note[0]["s_m"] - TURN_AT) < 0.05
+
+
 def test_an_early_model_turn_waits_for_the_taught_place():
     """The model says "left" 1.5 m before the taught turn: the follower drives on to the
     turn's place along the odometry and looks there, not where the model first said it."""
