@@ -218,6 +218,8 @@ class Navigator:
         self._vp_turn = 0.0  # rad commanded since the run began
         self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
         self._vp_heading = math.nan  # the last _seen_heading
+        self._vp_sighted = False  # ... and whether this frame's edges gave a sighting
+        self._check: tuple[str, list[float]] | None = None  # checking an end: (mode to resume, TTC ratios)
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -401,6 +403,8 @@ class Navigator:
         self._vp_turn += self._last_omega * self._dt  # the last frame's command, driven since
         if self.mode in (CENTERING, HOMING):
             out = self._drive(p)
+        elif self.mode == END_OF_CORRIDOR and self._check is not None:
+            out = self._check_drive(p)
         elif self.mode == END_OF_CORRIDOR and self._approach_m >= 0.0:
             out = self._approach(p)
         elif self.mode in (END_OF_CORRIDOR, WALL_STOP):
@@ -442,8 +446,11 @@ class Navigator:
             end = p.jeffrey >= cfg.jeffrey_end and 0.0 < ttc_s <= cfg.end_ttc_s
             obstacle = (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                         and p.entropy < cfg.entropy_high)
+        checked = self._checks_end(ttc_s)
         if driven and end:
             self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
+            if checked:
+                return self._begin_check("end_of_corridor", True)
             if cfg.end_rule == "relative" and cfg.end_approach_m > 0.0:
                 self._approach_m = 0.0  # seen from afar: drive on to the junction first
                 return END_OF_CORRIDOR, "end_of_corridor", cfg.v_homing, 0.0, True
@@ -458,6 +465,8 @@ class Navigator:
             return WALL_STOP, "wall_entropy", 0.0, 0.0, False
         if obstacle:
             self._enter_stop(WALL_STOP, self._open_side(p.img))
+            if checked:
+                return self._begin_check("end_close_wall" if driven else "wall_ttc", driven)
             if driven:
                 # a wall close ahead filling the view at the end of a driven corridor
                 return END_OF_CORRIDOR, "end_close_wall", 0.0, 0.0, True
@@ -677,7 +686,8 @@ class Navigator:
         cfg = self.config
         now = self._vp_clock
         phi = edge_heading(img, min_grad=cfg.homing_vp_min_grad)
-        if math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad:
+        self._vp_sighted = math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad
+        if self._vp_sighted:
             self._vp_seen.append((now, self._vp_turn, phi))
         while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:
             self._vp_seen.popleft()
@@ -831,6 +841,54 @@ class Navigator:
             return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False
         return END_OF_CORRIDOR, "", v, 0.0, False
 
+    def _checks_end(self, ttc_s: float) -> bool:
+        """With ``end_check_m`` > 0 (event frames): an end or obstacle from the TTC ratio
+        on this frame is checked before the robot stops (:meth:`_check_drive`); never
+        one from the safety TTC."""
+        cfg = self.config
+        return cfg.end_check_m > 0.0 and cfg.end_rule == "relative" and \
+            not 0.0 < ttc_s <= cfg.safety_ttc_s
+
+    def _begin_check(self, event: str, end: bool) -> tuple[str, str, float, float, bool]:
+        """Start the check drive of the end (``end``) or obstacle that ``event`` names."""
+        self._check = (self.mode, [])
+        self._approach_m = 0.0
+        return END_OF_CORRIDOR, event, self.config.v_homing, 0.0, end
+
+    def _check_drive(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
+        """An end or obstacle declared from the TTC ratio: drive straight on at
+        ``v_homing`` for ``end_check_m`` (commanded speed x time), then decide. On event
+        frames the filtered TTC dips 4-10 m before a wall as deep and as long as at a
+        true end 1-2 m out (an edge entering the view, a light's mirror image in a glass
+        door) and then recovers, while before a wall it stays low. The end is cancelled
+        and the mode before it resumes (``end_cancelled``) if over the check's second half
+        the filtered TTC was back at ``end_check_ratio`` of the corridor's or above (the
+        median of those frames; no expansion or a receding view counts as back) and the
+        view is not a wall close ahead: its texture at least ``end_check_texture`` (event
+        frames within 1 m of a wall: 0.05-0.06, further than 1.5 m: 0.12-0.17); else the
+        robot stands still as after an approach (``end_reached``). A blank view or the
+        safety TTC stops it at once."""
+        cfg = self.config
+        v = cfg.v_homing
+        self._approach_m += v * self._dt
+        if cfg.homing_vp_gain > 0.0:  # the sightings' window goes on
+            self._vp_heading = self._seen_heading(p.img)
+        tau, base = p.ttc_median, self._corridor_ttc
+        mode, ratios = self._check
+        ratios.append(tau / base if 0.0 < tau < math.inf and base > 0.0 else math.inf)
+        blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
+        safety = 0.0 < tau < math.inf and tau * self._dt <= cfg.safety_ttc_s
+        if not (blank or safety) and self._approach_m < cfg.end_check_m:
+            return END_OF_CORRIDOR, "", v, 0.0, False
+        self._check = None
+        self._approach_m = -1.0
+        self._stop_count = 0
+        recovered = float(np.median(ratios[len(ratios) // 2:])) >= cfg.end_check_ratio
+        if not (blank or safety) and recovered and p.texture >= cfg.end_check_texture:
+            self._end_frames = self._obstacle_frames = 0
+            return mode, "end_cancelled", v, 0.0, False
+        return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False
+
     def _side_saliency(self, img: np.ndarray) -> list[tuple[float, float, float]]:
         """(X bits, Y nats, P) for the left and right strips (see mapping.saliency).
 
@@ -880,6 +938,7 @@ class Navigator:
         self._finish_turn(Percepts(img, self._dt, 0.0, math.nan, 0, None, 0.0, math.inf, 0, 0),
                           HOMING, "")
         self._approach_m = -1.0
+        self._check = None
         self._end_frames = self._obstacle_frames = 0
         self._started = True
         self.mode = HOMING

@@ -94,6 +94,11 @@ EVENT_FRAME_OVERRIDES = {
     # camera's 4.5): office's downlit first event frames have 4.31-4.61 bits, a wall's
     # 3.86-3.97 (facing-wall); office seed 1 lost 29 s turning at its start
     "start_entropy_bits": 4.2,
+    # phase 9: an end or obstacle from the TTC ratio is checked over 0.25 m of straight
+    # driving: cancelled if the filtered TTC is back at half the corridor's and the view's
+    # texture is not a near wall's (false ends 5-9 m out, whose dip recovers: distractor,
+    # glass-door; crossings seed 2 met a wall after a late end)
+    "end_check_m": 0.25, "end_check_ratio": 0.5, "end_check_texture": 0.09,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,

@@ -1,0 +1,103 @@
+"""Phase 9: an end from the TTC is checked by a short drive before the robot stops.
+
+On event frames the filtered time to contact dips 4-10 m before a wall as deep and as
+long as at a true end 1-2 m out (an edge entering the view, a light's mirror image in a
+glass door), and then recovers; the robot turned round at such dips (mixed-lights,
+distractor, glass-door, t-junction). With ``end_check_m`` > 0 an end or obstacle from the
+TTC ratio is checked over a short straight drive: cancelled if the filtered TTC is back
+at ``end_check_ratio`` of the corridor's and the view's texture is not a near wall's
+(``end_check_texture``), a stop as before if it stays low.
+
+Tables of percepts (the filtered TTC given, frames of a plain grey view): homing down a
+corridor whose TTC reads 300 frames for 5 s, then a dip to 45 (ratio 0.15: the obstacle
+test, below 0.2, holds after 6 frames) that lasts ``dip_frames``, then 300 again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lowres_nav import Navigator
+from lowres_nav.events.tuning import event_navigator_config
+from lowres_nav.navigator import HOMING, TURNING, Percepts
+
+FPS = 30
+CORRIDOR_TTC, DIP_TTC = 300.0, 45.0
+
+
+def _drive(cfg, dip_frames: int, blank_at: int | None = None,
+           texture: float = 0.2) -> list[tuple[str, str, float]]:
+    """(mode, event, v) per frame until a turn starts or 3 s after the dip began;
+    ``blank_at``: the view goes blank from this frame of the dip on; ``texture`` (1/px):
+    the view's from the dip on (0.2 before: a corridor's)."""
+    nav = Navigator(cfg.replace(kernel="numpy"))
+    img = np.full((24, 32), 128, np.uint8)
+    nav.mode = HOMING
+    nav._started = True
+    nav._corridor_s = 10.0  # settled in the corridor
+    nav.set_home(img)
+    out = []
+    start = 5 * FPS
+    for i in range(start + 3 * FPS):
+        k = i - start
+        tau = DIP_TTC if 0 <= k < dip_frames else CORRIDOR_TTC
+        tex = 0.2 if k < 0 else texture
+        if blank_at is not None and k >= blank_at:
+            tex = 0.0
+        p = Percepts(img, 1.0 / FPS, 6.0, 6.0, 0, None, 0.3, tau, 15, 0, tex)
+        mode, event, v, _, _ = nav.decide(p)
+        out.append((mode, event, v))
+        if mode == TURNING:
+            break
+    return out
+
+
+def test_a_ttc_dip_that_recovers_is_not_an_end():
+    cfg = event_navigator_config()
+    assert cfg.end_check_m > 0.0
+    run = _drive(cfg, dip_frames=12)
+    events = [e for _, e, _ in run]
+    assert "end_close_wall" in events and "end_cancelled" in events, events
+    assert all(m != TURNING for m, _, _ in run)
+    assert run[-1][0] == HOMING
+    # the check drove on at v_homing for end_check_m
+    i, j = events.index("end_close_wall"), events.index("end_cancelled")
+    assert all(v == cfg.v_homing for _, _, v in run[i:j + 1])
+    assert math.isclose((j - i) * cfg.v_homing / FPS, cfg.end_check_m, abs_tol=0.011)
+    # without the check the dip is an end: the robot stops and turns
+    assert _turns(cfg.replace(end_check_m=0.0), dip_frames=12)
+
+
+def _turns(cfg, **kw) -> bool:
+    return any(m == TURNING for m, _, _ in _drive(cfg, **kw))
+
+
+def test_a_ttc_that_stays_low_is_still_an_end():
+    cfg = event_navigator_config()
+    run = _drive(cfg, dip_frames=3 * FPS)
+    events = [e for _, e, _ in run]
+    assert "end_reached" in events and "end_cancelled" not in events, events
+    assert run[-1][0] == TURNING
+
+
+def test_a_blank_view_during_the_check_stops_at_once():
+    cfg = event_navigator_config()
+    run = _drive(cfg, dip_frames=12, blank_at=8)
+    events = [e for _, e, _ in run]
+    assert "end_cancelled" not in events, events
+    # the obstacle test held on the dip's sixth frame, the view went blank on its ninth
+    assert events.index("end_reached") - events.index("end_close_wall") == 3
+    assert run[-1][0] == TURNING
+
+
+def test_a_recovered_ttc_before_a_wall_of_little_texture_is_still_an_end():
+    cfg = event_navigator_config()
+    # event frames within 1 m of a wall have 0.05-0.06 per px of texture (crossings,
+    # t-junction, night: their TTC read no expansion there and recovered)
+    run = _drive(cfg, dip_frames=12, texture=0.06)
+    events = [e for _, e, _ in run]
+    assert "end_reached" in events and "end_cancelled" not in events, events
+    assert run[-1][0] == TURNING
+    assert not _turns(cfg, dip_frames=12, texture=0.12)  # a corridor's: cancelled
