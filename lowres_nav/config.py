@@ -97,6 +97,8 @@ class NavigatorConfig:
     end_check_m: float = 0.0  # m: relative: an end or obstacle from the TTC ratio is checked over this straight drive before the robot stops (0: off; event frames)
     end_check_ratio: float = 0.5  # ... and cancelled when the filtered TTC is back at this fraction of the corridor's or above (median of the check's second half) ...
     end_check_texture: float = 0.09  # ... and the view's texture (1/px) is at least this (not a wall close ahead)
+    end_wall_texture: float = 0.0  # 1/px: relative: a view of at most this texture with a filtered TTC at most end_wall_ratio of the corridor's for end_confirm_frames = end of corridor (0: off; event frames)
+    end_wall_ratio: float = 0.5
     corridor_ttc_every: int = 10  # frames between samples of the corridor's own TTC
     corridor_ttc_samples: int = 60  # samples whose median is the corridor's TTC (20 s at 30 Hz)
     corridor_ttc_skip_s: float = 0.0  # s of driving in a corridor before its TTC is sampled
@@ -185,7 +187,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"light_jump_px", "light_jump_pixels", "light_jump_frames", "axis_hold_rad", "axis_hold_gain", "axis_hold_memory_s", "axis_hold_col_px", "axis_hold_min_pixels", "axis_hold_min_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"light_jump_px", "light_jump_pixels", "light_jump_frames", "axis_hold_rad", "axis_hold_gain", "axis_hold_memory_s", "axis_hold_col_px", "axis_hold_min_pixels", "axis_hold_min_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "end_wall_texture", "end_wall_ratio", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -196,6 +196,7 @@ class Navigator:
         self._corridor_tick = 0
         self._end_frames = 0  # consecutive driving frames under end_ttc_ratio
         self._obstacle_frames = 0  # ... under collision_ttc_ratio
+        self._wall_frames = 0  # ... under end_wall_ratio with a near wall's texture
         self._foe_y = math.nan  # px below the centre where the last frames' motion pointed
         self._foe_ring.clear()
         self._apex: int | None = None  # the top triangle's apex row (None: the centre)
@@ -446,7 +447,7 @@ class Navigator:
             end = p.jeffrey >= cfg.jeffrey_end and 0.0 < ttc_s <= cfg.end_ttc_s
             obstacle = (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                         and p.entropy < cfg.entropy_high)
-        checked = self._checks_end(ttc_s)
+        checked = self._checks_end(ttc_s, p.texture)
         if driven and end:
             self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
             if checked:
@@ -642,7 +643,7 @@ class Navigator:
         cfg = self.config
         tau = p.ttc_median
         if not (p.ttc_frames >= cfg.ttc_window and 0.0 < tau < math.inf):
-            self._end_frames = self._obstacle_frames = 0
+            self._end_frames = self._obstacle_frames = self._wall_frames = 0
             return False, False
         ring = self._corridor_ring
         self._corridor_tick += 1
@@ -671,7 +672,14 @@ class Navigator:
         self._end_frames = self._end_frames + 1 if ratio <= cfg.end_ttc_ratio else 0
         self._obstacle_frames = self._obstacle_frames + 1 if ratio <= cfg.collision_ttc_ratio \
             else 0
-        return self._end_frames >= cfg.end_confirm_frames, \
+        # event frames (end_wall_texture > 0): a view of a near wall's texture and a TTC
+        # that is low, if not low enough for the end test (before a wall 0.5-1 m out the
+        # event TTC read 0.2-0.5 of the corridor's, crossings seed 2 drove into it)
+        near = cfg.end_wall_texture > 0.0 and p.texture <= cfg.end_wall_texture and \
+            ratio <= cfg.end_wall_ratio
+        self._wall_frames = self._wall_frames + 1 if near else 0
+        return self._end_frames >= cfg.end_confirm_frames or \
+            self._wall_frames >= cfg.end_confirm_frames, \
             self._obstacle_frames >= cfg.obstacle_confirm_frames or safety
 
     def _seen_heading(self, img: np.ndarray) -> float:
@@ -841,13 +849,14 @@ class Navigator:
             return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False
         return END_OF_CORRIDOR, "", v, 0.0, False
 
-    def _checks_end(self, ttc_s: float) -> bool:
+    def _checks_end(self, ttc_s: float, texture: float) -> bool:
         """With ``end_check_m`` > 0 (event frames): an end or obstacle from the TTC ratio
-        on this frame is checked before the robot stops (:meth:`_check_drive`); never
-        one from the safety TTC."""
+        on this frame is checked before the robot stops (:meth:`_check_drive`) when the
+        view's texture (1/px) is not a near wall's (at least ``end_check_texture``): a
+        TTC and a view that agree stop the robot at once, as does the safety TTC."""
         cfg = self.config
         return cfg.end_check_m > 0.0 and cfg.end_rule == "relative" and \
-            not 0.0 < ttc_s <= cfg.safety_ttc_s
+            texture >= cfg.end_check_texture and not 0.0 < ttc_s <= cfg.safety_ttc_s
 
     def _begin_check(self, event: str, end: bool) -> tuple[str, str, float, float, bool]:
         """Start the check drive of the end (``end``) or obstacle that ``event`` names."""

@@ -17,6 +17,8 @@ see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md. Phase 6 adds: homing ends 
 lights within 3 px of the centre for 10 frames (stray single-cell "lights" on ceiling edges
 and end-wall corners), the obstacle ratio held 6 frames, homing's own steering capped at
 0.1 rad, and a heading hold that passes that cap and carries a wheel-bias correction on.
+Phase 9: an end or obstacle from the TTC ratio is checked by a 0.25 m drive before the
+robot stops, and cancelled when the TTC has recovered before a textured view.
 
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
 recording use when no ``--config`` is given; a given config is used as it is.
@@ -99,6 +101,11 @@ EVENT_FRAME_OVERRIDES = {
     # texture is not a near wall's (false ends 5-9 m out, whose dip recovers: distractor,
     # glass-door; crossings seed 2 met a wall after a late end)
     "end_check_m": 0.25, "end_check_ratio": 0.5, "end_check_texture": 0.09,
+    # ... and a view of a near wall's texture (at most 0.06 per px) with a filtered TTC at
+    # most half the corridor's for 12 frames is an end (crossings seed 2: a TTC that never
+    # fell far enough before the start wall); over the 63 runs of the suite it held only
+    # within 0.65-1.05 m of a wall
+    "end_wall_texture": 0.06, "end_wall_ratio": 0.5,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
