@@ -72,15 +72,10 @@ class NavigatorConfig:
     corridor_settle_s: float = 1.0  # s in a row under corridor_settle_omega that settle the heading, from min_corridor_s on (0: at min_corridor_s)
     corridor_settle_max_s: float = 5.0  # s after min_corridor_s at which the heading counts as settled anyway
     corridor_turn_memory_s: float = 15.0  # s: time constant over which that budget forgets old turns (leaky sum; 0: never)
-    light_jump_px: float = 0.0  # px: a weak light sample this far from the smoothed column is not followed (0: off, the default; 3 tried: docs/navigator.md)
-    light_jump_pixels: int = 2  # ... weak: at most this many light pixels (a light leaving the view, a far speck)
-    light_jump_frames: int = 15  # ... unless such samples come this many frames in a row: then they are followed
-    axis_hold_rad: float = 0.0  # rad: centring may not turn the robot further than this off the held corridor axis (0: off, the default; 0.1 tried: docs/navigator.md)
-    axis_hold_gain: float = 0.5  # 1/s: beyond that bound, and while homing, steer back to the held axis
-    axis_hold_memory_s: float = 5.0  # s: the held axis is the commanded heading of well-centred frames, forgotten over this time
-    axis_hold_col_px: float = 3.0  # px: frames with lights within this of the centre teach the held axis ...
-    axis_hold_min_pixels: int = 3  # ... with at least this many light pixels
-    axis_hold_min_frames: int = 15  # such frames in this corridor before the axis is held
+    wall_centre_gain_px: float = 10.0  # px of target column per unit of the floor-wall lines' lateral offset (fraction of the half width): centring steers on the walls' vanishing column plus this (0: off, centre on the lights)
+    wall_smoothing: float = 0.3  # EMA weight of the newest floor-wall sighting (offset and vanishing column)
+    wall_min_frames: int = 5  # sightings in this corridor before centring steers on them
+    wall_hold_frames: int = 10  # frames without a sighting after which centring goes back to the lights
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
     ttc_method: str = "foe"  # "foe" (FOE estimated, exposure-compensated) or "axis" (2008)
@@ -172,17 +167,17 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "light_apex_max_px", "lights_lost_frames", "lights_found_frames",
                "ttc_window", "entropy_window", "stop_frames", "turn_accept_frames", "grad_bins",
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
-               "ttc_baseline_frames", "end_confirm_frames", "light_jump_pixels", "light_jump_frames", "axis_hold_min_pixels", "axis_hold_min_frames", "obstacle_confirm_frames", "light_outward_px",
+               "ttc_baseline_frames", "end_confirm_frames", "wall_min_frames", "wall_hold_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
 _BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
                   "light_apex": ("foe", "centre"), "kernel": ("auto", "numba", "numpy")}
-_FRACTION_FIELDS = {"light_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
+_FRACTION_FIELDS = {"light_smoothing", "wall_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"light_jump_px", "light_jump_pixels", "light_jump_frames", "axis_hold_rad", "axis_hold_gain", "axis_hold_memory_s", "axis_hold_col_px", "axis_hold_min_pixels", "axis_hold_min_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

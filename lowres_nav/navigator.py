@@ -24,6 +24,7 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
+from .corridor_offset import NOT_SEEN, corridor_offset
 from .edge_heading import edge_heading
 from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
@@ -67,6 +68,8 @@ class FrameRecord:
     v: float  # m/s, commanded forward speed
     omega: float  # rad/s, commanded yaw rate (> 0 turns left)
     step_us: float  # µs spent in step() for this frame
+    wall_offset: float | None = None  # fraction of the half width (+ left), floor-wall lines; None: not seen
+    wall_vp_col: float | None = None  # px, the floor-wall lines' vanishing column; None: not seen
 
     @classmethod
     def fields(cls) -> tuple[str, ...]:
@@ -201,7 +204,10 @@ class Navigator:
         self._apex: int | None = None  # the top triangle's apex row (None: the centre)
         self._approach_m = -1.0  # m driven since an end was declared (-1: not approaching)
         self._light_col_smooth: float | None = None
-        self._jump_frames = 0  # frames in a row of weak light samples that jumped
+        self._wall = NOT_SEEN  # this frame's floor-wall lines (corridor_offset)
+        self._wall_ema: list[float] | None = None  # [offset, vanishing column px], smoothed
+        self._wall_miss = 0  # driving frames in a row without a sighting
+        self._wall_n = 0  # sightings in this corridor
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
@@ -212,8 +218,6 @@ class Navigator:
         self._axis_ema: float | None = None  # homing_axis_memory_s > 0: their forgetting mean
         self._axis_rate = 0.0  # rad/s: ... and the forgetting mean of their commanded turn rate
         self._axis_t = 0.0  # s of corridor: the last lights-ahead frame
-        self._hold_ema: float | None = None  # the held axis (axis_hold_rad): rad, commanded
-        self._hold_n = 0  # ... well-centred frames that taught it in this corridor
         self._vp_clock = 0.0  # s of frames since the run began (homing_vp_gain > 0)
         self._vp_turn = 0.0  # rad commanded since the run began
         self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
@@ -381,7 +385,9 @@ class Navigator:
             self.index, float(t), mode, event, light_col, n_light, h, jeffrey, ttc, ttc_median,
             self._corridor_ttc, tex, shift, sad_m, sad_z, sad_p, xl, yl, pl, xr, yr, pr,
             end, self._turn_rad if mode == TURNING else 0.0, v, omega,
-            (time.perf_counter_ns() - t_start) / 1000.0)
+            (time.perf_counter_ns() - t_start) / 1000.0,
+            self._wall.offset if self._wall.seen else None,
+            self._wall.vp_col if self._wall.seen else None)
         self.index += 1
         lap()
         return record
@@ -397,6 +403,7 @@ class Navigator:
         calls this; tests may drive it directly from tables of percepts.
         """
         self._dt = p.dt
+        self._wall = NOT_SEEN
         self._vp_clock += self._dt
         self._vp_turn += self._last_omega * self._dt  # the last frame's command, driven since
         if self.mode in (CENTERING, HOMING):
@@ -425,6 +432,7 @@ class Navigator:
             self._see_axis(self._vp_heading)
         lights = p.n_light >= cfg.light_min_pixels
         blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
+        wall_col = self._wall_column(p.img)
 
         # 0. the very first view: no lights and a poor view = not facing a corridor
         if not self._started:
@@ -489,16 +497,10 @@ class Navigator:
             if lights and p.light_col is not None:
                 a = cfg.light_smoothing
                 s = self._light_col_smooth
-                jumped = self._light_jumps(p, metrics.CENTER_COL if s is None else s)
-                self._jump_frames = self._jump_frames + 1 if jumped else 0
-                if self._jump_frames >= max(1, cfg.light_jump_frames):
-                    s, self._jump_frames = p.light_col, 0  # it stays: the lights are there
-                elif not jumped:
-                    s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
-                # else a light leaving the view, a far speck: keep the column followed (none
-                # yet, just after lights were found far off the centre: hold course)
+                s = p.light_col if s is None else a * p.light_col + (1.0 - a) * s
                 self._light_col_smooth = s
-                self._teach_hold(p)
+                if wall_col is not None:  # the corridor's walls, not the lights, say where
+                    s = wall_col
                 omega = 0.0 if s is None else -self._k_center * (s - metrics.CENTER_COL)
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
@@ -507,6 +509,8 @@ class Navigator:
                     self._axis_n += 1
                     if not math.isfinite(self._vp_heading):  # else the seen axis, below
                         self._follow_axis()
+            elif wall_col is not None:
+                omega = -self._k_center * (wall_col - metrics.CENTER_COL)
             else:
                 omega = 0.0  # lights blinked out for a frame or two: hold course
             seen = self._vp_heading if cfg.homing_vp_gain > 0.0 else math.nan
@@ -515,7 +519,6 @@ class Navigator:
                 # lights that would turn the robot further off the axis seen in the
                 # edges are not the corridor's (a stray on its ceiling edge: event frames)
                 omega = 0.0
-            omega = self._hold_centring(omega, p)
         else:
             v = cfg.v_homing
             a = cfg.homing_smoothing
@@ -531,16 +534,12 @@ class Navigator:
                 # hold the corridor's heading by the commanded turns: the mean heading on
                 # which lights ahead were followed, else the heading once settled
                 omega += cfg.homing_heading_gain * (self._axis() - self._heading)
-            held = self._held_off()
-            if math.isfinite(held):
-                # the axis held from centring: steer back to it (the lights are lost)
-                omega += -cfg.axis_hold_gain * held
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
             if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
                     omega * self._homing_turn > 0 and not self._toward_axis(omega) and \
-                    not omega * seen < 0.0 and not omega * held < 0.0:
+                    not omega * seen < 0.0:
                 omega = 0.0
         # a corridor is straight: once the robot has settled in it, lights or a view that
         # would turn it further than corridor_max_turn_rad from that heading are the next
@@ -559,7 +558,6 @@ class Navigator:
             self._corridor_turn = self._heading = 0.0
             self._axis_sum, self._axis_n = 0.0, 0
             self._axis_ema, self._axis_rate = None, 0.0
-            self._hold_ema, self._hold_n = None, 0
             self._settled = False
         else:
             self._heading += self._last_omega * self._dt
@@ -741,72 +739,41 @@ class Navigator:
             return self._axis_ema + self._axis_rate * ahead
         return self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
 
-    def _light_jumps(self, p: "Percepts", smooth: float) -> bool:
-        """With ``light_jump_px`` > 0: this frame's light column is a weak sample (at most
-        ``light_jump_pixels`` light pixels) more than ``light_jump_px`` (for a 64 deg lens)
-        from the smoothed column ``smooth`` (px; the centre column just after lights were
-        found: ``library-2`` re-found single-pixel lights 3.5 px right and swung 0.1 rad
-        toward them, into the wall, three times in a corridor). Such a sample is a light leaving the top
-        of the view (its last pixel or two sit at its edge: ``campus`` R,F,L,F seed 0 saw
-        the column go 15.4 -> 11.5 px as 6 light pixels fell to 2, and the swing took the
-        robot 0.2 rad off the axis into a wall) or a far speck, not the corridor's line.
-        Weak samples that jump for ``light_jump_frames`` frames in a row are taken (the
-        smoothing restarts at them): held for good, a frozen column kept a robot 0.2 rad off
-        the axis from turning back to lights 9 px left (``library-2`` seed 2)."""
+    def _wall_column(self, img: np.ndarray) -> float | None:
+        """With ``wall_centre_gain_px`` > 0 (and not on event frames, ``homing_vp_gain`` >
+        0, whose edges show no floor): the column centring should put in the image centre
+        (px), from the floor-wall lines (:func:`lowres_nav.corridor_offset.corridor_offset`):
+        their vanishing column (where the robot's heading points, whatever its offset) plus
+        ``wall_centre_gain_px`` x the lateral offset (fraction of the half width, + left),
+        so that a robot left of the centre line steers right until it is back on it, and
+        not under the lights, which may hang off the centre line. Both are smoothed
+        (``wall_smoothing``), the vanishing column carried along by the turn commanded
+        since the last frame. None before ``wall_min_frames`` sightings in this corridor
+        or after ``wall_hold_frames`` frames without one: centre on the lights then."""
         cfg = self.config
-        return cfg.light_jump_px > 0.0 and p.n_light <= cfg.light_jump_pixels and \
-            abs(p.light_col - smooth) > cfg.light_jump_px * cfg.px_scale
-
-    def _teach_hold(self, p: "Percepts") -> None:
-        """With ``axis_hold_rad`` > 0: a frame whose lights stand within ``axis_hold_col_px``
-        of the centre with at least ``axis_hold_min_pixels`` pixels, from
-        ``min_corridor_s`` on, teaches the held axis: the forgetting mean (time constant
-        ``axis_hold_memory_s``) of the commanded heading. It is not carried on at the taught
-        frames' turn rate: a line-up's turn rate, carried on, moved the axis 0.3 rad
-        (``campus`` R,F,L,F seed 0). A wheel bias's steady correction (commanded heading
-        that ramps although the robot does not turn) makes the mean lag by ramp x memory."""
-        cfg = self.config
-        if cfg.axis_hold_rad <= 0.0 or self._corridor_s < cfg.min_corridor_s or \
-                p.n_light < cfg.axis_hold_min_pixels or \
-                abs(p.light_col - metrics.CENTER_COL) > cfg.axis_hold_col_px * cfg.px_scale:
-            return
-        a = min(1.0, self._dt / max(cfg.axis_hold_memory_s, self._dt))
-        if self._hold_ema is None:
-            self._hold_ema = self._heading
+        if cfg.wall_centre_gain_px <= 0.0 or cfg.homing_vp_gain > 0.0:
+            return None
+        k = cfg.px_scale
+        ema = self._wall_ema
+        if ema is not None:  # the last frame's turn moved the vanishing point in the image
+            ema[1] += self._last_omega * self._dt * metrics.WIDTH / 2.0 / math.tan(
+                math.radians(cfg.camera_hfov_deg) / 2.0)
+        self._wall = seen = corridor_offset(img)
+        if seen.seen:
+            if ema is None or self._wall_miss >= cfg.wall_hold_frames:
+                self._wall_ema = ema = [seen.offset, seen.vp_col]
+            else:
+                a = cfg.wall_smoothing
+                ema[0] += a * (seen.offset - ema[0])
+                ema[1] += a * (seen.vp_col - ema[1])
+            self._wall_miss = 0
+            self._wall_n += 1
         else:
-            self._hold_ema += a * (self._heading - self._hold_ema)
-        self._hold_n += 1
-
-    def _held_off(self) -> float:
-        """How far the commanded heading is off the held axis (rad, > 0 turned left of
-        it); NaN while it is not held (``axis_hold_rad`` 0, or fewer than
-        ``axis_hold_min_frames`` frames taught it in this corridor, or the axis seen in the
-        edges steers instead: ``homing_vp_gain`` > 0, the event frames, where a stray
-        "light" near the centre teaches a commanded-heading axis a wrong one)."""
-        cfg = self.config
-        if cfg.axis_hold_rad <= 0.0 or cfg.homing_vp_gain > 0.0 or self._hold_ema is None or \
-                self._hold_n < cfg.axis_hold_min_frames:
-            return math.nan
-        return self._heading - self._hold_ema
-
-    def _hold_centring(self, omega: float, p: "Percepts") -> float:
-        """Bound centring's swing on weak lights (fewer than ``axis_hold_min_pixels``, or
-        none this frame): once the commanded heading is ``axis_hold_rad`` or more off the
-        held axis, a command that turns further off is replaced by one back to it
-        (``axis_hold_gain``); a command back toward it stands. The last pixels of a light
-        leaving the view, or far specks, pulled centring off the axis and nothing brought
-        it back (``campus`` R,F,L,F, ``library``). Strong lights are followed as before:
-        the commanded heading drifts from the true one under a wheel bias's correction,
-        and a bound on it steered `office` seed 0 (wide) away from lights 8 px left,
-        into the wall."""
-        if p.n_light >= self.config.axis_hold_min_pixels:
-            return omega
-        held = self._held_off()
-        if not math.isfinite(held) or abs(held) < self.config.axis_hold_rad:
-            return omega
-        if omega * held >= 0.0:  # further off (or nothing): back to the axis instead
-            return -self.config.axis_hold_gain * held
-        return omega
+            self._wall_miss += 1
+        if ema is None or self._wall_miss >= cfg.wall_hold_frames or \
+                self._wall_n < cfg.wall_min_frames:
+            return None
+        return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
@@ -897,7 +864,7 @@ class Navigator:
         self._corridor_turn = self._heading = 0.0
         self._axis_sum, self._axis_n = 0.0, 0
         self._axis_ema, self._axis_rate = None, 0.0
-        self._hold_ema, self._hold_n = None, 0
+        self._wall_ema, self._wall_miss, self._wall_n = None, 0, 0
         self._settle_s = 0.0
         self._lights_lost = 0
         self._lights_found = 0

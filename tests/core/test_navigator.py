@@ -87,8 +87,8 @@ def _settle_frames(cfg):
 
 
 def test_centering_never_turns_far_from_the_settled_corridor_heading():
-    # a plain sum; the held axis (a tighter bound, its own test) off
-    cfg = NavigatorConfig(light_smoothing=1.0, corridor_turn_memory_s=0.0, axis_hold_rad=0.0)
+    # a plain sum
+    cfg = NavigatorConfig(light_smoothing=1.0, corridor_turn_memory_s=0.0)
     nav = Navigator(cfg)
     settle = int(cfg.min_corridor_s / DT) + 2
     free = [nav.decide(P(light_col=5.0))[3] for _ in range(settle)]  # lining up: not limited
@@ -102,8 +102,7 @@ def test_centering_never_turns_far_from_the_settled_corridor_heading():
     assert limit - 3 * frame <= turned <= limit + frame + 1e-9  # the settling, +-frames
     assert omega == 0.0
     assert nav.decide(P(light_col=25.0))[3] < 0.0  # turning back is always allowed
-    off = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_max_turn_rad=0.0,
-                                    axis_hold_rad=0.0))
+    off = Navigator(NavigatorConfig(light_smoothing=1.0, corridor_max_turn_rad=0.0))
     assert all(off.decide(P(light_col=5.0))[3] > 0.0 for _ in range(settle + 300))
 
 
@@ -149,7 +148,7 @@ def _settled(cfg):
 
 
 def test_corridor_turn_budget_forgets_slowly_a_swing_is_still_blocked():
-    cfg = NavigatorConfig(light_smoothing=1.0, axis_hold_rad=0.0)  # default memory
+    cfg = NavigatorConfig(light_smoothing=1.0)  # default memory
     assert cfg.corridor_turn_memory_s > 0.0
     nav = _settled(cfg)
     turned, first_block = 0.0, None

@@ -90,8 +90,7 @@ def _homing_after_a_swing(cfg: NavigatorConfig) -> tuple[Navigator, float]:
 
 
 def test_homing_returns_to_the_corridor_heading_by_the_commanded_turns():
-    # the camera's held axis (axis_hold_rad: it bounds the swing and homes back) off
-    base = dict(light_smoothing=1.0, homing_max_turn_rad=1.0, axis_hold_rad=0.0)
+    base = dict(light_smoothing=1.0, homing_max_turn_rad=1.0)
     nav, turned = _homing_after_a_swing(NavigatorConfig(homing_heading_gain=0.5, **base))
     assert turned < -0.15  # the swing
     for _ in range(300):  # the homing shift says nothing (0): the heading hold steers back
