@@ -176,5 +176,7 @@ def _hold_after_stray(cfg, phi0: float = 0.1) -> float:
 def test_the_heading_hold_learns_the_seen_axis():
     cfg = event_navigator_config()
     assert abs(_hold_after_stray(cfg)) < 0.03
-    # the phase 6 hold learns the heading the "light" was followed on: 0.1 rad off
-    assert abs(_hold_after_stray(cfg.replace(homing_vp_gain=0.0)) - 0.1) < 0.02
+    # the phase 6 hold learns the heading the "light" was followed on: 0.1 rad off (the
+    # camera's centring on the floor-wall lines off: it would steer back to the axis itself)
+    assert abs(_hold_after_stray(cfg.replace(homing_vp_gain=0.0, wall_centre_gain_px=0.0))
+               - 0.1) < 0.02
