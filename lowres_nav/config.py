@@ -76,6 +76,7 @@ class NavigatorConfig:
     wall_smoothing: float = 0.3  # EMA weight of the newest floor-wall sighting (offset and vanishing column)
     wall_min_frames: int = 5  # sightings in this corridor before centring steers on them
     wall_hold_frames: int = 10  # frames without a sighting after which centring goes back to the lights
+    wall_lost_hold_s: float = 8.0  # s: ... but holds course (omega 0) for this long after the walls last steered
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
     ttc_method: str = "foe"  # "foe" (FOE estimated, exposure-compensated) or "axis" (2008)
@@ -177,7 +178,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "wall_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_lost_hold_s", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

@@ -208,6 +208,7 @@ class Navigator:
         self._wall_ema: list[float] | None = None  # [offset, vanishing column px], smoothed
         self._wall_miss = 0  # driving frames in a row without a sighting
         self._wall_n = 0  # sightings in this corridor
+        self._wall_lost_s = math.inf  # s since the walls last steered centring (inf: never)
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
@@ -501,6 +502,8 @@ class Navigator:
                 self._light_col_smooth = s
                 if wall_col is not None:  # the corridor's walls, not the lights, say where
                     s = wall_col
+                elif self._wall_lost_s < cfg.wall_lost_hold_s:
+                    s = None  # the walls steered and are lost (an opening ahead): hold course
                 omega = 0.0 if s is None else -self._k_center * (s - metrics.CENTER_COL)
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
@@ -749,7 +752,11 @@ class Navigator:
         not under the lights, which may hang off the centre line. Both are smoothed
         (``wall_smoothing``), the vanishing column carried along by the turn commanded
         since the last frame. None before ``wall_min_frames`` sightings in this corridor
-        or after ``wall_hold_frames`` frames without one: centre on the lights then."""
+        or after ``wall_hold_frames`` frames without one: centre on the lights then, but
+        not in the first ``wall_lost_hold_s`` after the walls steered (centring holds
+        course: the walls are lost where an opening or the corridor's end comes, and the
+        lights then in view are the next corridor's: ``offset-row`` seed 1 swung 0.3 rad
+        toward them and turned into the inner corner)."""
         cfg = self.config
         if cfg.wall_centre_gain_px <= 0.0 or cfg.homing_vp_gain > 0.0:
             return None
@@ -772,7 +779,9 @@ class Navigator:
             self._wall_miss += 1
         if ema is None or self._wall_miss >= cfg.wall_hold_frames or \
                 self._wall_n < cfg.wall_min_frames:
+            self._wall_lost_s += self._dt
             return None
+        self._wall_lost_s = 0.0
         return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
@@ -865,6 +874,7 @@ class Navigator:
         self._axis_sum, self._axis_n = 0.0, 0
         self._axis_ema, self._axis_rate = None, 0.0
         self._wall_ema, self._wall_miss, self._wall_n = None, 0, 0
+        self._wall_lost_s = math.inf
         self._settle_s = 0.0
         self._lights_lost = 0
         self._lights_found = 0

@@ -81,3 +81,22 @@ def test_homing_is_unchanged_and_event_frames_do_not_use_it():
     _drive(nav, LEFT_OF_CENTRE, 10)
     out = _drive(nav, LEFT_OF_CENTRE, 10, light_col=None)
     assert nav.mode == HOMING and out[-1][3] == 0.0
+
+
+def test_lights_far_off_after_the_walls_are_lost_are_not_followed_at_once():
+    # the walls steered, then an opening ahead: the next corridor's lights 12 px left
+    cfg = NavigatorConfig(light_smoothing=1.0)
+    nav = Navigator(cfg)
+    _drive(nav, _frame(), 30, light_col=20.0)
+    blank = np.full((24, 32), 100, np.uint8)
+    hold = int(cfg.wall_lost_hold_s / DT)
+    out = _drive(nav, blank, hold - 2 * cfg.wall_hold_frames, light_col=3.5)
+    assert all(abs(o[3]) < 0.05 for o in out)  # held (or the last wall target): no swing
+    assert all(o[3] == 0.0 for o in out[cfg.wall_hold_frames:])
+    out = _drive(nav, blank, 3 * cfg.wall_hold_frames, light_col=3.5)
+    assert out[-1][3] > 0.3  # then the lights steer again
+    # without the hold the swing starts once the walls are lost
+    nav = Navigator(cfg.replace(wall_lost_hold_s=0.0))
+    _drive(nav, _frame(), 30, light_col=20.0)
+    out = _drive(nav, blank, 2 * cfg.wall_hold_frames, light_col=3.5)
+    assert out[-1][3] > 0.3
