@@ -391,15 +391,20 @@ def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float =
     if not lost.any() or step[~lost].sum() < min_lit_fraction * step.sum():
         return
     for i, j in true_runs(lost):
-        i, j = a + i, a + j
-        before = corr[i - 1] if i > a else None
-        after = corr[j] if j < b else None
-        if before is None:
-            corr[i:j] = after
-        elif after is None:
-            corr[i:j] = before
-        else:
-            corr[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
+        _bridge(corr[a:b], i, j)
+
+
+def _bridge(c, i, j) -> None:
+    """``c[i:j]`` (in place) from its neighbours: linearly from ``c[i - 1]`` to ``c[j]``,
+    or held at the one that exists where the run starts or ends ``c``."""
+    before = c[i - 1] if i > 0 else None
+    after = c[j] if j < len(c) else None
+    if before is None:
+        c[i:j] = after
+    elif after is None:
+        c[i:j] = before
+    else:
+        c[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
 
 
 def _hold_swerves(corr, a, b, dist, swerve_rad, min_m: float = SWERVE_MIN_M,
@@ -436,14 +441,7 @@ def _hold_swerves(corr, a, b, dist, swerve_rad, min_m: float = SWERVE_MIN_M,
     if not runs or sum(step[i:j].sum() for i, j in runs) > max_fraction * step.sum():
         return
     for i, j in runs:
-        before = c[i - 1] if i > 0 else None
-        after = c[j] if j < len(c) else None
-        if before is None:
-            c[i:j] = after
-        elif after is None:
-            c[i:j] = before
-        else:
-            c[i:j] = before + (np.arange(i, j) - i + 1.0) / (j - i + 1.0) * (after - before)
+        _bridge(c, i, j)
 
 
 def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
