@@ -69,11 +69,18 @@ def floor_wall_points(img: np.ndarray, top_row: int | None = None, min_step: flo
     if a.ndim != 2 or a.shape[0] < 4:
         raise ValueError(f"floor_wall_points needs a 2-D image, got shape {a.shape}")
     r0 = a.shape[0] // 2 if top_row is None else int(top_row)
-    lg = np.log(a[r0:] + LOG_OFFSET)
-    drop = lg[:-1] - lg[1:]  # > 0: darker below
-    k = np.argmax(drop, axis=0)
-    best = drop[k, np.arange(a.shape[1])]
+    k, best = strongest_drops(np.log(a[r0:] + LOG_OFFSET))
     return r0 + k.astype(float) + 0.5, best >= min_step
+
+
+def strongest_drops(lg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column of ``lg`` (log grey, rows top to bottom): the row above its strongest
+    drop to the next row down (index into ``lg``) and that drop (ln units, > 0: darker
+    below). The floor-wall boundary of :func:`floor_wall_points` and of
+    :func:`lowres_nav.network.percepts.floor_rows`."""
+    drop = lg[:-1] - lg[1:]
+    k = np.argmax(drop, axis=0)
+    return k, drop[k, np.arange(lg.shape[1])]
 
 
 def _fit(cols: np.ndarray, rows: np.ndarray, max_residual: float, rounds: int = 2):

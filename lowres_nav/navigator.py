@@ -224,7 +224,6 @@ class Navigator:
         self._vp_turn = 0.0  # rad commanded since the run began
         self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
         self._vp_heading = math.nan  # the last _seen_heading
-        self._vp_sighted = False  # ... and whether this frame's edges gave a sighting
         self._check: tuple[str, list[float]] | None = None  # checking an end: (mode to resume, TTC ratios)
         self._started = False
         self._lights_lost = 0
@@ -437,7 +436,7 @@ class Navigator:
             self._vp_heading = self._seen_heading(p.img)
             self._see_axis(self._vp_heading)
         lights = p.n_light >= cfg.light_min_pixels
-        blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
+        blank = self._blank(p)
         wall_col = self._wall_column(p.img)
 
         # 0. the very first view: no lights and a poor view = not facing a corridor
@@ -695,8 +694,7 @@ class Navigator:
         cfg = self.config
         now = self._vp_clock
         phi = edge_heading(img, min_grad=cfg.homing_vp_min_grad)
-        self._vp_sighted = math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad
-        if self._vp_sighted:
+        if math.isfinite(phi) and abs(phi) <= cfg.homing_vp_max_rad:
             self._vp_seen.append((now, self._vp_turn, phi))
         while self._vp_seen and now - self._vp_seen[0][0] > cfg.homing_vp_window_s:
             self._vp_seen.popleft()
@@ -815,7 +813,7 @@ class Navigator:
         cfg = self.config
         v = cfg.v_homing
         self._approach_m += v * self._dt
-        blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
+        blank = self._blank(p)
         tau = p.ttc_median
         close = 0.0 < tau < math.inf and (tau * self._dt <= cfg.safety_ttc_s or (
             self._corridor_ttc > 0.0 and tau <= cfg.collision_ttc_ratio * self._corridor_ttc))
@@ -824,6 +822,12 @@ class Navigator:
             self._stop_count = 0
             return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False
         return END_OF_CORRIDOR, "", v, 0.0, False
+
+    def _blank(self, p: "Percepts") -> bool:
+        """A view with nothing in it (a wall filling it): entropy at most
+        ``entropy_wall_bits`` (bits) or texture at most ``blank_texture`` (1/px)."""
+        cfg = self.config
+        return p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
 
     def _checks_end(self, ttc_s: float, texture: float) -> bool:
         """With ``end_check_m`` > 0 (event frames): an end or obstacle from the TTC ratio
@@ -861,7 +865,7 @@ class Navigator:
         tau, base = p.ttc_median, self._corridor_ttc
         mode, ratios = self._check
         ratios.append(tau / base if 0.0 < tau < math.inf and base > 0.0 else math.inf)
-        blank = p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
+        blank = self._blank(p)
         safety = 0.0 < tau < math.inf and tau * self._dt <= cfg.safety_ttc_s
         if not (blank or safety) and self._approach_m < cfg.end_check_m:
             return END_OF_CORRIDOR, "", v, 0.0, False

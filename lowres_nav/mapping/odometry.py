@@ -276,7 +276,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
                turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
                min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
-               view_window_m, hold_modes, max_follow_rad, swerve_rad=0.0) -> Path2D:
+               view_window_m, hold_modes, max_follow_rad, swerve_rad) -> Path2D:
     """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)

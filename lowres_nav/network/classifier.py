@@ -88,6 +88,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..mapping.odometry import true_runs
 
 CLASSES = ("left", "forward", "right")
 MAGIC = b"LRNROUTE"
@@ -138,19 +139,11 @@ def look_spans(x: np.ndarray, y: np.ndarray, theta: np.ndarray,
     x, y, theta = (np.asarray(a, dtype=float) for a in (x, y, theta))
     still = np.hypot(np.diff(x), np.diff(y)) < still_m  # still[i]: frame i+1 did not move
     thr = math.radians(threshold_deg)
-    spans, i, n = [], 0, len(still)
-    while i < n:
-        if not still[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and still[j + 1]:
-            j += 1
-        a, b = i, j + 1  # frames a (where it stopped) .. b stood at one place
+    spans = []
+    for a, b in true_runs(still):  # frames a (where it stopped) .. b stood at one place
         off = np.abs(np.remainder(theta[a:b + 1] - theta[a] + math.pi, 2 * math.pi) - math.pi)
         if off.max() > thr and off[-1] <= thr:
             spans.append((a, b))
-        i = j + 1
     return spans
 
 

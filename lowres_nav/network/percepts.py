@@ -28,18 +28,17 @@ import math
 
 import numpy as np
 
-__all__ = ["floor_ahead", "floor_rows"]
+# the floor-wall boundary: the strongest drop of ln(grey + LOG_OFFSET) down a column
+from ..corridor_offset import LOG_OFFSET, strongest_drops
 
-#: added to grey levels before the logarithm (keeps dark pixels' noise from dominating)
-LOG_OFFSET = 8.0
+__all__ = ["floor_ahead", "floor_rows"]
 
 
 def _boundary_rows(a: np.ndarray, min_step: float) -> tuple[np.ndarray, np.ndarray]:
     """Per column of ``a`` (log grey, rows top to bottom): rows below the strongest
     bright-above/dark-below step, and whether that step is at least ``min_step``."""
-    d = a[:-1] - a[1:]
-    best = d.argmax(axis=0)
-    return (a.shape[0] - 1 - best).astype(np.float64), d.max(axis=0) >= min_step
+    k, best = strongest_drops(a)
+    return (a.shape[0] - 1 - k).astype(np.float64), best >= min_step
 
 
 def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
