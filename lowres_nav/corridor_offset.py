@@ -118,6 +118,14 @@ def corridor_offset(img: np.ndarray, *, min_points: int = 4, max_residual_row: f
     down toward their side, count (``min_slope`` keeps an end wall's foot, a level line,
     out). The lines must meet within ``vp_rows`` x ``vp_cols`` (px)."""
     rows, ok = floor_wall_points(img, min_step=min_step)
+    return _offset_from_points(rows, ok, min_points, max_residual_row, min_slope, vp_rows,
+                               vp_cols)
+
+
+def _offset_from_points(rows, ok, min_points, max_residual_row, min_slope, vp_rows, vp_cols
+                        ) -> CorridorOffset:
+    """The two lines through the boundary points ``rows`` (px, per column; ``ok``: found)
+    and the offset and vanishing point they give (see :func:`corridor_offset`)."""
     cols = np.arange(rows.size, dtype=float)
     out = _lines(cols, rows, ok, rows.size // 2, min_points, max_residual_row, min_slope)
     if out is not None:  # again with the halves split at the vanishing column found
@@ -150,3 +158,51 @@ def _lines(cols, rows, ok, split, min_points, max_residual, min_slope):
         return None
     vp_col = (a_r - a_l) / (b_l - b_r)
     return vp_col, a_l + b_l * vp_col, -b_l, b_r, int(k_l.sum()), int(k_r.sum())
+
+
+# ---------------------------------------------------------------- event frames
+#: grey level of a silent cell of an event frame (lowres_nav.events.frames: 128 + 127 x value)
+EVENT_SILENT = 128.0
+
+
+def event_activity(activity: np.ndarray | None, img: np.ndarray, weight: float) -> np.ndarray:
+    """The running mean of an event frame's activity ``|grey - 128|`` (grey levels): the
+    last ``activity`` (None: start from this frame) moved ``weight`` (0..1, 1/frames of
+    its time constant) toward this frame's."""
+    a = np.abs(np.asarray(img, dtype=np.float32) - np.float32(EVENT_SILENT))
+    if activity is None:
+        return a
+    return activity + np.float32(weight) * (a - activity)
+
+
+def floor_wall_points_events(activity: np.ndarray, top_row: int | None = None,
+                             min_step: float = 0.5, floor: float = 2.0
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """(rows px, ok) per column: the floor-wall boundary in an event frame's running
+    activity (:func:`event_activity`). Driving along a corridor, its floor-wall lines run
+    through the focus of expansion, so they move along themselves and fire no events of
+    their own; but the floor's texture flows past fast and close while the walls above
+    the lines are seen further off and fire less: the boundary is the strongest *rise* of
+    ln(activity + ``floor``) from one row to the next down from ``top_row`` (default: the
+    middle row), ``r + 0.5`` for a rise from row ``r`` to ``r + 1``; ``ok`` where it is at
+    least ``min_step`` (ln units: 0.5 is a floor 1.65 times as active)."""
+    a = np.asarray(activity, dtype=np.float32)
+    if a.ndim != 2 or a.shape[0] < 4:
+        raise ValueError(f"floor_wall_points_events needs a 2-D map, got shape {a.shape}")
+    r0 = a.shape[0] // 2 if top_row is None else int(top_row)
+    k, best = strongest_drops(-np.log(a[r0:] + np.float32(floor)))
+    return r0 + k.astype(float) + 0.5, best >= min_step
+
+
+def corridor_offset_events(activity: np.ndarray, *, min_points: int = 4,
+                           max_residual_row: float = 0.75, min_slope: float = 0.05,
+                           vp_rows: tuple[float, float] = (12.0, 21.0),
+                           vp_cols: tuple[float, float] = (4.0, 27.0), min_step: float = 0.5,
+                           floor: float = 2.0) -> CorridorOffset:
+    """:func:`corridor_offset` for event frames: the same two lines, fitted to the
+    boundary points of :func:`floor_wall_points_events` in the running activity of the
+    event frames (about 1 s of them: a single 32x24 event frame shows the lines in under a
+    fifth of its frames, docs/events.md)."""
+    rows, ok = floor_wall_points_events(activity, min_step=min_step, floor=floor)
+    return _offset_from_points(rows, ok, min_points, max_residual_row, min_slope, vp_rows,
+                               vp_cols)

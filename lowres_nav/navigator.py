@@ -24,7 +24,7 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
-from .corridor_offset import NOT_SEEN, corridor_offset
+from .corridor_offset import NOT_SEEN, corridor_offset, corridor_offset_events, event_activity
 from .edge_heading import edge_heading
 from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
@@ -210,6 +210,7 @@ class Navigator:
         self._wall_miss = 0  # driving frames in a row without a sighting
         self._wall_n = 0  # sightings in this corridor
         self._wall_lost_s = math.inf  # s since the walls last steered centring (inf: never)
+        self._wall_activity = None  # event frames: running mean of |grey - 128| (wall_event_activity_s)
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
@@ -407,6 +408,9 @@ class Navigator:
         """
         self._dt = p.dt
         self._wall = NOT_SEEN
+        if self.config.wall_event_activity_s > 0.0 and p.img is not None:  # every frame
+            self._wall_activity = event_activity(
+                self._wall_activity, p.img, min(1.0, self._dt / self.config.wall_event_activity_s))
         self._vp_clock += self._dt
         self._vp_turn += self._last_omega * self._dt  # the last frame's command, driven since
         if self.mode in (CENTERING, HOMING):
@@ -549,7 +553,13 @@ class Navigator:
             # homing only holds the home heading: forward motion biases the shift
             # (the view expands), so never steer far from where home was taken
             self._homing_turn += self._last_omega * self._dt
-            if abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
+            if wall_col is not None and cfg.wall_event_activity_s > 0.0:
+                # event frames: the floor-wall lines seen while homing say where the
+                # corridor is, as they do while centring (offset-row seed 1: its lights
+                # hang 0.8 m right of the walls' centre, so once centred on the walls
+                # they stood too far off to end homing; it homed 24 s and drifted 1.1 m)
+                omega = -self._k_center * (wall_col - metrics.CENTER_COL)
+            elif abs(self._homing_turn) >= cfg.homing_max_turn_rad and \
                     omega * self._homing_turn > 0 and not self._toward_axis(omega) and \
                     not omega * seen < 0.0:
                 omega = 0.0
@@ -774,14 +784,16 @@ class Navigator:
         lights then in view are the next corridor's: ``offset-row`` seed 1 swung 0.3 rad
         toward them and turned into the inner corner)."""
         cfg = self.config
-        if cfg.wall_centre_gain_px <= 0.0 or cfg.homing_vp_gain > 0.0:
+        events = cfg.wall_event_activity_s > 0.0
+        if cfg.wall_centre_gain_px <= 0.0 or (cfg.homing_vp_gain > 0.0 and not events):
             return None
         k = cfg.px_scale
         ema = self._wall_ema
         if ema is not None:  # the last frame's turn moved the vanishing point in the image
             ema[1] += self._last_omega * self._dt * metrics.WIDTH / 2.0 / math.tan(
                 math.radians(cfg.camera_hfov_deg) / 2.0)
-        self._wall = seen = corridor_offset(img)
+        self._wall = seen = corridor_offset_events(self._wall_activity) if events else \
+            corridor_offset(img)
         if seen.seen:
             if ema is None or self._wall_miss >= cfg.wall_hold_frames:
                 self._wall_ema = ema = [seen.offset, seen.vp_col]

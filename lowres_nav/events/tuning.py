@@ -106,6 +106,11 @@ EVENT_FRAME_OVERRIDES = {
     # fell far enough before the start wall); over the 63 runs of the suite it held only
     # within 0.65-1.05 m of a wall
     "end_wall_texture": 0.06, "end_wall_ratio": 0.5,
+    # round 10: centring steers on the floor-wall lines, fitted to the event frames'
+    # activity over 1 s (the floor's texture fires more than the walls above the lines);
+    # on the lights alone the robot settled under a row hung off the centre line
+    # (offset-row, lateral RMS 0.49 m)
+    "wall_event_activity_s": 1.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,

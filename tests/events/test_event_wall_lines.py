@@ -1,0 +1,142 @@
+"""The floor-wall lines on event frames (``corridor_offset_events``, the navigator's
+``wall_event_activity_s``): the offset from the running activity of constructed event
+frames and of the simulator's, and centring steering on it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lowres_nav import Navigator, NavigatorConfig
+from lowres_nav.corridor_offset import (corridor_offset, corridor_offset_events,
+                                        event_activity, floor_wall_points_events)
+from lowres_nav.events.tuning import event_navigator_config
+from lowres_nav.navigator import CENTERING, Percepts
+
+DT = 1 / 30
+
+
+def _event_frame(rng, vp_col=15.5, slope_left=0.4, slope_right=0.4, vp_row=17.0):
+    """One 24x32 event frame (silent 128) of a robot driving along a corridor: the walls
+    above the two floor-wall lines through (vp_row, vp_col) nearly silent (noise of a few
+    grey levels), the floor below them firing ON and OFF cells of its texture."""
+    rows, cols = np.mgrid[0:24, 0:32] + 0.5
+    left = vp_row + slope_left * (vp_col - cols)
+    right = vp_row + slope_right * (cols - vp_col)
+    floor = rows > np.where(cols < vp_col, left, right)
+    img = 128.0 + rng.normal(0.0, 3.0, (24, 32))
+    fired = floor & (rng.random((24, 32)) < 0.5)
+    img[fired] += rng.choice([-1.0, 1.0], int(fired.sum())) * rng.uniform(20, 60, int(fired.sum()))
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _activity(frames, weight=DT / 1.0):
+    act = None
+    for f in frames:
+        act = event_activity(act, f, weight)
+    return act
+
+
+def test_activity_is_the_running_mean_of_the_distance_from_silent():
+    a = event_activity(None, np.full((24, 32), 138, np.uint8), 0.5)
+    assert np.all(a == 10.0)
+    a = event_activity(a, np.full((24, 32), 98, np.uint8), 0.5)
+    assert np.all(a == 20.0)  # |98 - 128| = 30, halfway from 10
+
+
+def test_the_offset_from_constructed_event_frames():
+    rng = np.random.default_rng(0)
+    centre = _activity([_event_frame(rng) for _ in range(30)])
+    o = corridor_offset_events(centre)
+    assert o.seen and o.offset == pytest.approx(0.0, abs=0.1)
+    assert o.vp_col == pytest.approx(15.5, abs=1.0)
+    left = _activity([_event_frame(rng, slope_left=0.6, slope_right=0.2) for _ in range(30)])
+    o = corridor_offset_events(left)
+    assert o.offset == pytest.approx(0.5, abs=0.15)  # d_l / d_r = 1 / 3
+    right = _activity([_event_frame(rng, slope_left=0.2, slope_right=0.6) for _ in range(30)])
+    assert corridor_offset_events(right).offset == pytest.approx(-0.5, abs=0.15)
+    # the boundary: the rise to the active floor, between the rows
+    rows, ok = floor_wall_points_events(centre)
+    assert ok[0] and rows[0] == pytest.approx(17.0 + 0.4 * 15.0, abs=1.0)
+    # the camera's rule (a drop of grey level to a darker floor) reads no such line
+    # in a single event frame: the floor's ON and OFF cells are no darker on average
+    assert not corridor_offset(_event_frame(rng, slope_left=0.6, slope_right=0.2)).seen
+    # a silent frame (a robot at rest) or one active all over: no lines
+    assert not corridor_offset_events(np.zeros((24, 32), np.float32)).seen
+    assert not corridor_offset_events(np.full((24, 32), 30.0, np.float32)).seen
+    with pytest.raises(ValueError):
+        floor_wall_points_events(np.zeros(5))
+
+
+def P(img, light_col=15.5, n_light=6):
+    return Percepts(img, DT, 6.0, 6.0, n_light, light_col, 0.1, math.inf, 15, 0, 0.2)
+
+
+def _drive(nav, frames, light_col=15.5):
+    return [nav.decide(P(f, light_col)) for f in frames]
+
+
+def test_event_centring_steers_on_the_floor_wall_lines_not_the_lights():
+    rng = np.random.default_rng(1)
+    # the robot left of the centre line (left wall near), its lights centred in the view
+    frames = [_event_frame(rng, slope_left=0.6, slope_right=0.2) for _ in range(60)]
+    cfg = event_navigator_config()
+    assert cfg.wall_event_activity_s > 0.0
+    out = _drive(Navigator(cfg), frames)
+    assert all(o[0] == CENTERING for o in out)
+    assert out[-1][3] < -0.1  # steers right, back to the centre line
+    # the old event rules (no wall centring on event frames): the centred lights, no turn
+    old = _drive(Navigator(cfg.replace(wall_event_activity_s=0.0)), frames)
+    assert all(abs(o[3]) < 1e-9 for o in old)
+    # on the centre line with the lights 6 px left (a row beside the left wall): the
+    # walls hold the robot where it is, the lights alone turned it left
+    frames = [_event_frame(rng) for _ in range(60)]
+    out = _drive(Navigator(cfg), frames, light_col=9.5)
+    assert all(abs(o[3]) < 0.05 for o in out[-30:])
+    old = _drive(Navigator(cfg.replace(wall_event_activity_s=0.0)), frames, light_col=9.5)
+    assert np.mean([o[3] for o in old[-30:]]) > 0.1  # 0.3 rad/s but where the budget blocks
+
+
+def test_the_camera_default_is_unchanged():
+    assert NavigatorConfig().wall_event_activity_s == 0.0
+
+
+def _corridor(width: float):
+    from lowres_nav.sim.world import parse_world
+
+    seg = {"name": "A", "start": [0.0, 0.0], "end": [30.0, 0.0], "width": width,
+           "lights": [{"first_m": 1.5, "spacing_m": 2.5}],
+           "doors": [{"side": "left", "at_m": 4.0}, {"side": "right", "at_m": 5.5}]}
+    return parse_world({"segments": [seg], "goal": {"distance_m": 5.0}}, "test.toml")
+
+
+def test_simulated_event_frames_give_the_offset():
+    """The DAVIS346 model (daylight) at the navigator's 30 frames/s, driving 6 m at 0.4
+    m/s along a 2.2 m corridor at lateral offsets -0.4, 0 and +0.4 m, facing along the
+    axis, the activity over 1 s (the event configuration's): after the first second the
+    lines are seen in at least 70 % of the frames and the median offset is within 0.12 m
+    of the truth (measured: seen in 0.81, 0.99, 0.98 of the frames, medians -0.38, -0.03,
+    +0.31 m; the estimate reads short of the truth, not past it)."""
+    from lowres_nav import metrics
+    from lowres_nav.sim.robot import Pose
+    from lowres_nav.sim.sensors import make_sensor
+
+    world, half, fps = _corridor(2.2), 1.1, 30.0
+    medians = []
+    for y in (-0.4, 0.0, 0.4):
+        sensor = make_sensor("events", world, 1)
+        act, got, n = None, [], 0
+        for i in range(int(6.0 / 0.4 * fps)):
+            frame = sensor.capture(i / fps, Pose(1.0 + 0.4 * i / fps, y, 0.0))
+            act = event_activity(act, metrics.downsample(frame), 1.0 / fps)
+            if i >= fps:
+                n += 1
+                o = corridor_offset_events(act)
+                if o.seen:
+                    got.append(o.offset * half)
+        assert len(got) >= 0.7 * n, (y, len(got), n)
+        assert np.median(got) == pytest.approx(y, abs=0.12), (y, np.median(got))
+        medians.append(np.median(got))
+    assert medians[0] < medians[1] < medians[2]
