@@ -111,6 +111,9 @@ EVENT_FRAME_OVERRIDES = {
     # on the lights alone the robot settled under a row hung off the centre line
     # (offset-row, lateral RMS 0.49 m)
     "wall_event_activity_s": 1.0,
+    # ... without the camera's 8 s hold of course once the walls are lost: event sightings
+    # come and go, and campus seed 1 held a heading 0.18 rad off for 8 s into a side wall
+    "wall_lost_hold_s": 0.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,

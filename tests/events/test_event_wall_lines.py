@@ -13,7 +13,7 @@ from lowres_nav import Navigator, NavigatorConfig
 from lowres_nav.corridor_offset import (corridor_offset, corridor_offset_events,
                                         event_activity, floor_wall_points_events)
 from lowres_nav.events.tuning import event_navigator_config
-from lowres_nav.navigator import CENTERING, Percepts
+from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
 DT = 1 / 30
 
@@ -97,6 +97,31 @@ def test_event_centring_steers_on_the_floor_wall_lines_not_the_lights():
     assert all(abs(o[3]) < 0.05 for o in out[-30:])
     old = _drive(Navigator(cfg.replace(wall_event_activity_s=0.0)), frames, light_col=9.5)
     assert np.mean([o[3] for o in old[-30:]]) > 0.1  # 0.3 rad/s but where the budget blocks
+
+
+def test_event_homing_steers_on_the_floor_wall_lines_while_seen():
+    """Homing (no lights) with the walls seen: the robot left of the centre line steers
+    right; without the rule homing holds its heading (offset-row seed 1 homed 24 s under a
+    row hung off the walls' centre and drifted 1.1 m)."""
+    rng = np.random.default_rng(2)
+    frames = [_event_frame(rng, slope_left=0.6, slope_right=0.2) for _ in range(60)]
+
+    def omegas(cfg):
+        nav = Navigator(cfg.replace(kernel="numpy"))
+        nav._started = True
+        nav.mode = HOMING
+        nav._corridor_s = 10.0
+        nav.set_home(frames[0])
+        return [nav.decide(P(f, None, 0))[:4] for f in frames]
+
+    cfg = event_navigator_config()
+    out = omegas(cfg)
+    assert all(o[0] == HOMING for o in out)
+    # once the activity shows the lines (under a second: 5 sightings), until the
+    # corridor's turn budget (0.15 rad) stops the swing
+    assert all(o[3] < -0.1 for o in out[30:45])
+    old = omegas(cfg.replace(wall_event_activity_s=0.0))
+    assert all(abs(o[3]) < 1e-9 for o in old[:36])  # the heading hold: straight on
 
 
 def test_the_camera_default_is_unchanged():
