@@ -27,6 +27,9 @@ more than ``max_residual_row`` off it dropped and the line fitted again; the off
 both lines hold at least ``min_points`` columns, lean the right way and meet near the
 image's middle; NaN otherwise (an opening on one side, an end wall close ahead, a blank
 view). Units: rows and columns in px of the 24x32 working image (0 = top/left edge).
+
+Event frames (:func:`corridor_offset_events`): the same lines, found in the running mean
+of the frames' activity (:func:`event_activity`), where the floor fires more than the walls.
 """
 
 from __future__ import annotations

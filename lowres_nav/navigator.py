@@ -588,7 +588,16 @@ class Navigator:
             self._settled = self._settled or self._settle_s >= cfg.corridor_settle_s or \
                 self._corridor_s - cfg.min_corridor_s >= cfg.corridor_settle_max_s
         limit = cfg.corridor_max_turn_rad
-        if limit > 0.0 and abs(self._corridor_turn) >= limit and omega * self._corridor_turn > 0:
+        # event frames: the floor-wall lines bringing the robot back from a clear offset
+        # (wall_event_budget_offset of the half width) toward the centre line are not the
+        # next corridor's lights through an opening (dim seed 2: back from a wrong swing,
+        # the budget blocked every turn toward the centre line for 19 s, into the wall)
+        back = wall_col is not None and cfg.wall_event_activity_s > 0.0 and \
+            self._wall_ema is not None and \
+            abs(self._wall_ema[0]) >= cfg.wall_event_budget_offset and \
+            omega * self._wall_ema[0] < 0.0
+        if limit > 0.0 and abs(self._corridor_turn) >= limit and \
+                omega * self._corridor_turn > 0 and not back:
             omega = 0.0
         elif cfg.corridor_turn_memory_s > 0.0:
             self._corridor_turn -= self._corridor_turn * min(
@@ -769,9 +778,11 @@ class Navigator:
         return self._axis_sum / self._axis_n if self._axis_n >= 15 else 0.0
 
     def _wall_column(self, img: np.ndarray) -> float | None:
-        """With ``wall_centre_gain_px`` > 0 (and not on event frames, ``homing_vp_gain`` >
-        0, whose edges show no floor): the column centring should put in the image centre
-        (px), from the floor-wall lines (:func:`lowres_nav.corridor_offset.corridor_offset`):
+        """With ``wall_centre_gain_px`` > 0 (on event frames, ``homing_vp_gain`` > 0, only
+        with ``wall_event_activity_s`` > 0: their lines are fitted to the running activity,
+        :func:`lowres_nav.corridor_offset.corridor_offset_events`): the column centring
+        should put in the image centre (px), from the floor-wall lines
+        (:func:`lowres_nav.corridor_offset.corridor_offset`):
         their vanishing column (where the robot's heading points, whatever its offset) plus
         ``wall_centre_gain_px`` x the lateral offset (fraction of the half width, + left),
         so that a robot left of the centre line steers right until it is back on it, and

@@ -124,6 +124,30 @@ def test_event_homing_steers_on_the_floor_wall_lines_while_seen():
     assert all(abs(o[3]) < 1e-9 for o in old[:36])  # the heading hold: straight on
 
 
+def test_the_turn_budget_does_not_block_the_walls():
+    """Settled, with the corridor's turn budget spent to the left (0.2 rad > 0.15): the
+    lights pulling further left are blocked as before, the floor-wall lines are not (dim
+    seed 2: back from a wrong swing, the budget blocked every turn toward the centre line
+    for 19 s)."""
+    rng = np.random.default_rng(3)
+    right_of_centre = [_event_frame(rng, slope_left=0.2, slope_right=0.6) for _ in range(40)]
+    plain = [_event_frame(rng, slope_left=0.0, slope_right=0.0) for _ in range(40)]
+
+    def last_omega(cfg, frames, light_col):
+        nav = Navigator(cfg.replace(kernel="numpy"))
+        nav._started = True
+        out = None
+        for f in frames:
+            nav._corridor_s, nav._settled, nav._corridor_turn = 10.0, True, 0.2
+            out = nav.decide(P(f, light_col))
+        return out[3]
+
+    cfg = event_navigator_config()
+    assert cfg.corridor_max_turn_rad < 0.2
+    assert last_omega(cfg, right_of_centre, 15.5) > 0.1  # the walls: left, to the centre line
+    assert last_omega(cfg, plain, 9.5) == 0.0  # no walls, the lights: blocked
+
+
 def test_the_camera_default_is_unchanged():
     assert NavigatorConfig().wall_event_activity_s == 0.0
 
