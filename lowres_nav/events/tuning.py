@@ -106,14 +106,6 @@ EVENT_FRAME_OVERRIDES = {
     # fell far enough before the start wall); over the 63 runs of the suite it held only
     # within 0.65-1.05 m of a wall
     "end_wall_texture": 0.06, "end_wall_ratio": 0.5,
-    # round 10: centring steers on the floor-wall lines, fitted to the event frames'
-    # activity over 1 s (the floor's texture fires more than the walls above the lines);
-    # on the lights alone the robot settled under a row hung off the centre line
-    # (offset-row, lateral RMS 0.49 m)
-    "wall_event_activity_s": 1.0,
-    # ... without the camera's 8 s hold of course once the walls are lost: event sightings
-    # come and go, and campus seed 1 held a heading 0.18 rad off for 8 s into a side wall
-    "wall_lost_hold_s": 0.0,
 }
 
 #: RepeatConfig fields that differ when an ``events`` route is repeated (docs/events.md,
@@ -124,6 +116,14 @@ EVENT_FRAME_OVERRIDES = {
 #: repeat with 0.014 and 0.018 m. ``sim --repeat`` and the repeat suite use this unless
 #: ``--corrections`` is given.
 EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
+
+#: round 10 (docs/events.md): centring (and homing while they are seen) steers on the
+#: floor-wall lines fitted to the event frames' activity over 1 s, without the camera's
+#: 8 s hold of course once they are lost (campus seed 1 held 0.18 rad off into a wall).
+#: Not in :data:`EVENT_FRAME_OVERRIDES`: measured over the suite it fixed offset-row,
+#: mixed-lights seed 1 and night seed 3's teach drive but lost runs elsewhere (campus,
+#: near-wall, night and l-turn teach drives); `configs/events-walls.toml` turns it on
+EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0}
 
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:

@@ -101,9 +101,7 @@ def _drive_after_slip(cfg, phi0: float = 0.2) -> float:
 
 
 def test_homing_returns_to_the_axis_seen_in_the_edges():
-    # the edge rules alone: these frames draw the corridor's edges as event lines, which
-    # the floor-wall fit (wall_event_activity_s) reads as the walls and steers on
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0)
+    cfg = event_navigator_config()
     assert cfg.homing_vp_gain > 0.0
     assert abs(_drive_after_slip(cfg)) < 0.05
     assert abs(_drive_after_slip(cfg, phi0=-0.15)) < 0.05
@@ -112,10 +110,7 @@ def test_homing_returns_to_the_axis_seen_in_the_edges():
 
 
 def test_one_wrong_sighting_does_not_turn_the_robot_away():
-    # the edge rules alone: these frames draw the corridor's edges as event lines, which
-    # the floor-wall fit (wall_event_activity_s) reads as the walls and steers on
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0, kernel="numpy",
-                                           homing_max_turn_rad=1.0)
+    cfg = event_navigator_config().replace(kernel="numpy", homing_max_turn_rad=1.0)
     nav = Navigator(cfg)
     good, bad = _Scene(0.1, seed=5), _Scene(-0.3, seed=6)
     nav.mode = HOMING
@@ -146,9 +141,7 @@ def _centring_omega(cfg, phi: float, light_col: float, frames: int = 12) -> floa
 
 
 def test_centring_does_not_turn_further_off_the_seen_axis():
-    # the edge rules alone: these frames draw the corridor's edges as event lines, which
-    # the floor-wall fit (wall_event_activity_s) reads as the walls and steers on
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0)
+    cfg = event_navigator_config()
     # a light left of the centre pulls left (omega > 0); the robot already 0.18 rad left
     assert _centring_omega(cfg, 0.18, 12.0) == 0.0
     # ... the phase 6 rules follow it

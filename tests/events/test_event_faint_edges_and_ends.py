@@ -105,9 +105,7 @@ def _heading_after_slip(cfg, phi0: float = 0.2) -> float:
 
 
 def test_homing_returns_to_the_axis_of_faint_edges():
-    # the edge rules alone: these frames draw the corridor's edges as event lines, which
-    # the floor-wall fit (wall_event_activity_s) reads as the walls and steers on
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0)
+    cfg = event_navigator_config()
     assert abs(_heading_after_slip(cfg)) < 0.05
     # with the phase 7 floor nothing is seen: the commanded-heading hold keeps the slip
     assert abs(_heading_after_slip(cfg.replace(homing_vp_min_grad=40.0)) - 0.2) < 0.01
@@ -124,9 +122,7 @@ def test_sightings_far_off_the_axis_do_not_turn_the_robot():
             w = homing_decision(nav, scene.frame(0.3))[3]
             nav._last_omega = 0.0  # the robot holds still in heading
         return w
-    # the edge rules alone: these frames draw the corridor's edges as event lines, which
-    # the floor-wall fit (wall_event_activity_s) reads as the walls and steers on
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0)
+    cfg = event_navigator_config()
     assert cfg.homing_vp_max_rad <= 0.25
     assert omega(cfg) == 0.0
     # with the phase 7 limit (0.35 rad) homing turns 0.24 rad/s toward the false axis

@@ -12,7 +12,7 @@ import pytest
 from lowres_nav import Navigator, NavigatorConfig
 from lowres_nav.corridor_offset import (corridor_offset, corridor_offset_events,
                                         event_activity, floor_wall_points_events)
-from lowres_nav.events.tuning import event_navigator_config
+from lowres_nav.events.tuning import EVENT_WALL_OVERRIDES, event_navigator_config
 from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
 DT = 1 / 30
@@ -82,7 +82,7 @@ def test_event_centring_steers_on_the_floor_wall_lines_not_the_lights():
     rng = np.random.default_rng(1)
     # the robot left of the centre line (left wall near), its lights centred in the view
     frames = [_event_frame(rng, slope_left=0.6, slope_right=0.2) for _ in range(60)]
-    cfg = event_navigator_config()
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     assert cfg.wall_event_activity_s > 0.0
     out = _drive(Navigator(cfg), frames)
     assert all(o[0] == CENTERING for o in out)
@@ -114,7 +114,7 @@ def test_event_homing_steers_on_the_floor_wall_lines_while_seen():
         nav.set_home(frames[0])
         return [nav.decide(P(f, None, 0))[:4] for f in frames]
 
-    cfg = event_navigator_config()
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     out = omegas(cfg)
     assert all(o[0] == HOMING for o in out)
     # once the activity shows the lines (under a second: 5 sightings), until the
@@ -142,14 +142,17 @@ def test_the_turn_budget_does_not_block_the_walls():
             out = nav.decide(P(f, light_col))
         return out[3]
 
-    cfg = event_navigator_config()
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     assert cfg.corridor_max_turn_rad < 0.2
     assert last_omega(cfg, right_of_centre, 15.5) > 0.1  # the walls: left, to the centre line
     assert last_omega(cfg, plain, 9.5) == 0.0  # no walls, the lights: blocked
 
 
-def test_the_camera_default_is_unchanged():
+def test_the_defaults_are_unchanged():
+    # the camera's, and the event frames' (the walls on event frames are opt-in:
+    # configs/events-walls.toml, docs/events.md round 10)
     assert NavigatorConfig().wall_event_activity_s == 0.0
+    assert event_navigator_config().wall_event_activity_s == 0.0
 
 
 def _corridor(width: float):
