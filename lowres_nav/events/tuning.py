@@ -117,6 +117,14 @@ EVENT_FRAME_OVERRIDES = {
 #: ``--corrections`` is given.
 EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 
+#: round 10 (docs/events.md): centring (and homing while they are seen) steers on the
+#: floor-wall lines fitted to the event frames' activity over 1 s, without the camera's
+#: 8 s hold of course once they are lost (campus seed 1 held 0.18 rad off into a wall).
+#: Not in :data:`EVENT_FRAME_OVERRIDES`: measured over the suite it fixed offset-row,
+#: mixed-lights seed 1 and night seed 3's teach drive but lost runs elsewhere (campus,
+#: near-wall, night and l-turn teach drives); `configs/events-walls.toml` turns it on
+EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0}
+
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:
     """``base`` (default: the defaults) with :data:`EVENT_FRAME_OVERRIDES` applied."""
