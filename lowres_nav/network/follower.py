@@ -399,6 +399,31 @@ class RouteFollower:
             self._pending = side
             self._peek_at_centre(odom_theta)
 
+    def _model_look_askew(self, pk: Peek, ahead: float, found: str, odom_theta: float,
+                          info: dict[str, Any]) -> bool:
+        """Driving by a route model alone, a look at a junction's centre for the model's
+        turn (a cue look, or the model's answer at a one-sided junction) that found the
+        branch only half in view: floor ahead above ``blocked_rows`` (no wall close ahead)
+        but not above ``peek_open_rows``. The look is turned 90 degrees from the corridor's
+        axis as the odometry's recent headings give it; a robot still crossing toward the
+        centre line after its offset start (0.3 m, 5 degrees) had that axis 0.15 rad off,
+        so it looked from beside the X's centre at the branch's near wall and read 2.9-3.0
+        rows where the branch was (campus-4 seed 1 at its first X, library-2 seed 1 at its
+        first X, main f43a0a0: the taught turn missed, lost for good); a side corridor seen
+        straight reads 4.4-6, a wall at a centre look 1.7 or less. The model's turn is
+        taken there, and the lights of the new corridor re-align it (state ``align``,
+        as after a turn) before driving. True when it took the turn."""
+        if self.instructions or self.model is None or not pk.at_centre or \
+                found != NO_BRANCH or pk.want not in ("left", "right") or \
+                pk.other != pk.want or not ahead > self.cfg.blocked_rows:
+            return False
+        self._take(pk.other, "peeked")
+        self.events[-1].update(info, note="model's turn: the branch half in view")
+        self._cue_look = None
+        self._turn_base, self._pending, self._aligned = math.nan, pk.other, False
+        self.state, self._turn_target, self._turn_far = "turn", odom_theta, False
+        return True
+
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the
         route model's action (None: the route is finished, or neither is there)."""
@@ -648,6 +673,8 @@ class RouteFollower:
         ahead = pk.median_ahead()
         found = verdict(pk, self.cfg.peek_open_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
+        if self._model_look_askew(pk, ahead, found, odom_theta, info):
+            return
         if pk.at_centre and pk.want == "forward":
             # a "forward" at a one-sided junction: a corridor on the seen side is the
             # junction (the "forward" is used); a wall is a door's recess (nothing used).

@@ -78,6 +78,24 @@ def test_a_model_cue_with_a_wall_there_looks_once_more_then_drives_on():
     assert len(looks) == 2 and abs(looks[1] - looks[0] - 0.8) < 0.05
 
 
+def test_a_model_look_that_sees_the_branch_half_in_view_takes_the_turn():
+    """campus-4 and library-2 seed 1 (main f43a0a0): the cue look at the taught turn's
+    place, turned 0.15 rad askew, read 2.9-3.0 rows of floor (the branch half in view),
+    under ``peek_open_rows`` (4): "not a junction", the taught turn missed. With floor
+    above ``blocked_rows`` the model's turn is taken; a wall (2 rows or none) still is
+    not, twice looked at (the test above)."""
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=3))
+    assert d.f.taken == ["left"]
+    assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.05
+    assert TURN_AT - 0.05 <= d.x <= TURN_AT + 0.6
+    took = [e for e in d.f.events if e.get("junction") == "peeked"]
+    assert len(took) == 1 and took[0]["peek_floor_ahead"] == 3.0
+    assert "half in view" in took[0]["note"]
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=2),
+                       metres=11.0)
+    assert d.f.taken == [] and abs(math.remainder(d.th, 2 * math.pi)) < 0.05
+
+
 def test_a_second_look_finds_the_branch_further_on():
     """The branch begins 0.5 m past where the first look was: the second look finds it
     and the follower turns there."""
