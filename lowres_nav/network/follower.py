@@ -284,7 +284,11 @@ class RouteFollower:
         place (its ``junction_action``), else the majority action of its last frames.
         ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
         turn the model said with confidence within ``cue_memory_m`` before."""
-        self._cue_asked()
+        action = self._model_answer(recall)
+        self._cue_asked(action)
+        return action
+
+    def _model_answer(self, recall: bool) -> str:
         if hasattr(self.model, "junction_action"):
             action = self.model.junction_action()
             seen = self._cue_seen
@@ -303,12 +307,17 @@ class RouteFollower:
             return max(("left", "right"), key=votes.count)
         return "forward"
 
-    def _cue_asked(self) -> None:
-        """The model was asked (or a cue looked): the taught turn near here is spent."""
+    def _cue_asked(self, action: str) -> None:
+        """The model was asked and answered ``action``: no cue for ``cue_quiet_m``, and
+        when it answered a turn, the taught turn near here is spent. A ``forward`` does
+        not spend it: the junction asked was not the taught turn's (campus-4 seed 2,
+        main f43a0a0: a false opening 2.4 m before the taught X answered ``forward``, the
+        X's own openings were never seen, and the X's taught turn, spent there, gave no
+        cue: the turn was missed and the route lost)."""
         self._cue = None
         self._cue_quiet_until = self._s + self.cfg.cue_quiet_m
         place = getattr(self.model, "turn_place", lambda: None)()
-        if place is not None:
+        if place is not None and action != "forward":
             self._cue_used.append(place[1])
 
     def _cue_side(self) -> str | None:

@@ -175,6 +175,49 @@ def test_no_cue_with_instructions():
     assert not any(e.get("note") == "model cue" for e in d.f.events)
 
 
+class ForwardAtAFalseOpening:
+    """A stand-in route model: "left" (confidence 1) within 1 m of ``TURN_AT``, the taught
+    turn's place ``TURN_AT`` from 2.5 m before it, and "forward" when asked."""
+
+    def __init__(self) -> None:
+        self.odometry_m, self._last = 0.0, None
+
+    def predict(self, img, odom):
+        if self._last is not None:
+            self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
+        self._last = odom
+        return ("left" if abs(self.odometry_m - TURN_AT) <= 1.0 else "forward"), 1.0
+
+    def turn_place(self):
+        return ("left", TURN_AT) if -2.5 <= self.odometry_m - TURN_AT <= 1.5 else None
+
+    def junction_action(self):
+        return "forward"
+
+    def at_end(self):
+        return False
+
+
+def test_a_forward_at_a_false_opening_does_not_spend_the_taught_turn():
+    """campus-4 seed 2 (main f43a0a0): an opening seen 2.4 m before the taught X (whose
+    own openings were never seen) was asked, answered "forward", and that spent the X's
+    taught turn: no cue there, the turn missed. Only an answered turn spends it now: the
+    cue at the taught place looks and turns."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=ForwardAtAFalseOpening())
+    d.drive(3.5, frame())
+    d.drive(1.0, frame(left=4))  # an opening on the left only, well before TURN_AT
+    for _ in range(int(8.0 / (V * DT))):
+        d.step(frame())
+        if len(d.f.taken) == 2 or d.x > 11.0:
+            break
+    asked = [e for e in d.f.events if e.get("junction") == "passed"]
+    assert len(asked) == 1 and asked[0]["s_m"] < TURN_AT - 1.5  # the false opening
+    assert d.f.taken == ["forward", "left"]
+    assert any(e.get("note") == "model cue" for e in d.f.events)
+    assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.05
+
+
 class SaysTurnOnTheApproach:
     """A stand-in route model whose junction answer is "forward" everywhere (its match at
     the centre is past the teach run's turn) but which says ``turn`` (confidence 1)
