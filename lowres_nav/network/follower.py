@@ -420,18 +420,30 @@ class RouteFollower:
         rows where the branch was (campus-4 seed 1 at its first X, library-2 seed 1 at its
         first X, main f43a0a0: the taught turn missed, lost for good); a side corridor seen
         straight reads 4.4-6, a wall at a centre look 1.7 or less. The model's turn is
-        taken there, and the lights of the new corridor re-align it (state ``align``,
-        as after a turn) before driving. True when it took the turn."""
+        taken there, re-aimed by ``ASKEW_RAD`` toward the side whose outer columns see
+        more floor (the branch goes on that way; the robot, past or beside the centre,
+        faced the branch's near wall), then the lights of the new corridor re-align it
+        (state ``align``, as after a turn) before driving. Taken without the re-aim,
+        both runs hit the branch's near wall 1.3-1.5 m in (the navigator holds its
+        course while it sees no walls). True when it took the turn."""
         if self.instructions or self.model is None or not pk.at_centre or \
                 found != NO_BRANCH or pk.want not in ("left", "right") or \
                 pk.other != pk.want or not ahead > self.cfg.blocked_rows:
             return False
         self._take(pk.other, "peeked")
-        self.events[-1].update(info, note="model's turn: the branch half in view")
+        left, right = (v if math.isfinite(v) else -math.inf
+                       for v in floor_rows(self.nav.last_image, self.cfg.strip))
+        aim = 0.0 if left == right else (self.ASKEW_RAD if left > right else -self.ASKEW_RAD)
+        self.events[-1].update(info, note="model's turn: the branch half in view",
+                               reaim_rad=aim)
         self._cue_look = None
         self._turn_base, self._pending, self._aligned = math.nan, pk.other, False
-        self.state, self._turn_target, self._turn_far = "turn", odom_theta, False
+        self.state, self._turn_target, self._turn_far = "turn", odom_theta + aim, False
+        self._turn_dir = 1.0 if aim >= 0 else -1.0
         return True
+
+    #: rad: the re-aim of a turn into a branch seen half in view (:meth:`_model_look_askew`)
+    ASKEW_RAD = 0.2
 
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the

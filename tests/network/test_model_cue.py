@@ -90,7 +90,13 @@ def test_a_model_look_that_sees_the_branch_half_in_view_takes_the_turn():
     assert TURN_AT - 0.05 <= d.x <= TURN_AT + 0.6
     took = [e for e in d.f.events if e.get("junction") == "peeked"]
     assert len(took) == 1 and took[0]["peek_floor_ahead"] == 3.0
-    assert "half in view" in took[0]["note"]
+    assert "half in view" in took[0]["note"] and took[0]["reaim_rad"] == 0.0
+    # more floor in the right columns: the branch goes on to the right of the view (the
+    # robot faced its near wall, campus-4 seed 1): re-aimed 0.2 rad to the right
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else
+                       frame(left=0, right=5, ahead=3))
+    assert d.f.taken == ["left"]
+    assert abs(math.remainder(d.th - (math.pi / 2 - 0.2), 2 * math.pi)) < 0.05
     d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=2),
                        metres=11.0)
     assert d.f.taken == [] and abs(math.remainder(d.th, 2 * math.pi)) < 0.05
