@@ -284,7 +284,11 @@ class RouteFollower:
         place (its ``junction_action``), else the majority action of its last frames.
         ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
         turn the model said with confidence within ``cue_memory_m`` before."""
-        self._cue_asked()
+        action = self._model_answer(recall)
+        self._cue_asked(action)
+        return action
+
+    def _model_answer(self, recall: bool) -> str:
         if hasattr(self.model, "junction_action"):
             action = self.model.junction_action()
             seen = self._cue_seen
@@ -303,12 +307,17 @@ class RouteFollower:
             return max(("left", "right"), key=votes.count)
         return "forward"
 
-    def _cue_asked(self) -> None:
-        """The model was asked (or a cue looked): the taught turn near here is spent."""
+    def _cue_asked(self, action: str) -> None:
+        """The model was asked and answered ``action``: no cue for ``cue_quiet_m``, and
+        when it answered a turn, the taught turn near here is spent. A ``forward`` does
+        not spend it: the junction asked was not the taught turn's (campus-4 seed 2,
+        main f43a0a0: a false opening 2.4 m before the taught X answered ``forward``, the
+        X's own openings were never seen, and the X's taught turn, spent there, gave no
+        cue: the turn was missed and the route lost)."""
         self._cue = None
         self._cue_quiet_until = self._s + self.cfg.cue_quiet_m
         place = getattr(self.model, "turn_place", lambda: None)()
-        if place is not None:
+        if place is not None and action != "forward":
             self._cue_used.append(place[1])
 
     def _cue_side(self) -> str | None:
@@ -398,6 +407,43 @@ class RouteFollower:
             self._last_sides = ()
             self._pending = side
             self._peek_at_centre(odom_theta)
+
+    def _model_look_askew(self, pk: Peek, ahead: float, found: str, odom_theta: float,
+                          info: dict[str, Any]) -> bool:
+        """Driving by a route model alone, a look at a junction's centre for the model's
+        turn (a cue look, or the model's answer at a one-sided junction) that found the
+        branch only half in view: floor ahead above ``blocked_rows`` (no wall close ahead)
+        but not above ``peek_open_rows``. The look is turned 90 degrees from the corridor's
+        axis as the odometry's recent headings give it; a robot still crossing toward the
+        centre line after its offset start (0.3 m, 5 degrees) had that axis 0.15 rad off,
+        so it looked from beside the X's centre at the branch's near wall and read 2.9-3.0
+        rows where the branch was (campus-4 seed 1 at its first X, library-2 seed 1 at its
+        first X, main f43a0a0: the taught turn missed, lost for good); a side corridor seen
+        straight reads 4.4-6, a wall at a centre look 1.7 or less. The model's turn is
+        taken there, re-aimed by ``ASKEW_RAD`` toward the side whose outer columns see
+        more floor (the branch goes on that way; the robot, past or beside the centre,
+        faced the branch's near wall), then the lights of the new corridor re-align it
+        (state ``align``, as after a turn) before driving. Taken without the re-aim,
+        both runs hit the branch's near wall 1.3-1.5 m in (the navigator holds its
+        course while it sees no walls). True when it took the turn."""
+        if self.instructions or self.model is None or not pk.at_centre or \
+                found != NO_BRANCH or pk.want not in ("left", "right") or \
+                pk.other != pk.want or not ahead > self.cfg.blocked_rows:
+            return False
+        self._take(pk.other, "peeked")
+        left, right = (v if math.isfinite(v) else -math.inf
+                       for v in floor_rows(self.nav.last_image, self.cfg.strip))
+        aim = 0.0 if left == right else (self.ASKEW_RAD if left > right else -self.ASKEW_RAD)
+        self.events[-1].update(info, note="model's turn: the branch half in view",
+                               reaim_rad=aim)
+        self._cue_look = None
+        self._turn_base, self._pending, self._aligned = math.nan, pk.other, False
+        self.state, self._turn_target, self._turn_far = "turn", odom_theta + aim, False
+        self._turn_dir = 1.0 if aim >= 0 else -1.0
+        return True
+
+    #: rad: the re-aim of a turn into a branch seen half in view (:meth:`_model_look_askew`)
+    ASKEW_RAD = 0.2
 
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the
@@ -648,6 +694,8 @@ class RouteFollower:
         ahead = pk.median_ahead()
         found = verdict(pk, self.cfg.peek_open_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
+        if self._model_look_askew(pk, ahead, found, odom_theta, info):
+            return
         if pk.at_centre and pk.want == "forward":
             # a "forward" at a one-sided junction: a corridor on the seen side is the
             # junction (the "forward" is used); a wall is a door's recess (nothing used).

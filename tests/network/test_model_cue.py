@@ -78,6 +78,30 @@ def test_a_model_cue_with_a_wall_there_looks_once_more_then_drives_on():
     assert len(looks) == 2 and abs(looks[1] - looks[0] - 0.8) < 0.05
 
 
+def test_a_model_look_that_sees_the_branch_half_in_view_takes_the_turn():
+    """campus-4 and library-2 seed 1 (main f43a0a0): the cue look at the taught turn's
+    place, turned 0.15 rad askew, read 2.9-3.0 rows of floor (the branch half in view),
+    under ``peek_open_rows`` (4): "not a junction", the taught turn missed. With floor
+    above ``blocked_rows`` the model's turn is taken; a wall (2 rows or none) still is
+    not, twice looked at (the test above)."""
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=3))
+    assert d.f.taken == ["left"]
+    assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.05
+    assert TURN_AT - 0.05 <= d.x <= TURN_AT + 0.6
+    took = [e for e in d.f.events if e.get("junction") == "peeked"]
+    assert len(took) == 1 and took[0]["peek_floor_ahead"] == 3.0
+    assert "half in view" in took[0]["note"] and took[0]["reaim_rad"] == 0.0
+    # more floor in the right columns: the branch goes on to the right of the view (the
+    # robot faced its near wall, campus-4 seed 1): re-aimed 0.2 rad to the right
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else
+                       frame(left=0, right=5, ahead=3))
+    assert d.f.taken == ["left"]
+    assert abs(math.remainder(d.th - (math.pi / 2 - 0.2), 2 * math.pi)) < 0.05
+    d = _drive_through(lambda dth: frame(ahead=6) if abs(dth) < 0.1 else frame(ahead=2),
+                       metres=11.0)
+    assert d.f.taken == [] and abs(math.remainder(d.th, 2 * math.pi)) < 0.05
+
+
 def test_a_second_look_finds_the_branch_further_on():
     """The branch begins 0.5 m past where the first look was: the second look finds it
     and the follower turns there."""
@@ -155,6 +179,49 @@ def test_no_cue_with_instructions():
     d.drive(12.0, frame())
     assert d.f.taken == [] and abs(d.th) < 1e-9
     assert not any(e.get("note") == "model cue" for e in d.f.events)
+
+
+class ForwardAtAFalseOpening:
+    """A stand-in route model: "left" (confidence 1) within 1 m of ``TURN_AT``, the taught
+    turn's place ``TURN_AT`` from 2.5 m before it, and "forward" when asked."""
+
+    def __init__(self) -> None:
+        self.odometry_m, self._last = 0.0, None
+
+    def predict(self, img, odom):
+        if self._last is not None:
+            self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
+        self._last = odom
+        return ("left" if abs(self.odometry_m - TURN_AT) <= 1.0 else "forward"), 1.0
+
+    def turn_place(self):
+        return ("left", TURN_AT) if -2.5 <= self.odometry_m - TURN_AT <= 1.5 else None
+
+    def junction_action(self):
+        return "forward"
+
+    def at_end(self):
+        return False
+
+
+def test_a_forward_at_a_false_opening_does_not_spend_the_taught_turn():
+    """campus-4 seed 2 (main f43a0a0): an opening seen 2.4 m before the taught X (whose
+    own openings were never seen) was asked, answered "forward", and that spent the X's
+    taught turn: no cue there, the turn missed. Only an answered turn spends it now: the
+    cue at the taught place looks and turns."""
+    d = Drive([])
+    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=ForwardAtAFalseOpening())
+    d.drive(3.5, frame())
+    d.drive(1.0, frame(left=4))  # an opening on the left only, well before TURN_AT
+    for _ in range(int(8.0 / (V * DT))):
+        d.step(frame())
+        if len(d.f.taken) == 2 or d.x > 11.0:
+            break
+    asked = [e for e in d.f.events if e.get("junction") == "passed"]
+    assert len(asked) == 1 and asked[0]["s_m"] < TURN_AT - 1.5  # the false opening
+    assert d.f.taken == ["forward", "left"]
+    assert any(e.get("note") == "model cue" for e in d.f.events)
+    assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.05
 
 
 class SaysTurnOnTheApproach:
