@@ -8,10 +8,11 @@ the corridor-axis correction (``correct_heading_axes``, the maps' default): with
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
 them), both as the rule was before the drift check (and the cap on the followed view), and
-the maps' default (seen first axis and the drift check: the corrected path falls back to
-the odometry's first axis, then to raw, where it
-differs from the raw path by more than the odometry's drift can explain; the column says
-which it is), the default / raw ratios, and how many runs each beats raw on both.
+the maps' default (first axis seen on the lights and the walls: frames.csv's
+``wall_vp_col``, see ``view_heading.run_views``; and the drift check: the corrected path falls back to the walls' first
+axis, the odometry's, then to raw, where it differs from the raw path by more than the
+odometry's drift can explain; the column says which it is), the default / raw ratios, and
+how many runs each beats raw on both.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 from ..runlog import read_frames_csv
 from .odometry import Path2D, correct_heading_axes, load_run_odometry
-from .view_heading import FrameHeadings
+from .view_heading import FrameHeadings, run_views
 
 
 def _errors(p: Path2D, truth: Path2D) -> tuple[float, float]:
@@ -41,14 +42,16 @@ def compare_run(run_dir: Path) -> dict | None:
     odo = load_run_odometry(run_dir, fr["t"])
     if odo.truth is None:
         return None
-    view = FrameHeadings.of_run(run_dir)
+    view = FrameHeadings.of_run(run_dir)  # the lights only, for the "before" columns
+    both, walls = run_views(run_dir, fr.get("wall_vp_col"))
     t, mode = fr["t"], fr["mode"]
     before = dict(drift_check=False, hold_modes=(), misalign_rad=math.inf,
                   start_misalign_rad=math.inf)
     paths = {"raw": odo.raw,
              "odometry": correct_heading_axes(t, mode, odo.raw, **before),
              "seen": correct_heading_axes(t, mode, odo.raw, view_heading=view, **before),
-             "default": correct_heading_axes(t, mode, odo.raw, view_heading=view)}
+             "default": correct_heading_axes(t, mode, odo.raw, view_heading=both,
+                                             wall_heading=walls)}
     return {"run": run_dir.name, "frames": view is not None, "seen_source": paths["seen"].source,
             "source": paths["default"].source,
             **{k: _errors(p, odo.truth) for k, p in paths.items()}}
@@ -68,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         print("no sim run folders with true poses found", file=sys.stderr)
         return 2
     print("| world | seed | raw final / mean (m) | before: odometry-only first axis | before: seen "
-          "first axis | default (seen, drift check) | default / raw |")
+          "first axis | default (seen or walls, drift check) | default / raw |")
     print("|---|---|---|---|---|---|---|")
     wins = {"odometry": 0, "seen": 0, "default": 0}
     for r in rows:
@@ -90,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"runs with frames: {sum(r['frames'] for r in rows)} of {len(rows)}; first axis seen "
           f"in {sum(r['seen_source'] == 'seen' for r in rows)} (the others keep the "
           f"odometry's); default path: " + ", ".join(f"{k} {sources.count(k)}" for k in
-                                                      ("seen", "odometry", "raw")))
+                                                      ("seen", "walls", "odometry", "raw")))
     for k in ("odometry", "seen", "default"):
         ratios = np.array([(r[k][0] / r["raw"][0], r[k][1] / r["raw"][1]) for r in rows])
         print(f"{k}: beats raw on final and mean error in {wins[k]} of {len(rows)} runs; "

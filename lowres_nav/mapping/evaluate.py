@@ -279,7 +279,8 @@ def make_map(run_dir: str | Path, out_dir: str | Path | None = None, *, ground_t
     odo = load_run_odometry(run_dir, t)
     if odometry == "corridors":
         corrected = corrected_run_path(run_dir, t, mode, odo.raw, hfov_deg=hfov_deg,
-                                       tilt_deg=tilt_deg, camera=camera)
+                                       tilt_deg=tilt_deg, camera=camera,
+                                       vp_col=frames.get("wall_vp_col"))
     elif odometry == "commands":
         corrected = correct_heading(t, mode, frames["omega"], odo.raw)
     else:

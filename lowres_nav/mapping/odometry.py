@@ -175,7 +175,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
                          turn_error: float = DRIFT_TURN_ERROR,
-                         swerve_rad: float = SWERVE_RAD) -> Path2D:
+                         swerve_rad: float = SWERVE_RAD, wall_heading=None) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -243,14 +243,24 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     corridor ahead of a junction; :func:`_hold_swerves`), the correction is carried over
     from around it, so the path follows the odometry's heading changes there.
 
+    ``wall_heading``: the same misalignment seen on the walls (one entry per frame or a
+    callable, as ``view_heading``; :func:`lowres_nav.mapping.view_heading.wall_headings`:
+    the floor-wall lines' vanishing point). Where the lights' view gives no first axis
+    (none seen, or one its gates or the drift check reject: two rows of troffers, small
+    downlights, no lights), the first axis is seen on the walls, with the same gates and
+    window, before the odometry's is taken: the odometry's mean heading over
+    ``axis_window_m`` holds the robot's weave and the drift of the whole window, the
+    walls' view over the first ``view_window_m`` neither.
+
     ``drift_check``: the corrected path must differ from the odometry's only by what the
     odometry's heading error and the robot's misalignment can explain
     (:func:`drift_explains`, with ``misalign_rad``, ``start_misalign_rad``,
     ``drift_rad_per_m``, ``turn_error``):
     where it does not (a first axis seen on something else than the corridor's lights, a
     rotation between corridors rounded to the wrong multiple of ``angle_step_rad``), the
-    seen first axis gives way to the odometry's, and that to the raw path. The result's
-    ``source`` says which it is: ``seen``, ``odometry`` or ``raw``.
+    lights' first axis gives way to the walls', that to the odometry's, and that to the raw
+    path. The result's ``source`` says which it is: ``seen`` (the lights), ``walls``,
+    ``odometry`` or ``raw``.
     """
     args = dict(min_stretch_m=min_stretch_m, angle_step_rad=angle_step_rad, settle_m=settle_m,
                 axis_window_m=axis_window_m, turn_rad_per_m=turn_rad_per_m,
@@ -260,14 +270,20 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
                 hold_modes=hold_modes, max_follow_rad=max(misalign_rad, start_misalign_rad),
                 swerve_rad=swerve_rad)
-    path = _axes_path(t, mode, raw, view_heading=view_heading, **args)
-    if not drift_check or path.source == "raw":
-        return path
     bound = dict(misalign_rad=misalign_rad, start_misalign_rad=start_misalign_rad,
                  drift_rad_per_m=drift_rad_per_m, turn_error=turn_error)
-    if path.source == "seen" and not drift_explains(path, raw, **bound):
-        path = _axes_path(t, mode, raw, view_heading=None, **args)
-    if path.source != "raw" and not drift_explains(path, raw, **bound):
+    for view, name in ((view_heading, "seen"), (wall_heading, "walls")):
+        if view is None:
+            continue
+        path = _axes_path(t, mode, raw, view_heading=view, **args)
+        if path.source == "raw":
+            return path
+        if path.source == "seen":
+            path.source = name
+            if not drift_check or drift_explains(path, raw, **bound):
+                return path
+    path = _axes_path(t, mode, raw, view_heading=None, **args)
+    if drift_check and path.source != "raw" and not drift_explains(path, raw, **bound):
         path = Path2D(raw.x.copy(), raw.y.copy(), _unwrap(np.asarray(raw.theta, dtype=float)),
                       source="raw")
     return path

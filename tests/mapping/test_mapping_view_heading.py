@@ -213,3 +213,110 @@ def test_a_view_that_misses_most_of_the_first_corridor_keeps_the_odometry_axis()
     assert got.source == "odometry" and np.array_equal(got.theta, odo_only.theta)
     seen[::3] = truth.theta[::3]  # a third of them: the view serves
     assert correct_heading_axes(t, mode, raw, view_heading=seen).source == "seen"
+
+
+# ---------------------------------------------------------------------------
+# the walls' view: the floor-wall lines' vanishing column
+# ---------------------------------------------------------------------------
+def _axis_column(phi, *, hfov_deg, tilt_deg, lens="pinhole", k1=0.0):
+    """The image column (px, 32x24 image) of the direction along a corridor whose axis is
+    ``phi`` to the robot's right (a far point on it, at camera height), projected through a
+    camera pitched up by ``tilt_deg``: pinhole or equidistant-with-k1 fisheye."""
+    d = np.array([math.cos(phi), -math.sin(phi), 0.0])  # robot frame: x forward, y left, z up
+    c, s = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
+    fwd, left, up = c * d[0] + s * d[2], d[1], -s * d[0] + c * d[2]  # camera frame
+    if lens == "pinhole":
+        f = 16.0 / math.tan(math.radians(hfov_deg) / 2.0)
+        return 15.5 - f * left / fwd
+    half = math.radians(hfov_deg) / 2.0
+    f = 16.0 / (half * (1.0 + k1 * half ** 2))
+    theta = math.acos(fwd)
+    r = f * theta * (1.0 + k1 * theta ** 2)
+    return 15.5 - r * left / math.hypot(left, up)
+
+
+def test_wall_headings_turn_the_vanishing_column_into_the_misalignment():
+    from lowres_nav.mapping.view_heading import wall_headings
+
+    phis = np.radians([-12.0, -4.0, 0.0, 3.0, 10.0])  # the axis to the right: robot turned left
+    cols = [_axis_column(p, hfov_deg=64.0, tilt_deg=12.0) for p in phis]
+    got = wall_headings(cols, hfov_deg=64.0, tilt_deg=12.0)
+    assert np.allclose(got, phis, atol=1e-6)  # heading minus axis, > 0 turned left of it
+    cols = [_axis_column(p, hfov_deg=116.0, tilt_deg=6.0, lens="fisheye", k1=-0.02) for p in phis]
+    got = wall_headings(cols, hfov_deg=116.0, tilt_deg=6.0, lens="fisheye", k1=-0.02)
+    assert np.allclose(got, phis, atol=1e-4)
+    assert np.isnan(wall_headings([np.nan], hfov_deg=64.0, tilt_deg=0.0)).all()
+
+
+def test_wall_headings_of_a_run_folder_and_both_views_in_one(tmp_path):
+    from lowres_nav.mapping.view_heading import BothHeadings, run_views, wall_headings_of_run
+
+    run = tmp_path / "run"
+    (run / "sequence").mkdir(parents=True)
+    cv2.imwrite(str(run / "sequence" / "frame_000000.png"), np.zeros((24, 32), np.uint8))
+    with open(run / "frames.csv", "w") as fh:
+        fh.write("index,t,mode,wall_vp_col\n0,0.0,centering,15.5\n1,0.03,centering,\n")
+    assert wall_headings_of_run(run) is None  # the camera not known
+    pin = {"lens": "pinhole", "hfov_deg": 64.0, "tilt_deg": 12.0}
+    (run / "summary.json").write_text(json.dumps({"camera": pin}))
+    got = wall_headings_of_run(run)
+    assert got[0] == 0.0 and np.isnan(got[1])
+    assert wall_headings_of_run(run, [np.nan, np.nan]) is None  # the walls never seen
+    view, walls = run_views(run)
+    assert isinstance(view, BothHeadings) and walls is not None  # a pinhole: both at once
+    (run / "summary.json").write_text(json.dumps({"camera": {
+        "lens": "fisheye", "hfov_deg": 116.0, "tilt_deg": 6.0, "k1": -0.02}}))
+    view, walls = run_views(run)
+    assert isinstance(view, FrameHeadings) and walls is not None  # a fisheye: walls stand in
+    both = BothHeadings(np.array([0.02, np.nan, 0.01, np.nan]), np.array([0.04, 0.03, np.nan,
+                                                                          np.nan]))
+    out = both([0, 1, 2, 3])
+    assert np.allclose(out[:3], [0.03, 0.03, 0.01]) and np.isnan(out[3])
+
+
+def _weave_drive(length=20.0, step=0.02, weave=math.radians(5.0), drift_per_m=0.004):
+    """One corridor along x; the robot weaves about the centre line (heading
+    ``weave`` sin, period 7 m: over the odometry's 3 m axis window the mean heading is
+    not the axis) and the odometry drifts ``drift_per_m`` rad/m."""
+    n = int(length / step)
+    s = np.arange(n) * step
+    th = weave * np.sin(2 * math.pi * s / 7.0)
+    x = np.concatenate(([0.0], np.cumsum(step * np.cos(th[:-1]))))
+    y = np.concatenate(([0.0], np.cumsum(step * np.sin(th[:-1]))))
+    odo_th = th + drift_per_m * s
+    ox = np.concatenate(([0.0], np.cumsum(step * np.cos(odo_th[:-1]))))
+    oy = np.concatenate(([0.0], np.cumsum(step * np.sin(odo_th[:-1]))))
+    t = np.arange(n) / 30.0
+    return t, np.array(["centering"] * n, dtype=object), Path2D(x, y, th), Path2D(ox, oy, odo_th)
+
+
+def test_the_walls_give_the_first_axis_where_the_lights_give_none():
+    # no lights seen (two rows of troffers, small downlights): the odometry's axis holds the
+    # weave of its 3 m window; the walls see the misalignment, so their first axis does not
+    t, mode, truth, raw = _weave_drive()
+    rng = np.random.default_rng(1)
+    walls = truth.theta + rng.normal(0.0, math.radians(0.7), len(t))
+    walls[::4] = np.nan
+    lights = np.full(len(t), np.nan)
+    odo_only = correct_heading_axes(t, mode, raw, view_heading=lights)
+    corr = correct_heading_axes(t, mode, raw, view_heading=lights, wall_heading=walls)
+    assert odo_only.source == "odometry" and corr.source == "walls"
+    assert abs(math.degrees(odo_only.theta[-1])) > 2.0  # flat: the axis, which is 0
+    # the walls' axis, and the seen weave on top of it (the first stretch follows the view)
+    assert abs(math.degrees(corr.theta[-1] - truth.theta[-1])) < 0.5
+    assert corr.final_error(truth) < 0.3 * odo_only.final_error(truth)
+    assert _mean_error(corr, truth) < 0.5 * _mean_error(odo_only, truth)
+    assert corr.final_error(truth) < 0.3 * raw.final_error(truth)
+    # a lights' axis the drift check rejects (over the first 1.2 m the view follows a lit
+    # wall patch 15 degrees off: the seen axis is that far off) gives way to the walls' too
+    wrong = truth.theta + rng.normal(0.0, math.radians(0.7), len(t))
+    wrong[:60] -= math.radians(15.0)
+    no_walls = correct_heading_axes(t, mode, raw, view_heading=wrong)
+    corr2 = correct_heading_axes(t, mode, raw, view_heading=wrong, wall_heading=walls)
+    assert no_walls.source == "odometry" and corr2.source == "walls"
+    assert np.array_equal(corr2.theta, corr.theta)
+    # lights seen: the walls change nothing
+    seen = truth.theta + rng.normal(0.0, math.radians(0.7), len(t))
+    a = correct_heading_axes(t, mode, raw, view_heading=seen)
+    b = correct_heading_axes(t, mode, raw, view_heading=seen, wall_heading=walls)
+    assert a.source == b.source == "seen" and np.array_equal(a.theta, b.theta)
