@@ -223,8 +223,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     them put the axis within ``view_agree_rad`` of that median (the view follows
     something else than the corridor's lights): then the odometry's axis stays. Only
     frames in ``view_modes`` count (``centering``: the navigator centres on the lights
-    ahead; None: every frame). On the first stretch, when its axis was seen, the
-    corrected heading is the axis plus the seen misalignment (a running median over
+    ahead; None: every frame). When the first axis was seen, on every stretch the
+    corrected heading is the stretch's axis plus the seen misalignment (a running median over
     ``follow_view_m`` of path, of the frames agreeing within ``view_agree_rad`` with the
     odometry's heading changes), where there is one and it is within
     ``start_misalign_rad`` (the most a robot following a corridor is off its axis): the
@@ -336,9 +336,11 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             axis += angle_step_rad * round(rot / angle_step_rad)
         corr[settled:b] = axis - mids[settled:b]
         corr[a:settled] = corr[settled]
-        if k == 0 and seen is not None and follow_view_m > 0:
+        if seen is not None and follow_view_m > 0:
             # the seen misalignment, smoothed, on top of the axis: the path then follows
             # the robot's slow swing onto the centre line, which the axis alone flattens
+            # (on every stretch: after a turn the robot swings onto the next corridor's
+            # line, before a junction it may drive toward the lights ahead)
             mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
             # a robot that follows the corridor is never far off its axis: a larger seen
             # misalignment is the view following something else (a glass door's reflection)

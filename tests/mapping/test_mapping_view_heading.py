@@ -320,3 +320,56 @@ def test_the_walls_give_the_first_axis_where_the_lights_give_none():
     a = correct_heading_axes(t, mode, raw, view_heading=seen)
     b = correct_heading_axes(t, mode, raw, view_heading=seen, wall_heading=walls)
     assert a.source == b.source == "seen" and np.array_equal(a.theta, b.theta)
+
+
+def _swing_after_turn_drive(step=0.02, swing=math.radians(6.0), decay_m=2.5, drift_per_m=0.01):
+    """8 m along x on the axis, a 90 degree turn in place (``turning``), then 8 m along y
+    with the robot swinging slowly onto the second corridor's line (heading ``swing``
+    exp(-s / decay_m) off its axis); the odometry drifts ``drift_per_m`` rad/m. Returns
+    also the true misalignment per frame (what the view sees, rad)."""
+    rows = []
+    x = y = ox = oy = err = 0.0
+
+    def move(th, mis, mode):
+        nonlocal x, y, ox, oy, err
+        x += step * math.cos(th)
+        y += step * math.sin(th)
+        err += drift_per_m * step
+        ox += step * math.cos(th + err)
+        oy += step * math.sin(th + err)
+        rows.append((x, y, th, ox, oy, th + err, mode, mis))
+
+    for _ in range(int(8.0 / step)):
+        move(0.0, 0.0, "centering")
+    for j in range(1, 41):
+        a = (math.pi / 2 + swing) * j / 40
+        rows.append((x, y, a, ox, oy, a + err, "turning", math.nan))
+    for i in range(int(8.0 / step)):
+        mis = swing * math.exp(-i * step / decay_m)
+        move(math.pi / 2 + mis, mis, "centering")
+    t = np.arange(len(rows)) / 30.0
+    mode = np.array([r[6] for r in rows], dtype=object)
+    truth, raw = (Path2D(*(np.array([r[k] for r in rows]) for k in ks)) for ks in ((0, 1, 2),
+                                                                                   (3, 4, 5)))
+    return t, mode, truth, raw, np.array([r[7] for r in rows])
+
+
+def test_the_seen_misalignment_is_followed_on_every_stretch():
+    # after the turn the robot swings onto the second corridor's line over metres (the
+    # fisheye's robot drives off the axis before a junction too); the axis alone flattens
+    # what is left of the swing past the settling; with the first axis seen, the view's
+    # misalignment is followed on the second stretch as on the first
+    t, mode, truth, raw, mis = _swing_after_turn_drive()
+    rng = np.random.default_rng(2)
+    seen = mis + rng.normal(0.0, math.radians(0.5), len(t))
+    corr = correct_heading_axes(t, mode, raw, view_heading=seen)
+    assert corr.source == "seen"
+    second = np.arange(len(t)) > len(t) // 2 + 100  # past the turn and the first 2 m after it
+    flat_err = np.abs(corr.theta[second] - truth.theta[second])
+    assert np.max(flat_err) < math.radians(1.0)  # the swing is followed, not erased
+    assert corr.final_error(truth) < 0.05
+    no_view_after = seen.copy()
+    no_view_after[len(t) // 2:] = np.nan  # the view blind on the second corridor: its axis
+    flat = correct_heading_axes(t, mode, raw, view_heading=no_view_after)
+    assert flat.source == "seen"
+    assert flat.final_error(truth) > 3.0 * corr.final_error(truth)
