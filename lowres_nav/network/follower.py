@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..metrics import CENTER_COL, WIDTH
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
 from .junctions import Junction, OpeningDetector, other_side
 from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
@@ -126,6 +127,9 @@ class FollowerConfig:
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
+    wall_axis_frames: int = 60  # driving frames' floor-wall sightings whose median axis ...
+    wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off)
+    wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
@@ -252,6 +256,8 @@ class RouteFollower:
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+        self._wall_axis: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # rad, the
+        #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
@@ -543,6 +549,34 @@ class RouteFollower:
         ref = self._axis[-1]
         return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
 
+    def _vp_angle(self, vp_col: float) -> float:
+        """rad, + left: the heading of the floor-wall lines' vanishing column ``vp_col``
+        (px) seen from the robot's heading: the corridor's axis is the robot's heading
+        minus this (a vanishing column right of the centre: the robot faces left of it)."""
+        c = self.nav.config
+        f = WIDTH / 2.0 / math.tan(math.radians(c.camera_hfov_deg) / 2.0)
+        return math.atan((vp_col - CENTER_COL) / f)
+
+    def _hold_axis(self) -> float:
+        """rad (odometry): the heading the hold through a junction steers to. The walls'
+        axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
+        column outside junctions (each the heading minus the column's angle: it does not
+        follow the centring's swings), when ``wall_axis_min`` of them are in and it is
+        within ``wall_axis_max_rad`` of the odometry's axis; else the odometry's axis (the
+        median heading of the last ``axis_frames`` driving frames), which does follow
+        them: wards-2 s0 held the swing of its return to the centre line after a look,
+        0.13 rad toward the right wall, for the 4 m of ``hold_max_m``, where the walls
+        showed the axis 0.12 rad to the left all along."""
+        axis = self._corridor_axis()
+        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min:
+            return axis
+        ref = self._wall_axis[-1]
+        walls = ref + float(np.median([math.remainder(a - ref, 2 * math.pi)
+                                       for a in self._wall_axis]))
+        if abs(math.remainder(walls - axis, 2 * math.pi)) > self.cfg.wall_axis_max_rad:
+            return axis
+        return walls
+
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
         """The navigator stands at the end of a corridor: a junction it stopped inside
         (drive on), else creep toward the end wall, then: T, corner or dead end."""
@@ -743,6 +777,7 @@ class RouteFollower:
         self._junction = None
         if not keep_axis:
             self._axis.clear()
+            self._wall_axis.clear()
         self._openings.forget()
 
     #: the live loop passes the base's odometry to step()
@@ -788,6 +823,8 @@ class RouteFollower:
             self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
             self._axis.append(theta)
+            if rec.wall_vp_col is not None:
+                self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
         stopped = rec.mode == END_OF_CORRIDOR and rec.v == 0.0  # standing at a corridor end
 
@@ -918,7 +955,7 @@ class RouteFollower:
         if holding and self._s - self._hold_from <= cfg.hold_max_m:
             # in a junction the lights of the crossing corridor pull the centring sideways:
             # hold the corridor's axis (odometry) until the junction is passed or turned
-            err = math.remainder(self._corridor_axis() - theta, 2 * math.pi)
+            err = math.remainder(self._hold_axis() - theta, 2 * math.pi)
             omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
         if self.state == "done":
             v, omega = 0.0, 0.0

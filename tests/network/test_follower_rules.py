@@ -612,3 +612,41 @@ def test_lights_ahead_at_a_one_sided_centre_are_no_corner():
     assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
     assert [e["peek"] for e in d.f.events if "peek" in e] == ["right", "left"]
     assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_the_hold_through_a_junction_steers_to_the_walls_axis_not_a_swing():
+    """wards-2 s0: the centring's return to the centre line turned the robot 0.13 rad
+    off the corridor just before an opening; the odometry's axis (the median heading)
+    took that swing in, and the hold through the junction kept it for 4 m toward a
+    wall. The floor-wall lines' vanishing column showed the axis all along: the hold
+    steers to it."""
+    from lowres_nav import NavigatorConfig
+    from lowres_nav.metrics import CENTER_COL, WIDTH
+    from lowres_nav.network.junctions import Junction as _Junction
+
+    f = WIDTH / 2.0 / math.tan(math.radians(NavigatorConfig().camera_hfov_deg) / 2.0)
+    ends = {}
+    for on in (True, False):
+        d = Drive(["left"])
+        d.f.cfg = replace(d.f.cfg, wall_axis_min=20 if on else 0)
+        d.nav.config = NavigatorConfig()
+        cmd = {"omega": 0.0}
+
+        def step(img, t, _s=d.nav.step, d=d, cmd=cmd):
+            # the walls' vanishing column where the true heading (axis 0) puts it
+            vp = CENTER_COL + f * math.tan(d.th)
+            return replace(_s(img, t), omega=cmd["omega"], wall_vp_col=vp)
+
+        d.nav.step = step
+        d.drive(6.0, frame())
+        cmd["omega"] = -0.3
+        d.drive(0.2, frame())  # 0.5 s: a swing to -0.15 rad (the return to the centre line)
+        cmd["omega"] = 0.0
+        d.drive(1.0, frame())  # on the swung heading: the odometry's axis follows it
+        swung = d.th
+        assert -0.17 < swung < -0.13
+        d.f._junction = _Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+        d.drive(2.0, frame())
+        ends[on] = d.th
+    assert abs(ends[True]) < 0.03  # back on the walls' axis
+    assert abs(ends[False] - swung) < 0.03  # the old hold: kept the swing
