@@ -76,8 +76,7 @@ class NavigatorConfig:
     wall_smoothing: float = 0.3  # EMA weight of the newest floor-wall sighting (offset and vanishing column)
     wall_min_frames: int = 5  # sightings in this corridor before centring steers on them
     wall_hold_frames: int = 10  # frames without a sighting after which centring goes back to the lights
-    wall_lost_hold_s: float = 8.0  # s: ... but holds course for this long after the walls last steered
-    wall_lost_axis: bool = True  # ... steering back to the walls' last vanishing column (carried by the turns commanded since; False: omega 0)
+    wall_lost_hold_s: float = 8.0  # s: ... but holds course (omega 0) for this long after the walls last steered
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
     ttc_method: str = "foe"  # "foe" (FOE estimated, exposure-compensated) or "axis" (2008)
@@ -176,7 +175,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
                "ttc_baseline_frames", "end_confirm_frames", "wall_min_frames", "wall_hold_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
-_BOOL_FIELDS = {"reject_low_bright", "wall_lost_axis"}
+_BOOL_FIELDS = {"reject_low_bright"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),

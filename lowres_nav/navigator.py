@@ -512,7 +512,7 @@ class Navigator:
                 if wall_col is not None:  # the corridor's walls, not the lights, say where
                     s = wall_col
                 elif self._wall_lost_s < cfg.wall_lost_hold_s:
-                    s = self._wall_lost_column()  # the walls steered and are lost: hold course
+                    s = None  # the walls steered and are lost (an opening ahead): hold course
                 omega = 0.0 if s is None else -self._k_center * (s - metrics.CENTER_COL)
                 if self._corridor_s >= cfg.min_corridor_s and \
                         abs(p.light_col - metrics.CENTER_COL) <= self._found_col_px:
@@ -799,21 +799,6 @@ class Navigator:
             return None
         self._wall_lost_s = 0.0
         return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
-
-    def _wall_lost_column(self) -> float | None:
-        """The column centring holds in the image centre in the first ``wall_lost_hold_s``
-        after the walls were lost (px; None: omega 0): with ``wall_lost_axis``, the walls'
-        last smoothed vanishing column, carried along by every turn commanded since, so
-        the robot turns back to the corridor's axis as the walls last showed it; not the
-        last target (the vanishing column plus the offset term), which points toward the
-        centre line and, held, drives on across the corridor (wards-2 s0: held 0.12 rad
-        toward the X's opening from 0.28 m right of the centre line, and the X was
-        missed; library-2 s3: 0.26 rad off into a wall). Without it omega 0, the course
-        of the last frame."""
-        ema = self._wall_ema
-        if not self.config.wall_lost_axis or ema is None:
-            return None
-        return ema[1]
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for

@@ -9,7 +9,6 @@ import math
 import numpy as np
 
 from lowres_nav import Navigator, NavigatorConfig
-from lowres_nav import metrics
 from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
 DT = 1 / 30
@@ -70,12 +69,7 @@ def test_the_lights_take_over_once_the_walls_are_lost():
     blank = np.full((24, 32), 100, np.uint8)
     out = _drive(nav, blank, cfg.wall_hold_frames + 1, light_col=15.5)
     assert out[0][3] < -0.1  # held for wall_hold_frames (an opening, a door)
-    # then the lost-hold: back toward the walls' last vanishing column, which the right
-    # turns since have carried left of the centre (the constructed frames do not turn)
-    assert out[-1][3] > 0.0
-    old = Navigator(cfg.replace(wall_lost_axis=False))
-    _drive(old, LEFT_OF_CENTRE, 30, light_col=15.5)
-    assert _drive(old, blank, cfg.wall_hold_frames + 1)[-1][3] == 0.0  # omega 0
+    assert out[-1][3] == 0.0  # then the centred lights
 
 
 def test_homing_is_unchanged_and_event_frames_do_not_use_it():
@@ -97,7 +91,8 @@ def test_lights_far_off_after_the_walls_are_lost_are_not_followed_at_once():
     blank = np.full((24, 32), 100, np.uint8)
     hold = int(cfg.wall_lost_hold_s / DT)
     out = _drive(nav, blank, hold - 2 * cfg.wall_hold_frames, light_col=3.5)
-    assert all(abs(o[3]) < 0.05 for o in out)  # held on the walls' axis: no swing
+    assert all(abs(o[3]) < 0.05 for o in out)  # held (or the last wall target): no swing
+    assert all(o[3] == 0.0 for o in out[cfg.wall_hold_frames:])
     out = _drive(nav, blank, 3 * cfg.wall_hold_frames, light_col=3.5)
     assert out[-1][3] > 0.3  # then the lights steer again
     # without the hold the swing starts once the walls are lost
@@ -105,25 +100,3 @@ def test_lights_far_off_after_the_walls_are_lost_are_not_followed_at_once():
     _drive(nav, _frame(), 30, light_col=20.0)
     out = _drive(nav, blank, 2 * cfg.wall_hold_frames, light_col=3.5)
     assert out[-1][3] > 0.3
-
-
-def test_the_lost_hold_turns_back_to_the_axis_the_walls_last_showed():
-    # facing 0.1 rad left of the walls' axis (vanishing column 2.6 px right of the
-    # centre) when they drop out at an opening: the hold turns right until the carried
-    # vanishing column is centred, i.e. by the heading error left, then holds that course
-    cfg = NavigatorConfig(light_smoothing=1.0)
-    blank = np.full((24, 32), 100, np.uint8)
-    f = 32 / 2.0 / math.tan(math.radians(cfg.camera_hfov_deg) / 2.0)  # px per rad
-    turned = {}
-    for axis in (True, False):
-        nav = Navigator(cfg.replace(wall_lost_axis=axis))
-        _drive(nav, _frame(vp_col=18.1), cfg.wall_min_frames + 1)
-        left = (nav._wall_ema[1] - metrics.CENTER_COL) / f  # rad still to turn right
-        assert 0.05 < left < 0.1
-        out = _drive(nav, blank, int(4.0 / DT), light_col=15.5)
-        assert all(o[0] == CENTERING for o in out)
-        turned[axis] = sum(o[3] for o in out) * DT
-        if axis:
-            assert abs(out[-1][3]) < 0.01  # settled on the axis
-    assert math.isclose(turned[True], -left, rel_tol=0.15)
-    assert turned[False] > -0.5 * left  # the old hold: omega 0, left off the axis
