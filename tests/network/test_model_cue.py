@@ -116,18 +116,26 @@ def test_a_second_look_finds_the_branch_further_on():
     assert d.f.taken == ["left"] and abs(d.x - (TURN_AT + 0.8)) < 0.05
 
 
-class SaysLeftEarly:
-    """A stand-in route model: "left" (confidence 1) from 1.5 m before ``TURN_AT`` to
-    1 m after it, and the taught turn's place at ``TURN_AT``."""
+class _OdometryModel:
+    """A stand-in route model's odometry: the path length driven (m) from the poses given."""
 
     def __init__(self) -> None:
         self.odometry_m, self._last = 0.0, None
 
-    def predict(self, img, odom):
+    def _advance(self, odom) -> float:
         if self._last is not None:
             self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
         self._last = odom
-        near = TURN_AT - 1.5 <= self.odometry_m <= TURN_AT + 1.0
+        return self.odometry_m
+
+
+class SaysLeftEarly(_OdometryModel):
+    """A stand-in route model: "left" (confidence 1) from 1.5 m before ``TURN_AT`` to
+    1 m after it, and the taught turn's place at ``TURN_AT``."""
+
+    def predict(self, img, odom):
+        s = self._advance(odom)
+        near = TURN_AT - 1.5 <= s <= TURN_AT + 1.0
         return ("left" if near else "forward"), 1.0
 
     def turn_place(self):
@@ -181,18 +189,12 @@ def test_no_cue_with_instructions():
     assert not any(e.get("note") == "model cue" for e in d.f.events)
 
 
-class ForwardAtAFalseOpening:
+class ForwardAtAFalseOpening(_OdometryModel):
     """A stand-in route model: "left" (confidence 1) within 1 m of ``TURN_AT``, the taught
     turn's place ``TURN_AT`` from 2.5 m before it, and "forward" when asked."""
 
-    def __init__(self) -> None:
-        self.odometry_m, self._last = 0.0, None
-
     def predict(self, img, odom):
-        if self._last is not None:
-            self.odometry_m += math.hypot(odom[0] - self._last[0], odom[1] - self._last[1])
-        self._last = odom
-        return ("left" if abs(self.odometry_m - TURN_AT) <= 1.0 else "forward"), 1.0
+        return ("left" if abs(self._advance(odom) - TURN_AT) <= 1.0 else "forward"), 1.0
 
     def turn_place(self):
         return ("left", TURN_AT) if -2.5 <= self.odometry_m - TURN_AT <= 1.5 else None
