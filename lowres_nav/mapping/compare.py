@@ -26,7 +26,7 @@ import numpy as np
 
 from ..runlog import read_frames_csv
 from .odometry import Path2D, correct_heading_axes, load_run_odometry
-from .view_heading import FrameHeadings, run_views
+from .view_heading import BothHeadings, run_views
 
 
 def _errors(p: Path2D, truth: Path2D) -> tuple[float, float]:
@@ -42,8 +42,9 @@ def compare_run(run_dir: Path) -> dict | None:
     odo = load_run_odometry(run_dir, fr["t"])
     if odo.truth is None:
         return None
-    view = FrameHeadings.of_run(run_dir)  # the lights only, for the "before" columns
     both, walls = run_views(run_dir, fr.get("wall_vp_col"))
+    # the lights only, for the "before" columns (the same frames, read once)
+    view = both.first if isinstance(both, BothHeadings) else both
     t, mode = fr["t"], fr["mode"]
     before = dict(drift_check=False, hold_modes=(), misalign_rad=math.inf,
                   start_misalign_rad=math.inf)

@@ -45,6 +45,28 @@ def _summary_camera(run_dir: Path) -> dict:
     return cam if isinstance(cam, dict) else {}
 
 
+def _run_camera(run_dir, hfov_deg, tilt_deg, camera):
+    """``(hfov_deg, tilt_deg, lens, k1, k2)`` of a run folder's camera: ``hfov_deg`` /
+    ``tilt_deg`` when given, else (and the lens) from ``camera`` (a summary.json
+    ``camera`` entry) or the folder's summary.json (a pinhole when it names no lens; the
+    field of view defaults to 64 degrees). None for a lens that is neither a pinhole nor a
+    fisheye with its ``k1`` (and ``k2``), or a tilt known from neither."""
+    cam = camera if isinstance(camera, dict) else _summary_camera(Path(run_dir))
+    lens = cam.get("lens", "pinhole")
+    if lens not in ("pinhole", "fisheye") or (lens == "fisheye" and "k1" not in cam):
+        return None
+    hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg", DEFAULT_HFOV_DEG)
+    tilt = tilt_deg if tilt_deg is not None else cam.get("tilt_deg")
+    if tilt is None:
+        return None
+    try:
+        k1, k2 = (float(cam.get(k, 0.0)) for k in ("k1", "k2")) if lens == "fisheye" \
+            else (0.0, 0.0)
+    except (TypeError, ValueError):
+        return None
+    return hfov, tilt, lens, k1, k2
+
+
 class FrameHeadings:
     """Per-frame :func:`light_line_heading` of a run folder's recorded frames, on demand.
 
@@ -79,19 +101,10 @@ class FrameHeadings:
         folder = Path(run_dir) / SEQUENCE_DIR
         if not (folder / "frame_000000.png").is_file():
             return None
-        cam = camera if isinstance(camera, dict) else _summary_camera(Path(run_dir))
-        lens = cam.get("lens", "pinhole")
-        if lens not in ("pinhole", "fisheye") or (lens == "fisheye" and "k1" not in cam):
+        cam = _run_camera(run_dir, hfov_deg, tilt_deg, camera)
+        if cam is None:
             return None
-        hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg", DEFAULT_HFOV_DEG)
-        tilt = tilt_deg if tilt_deg is not None else cam.get("tilt_deg")
-        if tilt is None:
-            return None
-        try:
-            k1, k2 = (float(cam.get(k, 0.0)) for k in ("k1", "k2")) if lens == "fisheye" \
-                else (0.0, 0.0)
-        except (TypeError, ValueError):
-            return None
+        hfov, tilt, lens, k1, k2 = cam
         return cls(folder, hfov_deg=float(hfov), tilt_deg=float(tilt), lens=lens, k1=k1, k2=k2)
 
     def __call__(self, indices) -> np.ndarray:
@@ -150,15 +163,11 @@ def wall_headings_of_run(run_dir: str | Path, vp_col=None, *, hfov_deg: float | 
     col = np.asarray(vp_col, dtype=float)
     if not np.isfinite(col).any():
         return None
-    cam = camera if isinstance(camera, dict) else _summary_camera(Path(run_dir))
-    lens = cam.get("lens", "pinhole")
-    tilt = tilt_deg if tilt_deg is not None else cam.get("tilt_deg")
-    if tilt is None or lens not in ("pinhole", "fisheye") or (lens == "fisheye" and "k1" not in cam):
+    cam = _run_camera(run_dir, hfov_deg, tilt_deg, camera)
+    if cam is None:
         return None
-    hfov = hfov_deg if hfov_deg is not None else cam.get("hfov_deg", DEFAULT_HFOV_DEG)
+    hfov, tilt, lens, k1, k2 = cam
     try:
-        k1, k2 = (float(cam.get(k, 0.0)) for k in ("k1", "k2")) if lens == "fisheye" \
-            else (0.0, 0.0)
         return wall_headings(col, hfov_deg=float(hfov), tilt_deg=float(tilt), lens=lens,
                              k1=k1, k2=k2)
     except (TypeError, ValueError):

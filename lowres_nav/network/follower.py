@@ -83,6 +83,13 @@ def parse_route(text: str | list[str]) -> list[str]:
     return out
 
 
+def _median_heading(headings) -> float:
+    """rad: the median of ``headings`` (rad, a non-empty sequence), each taken around the
+    newest one, so that headings either side of +-pi are not split apart."""
+    ref = headings[-1]
+    return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in headings]))
+
+
 @dataclass(frozen=True)
 class FollowerConfig:
     """The route follower's settings (distances in metres of wheel-odometry path)."""
@@ -592,8 +599,7 @@ class RouteFollower:
             > math.pi / 2
 
     def _corridor_axis(self) -> float:
-        ref = self._axis[-1]
-        return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in self._axis]))
+        return _median_heading(self._axis)
 
     def _vp_angle(self, vp_col: float) -> float:
         """rad, + left: the heading of the floor-wall lines' vanishing column ``vp_col``
@@ -616,9 +622,7 @@ class RouteFollower:
         axis = self._corridor_axis()
         if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min:
             return axis
-        ref = self._wall_axis[-1]
-        walls = ref + float(np.median([math.remainder(a - ref, 2 * math.pi)
-                                       for a in self._wall_axis]))
+        walls = _median_heading(self._wall_axis)
         if abs(math.remainder(walls - axis, 2 * math.pi)) > self.cfg.wall_axis_max_rad:
             return axis
         return walls
