@@ -4,7 +4,7 @@ Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards:
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
-hotel: the same, sixth; see :data:`HELD_OUT`):
+hotel: the same, sixth; archive: the same, eighth; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -59,10 +59,15 @@ ROUTES = {
     # before any follower or navigator run on it; no tuning
     "hotel-1": ("hotel", "F,F,L,F,F"),  # X, T, T from its stem, corner, T, corner, X
     "hotel-2": ("hotel", "L,F,R,F,L"),  # X, corner, T, corner, T, T, X
+    # held out (eighth session): archive (a 2.2 m hall with two X, light floor, pale walls,
+    # 1.9-2.1 m corridors), written with these routes by the lead before any follower or
+    # navigator run on it; no tuning
+    "archive-1": ("archive", "F,F,L,R,F"),  # X, T, X, T from its stem, corner, corner, X
+    "archive-2": ("archive", "L,F,R,R,F,L"),  # X, corner, T, T, X, T, X
 }
 #: worlds not used for tuning the follower (reported separately); clinic was held out
 #: at its first run, then fixes were made from its runs (docs/networks.md)
-HELD_OUT = ("clinic", "school", "library", "museum", "hotel")
+HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive")
 SECONDS = 320.0
 
 
