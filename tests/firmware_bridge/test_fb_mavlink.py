@@ -35,7 +35,9 @@ def test_heartbeat_and_velocity_setpoints(peer):
         base.send(0.3, 0.5)  # REP 103: turn left
         base.send(-0.2, -0.25)
         assert wait_for(lambda: len(p.of_type("SET_POSITION_TARGET_LOCAL_NED")) >= 3)
-        assert base.vehicle_mode == 15
+        # healthy() holds from the start (no fault yet); the mode comes with the vehicle's
+        # first heartbeat, which a loaded machine may deliver after the setpoints
+        assert wait_for(lambda: base.vehicle_mode == 15), base.vehicle_mode
     assert wait_for(lambda: len(p.of_type("SET_POSITION_TARGET_LOCAL_NED")) >= 5)
     beats = p.of_type("HEARTBEAT")
     assert beats and all(b.get_srcSystem() == 250 and b.type == 6 for b in beats)  # GCS
@@ -66,7 +68,8 @@ def test_odometry_is_converted_to_rep103_and_other_systems_are_ignored(peer):
         p.send_as(7, lambda mav: mav.local_position_ned_send(0, 50.0, 50.0, 0, 0, 0, 0))
         p.send_as(7, lambda mav: mav.heartbeat_send(10, 3, 1, 0, 4))
         assert wait_for(lambda: base.ignored_messages >= before + 2)
-        assert base.odometry().x == 2.0 and base.vehicle_mode == 15
+        assert base.odometry().x == 2.0
+        assert wait_for(lambda: base.vehicle_mode == 15), base.vehicle_mode  # sysid 7's mode ignored
 
 
 def test_link_loss_when_the_vehicle_heartbeat_stops(peer):
