@@ -56,6 +56,14 @@ DRIFT_WINDOW_M = 3.0
 SWERVE_RAD = math.radians(12.0)
 SWERVE_MIN_M = 0.3
 SWERVE_MAX_FRACTION = 0.4
+# where the lights are lost at a corridor's end (see _follow_where_lost): the odometry's
+# heading error along the path is fitted as a line (one drift rate per metre for the run,
+# one offset per corridor) to the correction of the frames where the lights are seen,
+# leaving out those this far off it (the weave, the view's outliers, swerves)
+LOST_FIT_RAD = math.radians(3.0)
+# ... and followed only where it leaves the axis by more than the centring's weave (+-4 deg
+# in the simulator): a smaller departure is not told from it
+LOST_MIN_RAD = math.radians(4.0)
 
 
 @dataclass
@@ -170,7 +178,7 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          min_view_agree: float = 0.7, follow_view_m: float = 1.0,
                          view_modes: tuple[str, ...] | None = ("centering",),
                          view_window_m: float = 1.0,
-                         hold_modes: tuple[str, ...] = (), drift_check: bool = True,
+                         hold_modes: tuple[str, ...] = ("homing",), drift_check: bool = True,
                          misalign_rad: float = DRIFT_MISALIGN_RAD,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
@@ -230,13 +238,14 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     ``start_misalign_rad`` (the most a robot following a corridor is off its axis): the
     path follows the robot's slow swing onto the centre line.
 
-    ``hold_modes`` (default none: on the simulator's 80 recorded runs ``("homing",)`` cost
-    more than it gained, see docs/mapping.md): on a stretch that is at least a quarter in
-    the other driving modes, over
-    every run of frames in these (``homing``: the navigator has lost the lights, and
-    nothing holds the robot on the axis; before a corridor's end it may drive several
-    degrees off it) the correction is carried over from the frames around the run, so
-    the path follows the odometry's heading changes there (:func:`_hold_where_lost`).
+    ``hold_modes`` (``homing``: the navigator has lost the lights, and nothing holds the
+    robot on the axis; before a corridor's end it may drive several degrees off it; ``()``:
+    off): on a stretch that is at least a quarter in the other driving modes and ends in a
+    run of frames in these, the correction over that run is the odometry's heading error
+    as the rest of the run shows it, a line along the path (one drift rate per metre for
+    the run, fitted to every stretch's frames outside these modes, one offset per
+    stretch), so the path follows the odometry's heading changes there less its drift
+    (:func:`_follow_where_lost`), where that leaves the axis by more than the weave.
 
     ``swerve_rad`` (0: off): on a stretch, where the odometry's heading is that far off the
     stretch's own for a while (a real drive off the axis, e.g. toward the lights of the
@@ -346,10 +355,10 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             # misalignment is the view following something else (a glass door's reflection)
             ok = np.isfinite(mis) & (np.abs(mis) <= max_follow_rad)
             corr[a:b][ok] = axis + mis[ok] - mids[a:b][ok]
-        if hold_modes:
-            _hold_where_lost(corr, mode, a, b, hold_modes, ds)
         if swerve_rad > 0.0:
             _hold_swerves(corr, a, b, dist, swerve_rad)
+    if hold_modes:
+        _follow_where_lost(corr, mode, stretches, hold_modes, ds, dist)
     a0 = stretches[0][0]
     corr[:a0] = corr[a0] * (np.arange(a0) + 0.5) / max(1, a0)
     for (_, b), (a_next, _) in zip(stretches[:-1], stretches[1:]):
@@ -395,21 +404,64 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
                            window_m)
     return bool(np.all(~(diff > bound)))
 
-def _hold_where_lost(corr, mode, a, b, hold_modes, ds, min_lit_fraction: float = 0.25) -> None:
-    """On stretch ``[a, b)``, over every run of intervals in ``hold_modes`` (``homing``:
-    the navigator has lost the lights, and nothing holds the robot on the axis: before a
-    corridor's end it may drive several degrees off it) the correction goes linearly from
-    the one before the run to the one after it, or is held where the run starts or ends
-    the stretch, so the path follows the odometry's heading changes there (short-term
-    they are good). A stretch less than ``min_lit_fraction`` of whose path (``ds`` per
-    interval, m) is in the other modes keeps its axis: a corridor without lights (a few
-    frames that took something for a light do not make it lit)."""
-    lost = np.array([m in hold_modes for m in mode[a:b]], dtype=bool)
-    step = np.abs(ds[a:b])
-    if not lost.any() or step[~lost].sum() < min_lit_fraction * step.sum():
+def _follow_where_lost(corr, mode, stretches, hold_modes, ds, dist,
+                       min_lit_fraction: float = 0.25, fit_rad: float = LOST_FIT_RAD,
+                       min_rad: float = LOST_MIN_RAD) -> None:
+    """Over the run of intervals in ``hold_modes`` that ends a stretch (``homing``: the
+    navigator has lost the lights before a corridor's end, nothing holds the robot on the
+    axis, and it may drive several degrees off it: `t-junction` s0, `hotel` s0), the
+    correction (in place) is the odometry's heading error as the rest of the run shows it,
+    so the path follows the odometry's heading changes there less its drift. On frames
+    where the lights are seen, the correction (corrected minus odometry heading, rad) is
+    the odometry's heading error plus the weave and the view's error; unequal wheel radii
+    make that error grow at a steady rate per metre of path (the same on every corridor of
+    a run), so it is fitted as a line along the path, one slope for the run and one offset
+    per stretch, leaving out frames more than ``fit_rad`` off it (three passes). The run keeps
+    the axis unless that puts the path more than ``min_rad`` off it somewhere (a median over
+    1 m of path): a smaller departure is not told from the weave. A stretch
+    less than ``min_lit_fraction`` of whose path (``ds`` per interval, m) is outside
+    ``hold_modes`` keeps its axis (a corridor without lights; a few frames that took
+    something for a light do not make it lit), and gives no frames to the fit. Lost runs
+    inside a stretch keep the axis: the navigator loses the lights for a moment and
+    regains them on the same line."""
+    s_mid = 0.5 * (dist[:-1] + dist[1:])
+    lost = np.array([m in hold_modes for m in mode[:len(ds)]], dtype=bool)
+    lit = []  # per stretch: the indices of its lit intervals, or None
+    for a, b in stretches:
+        step = np.abs(ds[a:b])
+        idx = np.arange(a, b)[~lost[a:b]]
+        lit.append(idx if idx.size >= 10 and step[~lost[a:b]].sum() >= min_lit_fraction *
+                   step.sum() else None)
+    groups = [g for g in lit if g is not None]
+    if not groups:
         return
-    for i, j in true_runs(lost):
-        _bridge(corr[a:b], i, j)
+    keep = [np.ones(len(g), dtype=bool) for g in groups]
+    slope = 0.0
+    for _ in range(3):
+        num = den = 0.0
+        for g, k in zip(groups, keep):
+            if k.sum() >= 2:
+                sx, cy = s_mid[g][k], corr[g][k]
+                num += float(np.sum((sx - sx.mean()) * (cy - cy.mean())))
+                den += float(np.sum((sx - sx.mean()) ** 2))
+        slope = num / den if den > 0.0 else 0.0
+        res = [corr[g] - slope * s_mid[g] for g in groups]
+        keep = [np.abs(r - np.median(r[k])) <= fit_rad if k.any() else k
+                for r, k in zip(res, keep)]
+    offsets = [float(np.median(r[k])) if k.any() else float(np.median(r))
+               for r, k in zip(res, keep)]
+    off = iter(offsets)
+    for (a, b), g in zip(stretches, lit):
+        if g is None:
+            continue
+        o = next(off)
+        if lost[b - 1]:
+            i = b
+            while i > a and lost[i - 1]:
+                i -= 1
+            line = o + slope * s_mid[i:b]
+            if np.nanmax(_running_median(np.abs(line - corr[i:b]), s_mid[i:b], 1.0)) > min_rad:
+                corr[i:b] = line
 
 
 def _bridge(c, i, j) -> None:

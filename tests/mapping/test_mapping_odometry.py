@@ -323,12 +323,12 @@ def _lost_lights_drive(off_deg=6.0, drift_per_m=0.004, step=0.02):
 
 def test_where_the_lights_are_lost_the_path_follows_the_odometry():
     # the flat axis leaves out the swing off it in 'homing' and ends further from the truth
-    # than a little-drifting odometry (t-junction seed 0's case); carried over from the
-    # centring frames, the correction keeps the odometry's heading changes there and
-    # beats raw on both errors
+    # than a little-drifting odometry (t-junction seed 0's case); the default follows the
+    # odometry's heading changes over the lost run that ends the corridor and beats raw on
+    # both errors (the flat axis, hold_modes=(), was the default until this round)
     t, mode, truth, raw = _lost_lights_drive(drift_per_m=0.002)
-    flat = correct_heading_axes(t, mode, raw)  # the default: off (see docs/mapping.md)
-    held = correct_heading_axes(t, mode, raw, hold_modes=("homing",))
+    flat = correct_heading_axes(t, mode, raw, hold_modes=())
+    held = correct_heading_axes(t, mode, raw)
     assert flat.final_error(truth) > raw.final_error(truth)
     assert held.final_error(truth) < 0.5 * raw.final_error(truth)
     assert _mean_error(held, truth) < 0.8 * _mean_error(raw, truth)
@@ -337,9 +337,63 @@ def test_where_the_lights_are_lost_the_path_follows_the_odometry():
     # a corridor driven in 'homing' (no lights), but for a few frames that took
     # something for a light, keeps its axis
     hom = np.array(["homing"] * len(t), dtype=object)
-    hom[:5] = "centering"
-    assert np.array_equal(correct_heading_axes(t, hom, raw, hold_modes=("homing",)).theta,
-                          correct_heading_axes(t, hom, raw).theta)
+    hom[:10] = "centering"
+    assert np.array_equal(correct_heading_axes(t, hom, raw).theta,
+                          correct_heading_axes(t, hom, raw, hold_modes=()).theta)
+
+
+def test_where_the_lights_are_lost_the_odometry_drift_is_taken_out():
+    # a steady drift of 0.8 deg/m (unequal wheel radii): over the 4 m lost run the odometry's
+    # heading changes carry 3.2 deg of it; the correction on the lit frames shows the drift
+    # rate, so the followed heading keeps the first axis's error only (~1 deg: the odometry's
+    # window), where the flat axis is the swing less that error (~5 deg) off and the odometry carried
+    # from the last lit frame the drift too
+    t, mode, truth, raw = _lost_lights_drive(off_deg=6.0, drift_per_m=0.014)
+    held = correct_heading_axes(t, mode, raw)
+    flat = correct_heading_axes(t, mode, raw, hold_modes=())
+    lost = np.flatnonzero(mode == "homing")[1:]
+    err = np.degrees(np.abs(held.theta[lost] - truth.theta[lost]))
+    assert err.max() < 2.0
+    assert np.degrees(np.abs(flat.theta[lost] - truth.theta[lost])).max() > 4.0
+    carried = raw.theta[lost] - raw.theta[lost[0] - 1] + held.theta[lost[0] - 1]
+    assert np.degrees(np.abs(carried - truth.theta[lost])).max() > err.max() + 2.0
+
+    # what each path adds to its position error over the lost run (m); their final errors
+    # say little here: the first axis's error over the 12 m before cancels the flat one's
+    def added(p):
+        e = np.array([p.x - truth.x, p.y - truth.y])
+        return float(np.hypot(*(e[:, lost[-1]] - e[:, lost[0]])))
+
+    assert added(held) < 0.4 * added(flat)
+
+
+def test_a_departure_within_the_weave_keeps_the_axis():
+    # 2 deg off the axis over the lost run, within the centring's weave (4 deg): not told
+    # from it, the run keeps the flat axis
+    t, mode, truth, raw = _lost_lights_drive(off_deg=2.0, drift_per_m=0.002)
+    assert np.array_equal(correct_heading_axes(t, mode, raw).theta,
+                          correct_heading_axes(t, mode, raw, hold_modes=()).theta)
+
+
+def test_lights_lost_inside_a_corridor_keep_its_axis():
+    # the navigator loses the lights for 1 m in the middle of a corridor, and the odometry
+    # slips by 3 deg there while the robot stays on the line: the lost run does not end the
+    # corridor, so the axis holds (the lights come back on the same line)
+    t, mode, truth, raw = _lost_lights_drive(off_deg=0.0, drift_per_m=0.0)
+    n = len(t)
+    mode = np.array(["centering"] * n, dtype=object)
+    mid = slice(n // 3, n // 3 + 50)
+    mode[mid] = "homing"
+    th = raw.theta.copy()
+    th[n // 3 + 25:] += math.radians(3.0)  # a slip: the odometry turns, the robot does not
+    ds = np.hypot(np.diff(raw.x), np.diff(raw.y))
+    mids = 0.5 * (th[:-1] + th[1:])
+    ox = np.concatenate(([raw.x[0]], raw.x[0] + np.cumsum(ds * np.cos(mids))))
+    oy = np.concatenate(([raw.y[0]], raw.y[0] + np.cumsum(ds * np.sin(mids))))
+    slipped = Path2D(ox, oy, th)
+    held = correct_heading_axes(t, mode, slipped)
+    assert np.array_equal(held.theta, correct_heading_axes(t, mode, slipped, hold_modes=()).theta)
+    assert np.degrees(np.abs(held.theta[mid] - truth.theta[mid])).max() < 1.5
 
 
 def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
