@@ -23,8 +23,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..vanishing import (DEFAULT_HFOV_DEG, camera_geometry, fisheye_geometry,
-                         fisheye_to_level, light_line_heading, light_params)
+from ..column_angle import column_angle
+from ..vanishing import DEFAULT_HFOV_DEG, light_line_heading, light_params
 
 SEQUENCE_DIR = "sequence"
 # the crossings that make a vanishing point: any two light runs define a line, so one pair
@@ -132,17 +132,10 @@ def wall_headings(vp_col, *, hfov_deg: float, tilt_deg: float, lens: str = "pinh
     pinhole first (:func:`lowres_nav.vanishing.fisheye_to_level`; the lines are fitted
     straight to its bent floor edges, so there it is near the centre only that it is
     exact)."""
-    col = np.asarray(vp_col, dtype=float)
     w, h = size
-    if lens == "fisheye":
-        f, _, cy = fisheye_geometry(w, h, hfov_deg, k1, k2)
-        t = math.radians(tilt_deg)
-        horizon = cy + f * t * (1.0 + k1 * t * t + k2 * t ** 4)
-        _, x, f = fisheye_to_level(np.full(col.shape, horizon), col, width=w, height=h,
-                                   hfov_deg=hfov_deg, tilt_deg=tilt_deg, k1=k1, k2=k2)
-        return np.arctan2(x, f)
-    f, cx, _, _ = camera_geometry(w, h, hfov_deg, tilt_deg)
-    return np.arctan((col - cx) * math.cos(math.radians(tilt_deg)) / f)
+    return np.asarray(column_angle(np.asarray(vp_col, dtype=float), hfov_deg=hfov_deg,
+                                   tilt_deg=tilt_deg, lens=lens, k1=k1, k2=k2, width=w,
+                                   height=h), dtype=float)
 
 
 def wall_headings_of_run(run_dir: str | Path, vp_col=None, *, hfov_deg: float | None = None,
