@@ -7,7 +7,8 @@ final and the mean position error (m) against the truth of the raw wheel odometr
 the corridor-axis correction (``correct_heading_axes``, the maps' default): with its first
 axis from the odometry alone and with the first axis seen in the run's recorded frames
 (``sequence/``, ``sim --record``; the same as the odometry-only one for a folder without
-them), both as the rule was before the drift check (and the cap on the followed view), and
+them), both as the rule was before the drift check (and the cap on the followed view, and
+the lost-lights rule at a corridor's end: ``hold_modes=()``), and
 the maps' default (first axis seen on the lights and the walls: frames.csv's
 ``wall_vp_col``, see ``view_heading.run_views``; and the drift check: the corrected path falls back to the walls' first
 axis, the odometry's, then to raw, where it differs from the raw path by more than the
