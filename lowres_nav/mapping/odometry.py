@@ -404,6 +404,7 @@ def drift_explains(corrected: Path2D, raw: Path2D, *, misalign_rad: float = DRIF
                            window_m)
     return bool(np.all(~(diff > bound)))
 
+
 def _follow_where_lost(corr, mode, stretches, hold_modes, ds, dist,
                        min_lit_fraction: float = 0.25, fit_rad: float = LOST_FIT_RAD,
                        min_rad: float = LOST_MIN_RAD) -> None:
