@@ -78,6 +78,9 @@ class NavigatorConfig:
     wall_hold_frames: int = 10  # frames without a sighting after which centring goes back to the lights
     wall_lost_hold_s: float = 8.0  # s: ... but holds course (omega 0) for this long after the walls last steered
     wall_event_activity_s: float = 0.0  # s: > 0 (event frames): the floor-wall lines are fitted to the running mean of the event frames' activity over this time constant (corridor_offset_events), and wall centring runs with homing_vp_gain > 0 too (0: the camera's, corridor_offset on the frame)
+    wall_event_max_rad: float = 0.0  # rad: > 0 (with wall_event_activity_s > 0): the walls' heading is the heading hold's (commanded turns since the corridor's axis was last seen), their lines are fitted through its vanishing point, and a sighting counts only while that heading and the turn commanded over the activity's time constant are within this (0: the lines' own vanishing point)
+    wall_event_lean: float = 0.0  # fraction of the half width per rad: ... the offset read facing phi off the axis is corrected by + this x phi (the activity's boundary leans away from the side faced)
+    wall_event_jump: float = 0.0  # fraction of the half width: ... a sighting this far from the smoothed offset is dropped (an opening on one side), unless wall_hold_frames in a row are (0: off)
     wall_event_budget_offset: float = 0.25  # fraction of the half width: with wall_event_activity_s > 0, the corridor's turn budget does not block the walls steering the robot back toward the centre line from at least this offset
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
@@ -185,7 +188,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "wall_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_event_activity_s", "wall_event_budget_offset", "wall_lost_hold_s", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "end_wall_texture", "end_wall_ratio", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_event_activity_s", "wall_event_max_rad", "wall_event_lean", "wall_event_jump", "wall_event_budget_offset", "wall_lost_hold_s", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "end_wall_texture", "end_wall_ratio", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}

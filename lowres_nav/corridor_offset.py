@@ -209,3 +209,68 @@ def corridor_offset_events(activity: np.ndarray, *, min_points: int = 4,
     rows, ok = floor_wall_points_events(activity, min_step=min_step, floor=floor)
     return _offset_from_points(rows, ok, min_points, max_residual_row, min_slope, vp_rows,
                                vp_cols)
+
+
+def corridor_offset_events_through(activity: np.ndarray, vp_col: float, vp_row: float, *,
+                                   min_points: int = 4, max_residual_row: float = 0.75,
+                                   min_slope: float = 0.05, min_step: float = 0.5,
+                                   floor: float = 2.0) -> CorridorOffset:
+    """:func:`corridor_offset_events` with the vanishing point given (px: the column of
+    a heading known from elsewhere, ``cx + f tan(phi)``, and the camera's horizon row):
+    each side's line is fitted through it (its slope only, points more than
+    ``max_residual_row`` off dropped and the slope fitted again), the columns left of
+    ``vp_col`` giving the left line. The free fit's vanishing column follows the mean of
+    the activity's window and reads a heading 0.1 rad off the axis short by a fifth or
+    more (docs/events.md); through a known point the two slopes, and so the offset, rest
+    on one unknown each. NaN fields when a side has fewer than ``min_points`` points
+    left or a slope under ``min_slope`` rows per column (or leaning the wrong way)."""
+    rows, ok = floor_wall_points_events(activity, min_step=min_step, floor=floor)
+    cols = np.arange(rows.size, dtype=float)
+    slopes, kept = [], []
+    for side in (cols < vp_col, cols > vp_col):
+        m = side & ok
+        c, r = cols[m] - vp_col, rows[m] - vp_row
+        keep = np.ones(c.size, dtype=bool)
+        b = 0.0
+        for _ in range(3):
+            if keep.sum() < min_points:
+                return NOT_SEEN
+            b = float((c[keep] * r[keep]).sum() / (c[keep] ** 2).sum())
+            new = np.abs(r - b * c) <= max_residual_row
+            if np.array_equal(new, keep):
+                break
+            keep = new
+        if keep.sum() < min_points:
+            return NOT_SEEN
+        slopes.append(b)
+        kept.append(int(keep.sum()))
+    sl, sr = -slopes[0], slopes[1]
+    if sl < min_slope or sr < min_slope:
+        return NOT_SEEN
+    return CorridorOffset(float(-(sr - sl) / (sr + sl)), float(vp_col), float(vp_row),
+                          float(sl), float(sr), kept[0], kept[1])
+
+
+def side_activity(activity: np.ndarray, o: CorridorOffset, band_rows: float = 3.0
+                  ) -> tuple[float, float]:
+    """(left, right): per side of the image, the mean activity of the band of cells up to
+    ``band_rows`` rows above the floor-wall line ``o`` (the wall's foot) over the mean of
+    the band as deep below it (the floor), from the running activity (grey levels). Along a
+    closed wall about 0.2-0.5 (the floor fires more); where that side opens (a doorway, a
+    junction's side corridor) the far floor seen through it fires as the near one does and
+    the ratio nears 1. NaN for a side whose line ``o`` does not give."""
+    a = np.asarray(activity, dtype=np.float32)
+    if not o.seen:
+        return math.nan, math.nan
+    rows = np.arange(a.shape[0], dtype=float)[:, None]  # cell centres, px
+    cols = np.arange(a.shape[1], dtype=float)[None, :]
+    out = []
+    for side, slope in ((cols < o.vp_col, -o.slope_left), (cols > o.vp_col, o.slope_right)):
+        line = o.vp_row + slope * (cols - o.vp_col)
+        above = side & (rows < line) & (rows >= line - band_rows) & (rows > o.vp_row)
+        below = side & (rows > line) & (rows <= line + band_rows)
+        if not above.any() or not below.any():
+            out.append(math.nan)
+            continue
+        out.append(float(a[above].mean()) / max(float(a[below].mean()), 1e-6))
+    return out[0], out[1]

@@ -18,16 +18,18 @@ import math
 import operator
 import time
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
-from .corridor_offset import NOT_SEEN, corridor_offset, corridor_offset_events, event_activity
-from .edge_heading import edge_heading
+from .corridor_offset import (NOT_SEEN, corridor_offset, corridor_offset_events,
+                              corridor_offset_events_through, event_activity)
+from .edge_heading import DEFAULT_TILT_DEG, edge_heading
 from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
+from .vanishing import camera_geometry
 
 CENTERING = "centering"
 HOMING = "homing"
@@ -211,6 +213,7 @@ class Navigator:
         self._wall_n = 0  # sightings in this corridor
         self._wall_lost_s = math.inf  # s since the walls last steered centring (inf: never)
         self._wall_activity = None  # event frames: running mean of |grey - 128| (wall_event_activity_s)
+        self._wall_swing = 0.0  # rad: |turn| commanded, forgotten over wall_event_activity_s
         self._shift_smooth = 0.0
         self._homing_turn = 0.0  # rad commanded since the home frame was stored
         self._corridor_turn = 0.0  # rad commanded since this corridor's heading settled
@@ -409,8 +412,10 @@ class Navigator:
         self._dt = p.dt
         self._wall = NOT_SEEN
         if self.config.wall_event_activity_s > 0.0 and p.img is not None:  # every frame
-            self._wall_activity = event_activity(
-                self._wall_activity, p.img, min(1.0, self._dt / self.config.wall_event_activity_s))
+            a = min(1.0, self._dt / self.config.wall_event_activity_s)
+            self._wall_activity = event_activity(self._wall_activity, p.img, a)
+            # the turn the activity's window has seen (its lines blur while the view turns)
+            self._wall_swing += abs(self._last_omega) * self._dt - a * self._wall_swing
         self._vp_clock += self._dt
         self._vp_turn += self._last_omega * self._dt  # the last frame's command, driven since
         if self.mode in (CENTERING, HOMING):
@@ -523,7 +528,11 @@ class Navigator:
                     # following lights ahead: the corridor's axis, for homing
                     self._axis_sum += self._heading
                     self._axis_n += 1
-                    if not math.isfinite(self._vp_heading):  # else the seen axis, below
+                    # else the seen axis, below; and not while the walls steer on that axis
+                    # (wall_event_max_rad): the lights ahead, followed on the heading the
+                    # walls' offset asks for, would teach that heading as the axis
+                    if not math.isfinite(self._vp_heading) and not (
+                            wall_col is not None and cfg.wall_event_max_rad > 0.0):
                         self._follow_axis()
             elif wall_col is not None:
                 omega = -self._k_center * (wall_col - metrics.CENTER_COL)
@@ -798,6 +807,8 @@ class Navigator:
         events = cfg.wall_event_activity_s > 0.0
         if cfg.wall_centre_gain_px <= 0.0 or (cfg.homing_vp_gain > 0.0 and not events):
             return None
+        if events and cfg.wall_event_max_rad > 0.0:
+            return self._event_wall_column()
         k = cfg.px_scale
         ema = self._wall_ema
         if ema is not None:  # the last frame's turn moved the vanishing point in the image
@@ -822,6 +833,70 @@ class Navigator:
             return None
         self._wall_lost_s = 0.0
         return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
+
+    def _event_wall_column(self) -> float | None:
+        """:meth:`_wall_column` on event frames with ``wall_event_max_rad`` > 0. The
+        heading off the corridor's axis is the heading hold's (``_heading - _axis()``, rad,
+        > 0 turned left: the turns commanded since the axis was last seen in the edges or
+        followed on lights ahead), not the lines' own vanishing column: over the activity's
+        window that column lags and under-reads a turn (facing 0.1 rad off, 15.9 px for the
+        true 18.1). The lines are fitted through the vanishing point of that heading
+        (:func:`lowres_nav.corridor_offset.corridor_offset_events_through`); their offset,
+        plus ``wall_event_lean`` x the heading, is a sighting only while the heading and the
+        turn commanded over the activity's window (``_wall_swing``) are both within
+        ``wall_event_max_rad`` (facing further off, or just after a turn, the activity's
+        boundary leans: 0.2-0.4 of the half width at 0.1 rad), in a corridor driven
+        ``min_corridor_s`` (the heading is counted from there), and, with
+        ``wall_event_jump`` > 0, within that of the smoothed offset (an opening on one side
+        moves that side's line) unless ``wall_hold_frames`` sightings in a row were not.
+        The column to centre: the heading's vanishing column plus ``wall_centre_gain_px``
+        x the smoothed offset, as the camera's rule; None as there."""
+        cfg = self.config
+        self._wall = NOT_SEEN
+        if self._corridor_s < cfg.min_corridor_s:
+            self._wall_miss += 1
+            self._wall_lost_s += self._dt
+            return None
+        f, cx, _, horizon = camera_geometry(metrics.WIDTH, metrics.HEIGHT, cfg.camera_hfov_deg,
+                                            DEFAULT_TILT_DEG)
+        steady = self._wall_swing <= cfg.wall_event_max_rad
+        if steady and self.mode == CENTERING and not math.isfinite(self._vp_heading):
+            # while centring, where no edges are seen, the lines' own vanishing column
+            # teaches the heading hold's axis (forgotten over homing_axis_memory_s): one
+            # window's reads a heading short, but it is unbiased facing the axis, so the
+            # hold settles on it. Not while homing: with no lights to hold the heading,
+            # the short reads let the axis follow a drift (night seed 0: 0.2 rad off
+            # into the side wall)
+            free = corridor_offset_events(self._wall_activity)
+            if free.seen:
+                self._learn_axis(self._heading - math.atan((free.vp_col - cx) / f), None)
+        phi = self._heading - self._axis()
+        vp_col = cx + f * math.tan(phi)
+        seen = corridor_offset_events_through(self._wall_activity, vp_col, horizon)
+        ema = self._wall_ema
+        fresh = ema is None or self._wall_miss >= cfg.wall_hold_frames
+        ok = seen.seen and abs(phi) <= cfg.wall_event_max_rad and steady
+        offset = seen.offset + cfg.wall_event_lean * phi if ok else math.nan
+        if ok and cfg.wall_event_jump > 0.0 and not fresh and \
+                abs(offset - ema[0]) > cfg.wall_event_jump:
+            ok = False
+        if ok:
+            self._wall = replace(seen, offset=float(offset))
+            if fresh:
+                self._wall_ema = ema = [offset, vp_col]
+            else:
+                ema[0] += cfg.wall_smoothing * (offset - ema[0])
+            self._wall_miss = 0
+            self._wall_n += 1
+        else:
+            self._wall_miss += 1
+        if ema is None or self._wall_miss >= cfg.wall_hold_frames or \
+                self._wall_n < cfg.wall_min_frames:
+            self._wall_lost_s += self._dt
+            return None
+        ema[1] = vp_col
+        self._wall_lost_s = 0.0
+        return vp_col + cfg.wall_centre_gain_px * cfg.px_scale * ema[0]
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
         """After an end declared from afar: drive straight on at ``v_homing`` for
