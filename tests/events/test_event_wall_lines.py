@@ -11,7 +11,8 @@ import pytest
 
 from lowres_nav import Navigator, NavigatorConfig
 from lowres_nav.corridor_offset import (corridor_offset, corridor_offset_events,
-                                        event_activity, floor_wall_points_events)
+                                        corridor_offset_events_through, event_activity,
+                                        floor_wall_points_events)
 from lowres_nav.events.tuning import EVENT_WALL_OVERRIDES, event_navigator_config
 from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
@@ -78,25 +79,95 @@ def _drive(nav, frames, light_col=15.5):
     return [nav.decide(P(f, light_col)) for f in frames]
 
 
+def _nav(cfg, corridor_s=10.0):
+    nav = Navigator(cfg.replace(kernel="numpy"))
+    nav._started = True
+    nav._corridor_s = corridor_s
+    return nav
+
+
+def _drive_turning(nav, offset_slopes, frames, light_col=15.5, f=25.6, warm=0):
+    """Centre ``frames`` event frames of a robot at a fixed offset (slopes) whose heading
+    follows the commanded turns (the lines meet at ``cx + f tan(heading)``), the first
+    ``warm`` of them with the lights centred: the commands and the heading (rad, > 0
+    left) after each."""
+    rng = np.random.default_rng(7)
+    heading, out = 0.0, []
+    for i in range(frames):
+        img = _event_frame(rng, vp_col=15.5 + f * math.tan(heading), slope_left=offset_slopes[0],
+                           slope_right=offset_slopes[1])
+        o = nav.decide(P(img, 15.5 if i < warm else light_col))
+        heading += o[3] * DT
+        out.append((o, heading))
+    return out
+
+
 def test_event_centring_steers_on_the_floor_wall_lines_not_the_lights():
-    rng = np.random.default_rng(1)
-    # the robot left of the centre line (left wall near), its lights centred in the view
-    frames = [_event_frame(rng, slope_left=0.6, slope_right=0.2) for _ in range(60)]
-    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
-    assert cfg.wall_event_activity_s > 0.0
-    out = _drive(Navigator(cfg), frames)
-    assert all(o[0] == CENTERING for o in out)
-    assert out[-1][3] < -0.1  # steers right, back to the centre line
+    cfg = event_navigator_config()
+    assert cfg.wall_event_activity_s > 0.0 and cfg.wall_event_max_rad > 0.0  # the default
+    # the robot left of the centre line (left wall near), its lights centred in the view:
+    # it turns right toward the centre line, but no further than the sightings' limit
+    out = _drive_turning(_nav(cfg), (0.6, 0.2), 90)
+    assert all(o[0] == CENTERING for o, _ in out)
+    assert min(o[3] for o, _ in out) < -0.1
+    # past 0.08 rad the sightings stop (the smoothed offset holds 10 frames, then the
+    # centred lights take over): it stops turning there
+    assert -0.2 < out[-1][1] < -0.03
     # the old event rules (no wall centring on event frames): the centred lights, no turn
-    old = _drive(Navigator(cfg.replace(wall_event_activity_s=0.0)), frames)
-    assert all(abs(o[3]) < 1e-9 for o in old)
-    # on the centre line with the lights 6 px left (a row beside the left wall): the
-    # walls hold the robot where it is, the lights alone turned it left
-    frames = [_event_frame(rng) for _ in range(60)]
-    out = _drive(Navigator(cfg), frames, light_col=9.5)
-    assert all(abs(o[3]) < 0.05 for o in out[-30:])
-    old = _drive(Navigator(cfg.replace(wall_event_activity_s=0.0)), frames, light_col=9.5)
-    assert np.mean([o[3] for o in old[-30:]]) > 0.1  # 0.3 rad/s but where the budget blocks
+    old = _drive_turning(_nav(cfg.replace(wall_event_activity_s=0.0)), (0.6, 0.2), 90)
+    assert all(abs(o[3]) < 1e-9 for o, _ in old)
+    # on the centre line, the walls seen, then the lights 6 px left (a row beside the
+    # left wall): the walls hold the robot where it is, the lights alone turned it left
+    # (from the corridor's start: its first 2 s give the activity and the axis)
+    out = _drive_turning(_nav(cfg, 0.0), (0.4, 0.4), 150, light_col=9.5, warm=90)
+    assert all(abs(o[3]) < 0.05 for o, _ in out[90:])
+    assert all(abs(h) < 0.02 for _, h in out)
+    old = _drive_turning(_nav(cfg.replace(wall_event_activity_s=0.0), 0.0), (0.4, 0.4), 150,
+                         light_col=9.5, warm=90)
+    assert old[-1][1] > 0.1  # turned left toward the lights until the turn budget blocked
+
+
+def test_the_walls_heading_is_the_commanded_turns_not_the_activity_s_column():
+    """Centred on the walls facing the axis, the robot is turned 0.06 rad left (a swing
+    the controller drove: ``executed``) while the activity of the last second still shows
+    the lines of the straight view (the event frames' window lags). Round 11 reads the
+    heading from the commanded turn and steers back right; round 10 took the activity's
+    vanishing column, which still said "straight", and held the new heading."""
+    rng = np.random.default_rng(4)
+
+    def omega_after_swing(cfg):
+        nav = _nav(cfg)
+        for _ in range(60):  # settled on the centre line, facing the axis
+            nav.decide(P(_event_frame(rng)))
+        for _ in range(6):  # 0.3 rad/s for 0.2 s: 0.06 rad left
+            nav.decide(P(_event_frame(rng)))
+            nav.executed(0.3)
+        return nav.decide(P(_event_frame(rng)))[3]
+
+    cfg = event_navigator_config()
+    assert omega_after_swing(cfg) < -0.04  # 0.05 x (15.5 + 25.6 tan 0.06 - 15.5) = 0.077
+    old = cfg.replace(wall_event_max_rad=0.0)  # round 10's rule (configs/events-walls.toml)
+    assert abs(omega_after_swing(old)) < 0.03
+
+
+def test_no_wall_sightings_just_after_a_turn():
+    """A corridor begun after a turn: the activity still holds the last corridor's view
+    (the robot was left of its centre line), the new view is centred. Round 10 steered
+    on the stale lines within a fifth of a second; round 11 takes none in the corridor's
+    first min_corridor_s (its heading is counted from there) nor while the turn is in
+    the activity's window."""
+    rng = np.random.default_rng(5)
+
+    def omegas(cfg):
+        nav = _nav(cfg, corridor_s=0.0)
+        nav._wall_activity = _activity([_event_frame(rng, slope_left=0.6, slope_right=0.2)
+                                        for _ in range(30)])
+        nav._wall_swing = 1.2  # a 90 deg turn just ended
+        return [nav.decide(P(_event_frame(rng)))[3] for _ in range(45)]
+
+    cfg = event_navigator_config()
+    assert all(abs(w) < 1e-9 for w in omegas(cfg))
+    assert min(omegas(cfg.replace(wall_event_max_rad=0.0))) < -0.1
 
 
 def test_event_homing_steers_on_the_floor_wall_lines_while_seen():
@@ -148,11 +219,11 @@ def test_the_turn_budget_does_not_block_the_walls():
     assert last_omega(cfg, plain, 9.5) == 0.0  # no walls, the lights: blocked
 
 
-def test_the_defaults_are_unchanged():
-    # the camera's, and the event frames' (the walls on event frames are opt-in:
-    # configs/events-walls.toml, docs/events.md round 10)
+def test_the_camera_defaults_are_unchanged():
+    # the camera's: no event wall rules (round 11 turned them on for event frames only)
     assert NavigatorConfig().wall_event_activity_s == 0.0
-    assert event_navigator_config().wall_event_activity_s == 0.0
+    assert NavigatorConfig().wall_event_max_rad == 0.0
+    assert NavigatorConfig().wall_event_lean == 0.0 and NavigatorConfig().wall_event_jump == 0.0
 
 
 def _corridor(width: float):
@@ -192,3 +263,60 @@ def test_simulated_event_frames_give_the_offset():
         assert np.median(got) == pytest.approx(y, abs=0.12), (y, np.median(got))
         medians.append(np.median(got))
     assert medians[0] < medians[1] < medians[2]
+
+
+def test_the_lines_through_a_known_vanishing_point():
+    """corridor_offset_events_through: the two slopes through a given point (a heading
+    known from the commanded turns), offsets 0 and +-0.5 as the free fit reads them; lines
+    that do not lean down toward their side, or too few points, are not seen."""
+    rng = np.random.default_rng(8)
+    vp = 15.5 + 25.6 * math.tan(0.1)  # facing 0.1 rad left of the axis
+    for slopes, want in (((0.4, 0.4), 0.0), ((0.6, 0.2), 0.5), ((0.2, 0.6), -0.5)):
+        act = _activity([_event_frame(rng, vp_col=vp, slope_left=slopes[0],
+                                      slope_right=slopes[1]) for _ in range(30)])
+        o = corridor_offset_events_through(act, vp, 17.0)
+        assert o.seen and o.offset == pytest.approx(want, abs=0.12), (slopes, o)
+        assert o.vp_col == vp and o.points_left >= 4 and o.points_right >= 4
+    assert not corridor_offset_events_through(np.zeros((24, 32), np.float32), vp, 17.0).seen
+    flat = _activity([_event_frame(rng, slope_left=0.0, slope_right=0.0) for _ in range(30)])
+    assert not corridor_offset_events_through(flat, 15.5, 17.0).seen
+
+
+def test_simulated_event_frames_facing_off_the_axis():
+    """The DAVIS346 model (daylight), on the centre line of a 2.2 m corridor driving 8 s
+    at 0.4 m/s along a heading 0.1 rad left or right of the axis (open loop, the activity
+    over 1 s, frames from 2 s on; measured: the numbers in brackets, +0.1 / -0.1 rad).
+    Round 10 steered on the activity's own vanishing column and offset: the column's
+    heading scatters (90 % error 0.17 / 0.20 rad) and the offset leans (median error
+    +0.01 / +0.31 of the half width, 90 % 0.24 / 0.61). The lines fitted through the true
+    heading's vanishing point, lean-corrected (2.0 per rad, the event settings), read
+    the offset with median error -0.03 / +0.12, 90 % 0.11 / 0.20."""
+    from lowres_nav import metrics
+    from lowres_nav.sim.robot import Pose
+    from lowres_nav.sim.sensors import make_sensor
+    from lowres_nav.vanishing import camera_geometry
+
+    f, cx, _, horizon = camera_geometry(32, 24, 64.0, 12.0)
+    lean = event_navigator_config().wall_event_lean
+    world, half, fps = _corridor(2.2), 1.1, 30.0
+    for phi in (0.1, -0.1):
+        sensor = make_sensor("events", world, 1)
+        act, vp_err, free, thr = None, [], [], []
+        for i in range(int(8.0 * fps)):
+            t = i / fps
+            pose = Pose(1.0 + 0.4 * t * math.cos(phi), 0.4 * t * math.sin(phi), phi)
+            act = event_activity(act, metrics.downsample(sensor.capture(t, pose)), 1.0 / fps)
+            if i < 2 * fps:
+                continue
+            truth = 0.4 * (t - 0.5) * math.sin(phi) / half  # the window's middle
+            o = corridor_offset_events(act)
+            if o.seen:
+                vp_err.append(math.atan((o.vp_col - cx) / f) - phi)
+                free.append(o.offset - truth)
+            o = corridor_offset_events_through(act, cx + f * math.tan(phi), horizon)
+            if o.seen:
+                thr.append(o.offset + lean * phi - truth)
+        assert len(free) >= 60 and len(thr) >= 90, (phi, len(free), len(thr))
+        assert np.quantile(np.abs(vp_err), 0.9) > 0.15, phi
+        assert abs(np.median(thr)) <= 0.15, (phi, np.median(thr))
+        assert np.quantile(np.abs(thr), 0.9) < np.quantile(np.abs(free), 0.9), phi
