@@ -119,18 +119,18 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 
 #: rounds 10-11 (docs/events.md): centring (and homing while they are seen) steers on the
 #: floor-wall lines fitted to the event frames' activity over 1 s, without the camera's
-#: 8 s hold of course once they are lost (campus seed 1 held 0.18 rad off into a wall);
-#: round 11: the walls' heading is the heading hold's (commanded turns since the axis was
+#: 8 s hold of course once they are lost (campus seed 1 held 0.18 rad off into a wall).
+#: Round 11: the walls' heading is the heading hold's (commanded turns since the axis was
 #: last seen; the lines' own vanishing column, where no edges are seen, only teaches that
 #: axis while centring), the lines are fitted through its vanishing point, and a sighting
 #: counts only within 0.08 rad of the axis with no more turn than that commanded over the
 #: activity's second (the boundary leans 0.2-0.4 of the half width at 0.1 rad, open loop),
 #: corrected by 2.0 half widths per rad of heading, and within 0.5 of the smoothed offset.
-#: Part of :data:`EVENT_FRAME_OVERRIDES` since round 11
+#: Not in :data:`EVENT_FRAME_OVERRIDES`: over the suite it fixed offset-row and
+#: mixed-lights but lost crossings seed 0 (docs/events.md); configs/events-walls.toml
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
                         "wall_event_jump": 0.5}
-EVENT_FRAME_OVERRIDES.update(EVENT_WALL_OVERRIDES)
 
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:

@@ -141,9 +141,7 @@ def _centring_omega(cfg, phi: float, light_col: float, frames: int = 12) -> floa
 
 
 def test_centring_does_not_turn_further_off_the_seen_axis():
-    # the scene's edge lines are also a floor-wall pair to the event wall centring
-    # (round 11, on by default): off here, the rule under test is the lights' limit
-    cfg = event_navigator_config().replace(wall_event_activity_s=0.0)
+    cfg = event_navigator_config()
     # a light left of the centre pulls left (omega > 0); the robot already 0.18 rad left
     assert _centring_omega(cfg, 0.18, 12.0) == 0.0
     # ... the phase 6 rules follow it

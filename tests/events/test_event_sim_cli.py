@@ -201,10 +201,10 @@ def test_event_runs_use_the_event_frame_navigator_settings_unless_a_config_is_gi
 
     shipped = load_config(REPO / "configs" / "events.toml")
     assert all(getattr(shipped, k) == v for k, v in EVENT_FRAME_OVERRIDES.items())
-    # ... and both hold the walls' settings (round 11: on by default)
-    assert all(EVENT_FRAME_OVERRIDES[k] == v for k, v in EVENT_WALL_OVERRIDES.items())
-    assert {k for k in shipped.__dataclass_fields__
-            if getattr(shipped, k) != getattr(NavigatorConfig(), k)} <= set(EVENT_FRAME_OVERRIDES)
+    # ... and the opt-in walls file: the same plus the walls' settings
+    walls = load_config(REPO / "configs" / "events-walls.toml")
+    assert all(getattr(walls, k) == v for k, v in
+               {**EVENT_FRAME_OVERRIDES, **EVENT_WALL_OVERRIDES}.items())
     s = run_sim("straight", tmp_path / "a", seconds=0.5, sensor="events", plot=False,
                 mapping=False)
     assert s["navigator_overrides"] == EVENT_FRAME_OVERRIDES

@@ -103,8 +103,8 @@ def _drive_turning(nav, offset_slopes, frames, light_col=15.5, f=25.6, warm=0):
 
 
 def test_event_centring_steers_on_the_floor_wall_lines_not_the_lights():
-    cfg = event_navigator_config()
-    assert cfg.wall_event_activity_s > 0.0 and cfg.wall_event_max_rad > 0.0  # the default
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
+    assert cfg.wall_event_activity_s > 0.0 and cfg.wall_event_max_rad > 0.0
     # the robot left of the centre line (left wall near), its lights centred in the view:
     # it turns right toward the centre line, but no further than the sightings' limit
     out = _drive_turning(_nav(cfg), (0.6, 0.2), 90)
@@ -144,7 +144,7 @@ def test_the_walls_heading_is_the_commanded_turns_not_the_activity_s_column():
             nav.executed(0.3)
         return nav.decide(P(_event_frame(rng)))[3]
 
-    cfg = event_navigator_config()
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     assert omega_after_swing(cfg) < -0.04  # 0.05 x (15.5 + 25.6 tan 0.06 - 15.5) = 0.077
     old = cfg.replace(wall_event_max_rad=0.0)  # round 10's rule (configs/events-walls.toml)
     assert abs(omega_after_swing(old)) < 0.03
@@ -165,7 +165,7 @@ def test_no_wall_sightings_just_after_a_turn():
         nav._wall_swing = 1.2  # a 90 deg turn just ended
         return [nav.decide(P(_event_frame(rng)))[3] for _ in range(45)]
 
-    cfg = event_navigator_config()
+    cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     assert all(abs(w) < 1e-9 for w in omegas(cfg))
     assert min(omegas(cfg.replace(wall_event_max_rad=0.0))) < -0.1
 
@@ -219,8 +219,11 @@ def test_the_turn_budget_does_not_block_the_walls():
     assert last_omega(cfg, plain, 9.5) == 0.0  # no walls, the lights: blocked
 
 
-def test_the_camera_defaults_are_unchanged():
-    # the camera's: no event wall rules (round 11 turned them on for event frames only)
+def test_the_defaults_are_unchanged():
+    # the camera's, and the event frames' (the walls on event frames are opt-in:
+    # configs/events-walls.toml, docs/events.md rounds 10-11)
+    assert event_navigator_config().wall_event_activity_s == 0.0
+    assert event_navigator_config().wall_event_max_rad == 0.0
     assert NavigatorConfig().wall_event_activity_s == 0.0
     assert NavigatorConfig().wall_event_max_rad == 0.0
     assert NavigatorConfig().wall_event_lean == 0.0 and NavigatorConfig().wall_event_jump == 0.0
@@ -297,7 +300,7 @@ def test_simulated_event_frames_facing_off_the_axis():
     from lowres_nav.vanishing import camera_geometry
 
     f, cx, _, horizon = camera_geometry(32, 24, 64.0, 12.0)
-    lean = event_navigator_config().wall_event_lean
+    lean = EVENT_WALL_OVERRIDES["wall_event_lean"]
     world, half, fps = _corridor(2.2), 1.1, 30.0
     for phi in (0.1, -0.1):
         sensor = make_sensor("events", world, 1)
