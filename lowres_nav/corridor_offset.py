@@ -250,27 +250,3 @@ def corridor_offset_events_through(activity: np.ndarray, vp_col: float, vp_row: 
     return CorridorOffset(float(-(sr - sl) / (sr + sl)), float(vp_col), float(vp_row),
                           float(sl), float(sr), kept[0], kept[1])
 
-
-def side_activity(activity: np.ndarray, o: CorridorOffset, band_rows: float = 3.0
-                  ) -> tuple[float, float]:
-    """(left, right): per side of the image, the mean activity of the band of cells up to
-    ``band_rows`` rows above the floor-wall line ``o`` (the wall's foot) over the mean of
-    the band as deep below it (the floor), from the running activity (grey levels). Along a
-    closed wall about 0.2-0.5 (the floor fires more); where that side opens (a doorway, a
-    junction's side corridor) the far floor seen through it fires as the near one does and
-    the ratio nears 1. NaN for a side whose line ``o`` does not give."""
-    a = np.asarray(activity, dtype=np.float32)
-    if not o.seen:
-        return math.nan, math.nan
-    rows = np.arange(a.shape[0], dtype=float)[:, None]  # cell centres, px
-    cols = np.arange(a.shape[1], dtype=float)[None, :]
-    out = []
-    for side, slope in ((cols < o.vp_col, -o.slope_left), (cols > o.vp_col, o.slope_right)):
-        line = o.vp_row + slope * (cols - o.vp_col)
-        above = side & (rows < line) & (rows >= line - band_rows) & (rows > o.vp_row)
-        below = side & (rows > line) & (rows <= line + band_rows)
-        if not above.any() or not below.any():
-            out.append(math.nan)
-            continue
-        out.append(float(a[above].mean()) / max(float(a[below].mean()), 1e-6))
-    return out[0], out[1]
