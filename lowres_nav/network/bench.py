@@ -49,6 +49,11 @@ ROUTES = {
     # 9 / 12 m apart), written with these routes before any follower run on it
     "library-1": ("library", "F,L,R,F"),  # X, T, T from its stem, corner, X
     "library-2": ("library", "L,F,R,F,L"),  # X, corner, T, corner, X, T, X
+    # tuned, NOT held out (eighth session, follow8): annex, built for the follower's
+    # generic weaknesses (corners with a T 3.5-4 m after them, a T's right branch,
+    # junctions 4-5 m apart, dim uneven lights) and used to tune it
+    "annex-1": ("annex", "F,F,F,R"),  # X, T, T, corner, T (right)
+    "annex-2": ("annex", "L,F,F,L"),  # X, corner, T, T, corner, T (left)
     # held out (fifth session): museum (a 2.6 m gallery under an off-centre row of
     # downlights, 1.8-2.3 m corridors), written with these routes by the lead before any
     # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10), no tuning

@@ -129,7 +129,9 @@ class FollowerConfig:
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
-    end_m: float = 4.0  # after the last instruction: drive this far on (or to a wall), stop
+    end_m: float = 2.5  # after the last instruction: drive this far on (or to a wall), stop
+    #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
+    #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
@@ -154,6 +156,8 @@ class FollowerConfig:
     align_max_rad: float = 0.15  # ... out, unless more than this (0.35 until round 5: wrong
     #                              readings, a crossing corridor's light, turned school's
     #                              turns 0.19-0.29 rad further off)
+    align_walls_max_rad: float = 0.08  # ... or this, when the turn was measured from the
+    #                                    walls' axis (see _start_turn)
     # driving by a route model alone, no opening seen: the model's turn is a junction cue
     cue_frames: int = 12  # the model's last this many frames ...
     cue_votes: int = 10  # ... of which this many say the same turn ...
@@ -267,6 +271,7 @@ class RouteFollower:
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
+        self._turn_on_walls = False  # the turn under way was measured from the walls' axis
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
@@ -583,9 +588,14 @@ class RouteFollower:
             self._take_deferred()
 
     def _start_turn(self, action: str, odom_theta: float) -> None:
-        """Turn by 90 (180) degrees from the corridor's axis: the median odometry
-        heading of the last ``axis_frames`` driving frames (corridors are straight and
-        meet at right angles), or from the heading now without them."""
+        """Turn by 90 (180) degrees from the corridor's axis (corridors are straight and
+        meet at right angles): the walls' axis when there is one (:meth:`_hold_axis`),
+        else the median odometry heading of the last ``axis_frames`` driving frames, or
+        the heading now without them. The odometry's median covers the last 0.8 m and
+        follows the centring's swings: annex-1 s0 (follow8) turned back from a look
+        0.15 rad off the corridor (the walls' axis was 0.004 rad from the true one) and
+        homed 0.6 m off-centre into a corner it then took for a dead end; clinic-2 s1's
+        last turn started 0.044 rad off (the walls: 0.008)."""
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
                  "ahead": 0.0}[action]
@@ -593,7 +603,8 @@ class RouteFollower:
         if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
             axis = self._turn_base
         else:
-            axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
+            axis = self._hold_axis() if len(self._axis) >= 10 else odom_theta
+            self._turn_on_walls = len(self._axis) >= 10 and self._walls_axis() == axis
         self._turn_target = axis + angle
         self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
             > math.pi / 2
@@ -619,12 +630,20 @@ class RouteFollower:
         them: wards-2 s0 held the swing of its return to the centre line after a look,
         0.13 rad toward the right wall, for the 4 m of ``hold_max_m``, where the walls
         showed the axis 0.12 rad to the left all along."""
-        axis = self._corridor_axis()
-        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min:
-            return axis
+        walls = self._walls_axis()
+        return walls if walls == walls else self._corridor_axis()
+
+    def _walls_axis(self) -> float:
+        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
+        (fewer than ``wall_axis_min`` sightings, or farther than ``wall_axis_max_rad``
+        from the odometry's axis)."""
+        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min \
+                or not self._axis:
+            return math.nan
         walls = _median_heading(self._wall_axis)
-        if abs(math.remainder(walls - axis, 2 * math.pi)) > self.cfg.wall_axis_max_rad:
-            return axis
+        if abs(math.remainder(walls - self._corridor_axis(), 2 * math.pi)) > \
+                self.cfg.wall_axis_max_rad:
+            return math.nan
         return walls
 
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
@@ -793,10 +812,21 @@ class RouteFollower:
         """After ``align_frames`` standing frames at a turn's end: the median heading the
         lights show is turned out (a short turn to ``odom_theta - phi``) when at least
         ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
-        and it is off the axis by ``align_min_rad``..``align_max_rad``; otherwise the turn
-        ends as the odometry made it."""
+        and it is off the axis by ``align_min_rad``..``align_max_rad`` (at most
+        ``align_walls_max_rad`` when the turn was measured from the walls' axis);
+        otherwise the turn ends as the odometry made it."""
         phi = align_reading(self._align, self.cfg)
         self._align = None
+        if math.isfinite(phi) and self._turn_on_walls and \
+                abs(phi) > self.cfg.align_walls_max_rad:
+            # the turn was measured from the walls' axis (its error: the odometry's over
+            # 90 degrees, a few hundredths of a rad): a larger reading is the lights'
+            # error. clinic-2 s1 (main c748bba) read -0.148 rad where the robot stood
+            # 0.116 rad the other way, turned it out and hit the wall 1.7 m on
+            self.events.append({"s_m": round(self._s, 3), "note": "lights' alignment "
+                                "not trusted: the turn was on the walls' axis",
+                                "rad": round(-phi, 3), "after": self._pending})
+            phi = math.nan
         self._aligned = True
         self.state = "turn"
         if math.isfinite(phi):

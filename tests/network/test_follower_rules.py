@@ -650,3 +650,97 @@ def test_the_hold_through_a_junction_steers_to_the_walls_axis_not_a_swing():
         ends[on] = d.th
     assert abs(ends[True]) < 0.03  # back on the walls' axis
     assert abs(ends[False] - swung) < 0.03  # the old hold: kept the swing
+
+
+def _walls_drive(instructions) -> tuple[Drive, dict]:
+    """A Drive whose navigator reports the floor-wall lines' vanishing column where the
+    true heading puts it (the corridor's axis at heading 0) and commands ``cmd["omega"]``
+    while centring; 6 m on the axis, then a 0.15 rad swing held for 1 m (the odometry's
+    axis, the median of the last 60 driving headings, takes the swing in)."""
+    from lowres_nav import NavigatorConfig
+    from lowres_nav.metrics import CENTER_COL, WIDTH
+
+    f = WIDTH / 2.0 / math.tan(math.radians(NavigatorConfig().camera_hfov_deg) / 2.0)
+    d = Drive(instructions)
+    d.nav.config = NavigatorConfig()
+    cmd = {"omega": 0.0}
+
+    def step(img, t, _s=d.nav.step, d=d, cmd=cmd):
+        rec = _s(img, t)
+        return replace(rec, omega=cmd["omega"] if rec.mode == CENTERING else rec.omega,
+                       wall_vp_col=CENTER_COL + f * math.tan(d.th))
+
+    d.nav.step = step
+    d.drive(6.0, frame())
+    cmd["omega"] = -0.3
+    d.drive(0.2, frame())
+    cmd["omega"] = 0.0
+    d.drive(1.0, frame())
+    assert -0.17 < d.th < -0.13
+    return d, cmd
+
+
+def test_a_turn_is_measured_from_the_walls_axis_not_a_swing():
+    """annex-1 s0 (follow8): a turn back from a look ended 0.15 rad off the corridor, the
+    odometry's axis (the last 0.8 m of headings) having taken in a swing the walls' axis
+    did not (0.004 rad from the true axis); homing held that heading 0.6 m off-centre into
+    a corner, then read as a dead end. A turn now starts from the walls' axis: a dead end's
+    turn back ends facing pi (within 0.03 rad), not pi - 0.15."""
+    for walls in (True, False):
+        d, _ = _walls_drive(["forward", "left"])
+        if not walls:
+            d.f.cfg = replace(d.f.cfg, wall_axis_min=0)
+        d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+        for _ in range(600):
+            d.step(frame(ahead=0))
+            if d.nav.resumed:
+                break
+        assert any(e.get("junction") == "dead end" for e in d.f.events)
+        err = math.remainder(d.th - math.pi, 2 * math.pi)
+        if walls:
+            assert abs(err) < 0.03
+        else:  # the odometry's axis: the swing kept
+            assert abs(err + 0.15) < 0.03
+
+
+def test_a_turn_on_the_walls_axis_trusts_the_lights_only_close_to_it():
+    """clinic-2 s1 (main c748bba): after its last turn the lights read 0.148 rad of the
+    wrong sign (inside the trusted 0.03-0.15 rad), the alignment turned the robot to
+    0.25 rad off the corridor and it hit the wall. A turn measured from the walls' axis
+    is off by the odometry's turn error only: a reading beyond align_walls_max_rad = 0.08
+    is not turned out there (a 0.12 rad one is, without the walls); 0.05 still is."""
+    for off, walls, aligned in ((0.12, True, False), (0.05, True, True),
+                                (0.12, False, True)):
+        d, _ = _walls_drive(["left", "forward"])
+        if not walls:
+            d.f.cfg = replace(d.f.cfg, wall_axis_min=0)
+        d.f.view_heading = _Lights(d, math.pi / 2 + off + (0.0 if walls else d.th))
+        d.drive(1.2, frame(left=4, right=4))
+        d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+        for _ in range(900):
+            d.step(frame(ahead=0))
+            if d.nav.resumed:
+                break
+        assert d.f.taken == ["left"]
+        assert _aligned(d) is aligned, (off, walls)
+        if walls and not aligned:
+            assert abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.03
+            assert any("not trusted" in e.get("note", "") for e in d.f.events)
+
+
+def test_the_route_ends_soon_after_its_last_junction():
+    """A user expects the robot to stop at the route's end, clear of its last junction:
+    end_m = 2.5 m on after the last instruction (it was 4 m: clinic-2 s1 hit a wall 1.7 m
+    past the last junction square, its route already done)."""
+    d = Drive(["forward"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    start = None
+    for _ in range(2000):
+        d.step(frame())
+        if start is None and d.f.taken:
+            start = (d.x, d.y)
+        if d.f.finished:
+            break
+    assert d.f.taken == ["forward"] and d.f.finished
+    assert 2.4 <= math.hypot(d.x - start[0], d.y - start[1]) <= 2.6
