@@ -699,6 +699,19 @@ class RouteFollower:
             # ways: a dead end after all (see _peek_end)
             want = self._wanted_at_stop()
             self._corner(other_side(want), odom_theta, openings_seen=0)
+        elif self.instructions and not finished:
+            # no opening seen and no turn next ("forward"): a corner whose branch the
+            # outer columns never saw (they meet the end wall, not the branch, when the
+            # robot comes in off-centre or turned) would be a dead end and turned back
+            # from (annex-1 s0, follow8: the corner at the main corridor's end, 0.55 m
+            # off-centre). Look both ways first, the side with more floor in view first:
+            # a corridor either way is the corner (no instruction used), walls both
+            # ways a dead end (_peek_end)
+            left, right = (v if math.isfinite(v) else -math.inf
+                           for v in floor_rows(img, self.cfg.strip))
+            first = "left" if left >= right else "right"
+            self._start_peek(Peek(other=first, seen=other_side(first), want="forward"),
+                             odom_theta)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
@@ -778,6 +791,10 @@ class RouteFollower:
             self._start_turn("ahead", odom_theta)
             self._turn_base = math.nan
             return
+        if found == STEM_T and pk.want == "forward" and self.instructions:
+            # a blind stop with "forward" next (see _at_end): the first side looked at
+            # has a corridor: a corner (forward is impossible at a T's stem)
+            found = CORNER
         if found == STEM_T:  # the instruction (or the model's action) decides which way
             want = pk.want
             self._last_sides = ("left", "right")

@@ -744,3 +744,22 @@ def test_the_route_ends_soon_after_its_last_junction():
             break
     assert d.f.taken == ["forward"] and d.f.finished
     assert 2.4 <= math.hypot(d.x - start[0], d.y - start[1]) <= 2.6
+
+
+def test_a_stop_with_no_opening_seen_and_forward_next_looks_both_ways_for_a_corner():
+    """annex-1 s0 (follow8): a corner's branch never seen (the outer columns met the end
+    wall, the robot 0.55 m off-centre) and "forward" next: it was a dead end, turned back
+    from. Both sides are looked at first: a corridor to the right is the corner, turned
+    into, no instruction used; walls both ways still a dead end."""
+    for side in (-1.0, 1.0):
+        d = Drive(["forward", "left"])
+        d.drive(7.0, frame())
+        turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - side * math.pi / 2)
+                               < 0.1 else frame(ahead=0), frames=900)
+        assert d.f.taken == [] and abs(turned - side * math.pi / 2) < 0.05
+        assert any(e.get("junction") == "corner" for e in d.f.events)
+    dead = Drive(["forward", "left"])
+    dead.drive(7.0, frame())
+    turned = dead.stop_at_end(lambda dth: frame(ahead=0), frames=900)
+    assert dead.f.taken == [] and abs(abs(turned) - math.pi) < 0.05
+    assert any(e.get("junction") == "dead end" for e in dead.f.events)
