@@ -117,6 +117,8 @@ class FollowerConfig:
     #                       them; a junction is decided this far after its last one closed
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
+    recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
+    #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 1.0  # ... and after the start (the navigator re-centres first)
     start_learn_m: float = 0.3  # the baselines learn from here on (learning and counting
@@ -272,6 +274,9 @@ class RouteFollower:
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._turn_on_walls = False  # the turn under way was measured from the walls' axis
+        self._last_take_s = math.nan  # path length of the last instruction used ...
+        self._last_take_event = -1  # ... and its event's index
+        self._recount_at_stop = False  # the stop under way came just after one
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
@@ -473,6 +478,7 @@ class RouteFollower:
         return self._model_action() if self.model is not None else None
 
     def _take(self, action: str, kind: str) -> None:
+        self._last_take_s, self._last_take_event = self._s, len(self.events)
         self.taken.append(action)
         self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
                             "sides": list(self._last_sides)})
@@ -651,6 +657,14 @@ class RouteFollower:
         (drive on), else creep toward the end wall, then: T, corner or dead end."""
         img = self.nav.last_image
         ahead = floor_ahead(img) if img is not None else math.nan
+        recount = self._just_counted()
+        if self._next() == "forward" and ahead > self.cfg.blocked_rows and recount:
+            # the stop is in the junction just counted (no opening since): not a second
+            # one; drive on
+            self.events.append({"s_m": round(self._s, 3), "note": "stop in the junction "
+                                "just counted: driving on", "floor_ahead": round(ahead, 2)})
+            self.nav.resume(img)
+            return
         if self._next() == "forward" and ahead > self.cfg.blocked_rows:
             # "forward" next and no wall close ahead: the navigator stopped in a junction
             # (the end wall it saw is further on): forward it is
@@ -666,6 +680,7 @@ class RouteFollower:
             self.nav.resume(img)
             return
         if not crept:
+            self._recount_at_stop = recount
             # the navigator stops 0.3-1.8 m short of the end wall; a crossing corridor's
             # centre-line is about 1 m from it. Turning where it stopped left the robot up
             # to 0.8 m off the new corridor's centre, and a peek from there looks at its
@@ -673,6 +688,19 @@ class RouteFollower:
             self.state, self._creep_from = "creep", self._s
             return
         j = self._junction
+        if j is None and self._recount_at_stop and self.events and \
+                self.events[self._last_take_event].get("junction") == "passed":
+            # a "forward" counted as passed just before a stop with a wall ahead (no
+            # opening since): the robot was still in that junction, and the corridor ends
+            # there (a corner, a T's stem): the pass was wrong. Counting the stop as well
+            # had counted one junction twice (a "passed" and an "end" 0.25 m apart): the
+            # route ran one instruction ahead. The "forward" is given back; the stop
+            # decides with the junction's sides
+            self.taken.pop()
+            self._done_at = math.nan
+            self.events.append({"s_m": round(self._s, 3), "note": "the pass just counted "
+                                "was this corridor end: forward given back",
+                                "sides": list(self._last_sides)})
         if j is not None:
             j.drop_short(self.cfg.min_open_m)
         recent = set(j.sides) if j is not None else set()
@@ -681,7 +709,15 @@ class RouteFollower:
         self._junction = None
         self._last_sides = tuple(sorted(recent))
         finished = self._done_at == self._done_at
-        if len(recent) == 2 and not finished:
+        if len(recent) == 2 and not finished and self.instructions and \
+                self._next() not in ("left", "right"):
+            # both sides seen, a wall ahead and "forward" next: forward is impossible at a
+            # T's stem, and the two sides were a corner's branch and a door or recess
+            # across it (or a pass counted early, given back above): look both ways, a
+            # corridor either way is the corner (turning left blindly had used the
+            # "forward" at a corner)
+            self._look_both_ways(img, odom_theta)
+        elif len(recent) == 2 and not finished:
             want = self._next() if self.instructions else self._model_action()
             if want not in ("left", "right"):
                 want = want or "left"  # forward is impossible at a T's stem
@@ -707,15 +743,27 @@ class RouteFollower:
             # off-centre). Look both ways first, the side with more floor in view first:
             # a corridor either way is the corner (no instruction used), walls both
             # ways a dead end (_peek_end)
-            left, right = (v if math.isfinite(v) else -math.inf
-                           for v in floor_rows(img, self.cfg.strip))
-            first = "left" if left >= right else "right"
-            self._start_peek(Peek(other=first, seen=other_side(first), want="forward"),
-                             odom_theta)
+            self._look_both_ways(img, odom_theta)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _look_both_ways(self, img: np.ndarray, odom_theta: float) -> None:
+        """At a stop with a wall ahead and "forward" next: look to the side with more
+        floor in view, then the other (:meth:`_peek_end`): a corridor either way is a
+        corner (turned into, no instruction used); walls both ways a dead end."""
+        left, right = (v if math.isfinite(v) else -math.inf
+                       for v in floor_rows(img, self.cfg.strip))
+        first = "left" if left >= right else "right"
+        self._start_peek(Peek(other=first, seen=other_side(first), want="forward"),
+                         odom_theta)
+
+    def _just_counted(self) -> bool:
+        """A "forward" was counted within ``recount_m`` of path and no opening was seen
+        since (instructed runs): a stop now is in that junction."""
+        return bool(self.instructions) and self._junction is None and \
+            self.taken[-1:] == ["forward"] and self._s - self._last_take_s <= self.cfg.recount_m
 
     def _corner(self, side: str, odom_theta: float, **info: Any) -> None:
         """One opening seen (``side``) and a wall ahead: a corner, or a T reached from its

@@ -763,3 +763,42 @@ def test_a_stop_with_no_opening_seen_and_forward_next_looks_both_ways_for_a_corn
     turned = dead.stop_at_end(lambda dth: frame(ahead=0), frames=900)
     assert dead.f.taken == [] and abs(abs(turned) - math.pi) < 0.05
     assert any(e.get("junction") == "dead end" for e in dead.f.events)
+
+
+def test_a_stop_just_after_a_pass_is_that_junction_not_a_second_one():
+    """Held-out runs (main c748bba) counted one junction twice: a "forward" taken as
+    passed (a corner's branch and a door across it read as a junction, its centre
+    placed short), then the navigator's stop 0.25 m on at the corridor's end counted the
+    same sides as a T's stem and used the next instruction. The pass is given back and
+    the stop is looked at both ways: the corner is turned into, no instruction used."""
+    d = Drive(["forward", "left", "forward"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    for _ in range(2000):  # on until the pass is counted
+        d.step(frame())
+        if d.f.taken:
+            break
+    assert d.f.taken == ["forward"]
+    d.drive(0.25, frame())
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert any("given back" in e.get("note", "") for e in d.f.events)
+    assert any(e.get("junction") == "corner" for e in d.f.events)
+
+
+def test_a_stop_with_floor_ahead_just_after_a_pass_drives_on_without_a_count():
+    """The navigator stopping inside the junction just passed ("forward" next, floor
+    ahead) is not a second junction: it drives on, no instruction used (it was taken as
+    a "forward" at an "end")."""
+    d = Drive(["forward", "forward", "left"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    for _ in range(2000):
+        d.step(frame())
+        if d.f.taken:
+            break
+    d.drive(0.25, frame())
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=3))
+    assert d.nav.resumed == 1 and d.f.taken == ["forward"]
