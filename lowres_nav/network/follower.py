@@ -117,6 +117,8 @@ class FollowerConfig:
     #                       them; a junction is decided this far after its last one closed
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
+    recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
+    #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
     start_quiet_m: float = 1.0  # ... and after the start (the navigator re-centres first)
     start_learn_m: float = 0.3  # the baselines learn from here on (learning and counting
@@ -129,7 +131,9 @@ class FollowerConfig:
     k_heading_rows: float = 7.0  # floor rows per rad of heading off the corridor axis
     turn_omega: float = 0.7  # rad/s in the follower's own turns
     turn_tol_rad: float = 0.02  # stop turning this close to the target heading
-    end_m: float = 4.0  # after the last instruction: drive this far on (or to a wall), stop
+    end_m: float = 2.5  # after the last instruction: drive this far on (or to a wall), stop
+    #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
+    #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
@@ -154,6 +158,8 @@ class FollowerConfig:
     align_max_rad: float = 0.15  # ... out, unless more than this (0.35 until round 5: wrong
     #                              readings, a crossing corridor's light, turned school's
     #                              turns 0.19-0.29 rad further off)
+    align_walls_max_rad: float = 0.08  # ... or this, when the turn was measured from the
+    #                                    walls' axis (see _start_turn)
     # driving by a route model alone, no opening seen: the model's turn is a junction cue
     cue_frames: int = 12  # the model's last this many frames ...
     cue_votes: int = 10  # ... of which this many say the same turn ...
@@ -267,6 +273,10 @@ class RouteFollower:
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
+        self._turn_on_walls = False  # the turn under way was measured from the walls' axis
+        self._last_take_s = math.nan  # path length of the last instruction used ...
+        self._last_take_event = -1  # ... and its event's index
+        self._recount_at_stop = False  # the stop under way came just after one
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._creep_from = math.nan  # path length where a creep to an end wall began
@@ -468,6 +478,7 @@ class RouteFollower:
         return self._model_action() if self.model is not None else None
 
     def _take(self, action: str, kind: str) -> None:
+        self._last_take_s, self._last_take_event = self._s, len(self.events)
         self.taken.append(action)
         self.events.append({"s_m": round(self._s, 3), "junction": kind, "action": action,
                             "sides": list(self._last_sides)})
@@ -583,9 +594,14 @@ class RouteFollower:
             self._take_deferred()
 
     def _start_turn(self, action: str, odom_theta: float) -> None:
-        """Turn by 90 (180) degrees from the corridor's axis: the median odometry
-        heading of the last ``axis_frames`` driving frames (corridors are straight and
-        meet at right angles), or from the heading now without them."""
+        """Turn by 90 (180) degrees from the corridor's axis (corridors are straight and
+        meet at right angles): the walls' axis when there is one (:meth:`_hold_axis`),
+        else the median odometry heading of the last ``axis_frames`` driving frames, or
+        the heading now without them. The odometry's median covers the last 0.8 m and
+        follows the centring's swings: annex-1 s0 (follow8) turned back from a look
+        0.15 rad off the corridor (the walls' axis was 0.004 rad from the true one) and
+        homed 0.6 m off-centre into a corner it then took for a dead end; clinic-2 s1's
+        last turn started 0.044 rad off (the walls: 0.008)."""
         self.state, self._pending = "turn", action
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
                  "ahead": 0.0}[action]
@@ -593,7 +609,8 @@ class RouteFollower:
         if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
             axis = self._turn_base
         else:
-            axis = self._corridor_axis() if len(self._axis) >= 10 else odom_theta
+            axis = self._hold_axis() if len(self._axis) >= 10 else odom_theta
+            self._turn_on_walls = len(self._axis) >= 10 and self._walls_axis() == axis
         self._turn_target = axis + angle
         self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
             > math.pi / 2
@@ -619,12 +636,20 @@ class RouteFollower:
         them: wards-2 s0 held the swing of its return to the centre line after a look,
         0.13 rad toward the right wall, for the 4 m of ``hold_max_m``, where the walls
         showed the axis 0.12 rad to the left all along."""
-        axis = self._corridor_axis()
-        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min:
-            return axis
+        walls = self._walls_axis()
+        return walls if walls == walls else self._corridor_axis()
+
+    def _walls_axis(self) -> float:
+        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
+        (fewer than ``wall_axis_min`` sightings, or farther than ``wall_axis_max_rad``
+        from the odometry's axis)."""
+        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min \
+                or not self._axis:
+            return math.nan
         walls = _median_heading(self._wall_axis)
-        if abs(math.remainder(walls - axis, 2 * math.pi)) > self.cfg.wall_axis_max_rad:
-            return axis
+        if abs(math.remainder(walls - self._corridor_axis(), 2 * math.pi)) > \
+                self.cfg.wall_axis_max_rad:
+            return math.nan
         return walls
 
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
@@ -632,6 +657,14 @@ class RouteFollower:
         (drive on), else creep toward the end wall, then: T, corner or dead end."""
         img = self.nav.last_image
         ahead = floor_ahead(img) if img is not None else math.nan
+        recount = self._just_counted()
+        if self._next() == "forward" and ahead > self.cfg.blocked_rows and recount:
+            # the stop is in the junction just counted (no opening since): not a second
+            # one; drive on
+            self.events.append({"s_m": round(self._s, 3), "note": "stop in the junction "
+                                "just counted: driving on", "floor_ahead": round(ahead, 2)})
+            self.nav.resume(img)
+            return
         if self._next() == "forward" and ahead > self.cfg.blocked_rows:
             # "forward" next and no wall close ahead: the navigator stopped in a junction
             # (the end wall it saw is further on): forward it is
@@ -647,6 +680,7 @@ class RouteFollower:
             self.nav.resume(img)
             return
         if not crept:
+            self._recount_at_stop = recount
             # the navigator stops 0.3-1.8 m short of the end wall; a crossing corridor's
             # centre-line is about 1 m from it. Turning where it stopped left the robot up
             # to 0.8 m off the new corridor's centre, and a peek from there looks at its
@@ -654,6 +688,19 @@ class RouteFollower:
             self.state, self._creep_from = "creep", self._s
             return
         j = self._junction
+        if j is None and self._recount_at_stop and self.events and \
+                self.events[self._last_take_event].get("junction") == "passed":
+            # a "forward" counted as passed just before a stop with a wall ahead (no
+            # opening since): the robot was still in that junction, and the corridor ends
+            # there (a corner, a T's stem): the pass was wrong. Counting the stop as well
+            # had counted one junction twice (a "passed" and an "end" 0.25 m apart): the
+            # route ran one instruction ahead. The "forward" is given back; the stop
+            # decides with the junction's sides
+            self.taken.pop()
+            self._done_at = math.nan
+            self.events.append({"s_m": round(self._s, 3), "note": "the pass just counted "
+                                "was this corridor end: forward given back",
+                                "sides": list(self._last_sides)})
         if j is not None:
             j.drop_short(self.cfg.min_open_m)
         recent = set(j.sides) if j is not None else set()
@@ -662,7 +709,15 @@ class RouteFollower:
         self._junction = None
         self._last_sides = tuple(sorted(recent))
         finished = self._done_at == self._done_at
-        if len(recent) == 2 and not finished:
+        if len(recent) == 2 and not finished and self.instructions and \
+                self._next() not in ("left", "right"):
+            # both sides seen, a wall ahead and "forward" next: forward is impossible at a
+            # T's stem, and the two sides were a corner's branch and a door or recess
+            # across it (or a pass counted early, given back above): look both ways, a
+            # corridor either way is the corner (turning left blindly had used the
+            # "forward" at a corner)
+            self._look_both_ways(img, odom_theta)
+        elif len(recent) == 2 and not finished:
             want = self._next() if self.instructions else self._model_action()
             if want not in ("left", "right"):
                 want = want or "left"  # forward is impossible at a T's stem
@@ -680,10 +735,35 @@ class RouteFollower:
             # ways: a dead end after all (see _peek_end)
             want = self._wanted_at_stop()
             self._corner(other_side(want), odom_theta, openings_seen=0)
+        elif self.instructions and not finished:
+            # no opening seen and no turn next ("forward"): a corner whose branch the
+            # outer columns never saw (they meet the end wall, not the branch, when the
+            # robot comes in off-centre or turned) would be a dead end and turned back
+            # from (annex-1 s0, follow8: the corner at the main corridor's end, 0.55 m
+            # off-centre). Look both ways first, the side with more floor in view first:
+            # a corridor either way is the corner (no instruction used), walls both
+            # ways a dead end (_peek_end)
+            self._look_both_ways(img, odom_theta)
         else:
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _look_both_ways(self, img: np.ndarray, odom_theta: float) -> None:
+        """At a stop with a wall ahead and "forward" next: look to the side with more
+        floor in view, then the other (:meth:`_peek_end`): a corridor either way is a
+        corner (turned into, no instruction used); walls both ways a dead end."""
+        left, right = (v if math.isfinite(v) else -math.inf
+                       for v in floor_rows(img, self.cfg.strip))
+        first = "left" if left >= right else "right"
+        self._start_peek(Peek(other=first, seen=other_side(first), want="forward"),
+                         odom_theta)
+
+    def _just_counted(self) -> bool:
+        """A "forward" was counted within ``recount_m`` of path and no opening was seen
+        since (instructed runs): a stop now is in that junction."""
+        return bool(self.instructions) and self._junction is None and \
+            self.taken[-1:] == ["forward"] and self._s - self._last_take_s <= self.cfg.recount_m
 
     def _corner(self, side: str, odom_theta: float, **info: Any) -> None:
         """One opening seen (``side``) and a wall ahead: a corner, or a T reached from its
@@ -759,6 +839,10 @@ class RouteFollower:
             self._start_turn("ahead", odom_theta)
             self._turn_base = math.nan
             return
+        if found == STEM_T and pk.want == "forward" and self.instructions:
+            # a blind stop with "forward" next (see _at_end): the first side looked at
+            # has a corridor: a corner (forward is impossible at a T's stem)
+            found = CORNER
         if found == STEM_T:  # the instruction (or the model's action) decides which way
             want = pk.want
             self._last_sides = ("left", "right")
@@ -793,10 +877,21 @@ class RouteFollower:
         """After ``align_frames`` standing frames at a turn's end: the median heading the
         lights show is turned out (a short turn to ``odom_theta - phi``) when at least
         ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
-        and it is off the axis by ``align_min_rad``..``align_max_rad``; otherwise the turn
-        ends as the odometry made it."""
+        and it is off the axis by ``align_min_rad``..``align_max_rad`` (at most
+        ``align_walls_max_rad`` when the turn was measured from the walls' axis);
+        otherwise the turn ends as the odometry made it."""
         phi = align_reading(self._align, self.cfg)
         self._align = None
+        if math.isfinite(phi) and self._turn_on_walls and \
+                abs(phi) > self.cfg.align_walls_max_rad:
+            # the turn was measured from the walls' axis (its error: the odometry's over
+            # 90 degrees, a few hundredths of a rad): a larger reading is the lights'
+            # error. clinic-2 s1 (main c748bba) read -0.148 rad where the robot stood
+            # 0.116 rad the other way, turned it out and hit the wall 1.7 m on
+            self.events.append({"s_m": round(self._s, 3), "note": "lights' alignment "
+                                "not trusted: the turn was on the walls' axis",
+                                "rad": round(-phi, 3), "after": self._pending})
+            phi = math.nan
         self._aligned = True
         self.state = "turn"
         if math.isfinite(phi):
