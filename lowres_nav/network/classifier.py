@@ -272,6 +272,7 @@ class RouteModel:
         self._gaps: list[float] = []
         self._odo = 0.0  # progress from the odometry since the start
         self._last_odom: tuple[float, float, float] | None = None
+        self._anchored = -1  # the last prototype of the last turn re-anchored to
 
     def _odometry(self, odom) -> None:
         x, y, th = (float(v) for v in odom)
@@ -386,6 +387,39 @@ class RouteModel:
     def odometry_m(self) -> float:
         """The traversal's odometry path length so far (m, as given to :meth:`predict`)."""
         return self._odo
+
+    def anchor_turn(self, action: str, within_m: float = 3.0) -> tuple[float, float] | None:
+        """The traversal has just taken turn ``action`` (``left`` / ``right``) at a
+        junction or a corner: re-anchor the odometry's place along the route to where
+        the teach run took that turn. The taught turn is the run of ``action``
+        prototypes, after the last one anchored to, whose place (the progress of its
+        last prototype, where the teach run turned in place) is nearest the odometry's
+        path now, if within ``within_m``; the path is then set to that place. Why: the place drifts with every metre the traversal
+        drives more or less than the teach run (a start 0.3 m aside, a turn taken 1 m
+        further on, a dead end and back: 1.3-2.1 m by the route's later turns on
+        select7's branch, library-2 seed 1, wards-1 seed 3), and each turn taken is a
+        place both runs share. Returns ``(path before, path after)`` in m, or None (no
+        such turn: the path is left as it was)."""
+        a = CLASSES.index(action)
+        best: tuple[float, int] | None = None
+        k = self._anchored + 1
+        while k < len(self.actions):
+            if int(self.actions[k]) != a:
+                k += 1
+                continue
+            last = k
+            while last + 1 < len(self.actions) and int(self.actions[last + 1]) == a:
+                last += 1
+            gap = abs(float(self.progress[last]) - self._odo)
+            if gap <= within_m and (best is None or gap < best[0]):
+                best = (gap, last)
+            k = last + 1
+        if best is None:
+            return None
+        before = self._odo
+        self._odo = float(self.progress[best[1]])
+        self._anchored = best[1]
+        return before, self._odo
 
     def turn_place(self, ahead_m: float = 1.5) -> tuple[str, float] | None:
         """The teach run's turn at the last match: ``(action, progress)``, the turn

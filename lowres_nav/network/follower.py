@@ -333,6 +333,29 @@ class RouteFollower:
         if place is not None and action != "forward":
             self._cue_used.append(place[1])
 
+    def _model_anchor(self) -> None:
+        """Driving by a route model alone: after each turn the follower took into a
+        side (a junction's branch, a corner), the model's place along the route is
+        re-anchored to where the teach run took that turn
+        (:meth:`lowres_nav.network.classifier.RouteModel.anchor_turn`): its odometry
+        path otherwise carries every metre driven more or less than the teach run
+        (select7's branch: library-2 seed 1 turned at its first X 1 m further on and
+        reached the corner after the T 2.1 m ahead of the teach run's path; the cue
+        looked 2 m short, the corner's match was past the taught turn: ``forward``,
+        lost). A turn back (a dead end), a look, a ``forward`` do not anchor."""
+        n = getattr(self, "_anchor_events", 0)
+        if n == len(self.events):
+            return
+        self._anchor_events = len(self.events)
+        if self.instructions or not hasattr(self.model, "anchor_turn"):
+            return
+        for e in self.events[n:]:
+            if e.get("junction") is None or e.get("action") not in ("left", "right"):
+                continue
+            moved = self.model.anchor_turn(e["action"])
+            if moved is not None:
+                e["model_place_m"] = [round(moved[0], 3), round(moved[1], 3)]
+
     def _cue_side(self) -> str | None:
         """``left`` / ``right`` when at least ``cue_votes`` of the model's last
         ``cue_frames`` frames said that turn at ``cue_confidence`` or more, else None."""
@@ -861,6 +884,7 @@ class RouteFollower:
         img = self.nav.last_image
         action, conf = "", math.nan
         if self.model is not None:
+            self._model_anchor()  # a turn just taken: the model's place is the taught turn's
             action, conf = self.model.predict(img, odom)  # odometry: the place along the route
             self._votes.append(action)
             self._cue_votes.append((action, conf))
