@@ -412,7 +412,9 @@ def model_answers(model, frames: np.ndarray, odom: np.ndarray,
     """What the model's ``junction_action`` says at each of the follower's junction
     decisions (``events`` with ``s_m``, the odometry path length), the model replayed on
     the run's recorded frames and odometry up to there (the recorded 32x24 frames, not
-    the navigator's own downsampling: a diagnosis, close to what the follower was told)."""
+    the navigator's own downsampling: a diagnosis, close to what the follower was told).
+    After each turn into a side the model's place is re-anchored to the taught turn's,
+    as the follower does (:meth:`RouteModel.anchor_turn`)."""
     path = route_progress(np.asarray(odom, dtype=float), 0.0)
     todo = [e for e in events if "junction" in e]
     out, k = [], 0
@@ -423,6 +425,8 @@ def model_answers(model, frames: np.ndarray, odom: np.ndarray,
             e = todo[k]
             out.append({"s_m": e["s_m"], "junction": e["junction"], "action": e["action"],
                         "sides": e.get("sides"), "model": model.junction_action()})
+            if e["action"] in ("left", "right") and hasattr(model, "anchor_turn"):
+                model.anchor_turn(e["action"])
             k += 1
     model.reset()
     return out

@@ -107,3 +107,26 @@ def test_no_anchor_with_instructions():
     assert d.f.taken == ["left"]
     assert all("model_place_m" not in e for e in d.f.events)
     assert model.odometry_m > TURN_AT + 1.4
+
+
+def test_the_learnbench_replay_anchors_as_the_follower_does():
+    """learnbench.model_answers (what the model said at each decision, replayed on the
+    recorded frames) re-anchors at each turn taken, so it tells what the follower was
+    told: the drive turned 1.5 m late, 4 m on the taught second left is still 2 m ahead
+    (unanchored, the odometry's place put it 0.5 m ahead: "left")."""
+    from lowres_nav.network.learnbench import model_answers
+
+    model = _teach_two_lefts()
+    a = np.concatenate([[[0.0, 0.0, 0.0]], _leg((0, 0), 0.0, 9.5)])
+    b = _turn(a[-1], 0.0, math.pi / 2)
+    c = _leg(a[-1], math.pi / 2, 4.1)
+    odom = np.concatenate([a, b, c])
+    frames = np.stack([frame()] * len(odom))
+    events = [{"s_m": 9.5, "junction": "turned", "action": "left", "sides": ["left"]},
+              {"s_m": 13.5, "junction": "passed", "action": "forward", "sides": ["right"]}]
+    got = model_answers(model, frames, odom, events)
+    # (at the late turn itself the match is past the taught one: the follower's recall
+    # of the turn voted on the approach decided there)
+    assert [g["model"] for g in got] == ["forward", "forward"]
+    model.reset()
+    assert model_answers(model, frames, odom, events[1:])[0]["model"] == "left"
