@@ -244,6 +244,7 @@ class Navigator:
         self._best_entropy = -1.0
         self._best_angle = 0.0
         self._stop_after_corridor = False  # the stop ended a driven corridor (turn_fallback)
+        self._turn_min_rad = self.config.turn_min_rad  # rad: this search's (wall_event_turn_min_rad)
 
     @property
     def last_image(self) -> np.ndarray | None:
@@ -619,7 +620,7 @@ class Navigator:
         self._turn_rad += self._last_omega * self._dt
         angle = self._turn_rad
         lights = p.n_light >= cfg.light_min_pixels
-        past_min = abs(angle) >= cfg.turn_min_rad
+        past_min = abs(angle) >= self._turn_min_rad
 
         # a new corridor: lights ahead near the centre and a rich view
         centred = lights and p.light_col is not None and \
@@ -1008,6 +1009,15 @@ class Navigator:
         self._turn_dir = turn_dir
         self._stop_after_corridor = mode == END_OF_CORRIDOR or (
             self._corridor_s >= self.config.min_corridor_s)
+        # event frames, walls on: stopped with the floor-wall lines seen (so facing the
+        # corridor's axis within wall_event_max_rad), a new corridor of a right-angle plan
+        # lies near a quarter turn or more; lights centred well short of that are the end
+        # wall's or a corner's (crossings seed 0: 0.93 rad at a dead end, into the corner)
+        cfg = self.config
+        walls = cfg.wall_event_turn_min_rad > 0.0 and cfg.wall_event_max_rad > 0.0 and \
+            self._wall_lost_s <= cfg.wall_event_activity_s
+        self._turn_min_rad = max(cfg.turn_min_rad, cfg.wall_event_turn_min_rad) if walls \
+            else cfg.turn_min_rad
 
     def _start_turn(self) -> None:
         self._turn_phase = "first"

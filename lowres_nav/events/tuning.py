@@ -127,10 +127,13 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 #: activity's second (the boundary leans 0.2-0.4 of the half width at 0.1 rad, open loop),
 #: corrected by 2.0 half widths per rad of heading, and within 0.5 of the smoothed offset.
 #: Not in :data:`EVENT_FRAME_OVERRIDES`: over the suite it fixed offset-row and
-#: mixed-lights but lost crossings seed 0 (docs/events.md); configs/events-walls.toml
+#: mixed-lights but lost crossings seed 0 (docs/events.md); configs/events-walls.toml.
+#: Round 12: a turn search begun with the lines seen accepts no corridor before 1.2 rad
+#: (crossings seed 0 took a dead end's lights at 0.93; every true corridor of the walls-on
+#: suite was accepted at 1.33 rad or more)
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
-                        "wall_event_jump": 0.5}
+                        "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2}
 
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:

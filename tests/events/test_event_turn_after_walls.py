@@ -1,0 +1,74 @@
+"""Round 12: a turn search begun with the floor-wall lines seen accepts no corridor
+before ``wall_event_turn_min_rad``.
+
+With the walls on (configs/events-walls.toml) the robot stops at a corridor's end facing
+its axis within ``wall_event_max_rad``, so the next corridor of a right-angle plan lies
+near a quarter turn (or behind). ``crossings`` seed 0 stopped at a dead end and took the
+lights centred 0.93 rad into the turn (the end wall's corner) for a corridor, and drove
+into the corner. Tables of percepts: a search from an end, the lights centred (and a rich
+view) only while the turn (rad, the commands integrated) is within a window.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lowres_nav import Navigator
+from lowres_nav.events.tuning import EVENT_WALL_OVERRIDES, event_navigator_config
+from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, TURNING, Percepts
+
+DT = 1.0 / 30.0
+
+
+def _search(cfg, windows, walls_seen=True, frames=600):
+    """Run a turn search from a corridor's end; lights centred while |turn| is in one of
+    ``windows`` ((lo, hi) rad). The |turn| (rad) at which a corridor was found, or None."""
+    nav = Navigator(cfg.replace(kernel="numpy"))
+    nav._started = True
+    nav._corridor_s = 20.0
+    nav._wall_lost_s = 0.0 if walls_seen else math.inf
+    nav.mode = END_OF_CORRIDOR
+    nav._enter_stop(END_OF_CORRIDOR, 1.0)
+    img = np.full((24, 32), 128, np.uint8)
+    turn = 0.0
+    for _ in range(frames):
+        lit = any(lo <= abs(turn) <= hi for lo, hi in windows)
+        p = Percepts(img, DT, 5.5 if lit else 3.0, 5.0, 6 if lit else 0,
+                     15.5 if lit else None, 0.3, math.inf, 15, 0, 0.2)
+        mode, event, _, omega, _ = nav.decide(p)
+        if event == "corridor_found":
+            assert mode == CENTERING
+            return abs(turn)
+        if mode != TURNING and event != "turn_start" and nav.mode != END_OF_CORRIDOR:
+            return None
+        turn += omega * DT
+    return None
+
+
+WALLS = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
+DEAD_END = [(0.88, 1.15)]  # the end wall's lights, short of a quarter turn
+
+
+def test_a_corridor_short_of_a_quarter_turn_is_refused_after_the_walls():
+    assert WALLS.wall_event_turn_min_rad >= 1.2
+    # the old rule (turn_min_rad alone) accepts the dead end's lights
+    old = _search(WALLS.replace(wall_event_turn_min_rad=0.0), DEAD_END)
+    assert old is not None and old < 1.15
+    # the new one does not; the search goes on
+    assert _search(WALLS, DEAD_END) is None
+
+
+def test_a_quarter_turn_corridor_is_still_found():
+    found = _search(WALLS, DEAD_END + [(1.45, 1.75)])
+    assert found is not None and 1.45 <= found <= 1.75
+
+
+def test_without_the_walls_seen_the_old_minimum_holds():
+    # stopped with no floor-wall sighting (e.g. facing a wall at the start): turn_min_rad
+    found = _search(WALLS, DEAD_END, walls_seen=False)
+    assert found is not None and found < 1.15
+    # the default event config (walls off) as before
+    found = _search(event_navigator_config(), DEAD_END)
+    assert found is not None and found < 1.15
