@@ -82,6 +82,7 @@ class NavigatorConfig:
     wall_event_lean: float = 0.0  # fraction of the half width per rad: ... the offset read facing phi off the axis is corrected by + this x phi (the activity's boundary leans away from the side faced)
     wall_event_jump: float = 0.0  # fraction of the half width: ... a sighting this far from the smoothed offset is dropped (an opening on one side), unless wall_hold_frames in a row are (0: off)
     wall_event_turn_min_rad: float = 0.0  # rad: > 0 (with wall_event_max_rad > 0): a turn search begun with the floor-wall lines seen in the corridor's last wall_event_activity_s accepts no new corridor before this much turn (the robot stopped facing the axis, so the corridors of a right-angle plan lie near a quarter turn or more; crossings seed 0 took a dead end's lights at 0.93 rad; 0: turn_min_rad alone)
+    wall_event_light_check: bool = False  # with wall_event_max_rad > 0 (event frames): an end or obstacle from the TTC ratio with ceiling lights in view is checked by the end_check_m drive (and may be cancelled) whatever the view's texture (a light is in view only > ~3 m ahead; textureless seed 1)
     wall_event_budget_offset: float = 0.25  # fraction of the half width: with wall_event_activity_s > 0, the corridor's turn budget does not block the walls steering the robot back toward the centre line from at least this offset
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
@@ -181,7 +182,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
                "ttc_baseline_frames", "end_confirm_frames", "wall_min_frames", "wall_hold_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
-_BOOL_FIELDS = {"reject_low_bright"}
+_BOOL_FIELDS = {"reject_low_bright", "wall_event_light_check"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),

@@ -465,7 +465,7 @@ class Navigator:
             end = p.jeffrey >= cfg.jeffrey_end and 0.0 < ttc_s <= cfg.end_ttc_s
             obstacle = (p.ttc_frames >= cfg.ttc_window and 0.0 < ttc_s <= cfg.collision_ttc_s
                         and p.entropy < cfg.entropy_high)
-        checked = self._checks_end(ttc_s, p.texture)
+        checked = self._checks_end(ttc_s, p.texture, self._lights_far(p))
         if driven and end:
             self._enter_stop(END_OF_CORRIDOR, 1.0 if cfg.turn_first == "left" else -1.0)
             if checked:
@@ -928,14 +928,29 @@ class Navigator:
         cfg = self.config
         return p.entropy <= cfg.entropy_wall_bits or p.texture <= cfg.blank_texture
 
-    def _checks_end(self, ttc_s: float, texture: float) -> bool:
+    def _checks_end(self, ttc_s: float, texture: float, lights_far: bool = False) -> bool:
         """With ``end_check_m`` > 0 (event frames): an end or obstacle from the TTC ratio
         on this frame is checked before the robot stops (:meth:`_check_drive`) when the
-        view's texture (1/px) is not a near wall's (at least ``end_check_texture``): a
-        TTC and a view that agree stop the robot at once, as does the safety TTC."""
+        view's texture (1/px) is not a near wall's (at least ``end_check_texture``), or,
+        with ``lights_far`` (:meth:`_lights_far`), lights are in view: a TTC and a view
+        that agree stop the robot at once, as does the safety TTC."""
         cfg = self.config
         return cfg.end_check_m > 0.0 and cfg.end_rule == "relative" and \
-            texture >= cfg.end_check_texture and not 0.0 < ttc_s <= cfg.safety_ttc_s
+            (texture >= cfg.end_check_texture or lights_far) and \
+            not 0.0 < ttc_s <= cfg.safety_ttc_s
+
+    def _lights_far(self, p: "Percepts") -> bool:
+        """Event frames, walls on (``wall_event_light_check`` and ``wall_event_max_rad`` >
+        0): ceiling lights in view (``light_min_pixels``) say the view is not a near wall's
+        whatever its texture: a light is in view only while it is more than ~3 m ahead (the
+        ceiling 2.3 m over the lens, the view's top ~36 deg up), so no wall stands nearer.
+        Every end of the walls-on suite within 2.6 m of the wall was declared with no
+        light in view; ``textureless`` seed 1 stopped 7.4 m short (a light passing out of
+        view dipped the TTC to 0.16 of the corridor's; its blank walls' texture, 0.06, read
+        as a near wall's, so the end was not checked) and ran out of time."""
+        cfg = self.config
+        return cfg.wall_event_light_check and cfg.wall_event_max_rad > 0.0 and \
+            p.n_light >= cfg.light_min_pixels
 
     def _begin_check(self, event: str, end: bool) -> tuple[str, str, float, float, bool]:
         """Start the check drive of the end (``end``) or obstacle that ``event`` names."""
@@ -972,7 +987,8 @@ class Navigator:
         self._approach_m = -1.0
         self._stop_count = 0
         recovered = float(np.median(ratios[len(ratios) // 2:])) >= cfg.end_check_ratio
-        if not (blank or safety) and recovered and p.texture >= cfg.end_check_texture:
+        if not (blank or safety) and recovered and \
+                (p.texture >= cfg.end_check_texture or self._lights_far(p)):
             self._end_frames = self._obstacle_frames = 0
             return mode, "end_cancelled", v, 0.0, False
         return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False

@@ -130,10 +130,12 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 #: mixed-lights but lost crossings seed 0 (docs/events.md); configs/events-walls.toml.
 #: Round 12: a turn search begun with the lines seen accepts no corridor before 1.2 rad
 #: (crossings seed 0 took a dead end's lights at 0.93; every true corridor of the walls-on
-#: suite was accepted at 1.33 rad or more)
+#: suite was accepted at 1.33 rad or more), and an end from the TTC with lights in view is
+#: checked whatever the texture (textureless seed 1 stopped 7.4 m short at blank walls)
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
-                        "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2}
+                        "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2,
+                        "wall_event_light_check": True}
 
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:

@@ -17,7 +17,7 @@ import numpy as np
 
 from lowres_nav import Navigator
 from lowres_nav.events.tuning import EVENT_WALL_OVERRIDES, event_navigator_config
-from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, TURNING, Percepts
+from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, HOMING, TURNING, Percepts
 
 DT = 1.0 / 30.0
 
@@ -72,3 +72,50 @@ def test_without_the_walls_seen_the_old_minimum_holds():
     # the default event config (walls off) as before
     found = _search(event_navigator_config(), DEAD_END)
     assert found is not None and found < 1.15
+
+
+# --- an end from the TTC with lights in view is checked whatever the texture -----------
+
+def _dip(cfg, n_light, texture=0.06, dip_frames=12, frames=300):
+    """Events of a homing drive (the corridor's TTC 300 frames for 5 s) through a TTC dip
+    to 45 frames (ratio 0.15, the obstacle test) lasting ``dip_frames``, the view's texture
+    ``texture`` (1/px; blank walls: below ``end_check_texture``) with ``n_light`` light
+    pixels centred in view; stops at the first turn. (The lights' own events left out.)"""
+    nav = Navigator(cfg.replace(kernel="numpy"))
+    img = np.full((24, 32), 128, np.uint8)
+    nav.mode = HOMING
+    nav._started = True
+    nav._corridor_s = 10.0
+    nav.set_home(img)
+    events = []
+    for i in range(150 + frames):
+        k = i - 150
+        tau = 45.0 if 0 <= k < dip_frames else 300.0
+        p = Percepts(img, DT, 6.0, 6.0, n_light, 15.5 if n_light else None, 0.3, tau, 15, 0,
+                     texture)
+        mode, event, _, _, _ = nav.decide(p)
+        if event and event not in ("lights_found", "lights_lost"):
+            events.append(event)
+        if mode == TURNING:
+            break
+    return events
+
+
+def test_an_end_with_lights_in_view_is_checked_at_blank_walls():
+    assert WALLS.wall_event_light_check
+    # blank walls (texture 0.06 < end_check_texture): the old rule stops at once
+    old = _dip(WALLS.replace(wall_event_light_check=False), n_light=6)
+    assert old[:1] == ["end_close_wall"] and "end_cancelled" not in old and "turn_start" in old
+    new = _dip(WALLS, n_light=6)
+    assert new[:2] == ["end_close_wall", "end_cancelled"] and "turn_start" not in new
+
+
+def test_an_end_with_no_light_in_view_stops_as_before():
+    # no light in view: a near wall's texture stops at once, walls on or not
+    assert _dip(WALLS, n_light=0)[:1] == ["end_close_wall"]
+    assert "turn_start" in _dip(WALLS, n_light=0)
+    # a TTC that stays low with lights in view is still an end after the check
+    ev = _dip(WALLS, n_light=6, dip_frames=300)
+    assert "end_cancelled" not in ev and "end_reached" in ev and "turn_start" in ev
+    # the default event config (walls off) as before
+    assert "end_cancelled" not in _dip(event_navigator_config(), n_light=6)
