@@ -81,6 +81,8 @@ class NavigatorConfig:
     wall_event_max_rad: float = 0.0  # rad: > 0 (with wall_event_activity_s > 0): the walls' heading is the heading hold's (commanded turns since the corridor's axis was last seen), their lines are fitted through its vanishing point, and a sighting counts only while that heading and the turn commanded over the activity's time constant are within this (0: the lines' own vanishing point)
     wall_event_lean: float = 0.0  # fraction of the half width per rad: ... the offset read facing phi off the axis is corrected by + this x phi (the activity's boundary leans away from the side faced)
     wall_event_jump: float = 0.0  # fraction of the half width: ... a sighting this far from the smoothed offset is dropped (an opening on one side), unless wall_hold_frames in a row are (0: off)
+    wall_event_turn_min_rad: float = 0.0  # rad: > 0 (with wall_event_max_rad > 0): a turn search begun with the floor-wall lines seen in the corridor's last wall_event_activity_s accepts no new corridor before this much turn (the robot stopped facing the axis, so the corridors of a right-angle plan lie near a quarter turn or more; crossings seed 0 took a dead end's lights at 0.93 rad; 0: turn_min_rad alone)
+    wall_event_light_check: bool = False  # with wall_event_max_rad > 0 (event frames): an end or obstacle from the TTC ratio with ceiling lights in view is checked by the end_check_m drive (and may be cancelled) whatever the view's texture (a light is in view only > ~3 m ahead; textureless seed 1)
     wall_event_budget_offset: float = 0.25  # fraction of the half width: with wall_event_activity_s > 0, the corridor's turn budget does not block the walls steering the robot back toward the centre line from at least this offset
     omega_max: float = 0.8  # |omega| limit while driving, rad/s
     # corridor end and walls
@@ -180,7 +182,7 @@ _INT_FIELDS = {"light_threshold", "light_min_pixels", "light_background_px", "li
                "grad_bin_width", "corridor_ttc_every", "corridor_ttc_samples",
                "ttc_baseline_frames", "end_confirm_frames", "wall_min_frames", "wall_hold_frames", "obstacle_confirm_frames", "light_outward_px",
                "corridor_ttc_min_samples"}
-_BOOL_FIELDS = {"reject_low_bright"}
+_BOOL_FIELDS = {"reject_low_bright", "wall_event_light_check"}
 _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "threshold"),
                   "turn_fallback": ("back", "richest"),
                   "ttc_method": ("foe", "axis"), "end_rule": ("relative", "absolute"),
@@ -188,7 +190,7 @@ _CHOICE_FIELDS = {"turn_first": ("left", "right"), "light_detector": ("peak", "t
 _FRACTION_FIELDS = {"light_smoothing", "wall_smoothing", "strip_fraction", "homing_width", "homing_smoothing",
                     "ttc_region", "light_streak_mid", "light_ceiling_quantile",
                     "end_ttc_ratio", "collision_ttc_ratio"}
-_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_event_activity_s", "wall_event_max_rad", "wall_event_lean", "wall_event_jump", "wall_event_budget_offset", "wall_lost_hold_s", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "end_wall_texture", "end_wall_ratio", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
+_NONNEG_FIELDS = {"wall_centre_gain_px", "wall_event_activity_s", "wall_event_max_rad", "wall_event_lean", "wall_event_jump", "wall_event_turn_min_rad", "wall_event_budget_offset", "wall_lost_hold_s", "wall_min_frames", "wall_hold_frames", "corridor_ttc_skip_s", "corridor_max_turn_rad", "corridor_settle_omega", "corridor_settle_s", "corridor_settle_max_s", "corridor_turn_memory_s", "homing_heading_gain", "homing_axis_memory_s", "homing_vp_gain", "homing_vp_window_s", "homing_vp_max_rad", "homing_vp_min_seen", "homing_vp_min_grad", "end_check_m", "end_check_ratio", "end_check_texture", "end_wall_texture", "end_wall_ratio", "start_entropy_bits", "centre_vp_max_rad", "k_center", "k_homing", "min_corridor_s", "entropy_wall_bits", "stop_frames",
                   "v_homing", "collision_ttc_s", "light_contrast", "light_spread",
                   "blank_texture", "safety_ttc_s", "end_approach_m", "light_streak_rows",
                   "light_apex_max_px", "light_outward_px"}
