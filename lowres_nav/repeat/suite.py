@@ -55,8 +55,14 @@ def _one(task: dict[str, Any]) -> list[dict[str, Any]]:
     if task.get("illuminance_lux") is not None:
         world = with_illuminance(world, task["illuminance_lux"])
     sensor, events = task.get("sensor", "frames"), task.get("events")
+    nav_cfg = None
+    if task.get("config"):  # the teach drive's navigator (the repeat has its own controller)
+        from ..config import load_config
+
+        nav_cfg = load_config(task["config"])
     s = run_sim(world, base / "teach", seed=task["seed"], plot=False, mapping=False,
-                teach=route, camera=task["camera"], sensor=sensor, events=events)
+                teach=route, camera=task["camera"], sensor=sensor, events=events,
+                config=nav_cfg)
     rows = [{"world": task["world"], "seed": task["seed"], "scenario": "teach",
              "success": s["success"], "teach": s.get("teach"),
              "wall_s": round(time.perf_counter() - t0, 1)}]
@@ -124,10 +130,13 @@ def run_repeat_suite(out_dir: str | Path, *, worlds: list[str] | None = None, se
                      jobs: int = 2, scenarios: list[str] | None = None, plot: bool = False,
                      camera: str | None = None, stream: TextIO | None = None,
                      sensor: str = "frames", events: dict[str, Any] | None = None,
-                     illuminance_lux: float | None = None) -> dict[str, Any]:
+                     illuminance_lux: float | None = None,
+                     config: str | Path | None = None) -> dict[str, Any]:
     """Teach and repeat every world x seed through ``camera`` (a profile name; default each
     world's own) or, with ``sensor="events"``, an event camera (``events``: its options);
-    ``illuminance_lux`` relights every world; returns rows, per-run results and timing."""
+    ``illuminance_lux`` relights every world; ``config`` (a navigator TOML file) drives the
+    teach runs instead of the sensor's defaults (the repeats use the repeat controller's
+    own settings); returns rows, per-run results and timing."""
     stream = stream if stream is not None else sys.stderr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +144,9 @@ def run_repeat_suite(out_dir: str | Path, *, worlds: list[str] | None = None, se
     scen = list(scenarios) if scenarios else list(SCENARIOS)
     tasks = [{"world": w, "seed": s, "out": str(out / "runs" / f"{w}-s{s}"), "scenarios": scen,
               "plot": plot, "camera": camera, "sensor": sensor, "events": events,
-              "illuminance_lux": illuminance_lux} for w in names for s in range(seeds)]
+              "illuminance_lux": illuminance_lux,
+              "config": str(config) if config is not None else None}
+             for w in names for s in range(seeds)]
     t0 = time.perf_counter()
     results: list[dict[str, Any]] = []
     pool = mp.get_context("spawn").Pool(jobs) if jobs > 1 else None

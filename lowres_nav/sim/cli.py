@@ -366,11 +366,12 @@ def _cmd_repeat_suite(args) -> int:
             raise UsageError(f"unknown scenario {bad[0] if bad else args.scenarios!r}; "
                              f"scenarios: {', '.join(SCENARIO_KEYS)}")
         scenarios = [SCENARIO_KEYS[k] for k in keys]
+    _load_cfg(args.config)  # a bad file is one clear line before any drive
     out = Path(args.out) if args.out else Path("out/repeat-suite")
     res = run_repeat_suite(out, worlds=worlds, seeds=args.seeds, jobs=args.jobs,
                            plot=not args.no_plot, camera=args.camera, scenarios=scenarios,
                            sensor=args.sensor, events=event_options(args),
-                           illuminance_lux=args.illuminance)
+                           illuminance_lux=args.illuminance, config=args.config)
     print(format_table(res["rows"]), end="")
     print(f"{len(res['runs'])} runs in {res['wall_seconds']} s -> {out / 'repeat_suite.md'}")
     return 0

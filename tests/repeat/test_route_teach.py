@@ -143,6 +143,8 @@ def test_bad_route_folders_are_one_line_and_exit_2(what, needle, tmp_path, capsy
     (["evaluate", "/no/a.txt", "/no/b.txt"], "trajectory file not found"),
     (["sim", "--world", "straight", "--start-offset", "1,2"], "--start-offset needs --repeat"),
     (["sim", "--repeat-suite", "--scenarios", "start,sideways"], "unknown scenario 'sideways'"),
+    # --config drives the teach runs: read (and refused) before any drive
+    (["sim", "--repeat-suite", "--worlds", "night", "--config", "/no/such.toml"], "/no/such.toml"),
 ])
 def test_usage_errors(args, needle, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
