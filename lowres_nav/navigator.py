@@ -824,6 +824,17 @@ class Navigator:
                 a = cfg.wall_smoothing
                 ema[0] += a * (seen.offset - ema[0])
                 ema[1] += a * (seen.vp_col - ema[1])
+        if not self._walls_steer(ema, seen.seen):
+            return None
+        return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
+
+    def _walls_steer(self, ema, seen: bool) -> bool:
+        """Count this frame's sighting (``seen``) or miss; then: do the smoothed walls
+        (``ema``: offset, column) steer centring? Not before ``wall_min_frames`` sightings
+        in the corridor, nor after ``wall_hold_frames`` misses in a row; counts the time
+        they have not."""
+        cfg = self.config
+        if seen:
             self._wall_miss = 0
             self._wall_n += 1
         else:
@@ -831,9 +842,9 @@ class Navigator:
         if ema is None or self._wall_miss >= cfg.wall_hold_frames or \
                 self._wall_n < cfg.wall_min_frames:
             self._wall_lost_s += self._dt
-            return None
+            return False
         self._wall_lost_s = 0.0
-        return ema[1] + cfg.wall_centre_gain_px * k * ema[0]
+        return True
 
     def _event_wall_column(self) -> float | None:
         """:meth:`_wall_column` on event frames with ``wall_event_max_rad`` > 0. The
@@ -887,16 +898,9 @@ class Navigator:
                 self._wall_ema = ema = [offset, vp_col]
             else:
                 ema[0] += cfg.wall_smoothing * (offset - ema[0])
-            self._wall_miss = 0
-            self._wall_n += 1
-        else:
-            self._wall_miss += 1
-        if ema is None or self._wall_miss >= cfg.wall_hold_frames or \
-                self._wall_n < cfg.wall_min_frames:
-            self._wall_lost_s += self._dt
+        if not self._walls_steer(ema, ok):
             return None
         ema[1] = vp_col
-        self._wall_lost_s = 0.0
         return vp_col + cfg.wall_centre_gain_px * cfg.px_scale * ema[0]
 
     def _approach(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
