@@ -477,8 +477,7 @@ class RouteFollower:
                 pk.other != pk.want or not ahead > self.cfg.blocked_rows:
             return False
         self._take(pk.other, "peeked")
-        left, right = (v if math.isfinite(v) else -math.inf
-                       for v in floor_rows(self.nav.last_image, self.cfg.strip))
+        left, right = self._floor_sides(self.nav.last_image)
         aim = 0.0 if left == right else (self.ASKEW_RAD if left > right else -self.ASKEW_RAD)
         self.events[-1].update(info, note="model's turn: the branch half in view",
                                reaim_rad=aim)
@@ -772,12 +771,18 @@ class RouteFollower:
                                 "action": "back"})
             self._start_turn("back", odom_theta)
 
+    def _floor_sides(self, img: np.ndarray) -> tuple[float, float]:
+        """(left, right) rows of floor in view in the outer strips (:func:`floor_rows`),
+        a side without a reading as -inf: which side sees more floor."""
+        left, right = floor_rows(img, self.cfg.strip)
+        return (left if math.isfinite(left) else -math.inf,
+                right if math.isfinite(right) else -math.inf)
+
     def _look_both_ways(self, img: np.ndarray, odom_theta: float) -> None:
         """At a stop with a wall ahead and "forward" next: look to the side with more
         floor in view, then the other (:meth:`_peek_end`): a corridor either way is a
         corner (turned into, no instruction used); walls both ways a dead end."""
-        left, right = (v if math.isfinite(v) else -math.inf
-                       for v in floor_rows(img, self.cfg.strip))
+        left, right = self._floor_sides(img)
         first = "left" if left >= right else "right"
         self._start_peek(Peek(other=first, seen=other_side(first), want="forward"),
                          odom_theta)

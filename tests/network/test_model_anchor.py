@@ -12,7 +12,7 @@ from lowres_nav.network.classifier import label_actions, train
 from lowres_nav.network.follower import FollowerConfig, RouteFollower
 
 from .test_follower_rules import DT, V, Drive, frame
-from .test_model_cue import TURN_AT, _teach_left_turn
+from .test_model_cue import TURN_AT, _teach_left_turn, _x_junction_by
 
 
 def _leg(start, heading: float, metres: float) -> np.ndarray:
@@ -77,14 +77,7 @@ def test_the_follower_anchors_the_model_at_the_turn_it_took():
     (the model's turn voted on the approach wins there): after the turn the model's place
     is the taught turn's, so its path (and its route's end) counts from there."""
     model = _teach_left_turn()
-    d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
-    d.drive(7.0, frame())
-    d.drive(1.2, frame(left=4, right=4))  # both sides of an X open; its centre ~9.6 m
-    for _ in range(900):
-        d.step(frame())
-        if d.f.taken and d.f.state == "follow":
-            break
+    d = _x_junction_by(model, approach_m=7.0, settled=True)  # the X's centre ~9.6 m
     assert d.f.taken == ["left"]
     turned = [e for e in d.f.events if e.get("junction") == "turned"]
     assert turned and turned[0]["s_m"] > TURN_AT + 1.4

@@ -252,14 +252,17 @@ class SaysTurnOnTheApproach:
         return False
 
 
-def _x_junction_by(model) -> Drive:
+def _x_junction_by(model, approach_m: float = 6.0, settled: bool = False) -> Drive:
+    """Drive a route model alone ``approach_m`` down a corridor into an X (both sides
+    open for 1.2 m; its centre ~``approach_m`` + 2.6 m) until a branch is taken (with
+    ``settled``: and the follower is back to following)."""
     d = Drive([])
     d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
-    d.drive(6.0, frame())
-    d.drive(1.2, frame(left=4, right=4))  # both sides of an X open; its centre ~8.6 m
+    d.drive(approach_m, frame())
+    d.drive(1.2, frame(left=4, right=4))
     for _ in range(900):
         d.step(frame())
-        if d.f.taken:
+        if d.f.taken and (not settled or d.f.state == "follow"):
             break
     return d
 
