@@ -108,6 +108,26 @@ def _fit(cols: np.ndarray, rows: np.ndarray, max_residual: float, rounds: int = 
     return a, b, keep
 
 
+def _fit_through(c: np.ndarray, r: np.ndarray, max_residual: float, min_points: int,
+                 rounds: int = 2):
+    """:func:`_fit` for a line through the origin (``r = b c``: columns and rows taken
+    from a known point), refitted ``rounds`` times without the points more than
+    ``max_residual`` rows off; (slope, points kept) or None when fewer than
+    ``min_points`` are left at any fit."""
+    keep = np.ones(c.size, dtype=bool)
+    for _ in range(rounds + 1):
+        if keep.sum() < min_points:
+            return None
+        b = float((c[keep] * r[keep]).sum() / (c[keep] ** 2).sum())
+        new = np.abs(r - b * c) <= max_residual
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    if keep.sum() < min_points:
+        return None
+    return b, int(keep.sum())
+
+
 def corridor_offset(img: np.ndarray, *, min_points: int = 4, max_residual_row: float = 0.75,
                     min_slope: float = 0.05, vp_rows: tuple[float, float] = (12.0, 21.0),
                     vp_cols: tuple[float, float] = (4.0, 27.0), min_step: float = 0.15
@@ -229,21 +249,11 @@ def corridor_offset_events_through(activity: np.ndarray, vp_col: float, vp_row: 
     slopes, kept = [], []
     for side in (cols < vp_col, cols > vp_col):
         m = side & ok
-        c, r = cols[m] - vp_col, rows[m] - vp_row
-        keep = np.ones(c.size, dtype=bool)
-        b = 0.0
-        for _ in range(3):
-            if keep.sum() < min_points:
-                return NOT_SEEN
-            b = float((c[keep] * r[keep]).sum() / (c[keep] ** 2).sum())
-            new = np.abs(r - b * c) <= max_residual_row
-            if np.array_equal(new, keep):
-                break
-            keep = new
-        if keep.sum() < min_points:
+        fit = _fit_through(cols[m] - vp_col, rows[m] - vp_row, max_residual_row, min_points)
+        if fit is None:
             return NOT_SEEN
-        slopes.append(b)
-        kept.append(int(keep.sum()))
+        slopes.append(fit[0])
+        kept.append(fit[1])
     sl, sr = -slopes[0], slopes[1]
     if sl < min_slope or sr < min_slope:
         return NOT_SEEN
