@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -455,8 +456,10 @@ def main(argv: list[str] | None = None) -> int:
         emu.start()
         print(f"emulator: {protocol} base on {where} (watchdog {args.watchdog:g} s)",
               file=sys.stderr, flush=True)
-        if args.ready:
-            args.ready.write_text(f"ready {server.host}:{server.port}\n" if server else "ready\n")
+        if args.ready:  # whole or not at all: a watcher may read it as soon as it exists
+            tmp = args.ready.with_name(args.ready.name + ".tmp")
+            tmp.write_text(f"ready {server.host}:{server.port}\n" if server else "ready\n")
+            os.replace(tmp, args.ready)
         if args.after_first_command is None:
             stop.wait(args.duration)
         else:
