@@ -4,7 +4,7 @@ Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards:
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
-hotel: the same, sixth; archive: the same, eighth; see :data:`HELD_OUT`):
+hotel: the same, sixth; archive: the same, eighth; depot: the same, ninth; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -69,10 +69,15 @@ ROUTES = {
     # navigator run on it; no tuning
     "archive-1": ("archive", "F,F,L,R,F"),  # X, T, X, T from its stem, corner, corner, X
     "archive-2": ("archive", "L,F,R,R,F,L"),  # X, corner, T, T, X, T, X
+    # held out (ninth session): depot (a 2.3 m corridor under two side rows of panels, a T
+    # 4.5 m from the start, 1.9-2.2 m corridors), written with these routes by the lead
+    # before any follower or navigator run on it; no tuning
+    "depot-1": ("depot", "F,F,F,L,F,L"),  # T, X, T, T from its stem, corner, T, T
+    "depot-2": ("depot", "L,F,F,R,L"),  # T, corner, T, T, corner, T, T
 }
 #: worlds not used for tuning the follower (reported separately); clinic was held out
 #: at its first run, then fixes were made from its runs (docs/networks.md)
-HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive")
+HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot")
 SECONDS = 320.0
 
 
