@@ -41,10 +41,11 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..navigator import TURNING
 from .classifier import (SELECT_DEADBAND, SELECT_SURE, action_scores, faded_cumsum, label_actions,
                          route_evidence, route_progress, selection_trace, train)
 from .data import load_sequence, teach_incomplete
@@ -357,9 +358,37 @@ DECISIONS = ("turned", "passed", "peeked", "end")
 NOT_A_JUNCTION = ("corner", "dead end")
 
 
+def navigator_turns(run: Path, min_frames: int = 4) -> list[int]:
+    """Frames (indices into the run's frames.csv) where the navigator began a turn of
+    its own while the follower was following (mode ``turning``, route state
+    ``follow``, for at least ``min_frames`` frames): its turning search after a wall
+    stop, which the follower does not steer. [] without frames.csv."""
+    import csv
+
+    try:
+        with open(run / "frames.csv", newline="", encoding="utf-8") as fh:
+            own = [r["mode"] == TURNING and r["route_state"] == "follow"
+                   for r in csv.DictReader(fh)]
+    except (OSError, KeyError):
+        return []
+    starts, k = [], 0
+    while k < len(own):
+        if not own[k]:
+            k += 1
+            continue
+        j = k
+        while j < len(own) and own[j]:
+            j += 1
+        if j - k >= min_frames:
+            starts.append(k)
+        k = j
+    return starts
+
+
 def failure_cause(taught: list[str], route: dict[str, Any], answers: list[dict[str, Any]],
                   frame_of: Callable[[float], int], collision: dict[str, Any] | None,
-                  stop_reason: str, lead_frames: int = 30) -> dict[str, Any] | None:
+                  stop_reason: str, lead_frames: int = 30,
+                  own_turns: Sequence[int] = ()) -> dict[str, Any] | None:
     """Why a classifier-alone run did not complete its taught route, or None if nothing
     is wrong with its branches, ending or collisions.
 
@@ -371,6 +400,10 @@ def failure_cause(taught: list[str], route: dict[str, Any], answers: list[dict[s
     * ``follower: not a junction`` -- it read the junction as a corner or a dead end;
     * ``follower: other branch`` -- the model's answer was the taught branch, the robot took
       another (the turn or the centring went wrong);
+    * ``navigator: own turn`` -- the model's answer and the follower's decision were the
+      taught branch, and the navigator turned on its own (``own_turns``: the frames where
+      such turns began, :func:`navigator_turns`) after the decision, within the visit
+      (a wall stop in the branch, its turning search chose another way);
     * ``model`` -- the model's answer was not the taught branch.
 
     A run whose branches were all the taught ones: ``collision`` (where), ``past the end``
@@ -392,6 +425,9 @@ def failure_cause(taught: list[str], route: dict[str, Any], answers: list[dict[s
             a = decided[0]
             row.update(follower=a["action"], model=a["model"], decision=a["junction"])
             row["cause"] = ("follower: other branch" if a["model"] == taught[k] else "model")
+            own = [f for f in own_turns if frame_of(a["s_m"]) <= f <= hi]
+            if a["model"] == taught[k] and a["action"] == taught[k] and own:
+                row.update(cause="navigator: own turn", turn_frame=own[0])
         elif any(a["junction"] in NOT_A_JUNCTION for a in there):
             a = next(a for a in there if a["junction"] in NOT_A_JUNCTION)
             row.update(follower=a["action"], model=a["model"], decision=a["junction"],
@@ -573,7 +609,8 @@ def main(argv: list[str] | None = None) -> int:
                 a["failure"] = failure_cause(
                     taught, route, a["model_answers"],
                     lambda s_m, path=path: int(np.searchsorted(path, s_m)),
-                    s_run.get("collision"), a["stop_reason"])
+                    s_run.get("collision"), a["stop_reason"],
+                    own_turns=navigator_turns(rec / a["run"]))
                 fl = a["failure"]
                 if fl and fl["cause"] == "follower: no decision":  # would the model have?
                     p = [q for q in route["passages"] if q.get("action")][fl["index"]]
@@ -668,7 +705,8 @@ def format_md(r: dict[str, Any]) -> str:
                      if "junction" in fl else
                      f"x {fl['at'][0]}, y {fl['at'][1]}, t {fl['t']} s" if "at" in fl else "")
             detail = ", ".join(f"{k} {fl[k]}" for k in ("taught", "took", "model", "follower",
-                                                        "decision", "stop_reason")
+                                                        "decision", "turn_frame",
+                                                        "stop_reason")
                                if fl.get(k) is not None)
             lines.append(f"| {run} | {fl['cause']} | {where} | {detail} |")
     left = r.get("left_out") or {}

@@ -266,6 +266,39 @@ def test_failure_cause_tells_the_model_from_the_follower():
     assert c["cause"] == "stopped early" and c["stop_reason"] == "time limit"
 
 
+def test_failure_cause_names_the_navigators_own_turn_after_the_taught_branch():
+    """campus-4 seed 5 (main 05defbe): the model said "right" at the X, the follower
+    turned right, the navigator stopped at a wall 0.3 m into the branch and its turning
+    search turned the robot back into the main corridor; the true path went "forward".
+    That is the navigator's own turn, not the follower's branch."""
+    from lowres_nav.network.learnbench import failure_cause
+
+    taught = ["forward", "right"]
+    route = {"passages": [_passage("J1", "forward", 100, 140),
+                          _passage("J2", "forward", 300, 420)]}
+    answers = [{"s_m": 120, "junction": "passed", "action": "forward", "model": "forward"},
+               {"s_m": 320, "junction": "peeked", "action": "right", "model": "right"}]
+    c = failure_cause(taught, route, answers, int, None, "route done", own_turns=[380])
+    assert c["cause"] == "navigator: own turn" and c["turn_frame"] == 380
+    # a navigator turn before the decision, or none: the follower's branch, as before
+    for own in ([250], []):
+        c = failure_cause(taught, route, answers, int, None, "route done", own_turns=own)
+        assert c["cause"] == "follower: other branch" and "turn_frame" not in c
+
+
+def test_navigator_turns_are_the_turning_frames_the_follower_did_not_steer(tmp_path):
+    from lowres_nav.network.learnbench import navigator_turns
+
+    rows = ([("centering", "follow")] * 5 + [("turning", "turn")] * 6 +  # the follower's
+            [("centering", "follow")] * 3 + [("turning", "follow")] * 2 +  # too short
+            [("wall_stop", "follow")] + [("turning", "follow")] * 7 + [("centering", "follow")])
+    (tmp_path / "frames.csv").write_text(
+        "index,mode,route_state\n" + "".join(f"{i},{m},{s}\n" for i, (m, s) in
+                                               enumerate(rows)), encoding="utf-8")
+    assert navigator_turns(tmp_path) == [17]
+    assert navigator_turns(tmp_path / "missing") == []
+
+
 def test_model_at_replays_the_model_to_the_frames_asked(rng):
     from lowres_nav.network.classifier import train
     from lowres_nav.network.learnbench import model_answers, model_at
