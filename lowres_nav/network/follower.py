@@ -290,7 +290,6 @@ class RouteFollower:
         self._cue_quiet_until = self.cfg.start_quiet_m
         self._cue_look: dict[str, Any] | None = None  # the cue's look under way
         self._cue_seen: tuple[str, float] | None = None  # last confident turn, path (m)
-        self._recalled = False  # the model's last answer was a recalled turn
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -308,7 +307,6 @@ class RouteFollower:
         place (its ``junction_action``), else the majority action of its last frames.
         ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
         turn the model said with confidence within ``cue_memory_m`` before."""
-        self._recalled = False
         action = self._model_answer(recall)
         self._cue_asked(action)
         return action
@@ -322,30 +320,15 @@ class RouteFollower:
                 # the model was sure of a turn on the approach, and the centre's match is
                 # past it: the odometry's place is off after a detour (wards-1: a dead end
                 # and back added 1.2 m of path; the centre's match was then the teach
-                # run's "forward" after the turn). The centre's own match said
-                # "forward": the turn recalled is looked at first (_recalled_look)
+                # run's "forward" after the turn)
                 self.events.append({"s_m": round(self._s, 3), "note": "model: the turn "
                                     "it was sure of on the approach", "side": seen[0]})
-                self._recalled = True
                 return seen[0]
             return action
         votes = [a for a in self._votes if a != "forward"]
         if len(votes) >= max(3, len(self._votes) // 4):
             return max(("left", "right"), key=votes.count)
         return "forward"
-
-    def _recalled_look(self) -> bool:
-        """The model's last answer at a junction's centre was a turn recalled from the
-        approach (``cue_memory_m``), its match there saying ``forward``: the turn is looked
-        at from the centre first (:meth:`_peek_at_centre`: a corridor there is turned
-        into, a wall sends the robot back to the axis and on), as a turn to a side not
-        seen is. The recall is for a place the odometry has carried off (a detour); when
-        it is the junction's centre that is off, the match was right and the branch is
-        behind: school-2 seed 5 (main c748bba and 05defbe) had its centre placed 1.5 m
-        past the T (an opening seen on the right, where the T has no branch, joined
-        it), recalled the taught ``left`` there and turned blind to face the hall's
-        wall 0.25 m away."""
-        return self._recalled
 
     def _cue_asked(self, action: str) -> None:
         """The model was asked and answered ``action``: no cue for ``cue_quiet_m``, and
@@ -1050,8 +1033,7 @@ class RouteFollower:
                 # a turn to the side not seen (one seen) is looked at first, as an
                 # instructed one is: the far side of an X is often missed off-centre
                 self._pending = want
-                self._approach_peek = want not in self._approach_sides or \
-                    self._recalled_look()
+                self._approach_peek = want not in self._approach_sides
             else:  # forward through it (or the corridor ends: _at_end decides)
                 self.state = "follow"
                 if stopped:

@@ -277,25 +277,3 @@ def test_at_a_junction_a_turn_the_model_was_sure_of_on_the_approach_wins_over_fo
     # a turn said more than cue_memory_m (2.5 m) before the centre is not this junction's
     d = _x_junction_by(SaysTurnOnTheApproach("right", 4.0, 5.0))
     assert d.f.taken == ["forward"]
-
-
-def test_a_turn_recalled_at_a_junction_is_looked_at_before_it_is_taken():
-    """school-2 seed 5 (main c748bba, 05defbe): the junction's centre was placed 1.5 m
-    past the T's branch; the model's match there said "forward" (right for the place),
-    the turn it said on the approach was recalled and turned into blind, facing the
-    hall's wall. A recalled turn is looked at first: a wall there is no branch (nothing
-    taken, back to the axis); a corridor there is turned into (the test above)."""
-    d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysTurnOnTheApproach("right",
-                                                                               6.8, 7.6))
-    d.drive(6.0, frame())
-    d.drive(1.2, frame(left=4, right=4))
-    for _ in range(900):  # a wall on the right at the centre: the look sees no floor
-        d.step(frame(ahead=0) if math.remainder(d.th, 2 * math.pi) < -0.6 else frame())
-        if d.x > 11.0:
-            break
-    notes = [e.get("note", "") for e in d.f.events]
-    assert any(n.startswith("model: the turn") for n in notes)
-    assert "nothing on the instructed side: not a junction" in notes
-    assert "right" not in d.f.taken and d.x > 11.0
-    assert abs(math.remainder(d.th, 2 * math.pi)) < 0.1
