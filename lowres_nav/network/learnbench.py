@@ -648,14 +648,8 @@ def main(argv: list[str] | None = None) -> int:
                     [lab for ls in labels for lab in ls])})
         scored[n] = on
     tested = {n: runs for n, runs in scored.items() if runs}
-    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) if _world_of(o) ==
-                            _world_of(n) else np.zeros(len(r.truth), bool)
-                            for o in names if o != n])
-                  for r in runs] for n, runs in tested.items()}
-    sel = {"routes": names, "tested": list(tested),
-           "image": selection(models, tested, shared, False),
-           "odometry": selection(models, tested, shared, True)}
-    for n in tested:
+    sel = _select_among(models, names, tested, teach) if len(names) >= 2 else None
+    for n in tested if sel else ():
         p = sel["odometry"]["from_start"]["per_route"][n]
         rows[n]["selection"] = p["own_correct"] / max(1, p["own_frames"])
         rows[n]["selection_frames"] = p["own_frames"]
@@ -665,6 +659,20 @@ def main(argv: list[str] | None = None) -> int:
     (rec / "learnbench.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     print(format_md(result))
     return 0
+
+
+def _select_among(models: dict[str, Any], names: list[str], tested: dict[str, list[Any]],
+                  teach: dict[str, Any]) -> dict[str, Any]:
+    """Route selection among the models of ``names`` (two or more) on the tested second
+    traversals; frames on a corridor another route of the same world shares are marked so
+    the 'distinguishable' scores leave them out."""
+    shared = {n: [np.stack([shared_along(r.truth, teach[o].truth) if _world_of(o) ==
+                            _world_of(n) else np.zeros(len(r.truth), bool)
+                            for o in names if o != n])
+                  for r in runs] for n, runs in tested.items()}
+    return {"routes": names, "tested": list(tested),
+            "image": selection(models, tested, shared, False),
+            "odometry": selection(models, tested, shared, True)}
 
 
 def _short(taken: list[str]) -> str:
@@ -741,6 +749,8 @@ def format_md(r: dict[str, Any]) -> str:
         lines.append(f"| {n} | {t['approach_frames']} | {f(t['approach_recall'])} | "
                      f"{cells[0]} | {cells[1]} | {f(t['precision'])} | {before} |")
     sel = r["selection"]
+    if sel is None:
+        return "\n".join(lines + ["", "Route selection: needs at least two route models."]) + "\n"
     lines += ["", f"Route selection among {len(sel['routes'])} route models "
               f"({', '.join(sel['routes'])}), tested on the on-route second traversals of "
               f"{', '.join(sel['tested'])}:", "",

@@ -315,3 +315,10 @@ def test_model_at_replays_the_model_to_the_frames_asked(rng):
               for i in at]
     assert got == [a["model"] for a in model_answers(m, frames, odom, events)]
     assert got[0] == "forward" and "left" in got[1:3]
+
+
+def test_one_route_gets_its_tables_and_no_selection():
+    # selection needs two models: with one the table says so (it used to stack no arrays)
+    from lowres_nav.network.learnbench import format_md
+    text = format_md({"routes": {}, "selection": None, "left_out": {}})
+    assert "Route selection: needs at least two route models." in text
