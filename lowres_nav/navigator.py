@@ -768,6 +768,9 @@ class Navigator:
             self._axis_ema += a * (heading - self._axis_ema)
             if rate is not None:
                 self._axis_rate += a * (rate - self._axis_rate)
+        bound = self.config.wall_event_rate_max
+        if bound > 0.0 and self.config.wall_event_max_rad > 0.0:
+            self._axis_rate = min(max(self._axis_rate, -bound), bound)
         self._axis_t = self._corridor_s
 
     def _axis(self) -> float:

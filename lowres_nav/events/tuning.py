@@ -132,10 +132,13 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 #: (crossings seed 0 took a dead end's lights at 0.93; every true corridor of the walls-on
 #: suite was accepted at 1.33 rad or more), and an end from the TTC with lights in view is
 #: checked whatever the texture (textureless seed 1 stopped 7.4 m short at blank walls)
+#: Session 9: the heading hold's axis is carried on at most at 0.005 rad/s (a wheel bias's
+#: correction; the rate learned from centring's commands read -0.019 in museum and homing
+#: turned into the side wall)
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
                         "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2,
-                        "wall_event_light_check": True}
+                        "wall_event_light_check": True, "wall_event_rate_max": 0.005}
 
 
 def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:
