@@ -13,12 +13,14 @@ unchanged.
 Phases 4 and 5 switch on more rules for event frames only (homing that holds the
 corridor's heading, the corridor TTC sampled later and longer, a tight leaky turn budget,
 turns accepted after 8 centred frames, a shorter end approach);
-see :data:`EVENT_FRAME_OVERRIDES` and docs/events.md. Phase 6 adds: homing ends only on
+see :data:`EVENT_BASE_OVERRIDES` and docs/events.md. Phase 6 adds: homing ends only on
 lights within 3 px of the centre for 10 frames (stray single-cell "lights" on ceiling edges
 and end-wall corners), the obstacle ratio held 6 frames, homing's own steering capped at
 0.1 rad, and a heading hold that passes that cap and carries a wheel-bias correction on.
 Phase 9: an end or obstacle from the TTC ratio is checked by a 0.25 m drive before the
-robot stops, and cancelled when the TTC has recovered before a textured view.
+robot stops, and cancelled when the TTC has recovered before a textured view. Rounds
+10-12 and session 9 (:data:`EVENT_WALL_OVERRIDES`, the default since session 9): centring
+and homing steer on the floor-wall lines fitted to the frames' activity.
 
 :func:`event_navigator_config` is what ``sim --sensor events`` and ``replay`` of an event
 recording use when no ``--config`` is given; a given config is used as it is.
@@ -37,7 +39,9 @@ from ..config import NavigatorConfig
 #: pre-roll or a turn they read 2-3 times the corridor's own), one a second (the filtered
 #: TTC of event frames runs high or low for a second at a time) and ten of them before
 #: their median is the corridor's TTC
-EVENT_FRAME_OVERRIDES = {
+#: phases 1-9: the rules without the floor-wall lines (``event_navigator_config(walls=False)``,
+#: configs/events-nowalls.toml)
+EVENT_BASE_OVERRIDES = {
     "end_ttc_ratio": 0.25, "homing_heading_gain": 0.5,
     "corridor_ttc_skip_s": 3.0, "corridor_ttc_min_samples": 10, "corridor_ttc_every": 30,
     # phase 5: the corridor's turn budget, tight and leaky: centring on the next
@@ -126,21 +130,29 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 #: counts only within 0.08 rad of the axis with no more turn than that commanded over the
 #: activity's second (the boundary leans 0.2-0.4 of the half width at 0.1 rad, open loop),
 #: corrected by 2.0 half widths per rad of heading, and within 0.5 of the smoothed offset.
-#: Not in :data:`EVENT_FRAME_OVERRIDES`: over the suite it fixed offset-row and
-#: mixed-lights but lost crossings seed 0 (docs/events.md); configs/events-walls.toml.
+#: Opt-in at first (over the suite it fixed offset-row and mixed-lights but lost crossings
+#: seed 0, docs/events.md).
 #: Round 12: a turn search begun with the lines seen accepts no corridor before 1.2 rad
 #: (crossings seed 0 took a dead end's lights at 0.93; every true corridor of the walls-on
 #: suite was accepted at 1.33 rad or more), and an end from the TTC with lights in view is
 #: checked whatever the texture (textureless seed 1 stopped 7.4 m short at blank walls)
 #: Session 9: the heading hold's axis is carried on at most at 0.005 rad/s (a wheel bias's
 #: correction; the rate learned from centring's commands read -0.019 in museum and homing
-#: turned into the side wall)
+#: turned into the side wall); with it every world of the suite passed walls on, and the
+#: walls are in the default event settings (:data:`EVENT_FRAME_OVERRIDES`)
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
                         "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2,
                         "wall_event_light_check": True, "wall_event_rate_max": 0.005}
 
 
-def event_navigator_config(base: NavigatorConfig | None = None) -> NavigatorConfig:
-    """``base`` (default: the defaults) with :data:`EVENT_FRAME_OVERRIDES` applied."""
-    return replace(base if base is not None else NavigatorConfig(), **EVENT_FRAME_OVERRIDES)
+#: the default event-frame settings: phases 1-9 and the floor-wall lines
+EVENT_FRAME_OVERRIDES = {**EVENT_BASE_OVERRIDES, **EVENT_WALL_OVERRIDES}
+
+
+def event_navigator_config(base: NavigatorConfig | None = None, walls: bool = True
+                           ) -> NavigatorConfig:
+    """``base`` (default: the defaults) with :data:`EVENT_FRAME_OVERRIDES` applied (with
+    ``walls`` False: :data:`EVENT_BASE_OVERRIDES`, the settings without the floor-wall lines)."""
+    overrides = EVENT_FRAME_OVERRIDES if walls else EVENT_BASE_OVERRIDES
+    return replace(base if base is not None else NavigatorConfig(), **overrides)

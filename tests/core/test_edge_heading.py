@@ -141,7 +141,9 @@ def _centring_omega(cfg, phi: float, light_col: float, frames: int = 12) -> floa
 
 
 def test_centring_does_not_turn_further_off_the_seen_axis():
-    cfg = event_navigator_config()
+    # centring on the lights: without the wall centring (the event default since session
+    # 9), which steers on this scene's floor-wall lines instead
+    cfg = event_navigator_config(walls=False)
     # a light left of the centre pulls left (omega > 0); the robot already 0.18 rad left
     assert _centring_omega(cfg, 0.18, 12.0) == 0.0
     # ... the phase 6 rules follow it

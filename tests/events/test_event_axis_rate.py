@@ -25,7 +25,7 @@ from lowres_nav.navigator import CENTERING, HOMING, Percepts
 
 IMG = np.full((24, 32), 100, np.uint8)  # flat: no floor-wall lines, no edges
 DT = 1 / 30
-WALLS = event_navigator_config().replace(**EVENT_WALL_OVERRIDES).replace(kernel="numpy")
+WALLS = event_navigator_config(walls=False).replace(**EVENT_WALL_OVERRIDES).replace(kernel="numpy")
 
 
 def P(light_col):
@@ -69,7 +69,7 @@ def test_a_slow_ramp_is_carried_on_as_before():
 
 
 def test_the_bound_is_walls_on_only():
-    cfg = event_navigator_config().replace(kernel="numpy")  # the event default
+    cfg = event_navigator_config(walls=False).replace(kernel="numpy")  # no walls
     assert cfg.wall_event_rate_max == 0.0 and cfg.wall_event_max_rad == 0.0
     # even given, the bound needs the walls' heading rule (wall_event_max_rad > 0)
     rate, turned = _homing_turn(cfg.replace(wall_event_rate_max=0.005))

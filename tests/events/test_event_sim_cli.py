@@ -190,21 +190,23 @@ def test_illuminance_key_of_a_world_file(tmp_path):
 
 def test_event_runs_use_the_event_frame_navigator_settings_unless_a_config_is_given(tmp_path):
     from lowres_nav.config import NavigatorConfig, load_config
-    from lowres_nav.events.tuning import (EVENT_FRAME_OVERRIDES, EVENT_WALL_OVERRIDES,
-                                          event_navigator_config)
+    from lowres_nav.events.tuning import (EVENT_BASE_OVERRIDES, EVENT_FRAME_OVERRIDES,
+                                          EVENT_WALL_OVERRIDES, event_navigator_config)
 
     cfg = event_navigator_config()
     assert all(getattr(cfg, k) == v for k, v in EVENT_FRAME_OVERRIDES.items())
+    assert EVENT_FRAME_OVERRIDES == {**EVENT_BASE_OVERRIDES, **EVENT_WALL_OVERRIDES}
     assert cfg.end_ttc_ratio < NavigatorConfig().end_ttc_ratio  # stricter end test
     # the shipped file says the same
     from ..conftest import REPO
 
     shipped = load_config(REPO / "configs" / "events.toml")
     assert all(getattr(shipped, k) == v for k, v in EVENT_FRAME_OVERRIDES.items())
-    # ... and the opt-in walls file: the same plus the walls' settings
-    walls = load_config(REPO / "configs" / "events-walls.toml")
-    assert all(getattr(walls, k) == v for k, v in
-               {**EVENT_FRAME_OVERRIDES, **EVENT_WALL_OVERRIDES}.items())
+    assert shipped == event_navigator_config()
+    # ... and the file without the walls: the settings before session 9
+    nowalls = load_config(REPO / "configs" / "events-nowalls.toml")
+    assert nowalls == event_navigator_config(walls=False)
+    assert nowalls.wall_event_activity_s == 0.0 and nowalls.wall_event_max_rad == 0.0
     s = run_sim("straight", tmp_path / "a", seconds=0.5, sensor="events", plot=False,
                 mapping=False)
     assert s["navigator_overrides"] == EVENT_FRAME_OVERRIDES

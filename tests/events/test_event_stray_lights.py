@@ -189,7 +189,9 @@ def _bias_then_homing(cfg: NavigatorConfig) -> float:
 
 
 def test_heading_hold_carries_on_a_wheel_bias_correction():
-    cfg = event_navigator_config().replace(light_smoothing=1.0)
+    # without the walls: with them the carried rate is bounded to a wheel bias's 0.005
+    # rad/s (wall_event_rate_max, tests/events/test_event_axis_rate.py), below this ramp
+    cfg = event_navigator_config(walls=False).replace(light_smoothing=1.0)
     kept = _bias_then_homing(cfg)
     assert 0.0 < kept < 0.2  # about 0.025 rad/s x 5 s, the bias correction carried on
     # the plain mean (the old axis) sends the robot back to the ramp's middle: hard right

@@ -1,7 +1,7 @@
 """Round 12: a turn search begun with the floor-wall lines seen accepts no corridor
 before ``wall_event_turn_min_rad``.
 
-With the walls on (configs/events-walls.toml) the robot stops at a corridor's end facing
+With the walls on (the event default since session 9) the robot stops at a corridor's end facing
 its axis within ``wall_event_max_rad``, so the next corridor of a right-angle plan lies
 near a quarter turn (or behind). ``crossings`` seed 0 stopped at a dead end and took the
 lights centred 0.93 rad into the turn (the end wall's corner) for a corridor, and drove
@@ -69,8 +69,8 @@ def test_without_the_walls_seen_the_old_minimum_holds():
     # stopped with no floor-wall sighting (e.g. facing a wall at the start): turn_min_rad
     found = _search(WALLS, DEAD_END, walls_seen=False)
     assert found is not None and found < 1.15
-    # the default event config (walls off) as before
-    found = _search(event_navigator_config(), DEAD_END)
+    # the event config without the walls as before
+    found = _search(event_navigator_config(walls=False), DEAD_END)
     assert found is not None and found < 1.15
 
 
@@ -117,5 +117,5 @@ def test_an_end_with_no_light_in_view_stops_as_before():
     # a TTC that stays low with lights in view is still an end after the check
     ev = _dip(WALLS, n_light=6, dip_frames=300)
     assert "end_cancelled" not in ev and "end_reached" in ev and "turn_start" in ev
-    # the default event config (walls off) as before
-    assert "end_cancelled" not in _dip(event_navigator_config(), n_light=6)
+    # the event config without the walls as before
+    assert "end_cancelled" not in _dip(event_navigator_config(walls=False), n_light=6)

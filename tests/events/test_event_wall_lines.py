@@ -146,7 +146,7 @@ def test_the_walls_heading_is_the_commanded_turns_not_the_activity_s_column():
 
     cfg = event_navigator_config().replace(**EVENT_WALL_OVERRIDES)
     assert omega_after_swing(cfg) < -0.04  # 0.05 x (15.5 + 25.6 tan 0.06 - 15.5) = 0.077
-    old = cfg.replace(wall_event_max_rad=0.0)  # round 10's rule (configs/events-walls.toml)
+    old = cfg.replace(wall_event_max_rad=0.0)  # round 10's rule
     assert abs(omega_after_swing(old)) < 0.03
 
 
@@ -220,10 +220,12 @@ def test_the_turn_budget_does_not_block_the_walls():
 
 
 def test_the_defaults_are_unchanged():
-    # the camera's, and the event frames' (the walls on event frames are opt-in:
-    # configs/events-walls.toml, docs/events.md rounds 10-11)
-    assert event_navigator_config().wall_event_activity_s == 0.0
-    assert event_navigator_config().wall_event_max_rad == 0.0
+    # the camera's are off; the event frames' are on since session 9 (docs/events.md), off
+    # in event_navigator_config(walls=False) (configs/events-nowalls.toml)
+    assert event_navigator_config().wall_event_activity_s == 1.0
+    assert event_navigator_config().wall_event_max_rad == 0.08
+    assert event_navigator_config(walls=False).wall_event_activity_s == 0.0
+    assert event_navigator_config(walls=False).wall_event_max_rad == 0.0
     assert NavigatorConfig().wall_event_activity_s == 0.0
     assert NavigatorConfig().wall_event_max_rad == 0.0
     assert NavigatorConfig().wall_event_lean == 0.0 and NavigatorConfig().wall_event_jump == 0.0
