@@ -117,6 +117,8 @@ class FollowerConfig:
     #                       them; a junction is decided this far after its last one closed
     pass_m: float = 1.0  # "forward" is taken this far past the junction's centre
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
+    early_m: float = 1.0  # a corridor's first this far of rows: its sides' early level ...
+    early_check_m: float = 3.0  # ... and a fall below it by here: a side open from the start
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far

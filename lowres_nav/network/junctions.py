@@ -53,6 +53,8 @@ class SideState:
     last_rise: float = math.nan  # rows: the last finite rise over the baseline ...
     last_rise_s: float = -math.inf  # ... and the path length (m) where it was seen
     trace: list = field(default_factory=list)  # (path m, rows) of the finite frames while open
+    early: list = field(default_factory=list)  # rows of the first early_m of a corridor
+    early_done: bool = False  # the early check of this corridor is over
 
 
 @dataclass
@@ -100,6 +102,8 @@ class OpeningDetector:
     def __init__(self, cfg: "FollowerConfig") -> None:
         self.cfg = cfg
         self.sides = {s: SideState(deque(maxlen=cfg.baseline_frames)) for s in SIDES}
+        self._fresh_from: float | None = None  # path length where this corridor's rows began
+        self._fall_hits: dict[str, deque] = {}  # per side: the early fall's last hits
 
     def is_open(self, side: str) -> bool:
         return self.sides[side].open
@@ -114,6 +118,9 @@ class OpeningDetector:
             side.recent.clear()
             side.open = False
             side.last_rise, side.last_rise_s = math.nan, -math.inf
+            side.early, side.early_done = [], False
+        self._fresh_from = None
+        self._fall_hits = {}
 
     def _baseline(self, side: SideState) -> float:
         # the baseline lags: the median of closed frames from baseline_lag frames back
@@ -177,6 +184,61 @@ class OpeningDetector:
         side.trace = trace[k:]
         return side.onset_s
 
+    def _early_fall(self, rows: tuple[float, float], counting: bool, learning: bool,
+                    s: float) -> list[OpeningEvent]:
+        """A side already open where a corridor's rows begin (after a turn, or the start):
+        a junction 3-4 m after a corner is in the outer columns' view at once, its
+        baseline learns the open side's rows and no rise is ever seen (annex-1 s1: the T's
+        right 3.5 m after a corner read 5.0-5.5 rows from the turn on, then 2.4-3 past
+        it; driven past). The median of a side's first ``early_m`` of rows at
+        ``reopen_rows`` or more (a far wall, an opening's), followed within
+        ``early_check_m`` by a fall of ``rise_min`` or more below it on ``confirm`` of the
+        last 12 frames (beyond the other side's rise: moving across the corridor), is an
+        opening that ended at the fall: its onset is placed ``lookahead_m`` before it,
+        which puts the junction's centre ``lookahead_m`` / 2 beyond the fall (the outer
+        columns leave the branch's far edge about 2 m before it); the side's baseline
+        starts again from the fallen level."""
+        cfg = self.cfg
+        out: list[OpeningEvent] = []
+        if cfg.early_m <= 0.0 or not learning:
+            return out
+        if self._fresh_from is None:
+            self._fresh_from = s
+        into = s - self._fresh_from
+        levels = {}
+        for name, value in zip(SIDES, rows):
+            side = self.sides[name]
+            if side.early_done:
+                continue
+            if into <= cfg.early_m:
+                if math.isfinite(value):
+                    side.early.append(value)
+                continue
+            if len(side.early) < cfg.baseline_min or into > cfg.early_check_m or \
+                    float(np.median(side.early)) < cfg.reopen_rows:
+                side.early_done = True
+                continue
+            levels[name] = float(np.median(side.early))
+        for name, level in levels.items():
+            side = self.sides[name]
+            value = rows[SIDES.index(name)]
+            other = self.sides[other_side(name)]
+            ov = rows[1 - SIDES.index(name)]
+            orise = ov - float(np.median(other.early)) if other.early and \
+                math.isfinite(ov) else 0.0
+            fall = level - value - max(0.0, orise) if math.isfinite(value) else math.nan
+            hits = self._fall_hits.setdefault(name, deque(maxlen=12))
+            hits.append(bool(fall >= cfg.rise_min) if math.isfinite(fall) else False)
+            if counting and sum(hits) >= cfg.confirm and not side.open:
+                side.early_done = True
+                # the baseline had learnt the open side's rows: it starts again from here
+                side.base.clear()
+                side.base.extend([value] * (cfg.baseline_lag + cfg.baseline_min))
+                side.recent.clear()
+                out.append(OpeningEvent("open", name, s - cfg.lookahead_m))
+                out.append(OpeningEvent("close", name, s))
+        return out
+
     def update(self, rows: tuple[float, float], counting: bool, learning: bool,
                s: float, step_m: float) -> list[OpeningEvent]:
         """One frame. ``rows``: (left, right) floor rows, heading-compensated;
@@ -185,7 +247,7 @@ class OpeningDetector:
         (driving, past the start's re-centring); ``s``: path length now, ``step_m``:
         the recent path length per frame (both m)."""
         cfg = self.cfg
-        events: list[OpeningEvent] = []
+        events: list[OpeningEvent] = self._early_fall(rows, counting, learning, s)
         # while a side is open, neither side's baseline moves: both rises are measured
         # from the corridor before the junction (the other side's fall cancels drift)
         frozen = self.any_open()

@@ -802,3 +802,20 @@ def test_a_stop_with_floor_ahead_just_after_a_pass_drives_on_without_a_count():
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
     d.step(frame(ahead=3))
     assert d.nav.resumed == 1 and d.f.taken == ["forward"]
+
+
+def test_a_side_open_where_the_corridor_begins_is_counted_when_it_falls():
+    """annex-1 s1 (follow8): 3.5 m after a corner the T's right branch was in the outer
+    columns' view from the turn on (5.0-5.5 rows, then 2.4-3 past it): the new baseline
+    learnt the open rows, no rise was seen and the instructed "right" was driven past.
+    A corridor whose side starts high (>= reopen_rows over its first early_m) and falls
+    by rise_min or more has a junction there: the "right" is taken."""
+    d = Drive(["right", "forward"])
+    d.drive(1.0, frame(left=2, right=5))   # the right branch in view from the start
+    d.drive(1.2, frame(left=2, right=5))
+    d.drive(3.0, frame(left=2, right=2))   # past it: the side wall
+    for _ in range(600):
+        d.step(frame(left=2, right=2, ahead=6))
+        if d.f.taken:
+            break
+    assert d.f.taken == ["right"]
