@@ -119,6 +119,8 @@ class FollowerConfig:
     end_memory_m: float = 3.0  # at a corridor end: openings this far back count
     early_m: float = 1.0  # a corridor's first this far of rows: its sides' early level ...
     early_check_m: float = 3.0  # ... and a fall below it by here: a side open from the start
+    short_look: bool = True  # a short opening on the side of the next turn, alone: looked
+    #                          into from its centre, not dropped (see _short_kept)
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
@@ -145,6 +147,8 @@ class FollowerConfig:
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
+    peek_forward_rows: float = 4.5  # ... above this for a "forward" looked at from a
+    #                                 one-sided junction's centre (see _peek_end)
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
     #                             above it, without a step, counts this many (the horizon)
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
@@ -508,7 +512,22 @@ class RouteFollower:
                             "sides": list(self._last_sides)})
         limit = len(self.instructions) if self.instructions else self.max_junctions
         if limit is not None and len(self.taken) >= limit:
-            self._done_at = self._s + self.cfg.end_m
+            self._done_at = self._s + self._end_after(action, kind)
+
+    def _end_after(self, action: str, kind: str) -> float:
+        """m of path from the last instruction's use to the route's end. A turn is used at
+        the junction's centre (a stop's: about the crossing corridor's centre line) and
+        the new corridor leaves the square half a width on: ``end_m``. A "forward" passed
+        is used ``pass_m`` past the centre, also ``end_m`` before the end. A "forward"
+        counted at the centre (a look into the one side seen) or at a stop inside the
+        junction still has the square's far half ahead, and the centre is placed from the
+        openings, up to half a metre short: ``pass_m`` more, so every "forward" ends
+        ``pass_m`` + ``end_m`` past the centre. With ``end_m`` alone such a route stopped
+        0.55 m past the last square, short of the 1 m the scorer needs (the lead's eighth
+        session)."""
+        if action == "forward" and kind in ("peeked", "end"):
+            return self.cfg.end_m + self.cfg.pass_m
+        return self.cfg.end_m
 
     def _update_openings(self, img: np.ndarray, driving: bool,
                          theta: float) -> tuple[float, float]:
@@ -553,7 +572,9 @@ class RouteFollower:
 
     def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
-        j.drop_short(self.cfg.min_open_m)
+        if j.drop_short(self.cfg.min_open_m, keep=self._short_kept(j)):
+            self.events.append({"s_m": round(self._s, 3), "note": "short opening on the "
+                                "instructed side: looked at", "side": next(iter(j.sides))})
         if not j.sides:  # nothing left: no junction
             if self._junction is j:
                 self._junction = None
@@ -594,6 +615,23 @@ class RouteFollower:
             self._junction = None
         else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
             j.pass_s = j.centre(self.cfg.lookahead_m) + self.cfg.pass_m
+
+    def _short_kept(self, j: Junction) -> str | None:
+        """The side of a junction kept though shorter than ``min_open_m``: the next
+        instruction's turn, when that side is all the junction has (``short_look``).
+        A side corridor off a wider corridor reads a weak rise for a short stretch:
+        hotel-2 (seeds 1-2, main 05defbe), the T's right off the 2.4 m east corridor
+        rose by 0.9-1.4 rows for 0.5 m and was open 0.16-0.24 m; it was dropped, the
+        instructed right driven past to a dead end. Kept, it is a one-sided junction
+        with its turn next: looked into from its centre before the turn counts (a wall
+        there: back to the axis, nothing used). None: no side is kept."""
+        want = self._next()
+        if not self.cfg.short_look or want not in ("left", "right") or \
+                self._done_at == self._done_at or want not in j.sides:
+            return None
+        longs = [n for n, (on, off) in j.sides.items()
+                 if off is None or off - on >= self.cfg.min_open_m]
+        return want if not longs else None
 
     def _take_deferred(self) -> None:
         j = self._junction
@@ -689,9 +727,14 @@ class RouteFollower:
                                 "just counted: driving on", "floor_ahead": round(ahead, 2)})
             self.nav.resume(img)
             return
-        if self._next() == "forward" and ahead > self.cfg.blocked_rows:
+        if self._next() == "forward" and ahead > self.cfg.blocked_rows and \
+                (crept or ahead > self.cfg.open_rows):
             # "forward" next and no wall close ahead: the navigator stopped in a junction
-            # (the end wall it saw is further on): forward it is
+            # (the end wall it saw is further on): forward it is. With the floor ahead
+            # short of open_rows it creeps on first and decides after: a wall ~2 m ahead
+            # reads 3.0-3.1 rows, and the navigator's stop there (hotel-1 s2, annex-2 s1,
+            # main 05defbe) was a corner, whose "forward" taken at once was one
+            # instruction used too many
             self._take("forward", "end")
             self.events[-1]["floor_ahead"] = round(ahead, 2)
             self.nav.resume(img)
@@ -840,7 +883,14 @@ class RouteFollower:
         instruction of the junction after a door."""
         pk, self._peek = self._peek, None
         ahead = pk.median_ahead()
-        found = verdict(pk, self.cfg.peek_open_rows)
+        # a "forward" looked at from a one-sided junction's centre needs more floor: a
+        # door's recess or a corner's branch seen short of its centre read 4.1 rows there
+        # (hotel-1 s0, main 05defbe: two such looks each used a "forward", the route
+        # ended two junctions early), the 62 branches looked at in the lead's eighth
+        # benches 4.9-5.8
+        forward_look = pk.at_centre and pk.want == "forward"
+        found = verdict(pk, self.cfg.peek_forward_rows if forward_look
+                        else self.cfg.peek_open_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
         if self._model_look_askew(pk, ahead, found, odom_theta, info):
             return

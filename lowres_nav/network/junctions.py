@@ -78,12 +78,19 @@ class Junction:
         mids = [0.5 * (on + off) for on, off in self.sides.values() if off is not None]
         return float(np.mean(mids)) + lookahead
 
-    def drop_short(self, min_open_m: float) -> None:
+    def drop_short(self, min_open_m: float, keep: str | None = None) -> bool:
         """Sides open for less than ``min_open_m`` (a 2 m side corridor keeps the rows up
-        for ~1.4 m) were a turn of the robot or a door's edge: not openings."""
+        for ~1.4 m) were a turn of the robot or a door's edge: not openings. A short side
+        named ``keep`` stays (the follower looks into it before it counts); True when it
+        did."""
+        kept = False
         for name, (on, off) in list(self.sides.items()):
             if off is not None and off - on < min_open_m:
+                if name == keep:
+                    kept = True
+                    continue
                 del self.sides[name]
+        return kept
 
 
 @dataclass(frozen=True, slots=True)

@@ -343,8 +343,34 @@ def test_a_stop_with_forward_next_and_floor_ahead_drives_on():
     d = Drive(["forward", "left"])
     d.drive(7.0, frame())
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
-    d.step(frame(ahead=4))  # an end wall several metres on: floor ahead
+    d.step(frame(ahead=5))  # an end wall several metres on: floor ahead
     assert d.f.taken == ["forward"] and d.nav.resumed == 1
+
+
+def test_a_stop_with_forward_next_and_a_wall_two_metres_on_creeps_before_counting():
+    """hotel-1 s2, annex-2 s1 (turn9, main 05defbe): the navigator stopped 2.2 m short of
+    a corner's end wall, 3.0-3.1 rows of floor ahead; with "forward" next that was taken
+    for a stop inside an X and the "forward" used at the corner. With less floor ahead
+    than open_rows the follower creeps on first: the floor running out is a corridor end
+    (decided as one), floor still there after the creep an X (the "forward")."""
+    corner = Drive(["forward", "left"])
+    corner.drive(7.0, frame())
+    corner.nav.mode, corner.nav.v = END_OF_CORRIDOR, 0.0
+    corner.step(frame(ahead=3))
+    assert corner.f.taken == [] and corner.f.state == "creep"
+    for _ in range(200):
+        corner.step(frame(ahead=0))  # the wall reached
+        if corner.f.state != "creep":
+            break
+    assert corner.f.taken == [] and corner.f.state in ("turn", "peek")
+    x = Drive(["forward", "left"])
+    x.drive(7.0, frame())
+    x.nav.mode, x.nav.v = END_OF_CORRIDOR, 0.0
+    for _ in range(1000):
+        x.step(frame(ahead=3))  # the floor goes on: the crossing's far side
+        if x.nav.resumed:
+            break
+    assert x.f.taken == ["forward"] and x.nav.resumed == 1
 
 
 def test_an_opening_whose_rise_dips_for_half_a_metre_is_one_junction():
@@ -819,3 +845,78 @@ def test_a_side_open_where_the_corridor_begins_is_counted_when_it_falls():
         if d.f.taken:
             break
     assert d.f.taken == ["right"]
+
+
+def _short_left(d: Drive) -> None:
+    d.drive(6.0, frame())
+    d.drive(0.3, frame(left=4))    # a weak branch: open for less than min_open_m
+    d.drive(0.3, frame())
+
+
+def test_a_short_opening_on_the_side_of_the_next_turn_is_looked_into():
+    """hotel-2 s1-s2 (turn9, main 05defbe): the T's right off the 2.4 m east corridor
+    rose by about a row for 0.5 m and was open 0.16-0.24 m, under min_open_m: dropped,
+    the instructed right was driven past to a dead end. A short opening alone on the
+    side of the next turn is looked into from its centre: a corridor there is the turn,
+    a wall uses nothing (a door); with "forward" next it is dropped as before."""
+    d, turned, wall, turned_wall = _looked_at(_short_left)
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    assert any("short opening" in e.get("note", "") for e in d.f.events)
+    assert wall.f.taken == [] and abs(turned_wall) < 0.05
+    fwd = Drive(["forward", "left"])
+    _short_left(fwd)
+    fwd.drive(4.0, frame())
+    assert fwd.f.taken == [] and fwd.f.state == "follow"
+    off = Drive(["left", "forward"])
+    off.f.cfg = replace(off.f.cfg, short_look=False)
+    off.f._openings.cfg = off.f.cfg
+    _short_left(off)
+    off.drive(4.0, frame())
+    assert off.f.taken == [] and off.f.state == "follow"
+
+
+def _ahead_rows(mean_of_eight: list[int]) -> np.ndarray:
+    """A frame whose central 8 columns show these rows of floor each."""
+    img = frame(ahead=0)
+    c0 = (img.shape[1] - 8) // 2
+    for k, rows in enumerate(mean_of_eight):
+        img[24 - rows:, c0 + k] = 60
+    return img
+
+
+def test_a_forward_look_needs_more_floor_than_a_turn_look():
+    """hotel-1 s0 (turn9, main 05defbe): looks from one-sided junctions' centres with
+    "forward" next read 4.12 rows ahead at a door's recess and at a corner's branch seen
+    short of its centre; each used a "forward" and the route ended two junctions early
+    (the 62 real branches looked at in the eighth session's benches: 4.9-5.8). A forward
+    look counts above peek_forward_rows = 4.5; a turn's look still above 4."""
+    weak = _ahead_rows([4, 4, 4, 4, 4, 4, 5, 5])
+    assert abs(floor_ahead(weak, far_rows=6.0) - 4.25) < 1e-6
+    door = Drive(["forward", "left"])
+    _approach_with_left_opening(door)
+    turned = _run_until_handback(door, lambda dth: weak if abs(dth) > 0.1 else frame(ahead=6))
+    assert door.f.taken == [] and abs(turned) < 0.05
+    assert any("not a junction" in e.get("note", "") for e in door.f.events)
+    turn = Drive(["left", "forward"])
+    _approach_with_left_opening(turn)
+    turned = _run_until_handback(turn, lambda dth: weak)
+    assert turn.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+
+
+def test_a_forward_counted_at_the_centre_ends_the_route_as_far_past_it_as_a_pass():
+    """A "forward" counted by a look from a one-sided junction's centre is used at the
+    centre, a pass 1 m beyond it (pass_m): with end_m from the use alone, a route whose
+    last junction was counted at its centre stopped 0.55 m past the square, short of the
+    1 m the scorer needs. Such a "forward" ends pass_m + end_m on; a turn end_m."""
+    d = Drive(["forward"])
+    _approach_with_left_opening(d)
+    _run_until_handback(d, lambda dth: frame(ahead=6))
+    assert d.f.taken == ["forward"] and d.f.events[-1]["junction"] == "peeked"
+    start = (d.x, d.y)
+    for _ in range(2000):
+        d.step(frame())
+        if d.f.finished:
+            break
+    assert d.f.finished
+    cfg = FollowerConfig()
+    assert abs(math.hypot(d.x - start[0], d.y - start[1]) - (cfg.end_m + cfg.pass_m)) < 0.1
