@@ -285,6 +285,7 @@ class RouteFollower:
         self._recount_at_stop = False  # the stop under way came just after one
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
+        self._approach_short = False  # ... whose one side was short (see _short_kept)
         self._creep_from = math.nan  # path length where a creep to an end wall began
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
@@ -572,7 +573,8 @@ class RouteFollower:
 
     def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
-        if j.drop_short(self.cfg.min_open_m, keep=self._short_kept(j)):
+        self._approach_short = j.drop_short(self.cfg.min_open_m, keep=self._short_kept(j))
+        if self._approach_short:
             self.events.append({"s_m": round(self._s, 3), "note": "short opening on the "
                                 "instructed side: looked at", "side": next(iter(j.sides))})
         if not j.sides:  # nothing left: no junction
@@ -1123,7 +1125,17 @@ class RouteFollower:
                 # toward a side wall (school-2 seed 4: 2.5 rows at the T at x = 14, 11
                 # light pixels, taken for a corner: the T's "left" was never used)
                 lit = rec.light_pixels >= cfg.corner_light_pixels
-                if len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and not lit:
+                if self._approach_short and not ahead > cfg.open_rows:
+                    # a short opening and the corridor not plainly going on: a corner's
+                    # branch seen early (its centre placed short of the corner: hotel-2
+                    # s4, c92c010, looked into the branch 1.6 m before the end wall and
+                    # used the "right" there). Not looked at: the corridor's end decides
+                    self.events.append({"s_m": round(self._s, 3), "note": "short opening "
+                                        "with a wall ahead: not looked at",
+                                        "floor_ahead": round(ahead, 2)})
+                    self.state = "follow"
+                elif len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and \
+                        not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)

@@ -920,3 +920,21 @@ def test_a_forward_counted_at_the_centre_ends_the_route_as_far_past_it_as_a_pass
     assert d.f.finished
     cfg = FollowerConfig()
     assert abs(math.hypot(d.x - start[0], d.y - start[1]) - (cfg.end_m + cfg.pass_m)) < 0.1
+
+
+def test_a_short_opening_with_a_wall_ahead_at_its_centre_is_not_looked_into():
+    """hotel-2 s4 (turn9, c92c010): a corner's branch read as a short opening on the side
+    of the next turn, its centre placed 1.6 m short of the end wall; the look found the
+    branch and used the "right" at the corner. A short opening's look needs the corridor
+    plainly going on at its centre (floor ahead above open_rows); else the corridor's end
+    decides (a corner: no instruction used)."""
+    d = Drive(["right", "forward"])
+    d.drive(6.0, frame())
+    d.drive(0.3, frame(right=4))
+    for _ in range(400):
+        d.step(frame(ahead=3))     # the end wall ~2 m on
+        if d.f.state != "follow" and d.f.state != "approach":
+            break
+    assert d.f.taken == [] and d.f.state == "follow"
+    assert any("not looked at" in e.get("note", "") for e in d.f.events)
+    assert not any(r.route_state in ("turn", "peek") for r in d.recs)  # no look
