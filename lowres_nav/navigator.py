@@ -24,8 +24,9 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
-from .corridor_offset import (NOT_SEEN, corridor_offset, corridor_offset_events,
-                              corridor_offset_events_through, event_activity)
+from .corridor_offset import (NOT_SEEN, CorridorOffset, corridor_offset,
+                              corridor_offset_events, corridor_offset_events_through,
+                              event_activity)
 from .edge_heading import DEFAULT_TILT_DEG, edge_heading
 from .kernel import resolve as resolve_kernel
 from .saliency import make_saliency
@@ -250,6 +251,12 @@ class Navigator:
     def last_image(self) -> np.ndarray | None:
         """The 24x32 working image of the last step (None before the first)."""
         return self._prev_img
+
+    @property
+    def wall_lines(self) -> CorridorOffset:
+        """The floor-wall lines of the last step (NaN fields: not seen; the route
+        follower checks where they met)."""
+        return self._wall
 
     @property
     def stages(self) -> tuple[str, ...]:

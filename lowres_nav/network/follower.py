@@ -52,9 +52,11 @@ from typing import Any
 
 import numpy as np
 
+from ..edge_heading import DEFAULT_TILT_DEG
 from ..errors import UsageError
-from ..metrics import CENTER_COL, WIDTH
+from ..metrics import CENTER_COL, HEIGHT, WIDTH
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from ..vanishing import camera_geometry
 from .junctions import Junction, OpeningDetector, other_side
 from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
 from .percepts import floor_ahead, floor_rows
@@ -141,6 +143,10 @@ class FollowerConfig:
     wall_axis_frames: int = 60  # driving frames' floor-wall sightings whose median axis ...
     wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
+    wall_row_tol_px: float = 0.6  # a sighting whose two lines meet farther than this from
+    #                               the horizon row is not used (a line on a door or an
+    #                               opening's corner; archive: 0.1-0.3 rad off); 0: off
+    horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
@@ -674,6 +680,44 @@ class RouteFollower:
             return math.nan
         return walls
 
+    def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
+        """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
+        the odometry's axis; its floor-wall sighting (the lines' vanishing column,
+        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
+        self._axis.append(theta)
+        if rec.wall_vp_col is None:
+            return
+        lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
+        row = lines.vp_row if lines is not None else math.nan
+        if not self._on_horizon(row):
+            return
+        self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+
+    def _on_horizon(self, row: float) -> bool:
+        """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
+        be the corridor's walls: lines parallel to the corridor's axis meet on the
+        camera's horizon whatever the heading, within ``wall_row_tol_px`` of
+        :meth:`_horizon_row`. A line fitted to something else (a door's foot, an
+        opening's far corner) meets the other elsewhere: in archive's pale hall, past
+        its X, the lines met 0.6-1.8 rows below the horizon on 1.5 m of frames, their
+        vanishing column 0.13-0.34 rad off the true heading; those sightings, 60 in a
+        row, had made the walls' axis 0.21 rad off, and the hold through the next
+        opening drove the robot along it toward a side wall (archive-1 s1, s4). The
+        walls' own lines met 16.0-17.0 rows down there, 16.5-18.0 on campus and wards
+        (17.0 most often; the default camera's horizon: 16.9). A horizon learned from
+        the sightings was no better: in archive-1's first corridor the wrong lines
+        outnumbered the walls' 3 to 1 or more."""
+        tol = self.cfg.wall_row_tol_px
+        return tol <= 0.0 or row != row or abs(row - self._horizon_row()) <= tol
+
+    def _horizon_row(self) -> float:
+        """px from the top: ``horizon_row``, or the horizon of a pinhole camera with the
+        navigator's ``camera_hfov_deg`` tilted up by the default 12 degrees."""
+        if self.cfg.horizon_row == self.cfg.horizon_row:
+            return self.cfg.horizon_row
+        return camera_geometry(WIDTH, HEIGHT, self.nav.config.camera_hfov_deg,
+                               DEFAULT_TILT_DEG)[3]
+
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
         """The navigator stands at the end of a corridor: a junction it stopped inside
         (drive on), else creep toward the end wall, then: T, corner or dead end."""
@@ -998,9 +1042,7 @@ class RouteFollower:
         in_junction = self._junction is not None or self.state == "approach" or \
             self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
-            self._axis.append(theta)
-            if rec.wall_vp_col is not None:
-                self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+            self._learn_axes(rec, theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
         stopped = rec.mode == END_OF_CORRIDOR and rec.v == 0.0  # standing at a corridor end
 

@@ -1,0 +1,80 @@
+"""The follower's heading rules (the axes it holds and turns on, hall9): constructed
+frames and a scripted navigator that reports floor-wall sightings, as in
+test_follower_rules."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from lowres_nav import NavigatorConfig
+from lowres_nav.corridor_offset import NOT_SEEN
+from lowres_nav.metrics import CENTER_COL, WIDTH
+from lowres_nav.navigator import CENTERING
+from lowres_nav.network.junctions import Junction
+
+from .test_follower_rules import Drive, frame
+
+HORIZON = 16.9  # px: the row where the scripted walls' lines meet (the default camera's)
+
+
+def _sighting_drive(cfg_changes: dict | None = None) -> tuple[Drive, dict]:
+    """A Drive whose navigator reports a floor-wall sighting every frame:
+    ``sight["bias"]`` (rad) added to the true heading in its vanishing column and
+    ``sight["row"]`` (px) the row its lines meet at (``wall_lines``)."""
+    d = Drive(["forward", "left"])
+    if cfg_changes:
+        d.f.cfg = replace(d.f.cfg, **cfg_changes)
+    d.nav.config = NavigatorConfig()
+    f = WIDTH / 2.0 / math.tan(math.radians(d.nav.config.camera_hfov_deg) / 2.0)
+    sight = {"bias": 0.0, "row": HORIZON}
+
+    def step(img, t, _s=d.nav.step, d=d):
+        rec = _s(img, t)
+        vp = CENTER_COL + f * math.tan(d.th + sight["bias"])
+        d.nav.wall_lines = replace(NOT_SEEN, offset=0.0, vp_col=vp, vp_row=sight["row"])
+        return replace(rec, omega=0.0 if rec.mode == CENTERING else rec.omega,
+                       wall_vp_col=vp)
+
+    d.nav.step = step
+    return d, sight
+
+
+def _hold_after_bad_lines(cfg_changes: dict | None = None) -> float:
+    """6 m on the axis with lines meeting on the horizon, 1.5 m of lines meeting 2 rows
+    below it whose vanishing column reads 0.25 rad off (archive-1 s1 past its X), then
+    an opening: the heading (rad, the axis at 0) after 2 m of the hold."""
+    d, sight = _sighting_drive(cfg_changes)
+    d.drive(6.0, frame())
+    sight.update(bias=0.25, row=HORIZON + 2.0)
+    d.drive(1.5, frame())
+    assert abs(d.th) < 1e-9  # the robot itself stayed on the axis
+    d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+    d.drive(2.0, frame())
+    return d.th
+
+
+def test_lines_meeting_off_the_horizon_do_not_move_the_walls_axis():
+    """archive-1 s1 (main 05defbe): past the X, 1.5 m of floor-wall lines met 0.7-2 rows
+    below the horizon with their vanishing column 0.13-0.34 rad off; they filled the
+    walls' axis (the last 60 sightings), 0.21 rad off, and the hold through the next
+    opening steered the robot along it toward the side wall. Lines that do not meet on
+    the camera's horizon are left out: the hold keeps the axis."""
+    assert abs(_hold_after_bad_lines()) < 0.02
+    # without the check (the old rule) the hold turns the robot onto the wrong axis
+    assert abs(_hold_after_bad_lines({"wall_row_tol_px": 0.0}) + 0.25) < 0.03
+
+
+def test_the_horizon_is_the_cameras_and_an_unknown_row_counts():
+    """The default horizon is a pinhole's with the navigator's lens tilted up 12 degrees
+    (16.9 px down with 64 degrees); a sighting within ``wall_row_tol_px`` of it counts,
+    one 2 rows off either way does not, one whose row is not known (a navigator
+    without ``wall_lines``) does; ``horizon_row`` sets it."""
+    d, _ = _sighting_drive()
+    h, tol = d.f._horizon_row(), d.f.cfg.wall_row_tol_px
+    assert 16.8 < h < 17.1
+    assert d.f._on_horizon(h + 0.8 * tol) and d.f._on_horizon(h - 0.8 * tol)
+    assert not d.f._on_horizon(h + 2.0) and not d.f._on_horizon(h - 2.0)
+    assert d.f._on_horizon(math.nan)
+    d.f.cfg = replace(d.f.cfg, horizon_row=12.0)
+    assert d.f._on_horizon(12.3) and not d.f._on_horizon(h)
