@@ -137,6 +137,9 @@ class FollowerConfig:
     #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
     #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
+    hold_axis_frames: int = 240  # ... and whose median the hold and the turns steer by
+    #                              without the walls' axis (~3 m: the centring's swings,
+    #                              ~1 m, are out-voted)
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
@@ -275,6 +278,8 @@ class RouteFollower:
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+        self._axis_long: deque = deque(maxlen=max(1, self.cfg.hold_axis_frames))  # the same,
+        #   longer
         self._wall_axis: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # rad, the
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
@@ -659,13 +664,20 @@ class RouteFollower:
         axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
         column outside junctions (each the heading minus the column's angle: it does not
         follow the centring's swings), when ``wall_axis_min`` of them are in and it is
-        within ``wall_axis_max_rad`` of the odometry's axis; else the odometry's axis (the
-        median heading of the last ``axis_frames`` driving frames), which does follow
-        them: wards-2 s0 held the swing of its return to the centre line after a look,
-        0.13 rad toward the right wall, for the 4 m of ``hold_max_m``, where the walls
-        showed the axis 0.12 rad to the left all along."""
+        within ``wall_axis_max_rad`` of the odometry's axis; else the median odometry
+        heading of the last ``hold_axis_frames`` driving frames. The odometry's axis of
+        the last ``axis_frames`` follows the swings: wards-2 s0 held the swing of its
+        return to the centre line after a look, 0.13 rad toward the right wall, for the
+        4 m of ``hold_max_m``, where the walls showed the axis 0.12 rad to the left all
+        along."""
         walls = self._walls_axis()
-        return walls if walls == walls else self._corridor_axis()
+        if walls == walls:
+            return walls
+        # without the walls: the median heading of the last hold_axis_frames (the last
+        # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
+        # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
+        recent = list(self._axis_long)[-self.cfg.hold_axis_frames:]
+        return _median_heading(recent) if recent else self._corridor_axis()
 
     def _walls_axis(self) -> float:
         """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
@@ -685,6 +697,7 @@ class RouteFollower:
         the odometry's axis; its floor-wall sighting (the lines' vanishing column,
         ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
         self._axis.append(theta)
+        self._axis_long.append(theta)
         if rec.wall_vp_col is None:
             return
         lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
@@ -996,6 +1009,7 @@ class RouteFollower:
         self._junction = None
         if not keep_axis:
             self._axis.clear()
+            self._axis_long.clear()
             self._wall_axis.clear()
         self._openings.forget()
 

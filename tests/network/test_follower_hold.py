@@ -78,3 +78,22 @@ def test_the_horizon_is_the_cameras_and_an_unknown_row_counts():
     assert d.f._on_horizon(math.nan)
     d.f.cfg = replace(d.f.cfg, horizon_row=12.0)
     assert d.f._on_horizon(12.3) and not d.f._on_horizon(h)
+
+
+def test_without_the_walls_the_hold_keeps_the_axis_of_the_last_metres_not_a_swing():
+    """archive-1 s4 (after the horizon check): no walls' axis past the X (its lines
+    met off the horizon), and the centring had swung the robot 0.05-0.07 rad off for
+    the last metre; the hold kept the odometry's axis of the last 60 frames, 0.07-0.09
+    rad off, for 4 m. Without the walls the hold steers to the median heading of the
+    last ``hold_axis_frames`` (3.2 m): a 1.2 m swing is out-voted."""
+    from .test_follower_rules import _walls_drive
+
+    ends = {}
+    for frames in (240, 60):
+        d, _ = _walls_drive(["left"])  # 6 m on the axis, then a swing to -0.15 for 1 m
+        d.f.cfg = replace(d.f.cfg, wall_axis_min=0, hold_axis_frames=frames)
+        d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+        d.drive(2.0, frame())
+        ends[frames] = d.th
+    assert abs(ends[240]) < 0.03  # back on the axis of the last 3 m
+    assert abs(ends[60] + 0.15) < 0.03  # the old fallback: the swing kept

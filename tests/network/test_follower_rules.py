@@ -628,7 +628,8 @@ def test_the_hold_through_a_junction_steers_to_the_walls_axis_not_a_swing():
     ends = {}
     for on in (True, False):
         d = Drive(["left"])
-        d.f.cfg = replace(d.f.cfg, wall_axis_min=20 if on else 0)
+        d.f.cfg = replace(d.f.cfg, wall_axis_min=20 if on else 0,
+                          hold_axis_frames=240 if on else 60)
         d.nav.config = NavigatorConfig()
         cmd = {"omega": 0.0}
 
@@ -688,8 +689,8 @@ def test_a_turn_is_measured_from_the_walls_axis_not_a_swing():
     turn back ends facing pi (within 0.03 rad), not pi - 0.15."""
     for walls in (True, False):
         d, _ = _walls_drive(["forward", "left"])
-        if not walls:
-            d.f.cfg = replace(d.f.cfg, wall_axis_min=0)
+        if not walls:  # (and the odometry's axis of the last 0.8 m: the old rule)
+            d.f.cfg = replace(d.f.cfg, wall_axis_min=0, hold_axis_frames=60)
         d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
         for _ in range(600):
             d.step(frame(ahead=0))
@@ -712,8 +713,8 @@ def test_a_turn_on_the_walls_axis_trusts_the_lights_only_close_to_it():
     for off, walls, aligned in ((0.12, True, False), (0.05, True, True),
                                 (0.12, False, True)):
         d, _ = _walls_drive(["left", "forward"])
-        if not walls:
-            d.f.cfg = replace(d.f.cfg, wall_axis_min=0)
+        if not walls:  # the turn from the odometry's axis of the last 0.8 m (the swing)
+            d.f.cfg = replace(d.f.cfg, wall_axis_min=0, hold_axis_frames=60)
         d.f.view_heading = _Lights(d, math.pi / 2 + off + (0.0 if walls else d.th))
         d.drive(1.2, frame(left=4, right=4))
         d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
