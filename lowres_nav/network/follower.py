@@ -144,7 +144,9 @@ class FollowerConfig:
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     wall_axis_frames: int = 60  # driving frames' floor-wall sightings whose median axis ...
-    wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off)
+    wall_axis_min: int = 12  # ... (at least this many) the hold steers to instead (0: off;
+    #                          20 until the horizon check left fewer, cleaner sightings:
+    #                          archive-1 s0 saw 18 on its first 7 m)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
     wall_row_tol_px: float = 0.6  # a sighting whose two lines meet farther than this from
     #                               the horizon row is not used (a line on a door or an

@@ -27,14 +27,14 @@ def _sighting_drive(cfg_changes: dict | None = None) -> tuple[Drive, dict]:
         d.f.cfg = replace(d.f.cfg, **cfg_changes)
     d.nav.config = NavigatorConfig()
     f = WIDTH / 2.0 / math.tan(math.radians(d.nav.config.camera_hfov_deg) / 2.0)
-    sight = {"bias": 0.0, "row": HORIZON}
+    sight = {"bias": 0.0, "row": HORIZON, "on": True}
 
     def step(img, t, _s=d.nav.step, d=d):
         rec = _s(img, t)
         vp = CENTER_COL + f * math.tan(d.th + sight["bias"])
         d.nav.wall_lines = replace(NOT_SEEN, offset=0.0, vp_col=vp, vp_row=sight["row"])
         return replace(rec, omega=0.0 if rec.mode == CENTERING else rec.omega,
-                       wall_vp_col=vp)
+                       wall_vp_col=vp if sight["on"] else None)
 
     d.nav.step = step
     return d, sight
@@ -97,3 +97,27 @@ def test_without_the_walls_the_hold_keeps_the_axis_of_the_last_metres_not_a_swin
         ends[frames] = d.th
     assert abs(ends[240]) < 0.03  # back on the axis of the last 3 m
     assert abs(ends[60] + 0.15) < 0.03  # the old fallback: the swing kept
+
+
+def test_a_few_sightings_on_the_horizon_make_the_walls_axis():
+    """archive-1 s0 (4863942): the navigator drove 0.08-0.09 rad off the axis for the
+    first 3.5 m; of the 26 floor-wall sightings, 8 (the start's) met 2 rows off the
+    horizon, and the 18 left were fewer than the 20 the walls' axis needed: the hold
+    through the first X kept the drifted heading (the odometry's) and the X was missed.
+    12 sightings now make the walls' axis."""
+    ends = {}
+    for need in (12, 20):
+        d, sight = _sighting_drive({"wall_axis_min": need})
+        d.th = -0.09  # the navigator's drift: the odometry's axes are all -0.09
+        sight.update(bias=0.3, row=HORIZON + 2.0)
+        d.drive(8 * 0.4 / 30, frame())  # 8 frames: lines off the horizon
+        sight.update(bias=0.0, row=HORIZON)
+        d.drive(18 * 0.4 / 30, frame())  # 18 on it
+        sight["on"] = False
+        d.drive(3.0, frame())
+        assert abs(d.th + 0.09) < 1e-9
+        d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+        d.drive(2.0, frame())
+        ends[need] = d.th
+    assert abs(ends[12]) < 0.02  # the walls' axis
+    assert abs(ends[20] + 0.09) < 0.01  # 20 needed: the drift kept
