@@ -148,9 +148,11 @@ class FollowerConfig:
     #                          20 until the horizon check left fewer, cleaner sightings:
     #                          archive-1 s0 saw 18 on its first 7 m)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
-    wall_row_tol_px: float = 0.6  # a sighting whose two lines meet farther than this from
+    wall_row_tol_px: float = 0.6  # a sighting whose two lines meet more than this below
     #                               the horizon row is not used (a line on a door or an
     #                               opening's corner; archive: 0.1-0.3 rad off); 0: off
+    wall_row_above_px: float = 1.0  # ... or more than this above it (the walls' own lines
+    #                                 met up to 1 px above it in archive's pale hall)
     horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
@@ -711,19 +713,23 @@ class RouteFollower:
     def _on_horizon(self, row: float) -> bool:
         """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
         be the corridor's walls: lines parallel to the corridor's axis meet on the
-        camera's horizon whatever the heading, within ``wall_row_tol_px`` of
-        :meth:`_horizon_row`. A line fitted to something else (a door's foot, an
-        opening's far corner) meets the other elsewhere: in archive's pale hall, past
-        its X, the lines met 0.6-1.8 rows below the horizon on 1.5 m of frames, their
-        vanishing column 0.13-0.34 rad off the true heading; those sightings, 60 in a
-        row, had made the walls' axis 0.21 rad off, and the hold through the next
-        opening drove the robot along it toward a side wall (archive-1 s1, s4). The
-        walls' own lines met 16.0-17.0 rows down there, 16.5-18.0 on campus and wards
-        (17.0 most often; the default camera's horizon: 16.9). A horizon learned from
-        the sightings was no better: in archive-1's first corridor the wrong lines
-        outnumbered the walls' 3 to 1 or more."""
+        camera's horizon whatever the heading, here at most ``wall_row_tol_px`` below
+        :meth:`_horizon_row` and ``wall_row_above_px`` above it. A line fitted to
+        something else (a door's foot, an opening's far corner) meets the other
+        elsewhere: in archive's pale hall, past its X, the lines met 0.6-1.8 rows below
+        the horizon on 1.5 m of frames, their vanishing column 0.13-0.34 rad off the
+        true heading; those sightings, 60 in a row, had made the walls' axis 0.21 rad
+        off, and the hold through the next opening drove the robot along it toward a
+        side wall (archive-1 s1, s4). The walls' own lines met 15.9-17.0 rows down
+        there, 16.5-18.0 on campus and wards (17.0 most often; the default camera's
+        horizon: 16.9); with 0.6 px either way archive-1 s0 kept too few of its first
+        corridor's sightings for a walls' axis and held the navigator's 0.09 rad drift
+        through the X. A horizon learned from the sightings was no better: in
+        archive-1's first corridor the wrong lines outnumbered the walls' 3 to 1."""
         tol = self.cfg.wall_row_tol_px
-        return tol <= 0.0 or row != row or abs(row - self._horizon_row()) <= tol
+        if tol <= 0.0 or row != row:
+            return True
+        return -self.cfg.wall_row_above_px <= row - self._horizon_row() <= tol
 
     def _horizon_row(self) -> float:
         """px from the top: ``horizon_row``, or the horizon of a pinhole camera with the

@@ -67,13 +67,14 @@ def test_lines_meeting_off_the_horizon_do_not_move_the_walls_axis():
 
 def test_the_horizon_is_the_cameras_and_an_unknown_row_counts():
     """The default horizon is a pinhole's with the navigator's lens tilted up 12 degrees
-    (16.9 px down with 64 degrees); a sighting within ``wall_row_tol_px`` of it counts,
-    one 2 rows off either way does not, one whose row is not known (a navigator
-    without ``wall_lines``) does; ``horizon_row`` sets it."""
+    (16.9 px down with 64 degrees); a sighting up to ``wall_row_tol_px`` below it or
+    ``wall_row_above_px`` above it counts, one 2 rows off either way does not, one whose
+    row is not known (a navigator without ``wall_lines``) does; ``horizon_row`` sets it."""
     d, _ = _sighting_drive()
-    h, tol = d.f._horizon_row(), d.f.cfg.wall_row_tol_px
+    h, tol, above = d.f._horizon_row(), d.f.cfg.wall_row_tol_px, d.f.cfg.wall_row_above_px
     assert 16.8 < h < 17.1
-    assert d.f._on_horizon(h + 0.8 * tol) and d.f._on_horizon(h - 0.8 * tol)
+    assert d.f._on_horizon(h + 0.8 * tol) and d.f._on_horizon(h - 0.8 * above)
+    assert not d.f._on_horizon(h + 1.2 * tol) and not d.f._on_horizon(h - 1.2 * above)
     assert not d.f._on_horizon(h + 2.0) and not d.f._on_horizon(h - 2.0)
     assert d.f._on_horizon(math.nan)
     d.f.cfg = replace(d.f.cfg, horizon_row=12.0)
