@@ -137,20 +137,22 @@ class FollowerConfig:
     #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
     #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
-    hold_axis_frames: int = 240  # ... and whose median the hold and the turns steer by
-    #                              without the walls' axis (~3 m: the centring's swings,
-    #                              ~1 m, are out-voted)
+    hold_axis_frames: int = 60  # ... and whose median the hold and the turns steer by
+    #                             without the walls' axis (240, ~3 m, out-votes the
+    #                             centring's swings, ~1 m; opt-in with the horizon check)
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     wall_axis_frames: int = 60  # driving frames' floor-wall sightings whose median axis ...
-    wall_axis_min: int = 12  # ... (at least this many) the hold steers to instead (0: off;
-    #                          20 until the horizon check left fewer, cleaner sightings:
-    #                          archive-1 s0 saw 18 on its first 7 m)
+    wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off;
+    #                          12 with the horizon check on, which leaves fewer sightings:
+    #                          archive-1 s0 kept too few on its first 7 m)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
-    wall_row_tol_px: float = 0.6  # a sighting whose two lines meet more than this below
+    wall_row_tol_px: float = 0.0  # a sighting whose two lines meet more than this below
     #                               the horizon row is not used (a line on a door or an
-    #                               opening's corner; archive: 0.1-0.3 rad off); 0: off
+    #                               opening's corner; archive: 0.1-0.3 rad off); 0: off (the
+    #                               default: 0.6 won archive runs and lost older ones, see
+    #                               docs/networks.md, ninth session)
     wall_row_above_px: float = 1.0  # ... or more than this above it (the walls' own lines
     #                                 met up to 1 px above it in archive's pale hall)
     horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)

@@ -15,6 +15,8 @@ from lowres_nav.network.junctions import Junction
 
 from .test_follower_rules import Drive, frame
 
+#: the ninth session's opt-in heading rules (off by default: docs/networks.md)
+HALL9 = {"wall_row_tol_px": 0.6, "wall_axis_min": 12, "hold_axis_frames": 240}
 HORIZON = 16.9  # px: the row where the scripted walls' lines meet (the default camera's)
 
 
@@ -23,8 +25,7 @@ def _sighting_drive(cfg_changes: dict | None = None) -> tuple[Drive, dict]:
     ``sight["bias"]`` (rad) added to the true heading in its vanishing column and
     ``sight["row"]`` (px) the row its lines meet at (``wall_lines``)."""
     d = Drive(["forward", "left"])
-    if cfg_changes:
-        d.f.cfg = replace(d.f.cfg, **cfg_changes)
+    d.f.cfg = replace(d.f.cfg, **{**HALL9, **(cfg_changes or {})})
     d.nav.config = NavigatorConfig()
     f = WIDTH / 2.0 / math.tan(math.radians(d.nav.config.camera_hfov_deg) / 2.0)
     sight = {"bias": 0.0, "row": HORIZON, "on": True}
@@ -91,8 +92,8 @@ def test_without_the_walls_the_hold_keeps_the_axis_of_the_last_metres_not_a_swin
 
     ends = {}
     for frames in (240, 60):
-        d, _ = _walls_drive(["left"])  # 6 m on the axis, then a swing to -0.15 for 1 m
-        d.f.cfg = replace(d.f.cfg, wall_axis_min=0, hold_axis_frames=frames)
+        # 6 m on the axis, then a swing to -0.15 for 1 m
+        d, _ = _walls_drive(["left"], wall_axis_min=0, hold_axis_frames=frames)
         d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
         d.drive(2.0, frame())
         ends[frames] = d.th

@@ -64,9 +64,9 @@ class ScriptedNav:
 
 
 class Drive:
-    def __init__(self, instructions):
+    def __init__(self, instructions, config: FollowerConfig | None = None):
         self.nav = ScriptedNav()
-        self.f = RouteFollower(self.nav, instructions, FollowerConfig())
+        self.f = RouteFollower(self.nav, instructions, config or FollowerConfig())
         self.x = self.y = self.th = 0.0
         self.t = 0.0
         self.recs = []
@@ -653,7 +653,7 @@ def test_the_hold_through_a_junction_steers_to_the_walls_axis_not_a_swing():
     assert abs(ends[False] - swung) < 0.03  # the old hold: kept the swing
 
 
-def _walls_drive(instructions) -> tuple[Drive, dict]:
+def _walls_drive(instructions, **cfg) -> tuple[Drive, dict]:
     """A Drive whose navigator reports the floor-wall lines' vanishing column where the
     true heading puts it (the corridor's axis at heading 0) and commands ``cmd["omega"]``
     while centring; 6 m on the axis, then a 0.15 rad swing held for 1 m (the odometry's
@@ -662,7 +662,7 @@ def _walls_drive(instructions) -> tuple[Drive, dict]:
     from lowres_nav.metrics import CENTER_COL, WIDTH
 
     f = WIDTH / 2.0 / math.tan(math.radians(NavigatorConfig().camera_hfov_deg) / 2.0)
-    d = Drive(instructions)
+    d = Drive(instructions, replace(FollowerConfig(), **cfg))
     d.nav.config = NavigatorConfig()
     cmd = {"omega": 0.0}
 
