@@ -24,7 +24,8 @@ import numpy as np
 
 from . import metrics
 from .config import NavigatorConfig
-from .corridor_offset import NOT_SEEN, corridor_offset, corridor_offset_events, event_activity
+from .corridor_offset import (NOT_SEEN, CorridorOffset, corridor_offset, corridor_offset_events,
+                              event_activity)
 from .kernel import resolve as resolve_kernel
 from .modes import CENTERING, END_OF_CORRIDOR, HOMING, TURNING, WALL_STOP
 from .modes import MODES as MODES  # re-exported: the modes' names
@@ -244,6 +245,12 @@ class Navigator(EventRules):
     def last_image(self) -> np.ndarray | None:
         """The 24x32 working image of the last step (None before the first)."""
         return self._prev_img
+
+    @property
+    def wall_lines(self) -> CorridorOffset:
+        """The floor-wall lines of the last step (NaN fields: not seen; the route
+        follower checks where they met)."""
+        return self._wall
 
     @property
     def stages(self) -> tuple[str, ...]:

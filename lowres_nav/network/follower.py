@@ -52,9 +52,11 @@ from typing import Any
 
 import numpy as np
 
+from ..edge_heading import DEFAULT_TILT_DEG
 from ..errors import UsageError
-from ..metrics import CENTER_COL, WIDTH
+from ..metrics import CENTER_COL, HEIGHT, WIDTH
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from ..vanishing import camera_geometry
 from .junctions import Junction, OpeningDetector, other_side
 from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
 from .percepts import floor_ahead, floor_rows
@@ -139,12 +141,25 @@ class FollowerConfig:
     #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
     #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
+    hold_axis_frames: int = 60  # ... and whose median the hold and the turns steer by
+    #                             without the walls' axis (240, ~3 m, out-votes the
+    #                             centring's swings, ~1 m; opt-in with the horizon check)
     k_hold: float = 1.5  # rad/s per rad: holding the axis through a junction
     hold_omega: float = 0.4  # rad/s at most while holding it
     hold_max_m: float = 4.0  # ... and for at most this far (then the centring steers again)
     wall_axis_frames: int = 60  # driving frames' floor-wall sightings whose median axis ...
-    wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off)
+    wall_axis_min: int = 20  # ... (at least this many) the hold steers to instead (0: off;
+    #                          12 with the horizon check on, which leaves fewer sightings:
+    #                          archive-1 s0 kept too few on its first 7 m)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
+    wall_row_tol_px: float = 0.0  # a sighting whose two lines meet more than this below
+    #                               the horizon row is not used (a line on a door or an
+    #                               opening's corner; archive: 0.1-0.3 rad off); 0: off (the
+    #                               default: 0.6 won archive runs and lost older ones, see
+    #                               docs/networks.md, ninth session)
+    wall_row_above_px: float = 1.0  # ... or more than this above it (the walls' own lines
+    #                                 met up to 1 px above it in archive's pale hall)
+    horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
     peek_forward_rows: float = 4.5  # ... above this for a "forward" looked at from a
@@ -275,6 +290,8 @@ class RouteFollower:
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
+        self._axis_long: deque = deque(maxlen=max(1, self.cfg.hold_axis_frames))  # the same,
+        #   longer
         self._wall_axis: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # rad, the
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
@@ -695,13 +712,20 @@ class RouteFollower:
         axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
         column outside junctions (each the heading minus the column's angle: it does not
         follow the centring's swings), when ``wall_axis_min`` of them are in and it is
-        within ``wall_axis_max_rad`` of the odometry's axis; else the odometry's axis (the
-        median heading of the last ``axis_frames`` driving frames), which does follow
-        them: wards-2 s0 held the swing of its return to the centre line after a look,
-        0.13 rad toward the right wall, for the 4 m of ``hold_max_m``, where the walls
-        showed the axis 0.12 rad to the left all along."""
+        within ``wall_axis_max_rad`` of the odometry's axis; else the median odometry
+        heading of the last ``hold_axis_frames`` driving frames. The odometry's axis of
+        the last ``axis_frames`` follows the swings: wards-2 s0 held the swing of its
+        return to the centre line after a look, 0.13 rad toward the right wall, for the
+        4 m of ``hold_max_m``, where the walls showed the axis 0.12 rad to the left all
+        along."""
         walls = self._walls_axis()
-        return walls if walls == walls else self._corridor_axis()
+        if walls == walls:
+            return walls
+        # without the walls: the median heading of the last hold_axis_frames (the last
+        # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
+        # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
+        recent = list(self._axis_long)[-self.cfg.hold_axis_frames:]
+        return _median_heading(recent) if recent else self._corridor_axis()
 
     def _walls_axis(self) -> float:
         """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
@@ -715,6 +739,49 @@ class RouteFollower:
                 self.cfg.wall_axis_max_rad:
             return math.nan
         return walls
+
+    def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
+        """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
+        the odometry's axis; its floor-wall sighting (the lines' vanishing column,
+        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
+        self._axis.append(theta)
+        self._axis_long.append(theta)
+        if rec.wall_vp_col is None:
+            return
+        lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
+        row = lines.vp_row if lines is not None else math.nan
+        if not self._on_horizon(row):
+            return
+        self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+
+    def _on_horizon(self, row: float) -> bool:
+        """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
+        be the corridor's walls: lines parallel to the corridor's axis meet on the
+        camera's horizon whatever the heading, here at most ``wall_row_tol_px`` below
+        :meth:`_horizon_row` and ``wall_row_above_px`` above it. A line fitted to
+        something else (a door's foot, an opening's far corner) meets the other
+        elsewhere: in archive's pale hall, past its X, the lines met 0.6-1.8 rows below
+        the horizon on 1.5 m of frames, their vanishing column 0.13-0.34 rad off the
+        true heading; those sightings, 60 in a row, had made the walls' axis 0.21 rad
+        off, and the hold through the next opening drove the robot along it toward a
+        side wall (archive-1 s1, s4). The walls' own lines met 15.9-17.0 rows down
+        there, 16.5-18.0 on campus and wards (17.0 most often; the default camera's
+        horizon: 16.9); with 0.6 px either way archive-1 s0 kept too few of its first
+        corridor's sightings for a walls' axis and held the navigator's 0.09 rad drift
+        through the X. A horizon learned from the sightings was no better: in
+        archive-1's first corridor the wrong lines outnumbered the walls' 3 to 1."""
+        tol = self.cfg.wall_row_tol_px
+        if tol <= 0.0 or row != row:
+            return True
+        return -self.cfg.wall_row_above_px <= row - self._horizon_row() <= tol
+
+    def _horizon_row(self) -> float:
+        """px from the top: ``horizon_row``, or the horizon of a pinhole camera with the
+        navigator's ``camera_hfov_deg`` tilted up by the default 12 degrees."""
+        if self.cfg.horizon_row == self.cfg.horizon_row:
+            return self.cfg.horizon_row
+        return camera_geometry(WIDTH, HEIGHT, self.nav.config.camera_hfov_deg,
+                               DEFAULT_TILT_DEG)[3]
 
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
         """The navigator stands at the end of a corridor: a junction it stopped inside
@@ -1006,6 +1073,7 @@ class RouteFollower:
         self._junction = None
         if not keep_axis:
             self._axis.clear()
+            self._axis_long.clear()
             self._wall_axis.clear()
         self._openings.forget()
 
@@ -1052,9 +1120,7 @@ class RouteFollower:
         in_junction = self._junction is not None or self.state == "approach" or \
             self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
-            self._axis.append(theta)
-            if rec.wall_vp_col is not None:
-                self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+            self._learn_axes(rec, theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
         stopped = rec.mode == END_OF_CORRIDOR and rec.v == 0.0  # standing at a corridor end
 
