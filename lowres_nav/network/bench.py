@@ -61,12 +61,12 @@ ROUTES = {
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
     # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim
     # centred downlights, 1.9-2.4 m corridors), written with these routes by the lead
-    # before any follower or navigator run on it; no tuning
+    # before any follower or navigator run on it; tuned since the ninth session (turn9)
     "hotel-1": ("hotel", "F,F,L,F,F"),  # X, T, T from its stem, corner, T, corner, X
     "hotel-2": ("hotel", "L,F,R,F,L"),  # X, corner, T, corner, T, T, X
     # held out (eighth session): archive (a 2.2 m hall with two X, light floor, pale walls,
     # 1.9-2.1 m corridors), written with these routes by the lead before any follower or
-    # navigator run on it; no tuning
+    # navigator run on it; tuned since the ninth session (hall9, its opt-in rules)
     "archive-1": ("archive", "F,F,L,R,F"),  # X, T, X, T from its stem, corner, corner, X
     "archive-2": ("archive", "L,F,R,R,F,L"),  # X, corner, T, T, X, T, X
     # held out (ninth session): depot (a 2.3 m corridor under two side rows of panels, a T
@@ -75,8 +75,9 @@ ROUTES = {
     "depot-1": ("depot", "F,F,F,L,F,L"),  # T, X, T, T from its stem, corner, T, T
     "depot-2": ("depot", "L,F,F,R,L"),  # T, corner, T, T, corner, T, T
 }
-#: worlds not used for tuning the follower (reported separately); clinic was held out
-#: at its first run, then fixes were made from its runs (docs/networks.md)
+#: worlds held out at their first run (reported separately); clinic, and since the ninth
+#: session hotel (turn9) and archive (hall9), then had fixes made from their runs
+#: (docs/networks.md); museum and depot are still untuned
 HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot")
 SECONDS = 320.0
 
