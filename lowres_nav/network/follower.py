@@ -289,6 +289,7 @@ class RouteFollower:
         self._pending = ""  # the action being carried out
         self._done_at = math.nan
         self._votes: deque = deque(maxlen=30)  # the model's recent actions (no instructions)
+        self._anchor_events = 0  # events already looked at by _model_anchor
         self._axis: deque = deque(maxlen=self.cfg.axis_frames)  # odometry headings, driving
         self._axis_long: deque = deque(maxlen=max(1, self.cfg.hold_axis_frames))  # the same,
         #   longer
@@ -377,7 +378,7 @@ class RouteFollower:
         reached the corner after the T 2.1 m ahead of the teach run's path; the cue
         looked 2 m short, the corner's match was past the taught turn: ``forward``,
         lost). A turn back (a dead end), a look, a ``forward`` do not anchor."""
-        n = getattr(self, "_anchor_events", 0)
+        n = self._anchor_events
         if n == len(self.events):
             return
         self._anchor_events = len(self.events)
@@ -724,8 +725,7 @@ class RouteFollower:
         # without the walls: the median heading of the last hold_axis_frames (the last
         # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
         # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
-        recent = list(self._axis_long)[-self.cfg.hold_axis_frames:]
-        return _median_heading(recent) if recent else self._corridor_axis()
+        return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
 
     def _walls_axis(self) -> float:
         """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
