@@ -2,7 +2,9 @@
 
 This module is the follower's decisions and state machine; opening detection and the
 grouping of openings into junctions are in :mod:`lowres_nav.network.junctions`, the
-look into a side before a one-sided junction counts in :mod:`lowres_nav.network.peeks`.
+look into a side before a one-sided junction counts in :mod:`lowres_nav.network.peeks`,
+the axis it holds and turns from in :mod:`lowres_nav.network.heading`, the driving by a
+route model alone in :mod:`lowres_nav.network.model_cues`.
 
 It sits beside the reactive :class:`~lowres_nav.navigator.Navigator`, not inside it:
 every frame the navigator steps as usual (it keeps the robot centred and finds the
@@ -52,12 +54,11 @@ from typing import Any
 
 import numpy as np
 
-from ..edge_heading import DEFAULT_TILT_DEG
 from ..errors import UsageError
-from ..metrics import CENTER_COL, HEIGHT, WIDTH
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
-from ..vanishing import camera_geometry
+from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
+from .model_cues import ModelCues
 from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
 from .percepts import floor_ahead, floor_rows
 
@@ -83,13 +84,6 @@ def parse_route(text: str | list[str]) -> list[str]:
     if not out:
         raise UsageError("--route needs at least one instruction, e.g. --route L,F,R")
     return out
-
-
-def _median_heading(headings) -> float:
-    """rad: the median of ``headings`` (rad, a non-empty sequence), each taken around the
-    newest one, so that headings either side of +-pi are not split apart."""
-    ref = headings[-1]
-    return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in headings]))
 
 
 @dataclass(frozen=True)
@@ -224,30 +218,7 @@ _OWN_FIELDS = tuple(f.name for f in fields(RouteRecord) if f.name != "nav")
 _OWN_ROW = operator.attrgetter(*_OWN_FIELDS)
 
 
-def align_reading(headings: list[float], cfg: FollowerConfig) -> float:
-    """The correction an alignment after a turn trusts (rad, > 0: the robot is turned left
-    of the lights' axis), from the lights' headings read on standing frames (NaN: not
-    seen); NaN when none is trusted. The longest run of consecutive frames that saw the
-    lights must be at least ``align_seen`` long and agree within ``align_spread_rad``
-    (max - min), and its median must lie in ``align_min_rad``..``align_max_rad``: a wrong
-    reading (a crossing corridor's light, a single light) flickers between frames or lies
-    far off, where an odometry turn's error stays within 0.3 rad and mostly within 0.15."""
-    best: list[float] = []
-    run: list[float] = []
-    for a in list(headings) + [math.nan]:
-        if math.isfinite(a):
-            run.append(float(a))
-            continue
-        if len(run) > len(best):
-            best = run
-        run = []
-    if len(best) < cfg.align_seen or max(best) - min(best) > cfg.align_spread_rad:
-        return math.nan
-    phi = float(np.median(best))
-    return phi if cfg.align_min_rad < abs(phi) <= cfg.align_max_rad else math.nan
-
-
-class RouteFollower:
+class RouteFollower(HeadingRules, ModelCues):
     """``step(frame, t, odom)`` once per frame; ``odom`` is the wheel odometry pose
     (x, y, theta) of this frame. ``instructions`` may be empty (no list: the follower
     then only handles corridor ends: corners and dead ends, and needs ``model``).
@@ -326,194 +297,6 @@ class RouteFollower:
             k = len(self.taken)
             return self.instructions[k] if k < len(self.instructions) else None
         return None
-
-    def _model_action(self, recall: bool = False) -> str:
-        """No instruction list: what the route model says the teach run did at this
-        place (its ``junction_action``), else the majority action of its last frames.
-        ``recall`` (at a detected junction's centre): a ``forward`` there gives way to a
-        turn the model said with confidence within ``cue_memory_m`` before."""
-        action = self._model_answer(recall)
-        self._cue_asked(action)
-        return action
-
-    def _model_answer(self, recall: bool) -> str:
-        if hasattr(self.model, "junction_action"):
-            action = self.model.junction_action()
-            seen = self._cue_seen
-            if recall and action == "forward" and seen is not None and \
-                    self._s - seen[1] <= self.cfg.cue_memory_m:
-                # the model was sure of a turn on the approach, and the centre's match is
-                # past it: the odometry's place is off after a detour (wards-1: a dead end
-                # and back added 1.2 m of path; the centre's match was then the teach
-                # run's "forward" after the turn)
-                self.events.append({"s_m": round(self._s, 3), "note": "model: the turn "
-                                    "it was sure of on the approach", "side": seen[0]})
-                return seen[0]
-            return action
-        votes = [a for a in self._votes if a != "forward"]
-        if len(votes) >= max(3, len(self._votes) // 4):
-            return max(("left", "right"), key=votes.count)
-        return "forward"
-
-    def _cue_asked(self, action: str) -> None:
-        """The model was asked and answered ``action``: no cue for ``cue_quiet_m``, and
-        when it answered a turn, the taught turn near here is spent. A ``forward`` does
-        not spend it: the junction asked was not the taught turn's (campus-4 seed 2,
-        main f43a0a0: a false opening 2.4 m before the taught X answered ``forward``, the
-        X's own openings were never seen, and the X's taught turn, spent there, gave no
-        cue: the turn was missed and the route lost)."""
-        self._cue = None
-        self._cue_quiet_until = self._s + self.cfg.cue_quiet_m
-        place = getattr(self.model, "turn_place", lambda: None)()
-        if place is not None and action != "forward":
-            self._cue_used.append(place[1])
-
-    def _model_anchor(self) -> None:
-        """Driving by a route model alone: after each turn the follower took into a
-        side (a junction's branch, a corner), the model's place along the route is
-        re-anchored to where the teach run took that turn
-        (:meth:`lowres_nav.network.classifier.RouteModel.anchor_turn`): its odometry
-        path otherwise carries every metre driven more or less than the teach run
-        (select7's branch: library-2 seed 1 turned at its first X 1 m further on and
-        reached the corner after the T 2.1 m ahead of the teach run's path; the cue
-        looked 2 m short, the corner's match was past the taught turn: ``forward``,
-        lost). A turn back (a dead end), a look, a ``forward`` do not anchor."""
-        n = self._anchor_events
-        if n == len(self.events):
-            return
-        self._anchor_events = len(self.events)
-        if self.instructions or not hasattr(self.model, "anchor_turn"):
-            return
-        for e in self.events[n:]:
-            if e.get("junction") is None or e.get("action") not in ("left", "right"):
-                continue
-            moved = self.model.anchor_turn(e["action"])
-            if moved is not None:
-                e["model_place_m"] = [round(moved[0], 3), round(moved[1], 3)]
-
-    def _cue_side(self) -> str | None:
-        """``left`` / ``right`` when at least ``cue_votes`` of the model's last
-        ``cue_frames`` frames said that turn at ``cue_confidence`` or more, else None."""
-        if len(self._cue_votes) < self.cfg.cue_frames:
-            return None
-        for side in ("left", "right"):
-            n = sum(1 for a, c in self._cue_votes if a == side and c >= self.cfg.cue_confidence)
-            if n >= self.cfg.cue_votes:
-                return side
-        return None
-
-    def _model_cue(self, rec: FrameRecord, odom_theta: float) -> None:
-        """Driving by a route model alone, with no opening seen: the model's turn is a
-        junction cue. The side-opening percept misses some branches (the far side of an
-        X off-centre, a T's branch seen across a wide bar: clinic-2's first X and
-        wards-2's T, round 5), and the model was then never asked. When the model says
-        one turn with confidence (:meth:`_cue_side`) the follower drives on to the
-        taught turn's place along the odometry (:meth:`RouteModel.turn_place`; at once if
-        already past it) and there looks to that side as at a one-sided junction's
-        centre (:meth:`_peek_at_centre`): a corridor is turned into, a wall sends it back
-        to the axis and on, to look once more ``cue_retry_m`` further (the teach run may
-        have turned short of the branch's centre: wards-2's T, its look 1 m short found
-        floor at the opening's edge, a repeat's there did not). Nothing is turned into
-        without a look, and there is no look with a wall close ahead (``floor_ahead`` at
-        or below ``blocked_rows``): a turn taught there was at a corridor's end, which
-        the navigator's stop decides. A detected
-        junction, a corridor end (the navigator's stop), the route's end or any turn
-        cancels the cue: those decide as before."""
-        cfg = self.cfg
-        if self.instructions or not hasattr(self.model, "turn_place"):
-            return
-        if self.state == "turn" or rec.mode == TURNING:
-            self._cue_seen = None  # a new corridor
-        elif self.state in ("follow", "approach") and rec.mode in ("centering", "homing"):
-            side = self._cue_side()
-            if side is not None:
-                self._cue_seen = (side, self._s)
-        look = self._cue_look
-        if look is not None and self.state == "follow":  # the look is over
-            self._cue_look = None
-            if len(self.taken) == look["taken"] and look["tries"] < 2 and \
-                    self._done_at != self._done_at:
-                # no corridor there: the teach run may have turned short of the branch's
-                # centre (its own look found floor at the opening's edge), so look once
-                # more a little further on
-                self._cue = {**look["cue"], "target_s": self._s + cfg.cue_retry_m,
-                             "tries": look["tries"]}
-        if self.state != "follow" or rec.mode == TURNING or self._done_at == self._done_at:
-            self._cue = None  # a turn, a stop (a corridor end decides) or the route's end
-            self._cue_quiet_until = self._s + cfg.cue_quiet_m
-            return
-        if self._junction is not None:  # an opening was seen: the junction decides
-            self._cue = None
-            return
-        if rec.mode not in ("centering", "homing"):  # not driving on this frame
-            return
-        if self._cue is None:
-            side = self._cue_side() if self._s >= self._cue_quiet_until else None
-            place = self.model.turn_place() if side is not None else None
-            if place is None or place[0] != side or \
-                    any(abs(place[1] - u) < cfg.cue_same_m for u in self._cue_used):
-                return
-            self._cue = {"side": side, "place_m": place[1],
-                         "target_s": self._s + place[1] - self.model.odometry_m, "tries": 0}
-            self.events.append({"s_m": round(self._s, 3), "note": "model cue",
-                                "side": side, "at_s_m": round(self._cue["target_s"], 3)})
-        if self._s >= self._cue["target_s"]:
-            cue, side = self._cue, self._cue["side"]
-            self._cue_used.append(cue["place_m"])
-            self._cue = None
-            ahead = floor_ahead(self.nav.last_image)
-            if not ahead > cfg.blocked_rows:
-                # a wall close ahead: the taught turn was at a corridor's end (a dead end
-                # the teach run turned back from, a T's stem): the navigator's stop there
-                # decides (_at_end: creep, look, the model asked), not a look from here
-                # (wards-1 seed 2, round 7: a look 0.6 m short of a dead end's wall, then
-                # the navigator's own wall stop and turning search; lost for good)
-                self.events.append({"s_m": round(self._s, 3), "note": "model cue: a wall "
-                                    "ahead, the corridor's end decides", "side": side,
-                                    "floor_ahead": round(ahead, 2)})
-                self._cue_quiet_until = self._s + cfg.cue_quiet_m
-                return
-            self._cue_look = {"cue": cue, "tries": cue["tries"] + 1, "taken": len(self.taken)}
-            self._cue_quiet_until = self._s + cfg.cue_quiet_m
-            self._last_sides = ()
-            self._pending = side
-            self._peek_at_centre(odom_theta)
-
-    def _model_look_askew(self, pk: Peek, ahead: float, found: str, odom_theta: float,
-                          info: dict[str, Any]) -> bool:
-        """Driving by a route model alone, a look at a junction's centre for the model's
-        turn (a cue look, or the model's answer at a one-sided junction) that found the
-        branch only half in view: floor ahead above ``blocked_rows`` (no wall close ahead)
-        but not above ``peek_open_rows``. The look is turned 90 degrees from the corridor's
-        axis as the odometry's recent headings give it; a robot still crossing toward the
-        centre line after its offset start (0.3 m, 5 degrees) had that axis 0.15 rad off,
-        so it looked from beside the X's centre at the branch's near wall and read 2.9-3.0
-        rows where the branch was (campus-4 seed 1 at its first X, library-2 seed 1 at its
-        first X, main f43a0a0: the taught turn missed, lost for good); a side corridor seen
-        straight reads 4.4-6, a wall at a centre look 1.7 or less. The model's turn is
-        taken there, re-aimed by ``ASKEW_RAD`` toward the side whose outer columns see
-        more floor (the branch goes on that way; the robot, past or beside the centre,
-        faced the branch's near wall), then the lights of the new corridor re-align it
-        (state ``align``, as after a turn) before driving. Taken without the re-aim,
-        both runs hit the branch's near wall 1.3-1.5 m in (the navigator holds its
-        course while it sees no walls). True when it took the turn."""
-        if self.instructions or self.model is None or not pk.at_centre or \
-                found != NO_BRANCH or pk.want not in ("left", "right") or \
-                pk.other != pk.want or not ahead > self.cfg.blocked_rows:
-            return False
-        self._take(pk.other, "peeked")
-        left, right = self._floor_sides(self.nav.last_image)
-        aim = 0.0 if left == right else (self.ASKEW_RAD if left > right else -self.ASKEW_RAD)
-        self.events[-1].update(info, note="model's turn: the branch half in view",
-                               reaim_rad=aim)
-        self._cue_look = None
-        self._turn_base, self._pending, self._aligned = math.nan, pk.other, False
-        self.state, self._turn_target, self._turn_far = "turn", odom_theta + aim, False
-        self._turn_dir = 1.0 if aim >= 0 else -1.0
-        return True
-
-    #: rad: the re-aim of a turn into a branch seen half in view (:meth:`_model_look_askew`)
-    ASKEW_RAD = 0.2
 
     def _wanted_at_stop(self) -> str | None:
         """At a one-sided or blind stop: the next instruction, or without a list the
@@ -674,114 +457,6 @@ class RouteFollower:
                 self._decide(j)
         elif self._s >= j.pass_s:
             self._take_deferred()
-
-    def _start_turn(self, action: str, odom_theta: float) -> None:
-        """Turn by 90 (180) degrees from the corridor's axis (corridors are straight and
-        meet at right angles): the walls' axis when there is one (:meth:`_hold_axis`),
-        else the median odometry heading of the last ``axis_frames`` driving frames, or
-        the heading now without them. The odometry's median covers the last 0.8 m and
-        follows the centring's swings: annex-1 s0 (follow8) turned back from a look
-        0.15 rad off the corridor (the walls' axis was 0.004 rad from the true one) and
-        homed 0.6 m off-centre into a corner it then took for a dead end; clinic-2 s1's
-        last turn started 0.044 rad off (the walls: 0.008)."""
-        self.state, self._pending = "turn", action
-        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
-                 "ahead": 0.0}[action]
-        self._turn_dir = 1.0 if angle > 0 else -1.0
-        if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
-            axis = self._turn_base
-        else:
-            axis = self._hold_axis() if len(self._axis) >= 10 else odom_theta
-            self._turn_on_walls = len(self._axis) >= 10 and self._walls_axis() == axis
-        self._turn_target = axis + angle
-        self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
-            > math.pi / 2
-
-    def _corridor_axis(self) -> float:
-        return _median_heading(self._axis)
-
-    def _vp_angle(self, vp_col: float) -> float:
-        """rad, + left: the heading of the floor-wall lines' vanishing column ``vp_col``
-        (px) seen from the robot's heading: the corridor's axis is the robot's heading
-        minus this (a vanishing column right of the centre: the robot faces left of it)."""
-        c = self.nav.config
-        f = WIDTH / 2.0 / math.tan(math.radians(c.camera_hfov_deg) / 2.0)
-        return math.atan((vp_col - CENTER_COL) / f)
-
-    def _hold_axis(self) -> float:
-        """rad (odometry): the heading the hold through a junction steers to. The walls'
-        axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
-        column outside junctions (each the heading minus the column's angle: it does not
-        follow the centring's swings), when ``wall_axis_min`` of them are in and it is
-        within ``wall_axis_max_rad`` of the odometry's axis; else the median odometry
-        heading of the last ``hold_axis_frames`` driving frames. The odometry's axis of
-        the last ``axis_frames`` follows the swings: wards-2 s0 held the swing of its
-        return to the centre line after a look, 0.13 rad toward the right wall, for the
-        4 m of ``hold_max_m``, where the walls showed the axis 0.12 rad to the left all
-        along."""
-        walls = self._walls_axis()
-        if walls == walls:
-            return walls
-        # without the walls: the median heading of the last hold_axis_frames (the last
-        # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
-        # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
-        return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
-
-    def _walls_axis(self) -> float:
-        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
-        (fewer than ``wall_axis_min`` sightings, or farther than ``wall_axis_max_rad``
-        from the odometry's axis)."""
-        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min \
-                or not self._axis:
-            return math.nan
-        walls = _median_heading(self._wall_axis)
-        if abs(math.remainder(walls - self._corridor_axis(), 2 * math.pi)) > \
-                self.cfg.wall_axis_max_rad:
-            return math.nan
-        return walls
-
-    def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
-        """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
-        the odometry's axis; its floor-wall sighting (the lines' vanishing column,
-        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
-        self._axis.append(theta)
-        self._axis_long.append(theta)
-        if rec.wall_vp_col is None:
-            return
-        lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
-        row = lines.vp_row if lines is not None else math.nan
-        if not self._on_horizon(row):
-            return
-        self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
-
-    def _on_horizon(self, row: float) -> bool:
-        """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
-        be the corridor's walls: lines parallel to the corridor's axis meet on the
-        camera's horizon whatever the heading, here at most ``wall_row_tol_px`` below
-        :meth:`_horizon_row` and ``wall_row_above_px`` above it. A line fitted to
-        something else (a door's foot, an opening's far corner) meets the other
-        elsewhere: in archive's pale hall, past its X, the lines met 0.6-1.8 rows below
-        the horizon on 1.5 m of frames, their vanishing column 0.13-0.34 rad off the
-        true heading; those sightings, 60 in a row, had made the walls' axis 0.21 rad
-        off, and the hold through the next opening drove the robot along it toward a
-        side wall (archive-1 s1, s4). The walls' own lines met 15.9-17.0 rows down
-        there, 16.5-18.0 on campus and wards (17.0 most often; the default camera's
-        horizon: 16.9); with 0.6 px either way archive-1 s0 kept too few of its first
-        corridor's sightings for a walls' axis and held the navigator's 0.09 rad drift
-        through the X. A horizon learned from the sightings was no better: in
-        archive-1's first corridor the wrong lines outnumbered the walls' 3 to 1."""
-        tol = self.cfg.wall_row_tol_px
-        if tol <= 0.0 or row != row:
-            return True
-        return -self.cfg.wall_row_above_px <= row - self._horizon_row() <= tol
-
-    def _horizon_row(self) -> float:
-        """px from the top: ``horizon_row``, or the horizon of a pinhole camera with the
-        navigator's ``camera_hfov_deg`` tilted up by the default 12 degrees."""
-        if self.cfg.horizon_row == self.cfg.horizon_row:
-            return self.cfg.horizon_row
-        return camera_geometry(WIDTH, HEIGHT, self.nav.config.camera_hfov_deg,
-                               DEFAULT_TILT_DEG)[3]
 
     def _at_end(self, odom_theta: float, crept: bool = False) -> None:
         """The navigator stands at the end of a corridor: a junction it stopped inside
@@ -1021,36 +696,6 @@ class RouteFollower:
                                 "action": "back", **info})
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
-
-    def _end_align(self, odom_theta: float) -> None:
-        """After ``align_frames`` standing frames at a turn's end: the median heading the
-        lights show is turned out (a short turn to ``odom_theta - phi``) when at least
-        ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
-        and it is off the axis by ``align_min_rad``..``align_max_rad`` (at most
-        ``align_walls_max_rad`` when the turn was measured from the walls' axis);
-        otherwise the turn ends as the odometry made it."""
-        phi = align_reading(self._align, self.cfg)
-        self._align = None
-        if math.isfinite(phi) and self._turn_on_walls and \
-                abs(phi) > self.cfg.align_walls_max_rad:
-            # the turn was measured from the walls' axis (its error: the odometry's over
-            # 90 degrees, a few hundredths of a rad): a larger reading is the lights'
-            # error. clinic-2 s1 (main c748bba) read -0.148 rad where the robot stood
-            # 0.116 rad the other way, turned it out and hit the wall 1.7 m on
-            self.events.append({"s_m": round(self._s, 3), "note": "lights' alignment "
-                                "not trusted: the turn was on the walls' axis",
-                                "rad": round(-phi, 3), "after": self._pending})
-            phi = math.nan
-        self._aligned = True
-        self.state = "turn"
-        if math.isfinite(phi):
-            self.events.append({"s_m": round(self._s, 3), "note": "aligned on the lights",
-                                "rad": round(-phi, 3), "after": self._pending})
-            self._turn_target = odom_theta - phi
-            self._turn_far = False
-            self._turn_dir = -1.0 if phi > 0 else 1.0
-        else:
-            self._turn_target = odom_theta
 
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)

@@ -1,0 +1,197 @@
+"""The route follower's heading: the corridor's axis it holds and turns from.
+
+:class:`HeadingRules` is a mixin of :class:`~lowres_nav.network.follower.RouteFollower`
+(it uses the follower's state: ``self.cfg``, ``self.nav``, the axis deques, ``self._s``):
+the odometry's axis (the median heading of recent centring frames), the walls' axis (the
+heading minus the floor-wall lines' vanishing column, from sightings whose lines meet on
+the camera's horizon), the hold through a junction, a turn of 90 or 180 degrees measured
+from one of them, and the alignment on the ceiling lights after a turn. Angles in rad
+(odometry frame, + left), rows and columns in pixels of the 24x32 working image.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..edge_heading import DEFAULT_TILT_DEG
+from ..metrics import CENTER_COL, HEIGHT, WIDTH
+from ..navigator import FrameRecord
+from ..vanishing import camera_geometry
+
+if TYPE_CHECKING:
+    from .follower import FollowerConfig
+
+
+def _median_heading(headings) -> float:
+    """rad: the median of ``headings`` (rad, a non-empty sequence), each taken around the
+    newest one, so that headings either side of +-pi are not split apart."""
+    ref = headings[-1]
+    return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in headings]))
+
+
+def align_reading(headings: list[float], cfg: FollowerConfig) -> float:
+    """The correction an alignment after a turn trusts (rad, > 0: the robot is turned left
+    of the lights' axis), from the lights' headings read on standing frames (NaN: not
+    seen); NaN when none is trusted. The longest run of consecutive frames that saw the
+    lights must be at least ``align_seen`` long and agree within ``align_spread_rad``
+    (max - min), and its median must lie in ``align_min_rad``..``align_max_rad``: a wrong
+    reading (a crossing corridor's light, a single light) flickers between frames or lies
+    far off, where an odometry turn's error stays within 0.3 rad and mostly within 0.15."""
+    best: list[float] = []
+    run: list[float] = []
+    for a in list(headings) + [math.nan]:
+        if math.isfinite(a):
+            run.append(float(a))
+            continue
+        if len(run) > len(best):
+            best = run
+        run = []
+    if len(best) < cfg.align_seen or max(best) - min(best) > cfg.align_spread_rad:
+        return math.nan
+    phi = float(np.median(best))
+    return phi if cfg.align_min_rad < abs(phi) <= cfg.align_max_rad else math.nan
+
+
+class HeadingRules:
+    """The follower's axis, hold, turn and alignment (a mixin of ``RouteFollower``)."""
+
+    def _start_turn(self, action: str, odom_theta: float) -> None:
+        """Turn by 90 (180) degrees from the corridor's axis (corridors are straight and
+        meet at right angles): the walls' axis when there is one (:meth:`_hold_axis`),
+        else the median odometry heading of the last ``axis_frames`` driving frames, or
+        the heading now without them. The odometry's median covers the last 0.8 m and
+        follows the centring's swings: annex-1 s0 (follow8) turned back from a look
+        0.15 rad off the corridor (the walls' axis was 0.004 rad from the true one) and
+        homed 0.6 m off-centre into a corner it then took for a dead end; clinic-2 s1's
+        last turn started 0.044 rad off (the walls: 0.008)."""
+        self.state, self._pending = "turn", action
+        angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
+                 "ahead": 0.0}[action]
+        self._turn_dir = 1.0 if angle > 0 else -1.0
+        if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
+            axis = self._turn_base
+        else:
+            axis = self._hold_axis() if len(self._axis) >= 10 else odom_theta
+            self._turn_on_walls = len(self._axis) >= 10 and self._walls_axis() == axis
+        self._turn_target = axis + angle
+        self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
+            > math.pi / 2
+
+    def _corridor_axis(self) -> float:
+        return _median_heading(self._axis)
+
+    def _vp_angle(self, vp_col: float) -> float:
+        """rad, + left: the heading of the floor-wall lines' vanishing column ``vp_col``
+        (px) seen from the robot's heading: the corridor's axis is the robot's heading
+        minus this (a vanishing column right of the centre: the robot faces left of it)."""
+        c = self.nav.config
+        f = WIDTH / 2.0 / math.tan(math.radians(c.camera_hfov_deg) / 2.0)
+        return math.atan((vp_col - CENTER_COL) / f)
+
+    def _hold_axis(self) -> float:
+        """rad (odometry): the heading the hold through a junction steers to. The walls'
+        axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
+        column outside junctions (each the heading minus the column's angle: it does not
+        follow the centring's swings), when ``wall_axis_min`` of them are in and it is
+        within ``wall_axis_max_rad`` of the odometry's axis; else the median odometry
+        heading of the last ``hold_axis_frames`` driving frames. The odometry's axis of
+        the last ``axis_frames`` follows the swings: wards-2 s0 held the swing of its
+        return to the centre line after a look, 0.13 rad toward the right wall, for the
+        4 m of ``hold_max_m``, where the walls showed the axis 0.12 rad to the left all
+        along."""
+        walls = self._walls_axis()
+        if walls == walls:
+            return walls
+        # without the walls: the median heading of the last hold_axis_frames (the last
+        # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
+        # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
+        return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
+
+    def _walls_axis(self) -> float:
+        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
+        (fewer than ``wall_axis_min`` sightings, or farther than ``wall_axis_max_rad``
+        from the odometry's axis)."""
+        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min \
+                or not self._axis:
+            return math.nan
+        walls = _median_heading(self._wall_axis)
+        if abs(math.remainder(walls - self._corridor_axis(), 2 * math.pi)) > \
+                self.cfg.wall_axis_max_rad:
+            return math.nan
+        return walls
+
+    def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
+        """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
+        the odometry's axis; its floor-wall sighting (the lines' vanishing column,
+        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
+        self._axis.append(theta)
+        self._axis_long.append(theta)
+        if rec.wall_vp_col is None:
+            return
+        lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
+        row = lines.vp_row if lines is not None else math.nan
+        if not self._on_horizon(row):
+            return
+        self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+
+    def _on_horizon(self, row: float) -> bool:
+        """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
+        be the corridor's walls: lines parallel to the corridor's axis meet on the
+        camera's horizon whatever the heading, here at most ``wall_row_tol_px`` below
+        :meth:`_horizon_row` and ``wall_row_above_px`` above it. A line fitted to
+        something else (a door's foot, an opening's far corner) meets the other
+        elsewhere: in archive's pale hall, past its X, the lines met 0.6-1.8 rows below
+        the horizon on 1.5 m of frames, their vanishing column 0.13-0.34 rad off the
+        true heading; those sightings, 60 in a row, had made the walls' axis 0.21 rad
+        off, and the hold through the next opening drove the robot along it toward a
+        side wall (archive-1 s1, s4). The walls' own lines met 15.9-17.0 rows down
+        there, 16.5-18.0 on campus and wards (17.0 most often; the default camera's
+        horizon: 16.9); with 0.6 px either way archive-1 s0 kept too few of its first
+        corridor's sightings for a walls' axis and held the navigator's 0.09 rad drift
+        through the X. A horizon learned from the sightings was no better: in
+        archive-1's first corridor the wrong lines outnumbered the walls' 3 to 1."""
+        tol = self.cfg.wall_row_tol_px
+        if tol <= 0.0 or row != row:
+            return True
+        return -self.cfg.wall_row_above_px <= row - self._horizon_row() <= tol
+
+    def _horizon_row(self) -> float:
+        """px from the top: ``horizon_row``, or the horizon of a pinhole camera with the
+        navigator's ``camera_hfov_deg`` tilted up by the default 12 degrees."""
+        if self.cfg.horizon_row == self.cfg.horizon_row:
+            return self.cfg.horizon_row
+        return camera_geometry(WIDTH, HEIGHT, self.nav.config.camera_hfov_deg,
+                               DEFAULT_TILT_DEG)[3]
+
+    def _end_align(self, odom_theta: float) -> None:
+        """After ``align_frames`` standing frames at a turn's end: the median heading the
+        lights show is turned out (a short turn to ``odom_theta - phi``) when at least
+        ``align_seen`` consecutive frames saw it, they agree within ``align_spread_rad``
+        and it is off the axis by ``align_min_rad``..``align_max_rad`` (at most
+        ``align_walls_max_rad`` when the turn was measured from the walls' axis);
+        otherwise the turn ends as the odometry made it."""
+        phi = align_reading(self._align, self.cfg)
+        self._align = None
+        if math.isfinite(phi) and self._turn_on_walls and \
+                abs(phi) > self.cfg.align_walls_max_rad:
+            # the turn was measured from the walls' axis (its error: the odometry's over
+            # 90 degrees, a few hundredths of a rad): a larger reading is the lights'
+            # error. clinic-2 s1 (main c748bba) read -0.148 rad where the robot stood
+            # 0.116 rad the other way, turned it out and hit the wall 1.7 m on
+            self.events.append({"s_m": round(self._s, 3), "note": "lights' alignment "
+                                "not trusted: the turn was on the walls' axis",
+                                "rad": round(-phi, 3), "after": self._pending})
+            phi = math.nan
+        self._aligned = True
+        self.state = "turn"
+        if math.isfinite(phi):
+            self.events.append({"s_m": round(self._s, 3), "note": "aligned on the lights",
+                                "rad": round(-phi, 3), "after": self._pending})
+            self._turn_target = odom_theta - phi
+            self._turn_far = False
+            self._turn_dir = -1.0 if phi > 0 else 1.0
+        else:
+            self._turn_target = odom_theta
