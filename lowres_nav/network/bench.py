@@ -4,7 +4,8 @@ Per route of :data:`ROUTES` (campus: the world the follower was tuned on; wards:
 tuned on at first, then used to make the follower robust; clinic: held out at its first
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
-hotel: the same, sixth; archive: the same, eighth; depot: the same, ninth; see :data:`HELD_OUT`):
+hotel: the same, sixth; archive: the same, eighth; depot: the same, ninth; terminal: the
+same, tenth; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -74,11 +75,17 @@ ROUTES = {
     # before any follower or navigator run on it; no tuning
     "depot-1": ("depot", "F,F,F,L,F,L"),  # T, X, T, T from its stem, corner, T, T
     "depot-2": ("depot", "L,F,F,R,L"),  # T, corner, T, T, corner, T, T
+    # held out (tenth session): terminal (a 2.5 m concourse under an off-centre panel row,
+    # dark floor, 1.9-2.1 m corridors, a T reached from its stem at its end), written with
+    # these routes by the lead before any follower or navigator run on it; no tuning
+    "terminal-1": ("terminal", "F,F,L,F,F"),  # X, T, T, corner, T, corner, X (from the north)
+    "terminal-2": ("terminal", "F,R,L,F,F,F"),  # X, T, corner, corner, T, T, T, X
 }
 #: worlds held out at their first run (reported separately); clinic, and since the ninth
 #: session hotel (turn9) and archive (hall9), then had fixes made from their runs
-#: (docs/networks.md); museum and depot are still untuned
-HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot")
+#: (docs/networks.md); museum was opened to a helper in the tenth session; depot and
+#: terminal are still untuned
+HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal")
 SECONDS = 320.0
 
 
