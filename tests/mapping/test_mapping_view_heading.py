@@ -322,6 +322,29 @@ def test_the_walls_give_the_first_axis_where_the_lights_give_none():
     assert a.source == b.source == "seen" and np.array_equal(a.theta, b.theta)
 
 
+def test_a_combined_view_the_gates_reject_falls_back_to_its_lights_alone():
+    # the lights agree within 0.4 degrees, the floor-wall lines are noisy (6 degrees):
+    # their mean spreads past the 2 degree agreement gate over the first metre, and the
+    # lights alone, not the noisy walls' or the odometry's axis, give the first one
+    from lowres_nav.mapping.view_heading import BothHeadings
+
+    t, mode, truth, raw = _weave_drive()
+    rng = np.random.default_rng(3)
+    lights = truth.theta + rng.normal(0.0, math.radians(0.4), len(t))
+    walls = truth.theta + rng.normal(0.0, math.radians(6.0), len(t))
+    both = BothHeadings(lights, walls)
+    corr = correct_heading_axes(t, mode, raw, view_heading=both, wall_heading=walls)
+    alone = correct_heading_axes(t, mode, raw, view_heading=lights)
+    assert corr.source == "seen" and np.array_equal(corr.theta, alone.theta)
+    # the mean itself is rejected (that is what the fallback is for) ...
+    without = correct_heading_axes(t, mode, raw, view_heading=lambda i: both(i),
+                                   wall_heading=walls)
+    assert without.source in ("walls", "odometry")
+    # ... and the lights' path is the better one
+    assert corr.final_error(truth) < 0.5 * without.final_error(truth)
+    assert corr.final_error(truth) < 0.3 * raw.final_error(truth)
+
+
 def _swing_after_turn_drive(step=0.02, swing=math.radians(6.0), decay_m=2.5, drift_per_m=0.01):
     """8 m along x on the axis, a 90 degree turn in place (``turning``), then 8 m along y
     with the robot swinging slowly onto the second corridor's line (heading ``swing``
