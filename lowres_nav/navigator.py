@@ -224,6 +224,8 @@ class Navigator(EventRules):
         self._vp_seen: deque[tuple[float, float, float]] = deque()  # (clock, _vp_turn, heading)
         self._vp_heading = math.nan  # the last _seen_heading
         self._check: tuple[str, list[float]] | None = None  # checking an end: (mode to resume, TTC ratios)
+        self._check_m = 0.0  # m driven in the check so far
+        self._check_lit = False  # lights seen in the check
         self._started = False
         self._lights_lost = 0
         self._lights_found = 0
@@ -832,15 +834,7 @@ class Navigator(EventRules):
         self._turn_dir = turn_dir
         self._stop_after_corridor = mode == END_OF_CORRIDOR or (
             self._corridor_s >= self.config.min_corridor_s)
-        # event frames, walls on: stopped with the floor-wall lines seen (so facing the
-        # corridor's axis within wall_event_max_rad), a new corridor of a right-angle plan
-        # lies near a quarter turn or more; lights centred well short of that are the end
-        # wall's or a corner's (crossings seed 0: 0.93 rad at a dead end, into the corner)
-        cfg = self.config
-        walls = cfg.wall_event_turn_min_rad > 0.0 and cfg.wall_event_max_rad > 0.0 and \
-            self._wall_lost_s <= cfg.wall_event_activity_s
-        self._turn_min_rad = max(cfg.turn_min_rad, cfg.wall_event_turn_min_rad) if walls \
-            else cfg.turn_min_rad
+        self._turn_min_rad = self._search_min_rad()  # EventRules: the camera's turn_min_rad
 
     def _start_turn(self) -> None:
         self._turn_phase = "first"

@@ -11,6 +11,8 @@ drive does not pass through them (or passes with the camera's values):
   or from the floor-wall lines' own vanishing column;
 * the floor-wall lines on event frames (``wall_event_max_rad``):
   :meth:`EventRules._event_wall_column`;
+* the turn search's least angle after a stop with the lines seen
+  (``wall_event_turn_min_rad``): :meth:`EventRules._search_min_rad`;
 * the end check (``end_check_m``, ``wall_event_light_check``): an end or obstacle from the
   TTC ratio is checked by a short drive before the robot stops.
 
@@ -176,6 +178,19 @@ class EventRules:
         ema[1] = vp_col
         return vp_col + cfg.wall_centre_gain_px * cfg.px_scale * ema[0]
 
+    def _search_min_rad(self) -> float:
+        """The least turn (rad) at which the turn search about to begin accepts a corridor:
+        ``turn_min_rad``, or with ``wall_event_turn_min_rad`` > 0 (event frames, walls on)
+        and the floor-wall lines seen within the last ``wall_event_activity_s``, at least
+        ``wall_event_turn_min_rad``. Stopped facing the corridor's axis (within
+        ``wall_event_max_rad``), a new corridor of a right-angle plan lies near a quarter
+        turn or more; lights centred well short of that are the end wall's or a corner's
+        (``crossings`` seed 0: 0.93 rad at a dead end, into the corner)."""
+        cfg = self.config
+        walls = cfg.wall_event_turn_min_rad > 0.0 and cfg.wall_event_max_rad > 0.0 and \
+            self._wall_lost_s <= cfg.wall_event_activity_s
+        return max(cfg.turn_min_rad, cfg.wall_event_turn_min_rad) if walls else cfg.turn_min_rad
+
     def _checks_end(self, ttc_s: float, texture: float, lights_far: bool = False) -> bool:
         """With ``end_check_m`` > 0 (event frames): an end or obstacle from the TTC ratio
         on this frame is checked before the robot stops (:meth:`_check_drive`) when the
@@ -204,6 +219,8 @@ class EventRules:
         """Start the check drive of the end (``end``) or obstacle that ``event`` names."""
         self._check = (self.mode, [])
         self._approach_m = 0.0
+        self._check_m = 0.0
+        self._check_lit = False
         return END_OF_CORRIDOR, event, self.config.v_homing, 0.0, end
 
     def _check_drive(self, p: "Percepts") -> tuple[str, str, float, float, bool]:
@@ -211,32 +228,56 @@ class EventRules:
         ``v_homing`` for ``end_check_m`` (commanded speed x time), then decide. On event
         frames the filtered TTC dips 4-10 m before a wall as deep and as long as at a
         true end 1-2 m out (an edge entering the view, a light's mirror image in a glass
-        door) and then recovers, while before a wall it stays low. The end is cancelled
-        and the mode before it resumes (``end_cancelled``) if over the check's second half
-        the filtered TTC was back at ``end_check_ratio`` of the corridor's or above (the
-        median of those frames; no expansion or a receding view counts as back) and the
-        view is not a wall close ahead: its texture at least ``end_check_texture`` (event
-        frames within 1 m of a wall: 0.05-0.06, further than 1.5 m: 0.12-0.17); else the
-        robot stands still as after an approach (``end_reached``). A blank view or the
-        safety TTC stops it at once."""
+        door, a ceiling light passing overhead) and then recovers, while before a wall it
+        stays low. The end is cancelled and the mode before it resumes (``end_cancelled``)
+        if over the check's second half the filtered TTC was back at ``end_check_ratio`` of
+        the corridor's or above (the median of those frames; no expansion or a receding view
+        counts as back) and the view is not a wall close ahead: its texture at least
+        ``end_check_texture`` (event frames within 1 m of a wall: 0.05-0.06, further than
+        1.5 m: 0.12-0.17) or lights seen (:meth:`_lights_far`); else the robot stands
+        still as after an approach (``end_reached``). A blank view or the safety TTC stops
+        it at once.
+
+        With ``end_check_lit_m`` > 0 the check's ``end_check_m`` counts from the last
+        frame with ceiling lights in view (:meth:`_lights_far`), for at most
+        ``end_check_lit_m`` of driving in all; on those frames the TTC ratio need only be
+        above the obstacle test's ``collision_ttc_ratio``, and a check that saw lights ends
+        with the view judged clear. A light close ahead is the nearest thing in an event
+        frame's view: its own expansion holds the whole view's TTC at 0.4-0.6 of the
+        corridor's while it passes out through the top (``offset-row`` seed 0, 10.8 m from
+        the wall), and its leaving takes the view's texture with it (0.18 to 0.08 per px:
+        ``straight`` seed 0, 6.3 m out); a light is in view only while more than ~3 m ahead,
+        so no wall is near. A ratio at the obstacle test's held under a light is still an
+        end."""
         cfg = self.config
         v = cfg.v_homing
         self._approach_m += v * self._dt
+        self._check_m += v * self._dt
         if cfg.homing_vp_gain > 0.0:  # the sightings' window goes on
             self._vp_heading = self._seen_heading(p.img)
         tau, base = p.ttc_median, self._corridor_ttc
         mode, ratios = self._check
-        ratios.append(tau / base if 0.0 < tau < math.inf and base > 0.0 else math.inf)
+        ratio = tau / base if 0.0 < tau < math.inf and base > 0.0 else math.inf
+        lit = self._lights_far(p)
+        if cfg.end_check_lit_m > 0.0 and lit:
+            self._check_lit = True
+            self._approach_m = 0.0
+            # under a light the ratio is judged against the obstacle test's own
+            # (collision_ttc_ratio): back at end_check_ratio once scaled by their quotient
+            low = cfg.collision_ttc_ratio
+            ratio = ratio * cfg.end_check_ratio / low if low > 0.0 else math.inf
+        ratios.append(ratio)
         blank = self._blank(p)
         safety = 0.0 < tau < math.inf and tau * self._dt <= cfg.safety_ttc_s
-        if not (blank or safety) and self._approach_m < cfg.end_check_m:
+        long = cfg.end_check_lit_m > 0.0 and self._check_m >= cfg.end_check_lit_m
+        if not (blank or safety or long) and self._approach_m < cfg.end_check_m:
             return END_OF_CORRIDOR, "", v, 0.0, False
         self._check = None
         self._approach_m = -1.0
         self._stop_count = 0
         recovered = float(np.median(ratios[len(ratios) // 2:])) >= cfg.end_check_ratio
-        if not (blank or safety) and recovered and \
-                (p.texture >= cfg.end_check_texture or self._lights_far(p)):
+        clear = p.texture >= cfg.end_check_texture or lit or self._check_lit
+        if not (blank or safety) and recovered and clear:
             self._end_frames = self._obstacle_frames = 0
             return mode, "end_cancelled", v, 0.0, False
         return END_OF_CORRIDOR, "end_reached", 0.0, 0.0, False

@@ -143,7 +143,8 @@ EVENT_REPEAT_OVERRIDES = {"lateral_correction": False}
 EVENT_WALL_OVERRIDES = {"wall_event_activity_s": 1.0, "wall_lost_hold_s": 0.0,
                         "wall_event_max_rad": 0.08, "wall_event_lean": 2.0,
                         "wall_event_jump": 0.5, "wall_event_turn_min_rad": 1.2,
-                        "wall_event_light_check": True, "wall_event_rate_max": 0.005}
+                        "wall_event_light_check": True, "wall_event_rate_max": 0.005,
+                        "end_check_lit_m": 1.0}
 
 
 #: the default event-frame settings: phases 1-9 and the floor-wall lines
