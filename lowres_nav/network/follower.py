@@ -146,6 +146,13 @@ class FollowerConfig:
     #                          12 with the horizon check on, which leaves fewer sightings:
     #                          archive-1 s0 kept too few on its first 7 m)
     wall_axis_max_rad: float = 0.3  # ... unless it is this far from the odometry's axis
+    wall_cluster_rad: float = 0.05  # the walls' axis is the median of the largest cluster
+    #                                 of sightings within +-this of each other (0: off, the
+    #                                 ninth session's median of all of them; see
+    #                                 HeadingRules._walls_axis) ...
+    wall_cluster_min: int = 12  # ... of at least this many ...
+    wall_agree_rad: float = 0.2  # ... within this of the odometry's axis; once there is
+    wall_join_rad: float = 0.08  # one, a sighting farther than this from it is a rival's
     wall_row_tol_px: float = 0.0  # a sighting whose two lines meet more than this below
     #                               the horizon row is not used (a line on a door or an
     #                               opening's corner; archive: 0.1-0.3 rad off); 0: off (the
@@ -266,6 +273,8 @@ class RouteFollower(HeadingRules, ModelCues):
         #   longer
         self._wall_axis: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # rad, the
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
+        self._wall_rival: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # the
+        #   sightings that disagree with the walls' axis (see HeadingRules._learn_axes)
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._turn_on_walls = False  # the turn under way was measured from the walls' axis
@@ -720,6 +729,7 @@ class RouteFollower(HeadingRules, ModelCues):
             self._axis.clear()
             self._axis_long.clear()
             self._wall_axis.clear()
+            self._wall_rival.clear()
         self._openings.forget()
 
     #: the live loop passes the base's odometry to step()

@@ -32,6 +32,31 @@ def _median_heading(headings) -> float:
     return ref + float(np.median([math.remainder(a - ref, 2 * math.pi) for a in headings]))
 
 
+def wall_cluster(axes, ref: float, half: float, agree: float) -> tuple[float, int]:
+    """(axis, count): the largest cluster of the walls' axes ``axes`` (rad, odometry; each
+    a sighting's heading minus its vanishing column's angle) lying within ``2 * half`` of
+    each other and whose median is within ``agree`` of ``ref`` (rad, the odometry's
+    axis), its median and size; (NaN, 0) when no sighting is that close to ``ref``. Of
+    clusters as large, the one closest to ``ref``. The corridor's walls are straight: their
+    sightings agree wherever the robot is; a line fitted to a door's foot or an opening's
+    far corner gives sightings of its own that agree with each other, not with the walls.
+    Taken around ``ref``, so that axes either side of +-pi are not split apart."""
+    rel = sorted(math.remainder(a - ref, 2 * math.pi) for a in axes)
+    best, best_n, j = math.nan, 0, 0
+    for i in range(len(rel)):
+        j = max(j, i)
+        while j + 1 < len(rel) and rel[j + 1] - rel[i] <= 2.0 * half:
+            j += 1
+        n = j - i + 1
+        group = rel[i:j + 1]
+        mid = group[n // 2] if n % 2 else 0.5 * (group[n // 2 - 1] + group[n // 2])
+        if abs(mid) > agree:
+            continue
+        if n > best_n or (n == best_n and abs(mid) < abs(best)):
+            best, best_n = mid, n
+    return (ref + best, best_n) if best_n else (math.nan, 0)
+
+
 def align_reading(headings: list[float], cfg: FollowerConfig) -> float:
     """The correction an alignment after a turn trusts (rad, > 0: the robot is turned left
     of the lights' axis), from the lights' headings read on standing frames (NaN: not
@@ -111,11 +136,20 @@ class HeadingRules:
         return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
 
     def _walls_axis(self) -> float:
-        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none
-        (fewer than ``wall_axis_min`` sightings, or farther than ``wall_axis_max_rad``
-        from the odometry's axis)."""
-        if self.cfg.wall_axis_min <= 0 or len(self._wall_axis) < self.cfg.wall_axis_min \
-                or not self._axis:
+        """rad (odometry): the walls' axis of :meth:`_hold_axis`, NaN when there is none.
+        With ``wall_cluster_rad`` > 0 (the default): the median of :func:`wall_cluster`
+        of the kept sightings, at least ``wall_cluster_min`` of them within
+        ``wall_agree_rad`` of the odometry's axis; archive-1 s2 (main fcceff1) had its 41
+        sightings from the start's first metre, a third reading 0.38 rad off, a third
+        0.01-0.03 rad, their median 0.15 rad off: the hold and the turn after it steered
+        along that into the side wall. Otherwise (the ninth session's rule): the median
+        of all of them, at least ``wall_axis_min``, within ``wall_axis_max_rad`` of the
+        odometry's axis."""
+        if self.cfg.wall_axis_min <= 0 or not self._axis:
+            return math.nan
+        if self.cfg.wall_cluster_rad > 0.0:
+            return self._wall_consensus(self._wall_axis)[0]
+        if len(self._wall_axis) < self.cfg.wall_axis_min:
             return math.nan
         walls = _median_heading(self._wall_axis)
         if abs(math.remainder(walls - self._corridor_axis(), 2 * math.pi)) > \
@@ -123,10 +157,48 @@ class HeadingRules:
             return math.nan
         return walls
 
+    def _wall_consensus(self, axes) -> tuple[float, int]:
+        """(axis, count) of :func:`wall_cluster` on ``axes`` around the odometry's axis;
+        (NaN, count) when fewer than ``wall_cluster_min`` agree."""
+        c = self.cfg
+        axis, n = wall_cluster(axes, self._corridor_axis(), c.wall_cluster_rad,
+                               c.wall_agree_rad)
+        return (axis if n >= c.wall_cluster_min else math.nan), n
+
+    def _join_walls(self, wall: float) -> None:
+        """A sighting's walls' axis ``wall`` (rad, odometry) joins the kept sightings, or
+        the rivals' when there is a walls' axis and it is more than ``wall_join_rad`` off
+        it: corridors are straight, their axis does not move. The rivals take over when
+        their own cluster is at least as large as the kept one's and closer to the
+        odometry's axis by ``wall_join_rad`` (the walls' axis had been read from wrong
+        lines; the navigator's centring follows the wrong lines too, so the odometry's
+        axis leans toward them: archive-1 s2 had its right axis replaced by one 0.2 rad
+        off when the margin was 0, the odometry's axis 0.14 from one, 0.15 from the
+        other). archive-1 s1
+        (main fcceff1): 29 sightings made the walls' axis 0.02 rad off the true one; past
+        the X, 1.5 m of lines on an opening's far corner read 0.13-0.3 rad off, filled the
+        60 kept sightings and moved it 0.22 rad off; the hold through the next T steered
+        along that into the side wall."""
+        kept, n = self._wall_consensus(self._wall_axis)
+        if kept != kept or abs(math.remainder(wall - kept, 2 * math.pi)) <= \
+                self.cfg.wall_join_rad:
+            self._wall_axis.append(wall)
+            return
+        self._wall_rival.append(wall)
+        rival, n_rival = self._wall_consensus(self._wall_rival)
+        ref = self._corridor_axis()
+        if rival == rival and n_rival >= n and abs(math.remainder(rival - ref, 2 * math.pi)) \
+                + self.cfg.wall_join_rad < abs(math.remainder(kept - ref, 2 * math.pi)):
+            self.events.append({"s_m": round(self._s, 3), "note": "walls' axis replaced",
+                                "rad": round(math.remainder(rival - kept, 2 * math.pi), 3)})
+            self._wall_axis, self._wall_rival = self._wall_rival, self._wall_axis
+            self._wall_rival.clear()
+
     def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
         """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
         the odometry's axis; its floor-wall sighting (the lines' vanishing column,
-        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon`."""
+        ``rec.wall_vp_col``) joins the walls' axis when :meth:`_on_horizon` (see
+        :meth:`_join_walls`)."""
         self._axis.append(theta)
         self._axis_long.append(theta)
         if rec.wall_vp_col is None:
@@ -135,7 +207,11 @@ class HeadingRules:
         row = lines.vp_row if lines is not None else math.nan
         if not self._on_horizon(row):
             return
-        self._wall_axis.append(theta - self._vp_angle(rec.wall_vp_col))
+        wall = theta - self._vp_angle(rec.wall_vp_col)
+        if self.cfg.wall_cluster_rad > 0.0:
+            self._join_walls(wall)
+        else:
+            self._wall_axis.append(wall)
 
     def _on_horizon(self, row: float) -> bool:
         """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
