@@ -62,8 +62,10 @@ def test_lines_meeting_off_the_horizon_do_not_move_the_walls_axis():
     opening steered the robot along it toward the side wall. Lines that do not meet on
     the camera's horizon are left out: the hold keeps the axis."""
     assert abs(_hold_after_bad_lines()) < 0.02
-    # without the check (the old rule) the hold turns the robot onto the wrong axis
-    assert abs(_hold_after_bad_lines({"wall_row_tol_px": 0.0}) + 0.25) < 0.03
+    # without the check and the walls' consensus (the eighth session's rule: the
+    # median of the last 60 sightings) the hold turns the robot onto the wrong axis
+    assert abs(_hold_after_bad_lines({"wall_row_tol_px": 0.0, "wall_cluster_rad": 0.0})
+               + 0.25) < 0.03
 
 
 def test_the_horizon_is_the_cameras_and_an_unknown_row_counts():
@@ -109,7 +111,9 @@ def test_a_few_sightings_on_the_horizon_make_the_walls_axis():
     12 sightings now make the walls' axis."""
     ends = {}
     for need in (12, 20):
-        d, sight = _sighting_drive({"wall_axis_min": need})
+        # the ninth session's median of all sightings (the consensus's own minimum
+        # is wall_cluster_min: test_heading)
+        d, sight = _sighting_drive({"wall_axis_min": need, "wall_cluster_rad": 0.0})
         d.th = -0.09  # the navigator's drift: the odometry's axes are all -0.09
         sight.update(bias=0.3, row=HORIZON + 2.0)
         d.drive(8 * 0.4 / 30, frame())  # 8 frames: lines off the horizon
