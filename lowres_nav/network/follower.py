@@ -116,7 +116,10 @@ class FollowerConfig:
     early_m: float = 1.0  # a corridor's first this far of rows: its sides' early level ...
     early_check_m: float = 3.0  # ... and a fall below it by here: a side open from the start
     short_look: bool = True  # a short opening on the side of the next turn, alone: looked
-    #                          into from its centre, not dropped (see _short_kept)
+    #                          into from its centre, not dropped (see _short_kept) ...
+    short_forward_rows: float = 4.5  # ... and with "forward" next, one that read this many
+    #                                  rows or more (a far wall through a branch)
+    short_shift_m: float = 0.4  # a short opening's centre is placed this much further on
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
@@ -134,6 +137,7 @@ class FollowerConfig:
     end_m: float = 2.5  # after the last instruction: drive this far on (or to a wall), stop
     #                     (4.0 until follow8: clinic-2 s1 hit a wall 1.7 m past its last
     #                     junction; 2.5 m leaves the robot ~1.5 m clear of it)
+    end_turn_m: float = 0.5  # ... and this much more after a turn (see _end_after)
     axis_frames: int = 60  # driving frames whose median heading is the corridor's axis
     hold_axis_frames: int = 60  # ... and whose median the hold and the turns steer by
     #                             without the walls' axis (240, ~3 m, out-votes the
@@ -326,9 +330,16 @@ class RouteFollower(HeadingRules, ModelCues):
         openings, up to half a metre short: ``pass_m`` more, so every "forward" ends
         ``pass_m`` + ``end_m`` past the centre. With ``end_m`` alone such a route stopped
         0.55 m past the last square, short of the 1 m the scorer needs (the lead's eighth
-        session)."""
+        session). A turn is made where the follower placed the junction's centre (or
+        where a creep to the end wall stopped), and the new corridor leaves the square
+        half the crossing corridor's width on: up to 1.3 m (museum's gallery), not the
+        1 m ``end_m`` assumes, and the place can be 0.3 m short. The lead's ninth-session
+        routes that ended with a turn stopped 0.95-1.35 m past the last square (0.96 m
+        failed a route whose branches were all right): ``end_turn_m`` more after a turn."""
         if action == "forward" and kind in ("peeked", "end"):
             return self.cfg.end_m + self.cfg.pass_m
+        if action in ("left", "right"):
+            return self.cfg.end_m + self.cfg.end_turn_m
         return self.cfg.end_m
 
     def _update_openings(self, img: np.ndarray, driving: bool,
@@ -355,6 +366,8 @@ class RouteFollower(HeadingRules, ModelCues):
                         self._junction = None
             elif j is not None and ev.side in j.sides:  # close (reopened: from the first onset)
                 j.sides[ev.side] = (j.sides[ev.side][0], ev.at_s)
+                if ev.peak == ev.peak:
+                    j.peaks[ev.side] = max(ev.peak, j.peaks.get(ev.side, -math.inf))
         return rows
 
     def _open_junction(self, side: str, onset: float) -> None:
@@ -377,11 +390,14 @@ class RouteFollower(HeadingRules, ModelCues):
         self._approach_short = j.drop_short(self.cfg.min_open_m, keep=self._short_kept(j))
         if self._approach_short:
             self.events.append({"s_m": round(self._s, 3), "note": "short opening on the "
-                                "instructed side: looked at", "side": next(iter(j.sides))})
+                                "instructed side: looked at" if self._next() != "forward" else
+                                "short opening with forward next: looked at",
+                                "side": next(iter(j.sides))})
         if not j.sides:  # nothing left: no junction
             if self._junction is j:
                 self._junction = None
             return
+        shift = self.cfg.short_shift_m if self._approach_short else 0.0
         j.decided = True
         self._last_junction_s = self._s
         self._last_sides = tuple(sorted(j.sides))
@@ -406,7 +422,7 @@ class RouteFollower(HeadingRules, ModelCues):
             self.state, self._pending = "approach", "forward"
             self._end_seen, self._approach_sides = False, tuple(j.sides)
             self._approach_peek = True
-            self._target_s = j.centre(self.cfg.lookahead_m)
+            self._target_s = j.centre(self.cfg.lookahead_m) + shift
             return
         if want in j.sides or (want in ("left", "right") and len(j.sides) == 1):
             # turn into that side at the centre; a turn to the side not seen (one seen:
@@ -414,7 +430,7 @@ class RouteFollower(HeadingRules, ModelCues):
             self.state, self._pending = "approach", want
             self._end_seen, self._approach_sides = False, tuple(j.sides)
             self._approach_peek = want not in j.sides
-            self._target_s = j.centre(self.cfg.lookahead_m)
+            self._target_s = j.centre(self.cfg.lookahead_m) + shift
             self._junction = None
         else:  # forward, unless the corridor ends here (a T's stem: the navigator stops)
             j.pass_s = j.centre(self.cfg.lookahead_m) + self.cfg.pass_m
@@ -429,12 +445,24 @@ class RouteFollower(HeadingRules, ModelCues):
         with its turn next: looked into from its centre before the turn counts (a wall
         there: back to the axis, nothing used). None: no side is kept."""
         want = self._next()
-        if not self.cfg.short_look or want not in ("left", "right") or \
-                self._done_at == self._done_at or want not in j.sides:
+        cfg = self.cfg
+        if not cfg.short_look or self._done_at == self._done_at:
             return None
         longs = [n for n, (on, off) in j.sides.items()
-                 if off is None or off - on >= self.cfg.min_open_m]
-        return want if not longs else None
+                 if off is None or off - on >= cfg.min_open_m]
+        if longs:
+            return None
+        if want == "forward" and cfg.peek_forward and len(j.sides) == 1:
+            # the same with "forward" next, when the side read as far as a branch's far
+            # wall: a stub off a wider corridor. In the lead's ninth-session runs (not
+            # depot) 23 lone short openings came with "forward" next; the 21 that read
+            # 4.9-6.2 rows were all a T's or a corner's branch, the two that did not
+            # (2.4 and 3.2 rows) no junction. Dropped, museum-2's stub T (1.8 m off the
+            # 2.6 m gallery, open 0.12-0.21 m) went uncounted in seeds 0, 2 and 3, and
+            # the route's last turn came one junction late
+            side = next(iter(j.sides))
+            return side if j.peaks.get(side, -math.inf) >= cfg.short_forward_rows else None
+        return want if want in ("left", "right") and want in j.sides else None
 
     def _take_deferred(self) -> None:
         j = self._junction
@@ -817,11 +845,13 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._at_end(theta)
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
-                elif self._pending == "forward" and (corner or not floor_ahead(img) >
-                                                     cfg.blocked_rows):
+                elif self._pending == "forward" and (corner or not floor_ahead(img) > (
+                        cfg.open_rows if self._approach_short else cfg.blocked_rows)):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
-                    # the corner's branch and used the "forward" (clinic-2 seed 1)
+                    # the corner's branch and used the "forward" (clinic-2 seed 1). A short
+                    # opening needs the corridor plainly going on (a corner's branch is
+                    # seen early and short, as below)
                     self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)

@@ -67,6 +67,7 @@ class Junction:
 
     decided: bool = False
     pass_s: float = math.nan  # path length at which an undecided "forward" is taken
+    peaks: dict[str, float] = field(default_factory=dict)  # side -> highest rows while open
 
     def closed(self) -> bool:
         return all(off is not None for _, off in self.sides.values())
@@ -95,12 +96,14 @@ class Junction:
 
 @dataclass(frozen=True, slots=True)
 class OpeningEvent:
-    """``kind``: ``"open"`` (``at_s``: the onset), ``"close"`` (``at_s``: the offset) or
+    """``kind``: ``"open"`` (``at_s``: the onset), ``"close"`` (``at_s``: the offset;
+    ``peak``: the highest rows the side read while open, NaN when not known) or
     ``"drop"`` (risen too long: not an opening) on ``side``."""
 
     kind: str
     side: str
     at_s: float = math.nan
+    peak: float = math.nan
 
 
 class OpeningDetector:
@@ -305,5 +308,7 @@ class OpeningDetector:
                     continue
                 if side.closed >= cfg.release:
                     side.open = False
-                    events.append(OpeningEvent("close", name, s - cfg.release * step_m))
+                    peak = max(v for _, v in side.trace)
+                    events.append(OpeningEvent("close", name, s - cfg.release * step_m,
+                                               peak))
         return events

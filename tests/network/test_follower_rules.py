@@ -939,3 +939,61 @@ def test_a_short_opening_with_a_wall_ahead_at_its_centre_is_not_looked_into():
     assert d.f.taken == [] and d.f.state == "follow"
     assert any("not looked at" in e.get("note", "") for e in d.f.events)
     assert not any(r.route_state in ("turn", "peek") for r in d.recs)  # no look
+
+
+def _short_strong_left(d: Drive) -> None:
+    d.drive(6.0, frame())
+    d.drive(0.25, frame(left=5))   # a branch's far wall seen for a moment: 5 rows, short
+    d.drive(0.3, frame())
+
+
+def test_a_short_opening_reading_a_far_wall_with_forward_next_is_looked_into():
+    """museum-2 s0, s2, s3 (the lead's ninth-session runs): the 1.8 m stub T off the
+    2.6 m gallery rose to 5.0-5.2 rows for 0.12-0.21 m of travel, under min_open_m: it
+    was dropped, the T passed uncounted, and the route's last turn came one junction
+    late. Alone and reading short_forward_rows or more, such an opening is looked into
+    from its centre with "forward" next: a corridor there uses the "forward", a wall
+    uses nothing; a short rise to fewer rows (4: the older test above) is still
+    dropped."""
+    d = Drive(["forward", "left"])
+    _short_strong_left(d)
+    start_s = d.f._s
+    turned = _run_until_handback(d, lambda dth: frame(ahead=6))
+    looked_s = d.f._s
+    assert d.f.taken == ["forward"] and abs(turned) < 0.05  # looked, then back on the axis
+    assert any("short opening with forward next" in e.get("note", "") for e in d.f.events)
+    # the look is made short_shift_m past the usual centre (middle + lookahead_m): a
+    # short opening is the near part of its branch (0.3-0.6 m short in those runs)
+    cfg = d.f.cfg
+    assert looked_s - start_s > cfg.lookahead_m + cfg.short_shift_m - 0.6
+    wall = Drive(["forward", "left"])
+    _short_strong_left(wall)
+    _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                        else frame(ahead=0))
+    assert wall.f.taken == []
+    # a corner's branch seen short (the floor ahead ends): not looked at, nothing used
+    corner = Drive(["forward", "left"])
+    corner.drive(6.0, frame())
+    corner.drive(0.25, frame(left=5, ahead=3))
+    corner.drive(3.0, frame(ahead=3))
+    assert corner.f.taken == [] and corner.f.state == "follow"
+    assert not any(e.get("peek") for e in corner.f.events)
+
+
+def test_a_route_ending_with_a_turn_drives_further_past_the_junction():
+    """The new corridor leaves the junction square half the crossing corridor's width
+    on (1.3 m off museum's gallery): routes ending with a turn stopped 0.95-1.35 m past
+    their last square in the lead's ninth-session runs, and the scorer needs 1 m. After
+    a turn the route ends end_m + end_turn_m on; after a "forward" passed, end_m."""
+    d = Drive(["left"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    start = None
+    for _ in range(3000):
+        rec = d.step(frame())
+        if start is None and d.f.taken and rec.route_state == "follow":
+            start = (d.x, d.y)  # the turn done
+        if d.f.finished:
+            break
+    assert d.f.taken == ["left"] and d.f.finished
+    assert 2.9 <= math.hypot(d.x - start[0], d.y - start[1]) <= 3.1
