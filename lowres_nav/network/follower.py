@@ -845,13 +845,13 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._at_end(theta)
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
-                elif self._pending == "forward" and (corner or not floor_ahead(img) > (
-                        cfg.open_rows if self._approach_short else cfg.blocked_rows)):
+                elif self._pending == "forward" and (corner or not floor_ahead(img) >
+                                                     cfg.blocked_rows):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
-                    # the corner's branch and used the "forward" (clinic-2 seed 1). A short
-                    # opening needs the corridor plainly going on (a corner's branch is
-                    # seen early and short, as below)
+                    # the corner's branch and used the "forward" (clinic-2 seed 1). (A short
+                    # opening needing open_rows here, as a turn's does below, left annex-2
+                    # s0's stub T 4 m before a corner unlooked at: 4.5 rows or less ahead)
                     self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)

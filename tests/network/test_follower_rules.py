@@ -971,11 +971,11 @@ def test_a_short_opening_reading_a_far_wall_with_forward_next_is_looked_into():
     _run_until_handback(wall, lambda dth: frame(ahead=6) if abs(dth) < 0.1
                         else frame(ahead=0))
     assert wall.f.taken == []
-    # a corner's branch seen short (the floor ahead ends): not looked at, nothing used
+    # a corner's branch seen short (a wall close ahead): not looked at, nothing used
     corner = Drive(["forward", "left"])
     corner.drive(6.0, frame())
-    corner.drive(0.25, frame(left=5, ahead=3))
-    corner.drive(3.0, frame(ahead=3))
+    corner.drive(0.25, frame(left=5, ahead=2))
+    corner.drive(3.0, frame(ahead=2))
     assert corner.f.taken == [] and corner.f.state == "follow"
     assert not any(e.get("peek") for e in corner.f.events)
 
