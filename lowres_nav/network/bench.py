@@ -57,7 +57,8 @@ ROUTES = {
     "annex-2": ("annex", "L,F,F,L"),  # X, corner, T, T, corner, T (left)
     # held out (fifth session): museum (a 2.6 m gallery under an off-centre row of
     # downlights, 1.8-2.3 m corridors), written with these routes by the lead before any
-    # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10), no tuning
+    # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10); tuned since
+    # the tenth session (junction10)
     "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
     # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim
@@ -81,10 +82,9 @@ ROUTES = {
     "terminal-1": ("terminal", "F,F,L,F,F"),  # X, T, T, corner, T, corner, X (from the north)
     "terminal-2": ("terminal", "F,R,L,F,F,F"),  # X, T, corner, corner, T, T, T, X
 }
-#: worlds held out at their first run (reported separately); clinic, and since the ninth
-#: session hotel (turn9) and archive (hall9), then had fixes made from their runs
-#: (docs/networks.md); museum was opened to a helper in the tenth session; depot and
-#: terminal are still untuned
+#: worlds held out at their first run (reported separately); clinic, since the ninth
+#: session hotel (turn9) and archive (hall9), since the tenth museum (junction10), then had
+#: fixes made from their runs (docs/networks.md); depot and terminal are still untuned
 HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal")
 SECONDS = 320.0
 
