@@ -24,6 +24,8 @@ from lowres_nav import Navigator
 from lowres_nav.events.tuning import event_navigator_config
 from lowres_nav.navigator import HOMING, TURNING, Percepts
 
+from .nav_helpers import homing_navigator
+
 FPS = 30
 CORRIDOR_TTC, DIP_TTC = 300.0, 45.0
 
@@ -33,12 +35,7 @@ def _drive(cfg, dip_frames: int, blank_at: int | None = None, texture: float = 0
     """(mode, event, v) per frame until a turn starts or 3 s after the dip began;
     ``blank_at``: the view goes blank from this frame of the dip on; ``texture`` (1/px):
     the view's from frame ``texture_from`` of the dip on (0.2 before: a corridor's)."""
-    nav = Navigator(cfg.replace(kernel="numpy"))
-    img = np.full((24, 32), 128, np.uint8)
-    nav.mode = HOMING
-    nav._started = True
-    nav._corridor_s = 10.0  # settled in the corridor
-    nav.set_home(img)
+    nav, img = homing_navigator(cfg)
     out = []
     start = 5 * FPS
     for i in range(start + 3 * FPS):

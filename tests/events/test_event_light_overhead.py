@@ -19,11 +19,10 @@ the obstacle test holds after 6 frames), then the check's frames.
 
 from __future__ import annotations
 
-import numpy as np
-
-from lowres_nav import Navigator
 from lowres_nav.events.tuning import event_navigator_config
-from lowres_nav.navigator import END_OF_CORRIDOR, HOMING, TURNING, Percepts
+from lowres_nav.navigator import END_OF_CORRIDOR, TURNING, Percepts
+
+from .nav_helpers import homing_navigator
 
 FPS = 30
 CORRIDOR_TTC = 300.0
@@ -35,12 +34,7 @@ def _run(cfg, lit_frames: int, lit_ttc: float, after_ttc: float, after_texture: 
     (TTC 45) and the corridor before it have a light in view; after the dip the light stays
     in view ``lit_frames`` frames with the TTC at ``lit_ttc``, then leaves: the TTC reads
     ``after_ttc`` and the texture ``after_texture`` (1/px; 0.2 before)."""
-    nav = Navigator(cfg.replace(kernel="numpy"))
-    img = np.full((24, 32), 128, np.uint8)
-    nav.mode = HOMING
-    nav._started = True
-    nav._corridor_s = 10.0  # settled in the corridor
-    nav.set_home(img)
+    nav, img = homing_navigator(cfg)
     out = []
     start = 5 * FPS
     for i in range(start + 6 * FPS):
