@@ -48,8 +48,8 @@ def wall_cluster(axes, ref: float, half: float, agree: float) -> tuple[float, in
         while j + 1 < len(rel) and rel[j + 1] - rel[i] <= 2.0 * half:
             j += 1
         n = j - i + 1
-        group = rel[i:j + 1]
-        mid = group[n // 2] if n % 2 else 0.5 * (group[n // 2 - 1] + group[n // 2])
+        h = i + n // 2  # the cluster rel[i..j]'s median, without copying it
+        mid = rel[h] if n % 2 else 0.5 * (rel[h - 1] + rel[h])
         if abs(mid) > agree:
             continue
         if n > best_n or (n == best_n and abs(mid) < abs(best)):
@@ -98,9 +98,13 @@ class HeadingRules:
         self._turn_dir = 1.0 if angle > 0 else -1.0
         if self._turn_base == self._turn_base:  # after a peek: from the axis it started on
             axis = self._turn_base
+        elif len(self._axis) >= 10:
+            walls = self._walls_axis()
+            self._turn_on_walls = walls == walls
+            axis = walls if self._turn_on_walls else self._odometry_hold_axis()
         else:
-            axis = self._hold_axis() if len(self._axis) >= 10 else odom_theta
-            self._turn_on_walls = len(self._axis) >= 10 and self._walls_axis() == axis
+            axis = odom_theta
+            self._turn_on_walls = False
         self._turn_target = axis + angle
         self._turn_far = abs(math.remainder(self._turn_target - odom_theta, 2 * math.pi)) \
             > math.pi / 2
@@ -118,21 +122,22 @@ class HeadingRules:
 
     def _hold_axis(self) -> float:
         """rad (odometry): the heading the hold through a junction steers to. The walls'
-        axis, the median of the last ``wall_axis_frames`` sightings of their vanishing
-        column outside junctions (each the heading minus the column's angle: it does not
-        follow the centring's swings), when ``wall_axis_min`` of them are in and it is
-        within ``wall_axis_max_rad`` of the odometry's axis; else the median odometry
-        heading of the last ``hold_axis_frames`` driving frames. The odometry's axis of
+        axis (:meth:`_walls_axis`: from the sightings of their vanishing column outside
+        junctions, each the heading minus the column's angle, so it does not follow the
+        centring's swings) when there is one; else the median odometry heading of the last
+        ``hold_axis_frames`` driving frames. The odometry's axis of
         the last ``axis_frames`` follows the swings: wards-2 s0 held the swing of its
         return to the centre line after a look, 0.13 rad toward the right wall, for the
         4 m of ``hold_max_m``, where the walls showed the axis 0.12 rad to the left all
         along."""
         walls = self._walls_axis()
-        if walls == walls:
-            return walls
-        # without the walls: the median heading of the last hold_axis_frames (the last
-        # axis_frames, 0.8 m, take in the centring's swings: archive-1 s4 held a swing
-        # 0.07-0.09 rad off for 4 m past its X, the T after it lost in the drift)
+        return walls if walls == walls else self._odometry_hold_axis()
+
+    def _odometry_hold_axis(self) -> float:
+        """rad (odometry): the hold's axis without the walls: the median heading of the
+        last ``hold_axis_frames`` driving frames (the last ``axis_frames``, 0.8 m, take in
+        the centring's swings: archive-1 s4 held a swing 0.07-0.09 rad off for 4 m past its
+        X, the T after it lost in the drift)."""
         return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
 
     def _walls_axis(self) -> float:

@@ -54,6 +54,7 @@ class SideState:
     last_rise_s: float = -math.inf  # ... and the path length (m) where it was seen
     trace: list = field(default_factory=list)  # (path m, rows) of the finite frames while open
     early: list = field(default_factory=list)  # rows of the first early_m of a corridor
+    early_level: float = math.nan  # ... their median, once the first early_m is driven
     early_done: bool = False  # the early check of this corridor is over
 
 
@@ -106,6 +107,14 @@ class OpeningEvent:
     peak: float = math.nan
 
 
+def _early_level(side: SideState) -> float:
+    """The median of ``side``'s early rows, computed once: called only past the first
+    ``early_m`` of a corridor, when no more are added (:meth:`OpeningDetector._early_fall`)."""
+    if side.early_level != side.early_level:
+        side.early_level = float(np.median(side.early))
+    return side.early_level
+
+
 class OpeningDetector:
     """Per side: the lagged running baseline of the floor rows and the open/closed state."""
 
@@ -128,7 +137,7 @@ class OpeningDetector:
             side.recent.clear()
             side.open = False
             side.last_rise, side.last_rise_s = math.nan, -math.inf
-            side.early, side.early_done = [], False
+            side.early, side.early_level, side.early_done = [], math.nan, False
         self._fresh_from = None
         self._fall_hits = {}
 
@@ -225,16 +234,16 @@ class OpeningDetector:
                     side.early.append(value)
                 continue
             if len(side.early) < cfg.baseline_min or into > cfg.early_check_m or \
-                    float(np.median(side.early)) < cfg.reopen_rows:
+                    _early_level(side) < cfg.reopen_rows:
                 side.early_done = True
                 continue
-            levels[name] = float(np.median(side.early))
+            levels[name] = _early_level(side)
         for name, level in levels.items():
             side = self.sides[name]
             value = rows[SIDES.index(name)]
             other = self.sides[other_side(name)]
             ov = rows[1 - SIDES.index(name)]
-            orise = ov - float(np.median(other.early)) if other.early and \
+            orise = ov - _early_level(other) if other.early and \
                 math.isfinite(ov) else 0.0
             fall = level - value - max(0.0, orise) if math.isfinite(value) else math.nan
             hits = self._fall_hits.setdefault(name, deque(maxlen=12))
