@@ -5,7 +5,7 @@ tuned on at first, then used to make the follower robust; clinic: held out at it
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
 hotel: the same, sixth; archive: the same, eighth; depot: the same, ninth; terminal: the
-same, tenth; see :data:`HELD_OUT`):
+same, tenth; lab: the same, eleventh; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -81,11 +81,17 @@ ROUTES = {
     # these routes by the lead before any follower or navigator run on it; no tuning
     "terminal-1": ("terminal", "F,F,L,F,F"),  # X, T, T, corner, T, corner, X (from the north)
     "terminal-2": ("terminal", "F,R,L,F,F,F"),  # X, T, corner, corner, T, T, T, X
+    # held out (eleventh session): lab (a 2.1 m spine facing north under two rows of
+    # recessed lights, 1.9-2.0 m corridors, a lit vending machine), written with these
+    # routes by the lead before any follower or navigator run on it; no tuning
+    "lab-1": ("lab", "F,F,R,F,F"),  # X, T, X, corner, T, corner, X
+    "lab-2": ("lab", "F,L,R,F,F,L"),  # X, T, corner, corner, T from the west, X, T, X
 }
 #: worlds held out at their first run (reported separately); clinic, since the ninth
 #: session hotel (turn9) and archive (hall9), since the tenth museum (junction10), then had
-#: fixes made from their runs (docs/networks.md); depot and terminal are still untuned
-HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal")
+#: fixes made from their runs (docs/networks.md); depot, terminal and lab are still untuned
+HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal",
+            "lab")
 SECONDS = 320.0
 
 
