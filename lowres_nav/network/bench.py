@@ -128,7 +128,8 @@ def _run(task: dict[str, Any]) -> dict[str, Any]:
     r = s["route"]
     return {**{k: v for k, v in task.items() if k != "model"}, "model": bool(task.get("model")),
             "success": s["success"], "completed": r["completed"], "taken": r["taken"],
-            "follower_taken": r["follower_taken"], "collisions": s["collisions"],
+            "follower_taken": r["follower_taken"], "diagnosis": r.get("diagnosis"),
+            "collisions": s["collisions"],
             "stop_reason": s["stop_reason"], "sim_seconds": s["sim_seconds"],
             "drive_start_min_wall_m": s["drive_start_min_wall_m"],
             "wall_seconds": round(time.time() - t0, 1)}
@@ -250,8 +251,38 @@ def _completion_only(args) -> int:
     path.write_text(json.dumps(runs, indent=1), encoding="utf-8")
     for r in runs:
         print(f"{r['name']:10s} seed {r['seed']}: {'completed' if r['completed'] else 'NOT'} "
-              f"taken {','.join(a[0].upper() for a in r['taken'])} collisions {r['collisions']}")
+              f"taken {','.join(a[0].upper() for a in r['taken'])} collisions {r['collisions']}"
+              + (f" -- {describe_diagnosis(r['diagnosis'])}" if r.get("diagnosis") else ""))
+    causes: dict[str, int] = {}
+    for r in runs:
+        if r.get("diagnosis"):
+            causes[r["diagnosis"]["cause"]] = causes.get(r["diagnosis"]["cause"], 0) + 1
+    done = sum(r["completed"] for r in runs)
+    print(f"{done}/{len(runs)} completed, {sum(r['collisions'] for r in runs)} collisions"
+          + ("; not completed: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items()))
+             if causes else ""))
     return 0
+
+
+def describe_diagnosis(d: dict[str, Any]) -> str:
+    """One line for a :func:`~lowres_nav.network.score.diagnose_route` answer."""
+    cause = d["cause"]
+    if cause == "uncounted forward":
+        text = f"{cause} at {d.get('uncounted', '?')} (then {d['junction']} got the wrong one)"
+    elif cause == "extra count":
+        text = (f"{cause} at {d.get('at_m')} m"
+                + (f" (then {d['junction']} got the wrong one)" if d.get("junction") else
+                   " (the route ended early)"))
+    elif cause in ("missed turn", "wrong branch", "past the end"):
+        text = f"{cause} at {d['junction']}"
+        if cause != "past the end":
+            text += f" ({d['instructed']} instructed, took {d['took']})"
+    elif cause == "collision":
+        text = f"collision after {d['after_junctions']} junctions"
+    else:
+        text = cause + (f" ({d['stop_reason']})" if d.get("stop_reason") else
+                        f" ({d.get('beyond_last_m')} m past the last square)")
+    return text + (" [collided]" if d.get("collision") and cause != "collision" else "")
 
 
 def percept_profile(world_name: str, lighting: str | None = None, step_m: float = 0.04,

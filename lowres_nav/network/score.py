@@ -79,3 +79,103 @@ def score_route(world: World, poses: list[tuple[float, float, float]],
     return {"instructions": list(instructions), "taken": taken, "correct": correct,
             "completed": bool(completed), "beyond_last_m": round(beyond, 3),
             "passages": passages}
+
+
+#: follower events (``junction`` kinds) that used an instruction (``RouteFollower._take``)
+USED = ("passed", "peeked", "end", "turned")
+
+
+def path_lengths(poses: list[tuple[float, float, float]]) -> list[float]:
+    """Path length (m) from the first pose to each pose."""
+    out, s = [0.0], 0.0
+    for (x0, y0, _), (x1, y1, _) in zip(poses, poses[1:]):
+        s += math.hypot(x1 - x0, y1 - y0)
+        out.append(s)
+    return out
+
+
+def diagnose_route(route: dict[str, Any], events: list[dict[str, Any]], path: list[float],
+                   collided: bool, stop_reason: str = "", before_m: float = 2.5,
+                   after_m: float = 1.5, end_m: float = 1.0) -> dict[str, Any] | None:
+    """Why an instructed route was not completed, by comparing the true junction visits
+    (``route["passages"]``, frames into ``path``: path length in m per frame) with the
+    follower's own decisions (``events``: its ``follower_events``, at ``s_m``, odometry
+    path length, which the simulator's wheels keep within about 0.05 % of the true one).
+    None when the route was completed.
+
+    A decision belongs to a visit when it lies from ``before_m`` before the robot entered
+    the junction square to ``after_m`` after it left (in the tenth session's completed
+    routes, 369 decisions: from 2.1 m before the square, a look's, to 0.8 m after it, a
+    `forward` passed, which is counted past the centre). At
+    the first visit whose true branch is not the instructed one (index ``k``), the
+    instructions the follower had used before it (``used``) tell the cause:
+
+    * ``uncounted forward`` -- fewer than ``k``: an earlier visit (``uncounted``, the
+      first with no decision of its own), driven straight through as instructed, was
+      not counted, so every later instruction came one junction late;
+    * ``extra count`` -- more than ``k``: the follower used an instruction where the
+      truth has no T or X junction (a door, a corner's branch, a drift), at ``at_m``;
+    * ``missed turn`` -- ``k`` used and no decision at this visit: the follower drove
+      through the junction where it should have turned;
+    * ``wrong branch`` -- the follower decided the instructed branch here, the robot
+      went another way (a turn, a look or the navigator's own turn went wrong).
+
+    With every visit as instructed: ``past the end`` (a junction passed after the last
+    instruction), ``collision``, ``extra count`` (fewer visits than instructions used:
+    the route ended early), ``short of the end`` (fewer visits: the time limit or a stop;
+    or the robot stopped less than ``end_m`` past the last square).
+    """
+    if route.get("completed"):
+        return None
+    instructions = list(route.get("instructions", []))
+    visits = [p for p in route.get("passages", []) if p.get("action") is not None]
+    used = [e for e in events if e.get("junction") in USED]
+
+    def window(p: dict[str, Any]) -> tuple[float, float]:
+        out_frame = p["frame_out"] if p["frame_out"] is not None else len(path) - 1
+        return path[p["frame_in"]] - before_m, path[min(out_frame, len(path) - 1)] + after_m
+
+    def decided_at(p: dict[str, Any]) -> list[dict[str, Any]]:
+        lo, hi = window(p)
+        return [e for e in used if lo <= e["s_m"] <= hi]
+
+    def extra(before: float) -> list[float]:
+        """Where instructions were used outside every visit's window, before ``before``."""
+        return [e["s_m"] for e in used if e["s_m"] < before
+                and not any(lo <= e["s_m"] <= hi for lo, hi in map(window, visits))]
+
+    base = {"collision": bool(collided)}
+    for k, p in enumerate(visits):
+        if k >= len(instructions):
+            return {**base, "cause": "past the end", "junction": p["junction"], "index": k,
+                    "took": p["action"]}
+        if p["action"] == instructions[k]:
+            continue
+        lo, _ = window(p)
+        n_before = sum(e["s_m"] < lo for e in used)
+        row = {**base, "junction": p["junction"], "kind": p["kind"], "index": k,
+               "instructed": instructions[k], "took": p["action"], "used_before": n_before}
+        if n_before < k:
+            missed = next((q for q in visits[:k] if not decided_at(q)), None)
+            row["cause"] = "uncounted forward"
+            if missed is not None:
+                row["uncounted"] = missed["junction"]
+        elif n_before > k:
+            row.update(cause="extra count", at_m=extra(lo))
+        else:
+            here = decided_at(p)
+            if not here:
+                row["cause"] = "missed turn"
+            else:
+                row.update(cause="wrong branch", decided=here[0]["action"],
+                           decision=here[0]["junction"], at_m=here[0]["s_m"])
+        return row
+    if collided:
+        return {**base, "cause": "collision", "after_junctions": len(visits)}
+    if len(used) > len(visits):
+        return {**base, "cause": "extra count", "junction": None, "at_m": extra(math.inf)}
+    if len(visits) < len(instructions):
+        return {**base, "cause": "short of the end", "junctions": len(visits),
+                "stop_reason": stop_reason}
+    return {**base, "cause": "short of the end", "beyond_last_m": route.get("beyond_last_m"),
+            "needed_m": end_m}

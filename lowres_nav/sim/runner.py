@@ -385,12 +385,16 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         success = False  # a collision after the goal still fails the run
     route_table = None
     if follower is not None:
-        from ..network.score import score_route
+        from ..network.score import diagnose_route, path_lengths, score_route
 
         route_table = {**score_route(world, true_poses, follower.taken if not route else
                                      list(route), robot.collided),
                        **follower.summary()}
-        if not route:  # classifier alone: scored against the instructions it chose
+        if route:
+            route_table["diagnosis"] = diagnose_route(
+                route_table, route_table["follower_events"], path_lengths(true_poses),
+                robot.collided, stop_reason)
+        else:  # classifier alone: scored against the instructions it chose
             route_table["instructions"] = []
         success = bool(route_table["completed"]) if route else \
             bool(follower.finished and not robot.collided)

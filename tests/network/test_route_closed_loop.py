@@ -28,6 +28,7 @@ def test_a_left_turn_into_a_side_corridor(tmp_path):
     assert s["collisions"] == 0
     assert r["taken"] == ["left"] and r["completed"] and s["success"]
     assert s["stop_reason"] == "route done"
+    assert "diagnosis" in r and r["diagnosis"] is None  # completed: nothing to diagnose
     assert s["drive_start_min_wall_m"] is None or s["drive_start_min_wall_m"] > 0.6
     header = (tmp_path / "frames.csv").read_text().splitlines()[0].split(",")
     assert header[-2:] == ["action", "action_confidence"]
