@@ -101,6 +101,9 @@ class FollowerConfig:
     #                           again from where it began if it has reached this many rows
     #                           (a side corridor's far wall: 4-5 rows; a side wall after a
     #                           re-centring: ~3), else as any rise does, from the drop on
+    hump_fall: bool = True  # a stretch open too long with a side corridor's far wall in
+    #                         it (reopen_rows or more, min_open_m..max_open_m, the rows
+    #                         falling past it) counts that part as an opening (_hump)
     fall_hold_m: float = 2.0  # a side reading NaN (a door passing it) keeps its last rise
     #                           (a fall: the robot moved across) for this far of travel
     confirm: int = 10  # frames (of the last confirm + 2) that must show the rise, no NaN

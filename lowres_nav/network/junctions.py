@@ -172,6 +172,52 @@ class OpeningDetector:
             return other.last_rise
         return math.nan
 
+    def _restart(self, side: SideState, level: float) -> None:
+        """Close ``side`` and make ``level`` (rows) its baseline at once."""
+        cfg = self.cfg
+        side.trace = []
+        side.open = False
+        side.base.clear()
+        side.base.extend([level] * (cfg.baseline_lag + cfg.baseline_min))
+        side.recent.clear()
+
+    def _hump(self, trace: list) -> tuple[float, float, float] | None:
+        """In a side's stretch open too long (``trace``: (path m, rows) of its finite
+        frames): a side corridor seen within it, as (onset, offset, peak) in m of path
+        and rows, or None. A side corridor's far wall reads ``reopen_rows`` or more for
+        ``min_open_m``..``max_open_m`` of travel and the rows fall again past it; the
+        robot moving across its corridor raises a side to a level that stays. The hump
+        is the longest run of frames at ``reopen_rows`` or more, with the stretch's
+        last ``confirm`` frames ``rise_min`` or more below its median: the fall past
+        the branch (only with ``hump_fall``). On wards-1 s1 (main c07841b) the robot
+        came back from a look 0.31 m off-centre, the baselines learnt the re-centring
+        (left 1.8 rows), the X's left read 4.2-4.6 rows for 1.4 m, then 3.0, still a
+        rise over that baseline: open 3.5 m, dropped, the X never counted."""
+        cfg = self.cfg
+        if not cfg.hump_fall or len(trace) < 2 * cfg.confirm:
+            return None
+        best: tuple[int, int] | None = None
+        k = 0
+        while k < len(trace):
+            if trace[k][1] < cfg.reopen_rows:
+                k += 1
+                continue
+            end = k
+            while end + 1 < len(trace) and trace[end + 1][1] >= cfg.reopen_rows:
+                end += 1
+            if best is None or end - k > best[1] - best[0]:
+                best = (k, end)
+            k = end + 1
+        if best is None:
+            return None
+        on, off = trace[best[0]][0], trace[best[1]][0]
+        level = float(np.median([v for _, v in trace[best[0]:best[1] + 1]]))
+        tail = [v for _, v in trace[best[1] + 1:]][-cfg.confirm:]
+        if not cfg.min_open_m <= off - on <= cfg.max_open_m or len(tail) < cfg.confirm \
+                or float(np.median(tail)) > level - cfg.rise_min:
+            return None
+        return on, off, max(v for _, v in trace[best[0]:best[1] + 1])
+
     def _rebase(self, side: SideState, s: float) -> float | None:
         """A side risen for longer than ``max_open_m``: its new baseline at once (no
         blind stretch while a new one fills) is its level over the first half of the
@@ -184,14 +230,11 @@ class OpeningDetector:
         2 m, the annex T's rise (4.4-5 rows) joined it, and the level at the drop, the
         T's own, became the baseline: the T was never counted."""
         cfg = self.cfg
-        trace, side.trace = side.trace, []
+        trace = side.trace
         half = side.onset_s + 0.5 * (s - side.onset_s)
         first = [v for at, v in trace if at <= half] or [v for _, v in trace]
         level = float(np.median(first))
-        side.open = False
-        side.base.clear()
-        side.base.extend([level] * (cfg.baseline_lag + cfg.baseline_min))
-        side.recent.clear()
+        self._restart(side, level)
         k = len(trace)
         while k > 0 and trace[k - 1][1] - level >= cfg.rise_min and \
                 trace[k - 1][1] >= cfg.reopen_rows:
@@ -311,6 +354,13 @@ class OpeningDetector:
                     # risen for longer than any side corridor: the robot moved across its
                     # corridor (e.g. re-centring), not an opening, no junction
                     events.append(OpeningEvent("drop", name))
+                    hump = self._hump(side.trace)
+                    if hump is not None:  # a side corridor within it: that opening
+                        tail = [v for _, v in side.trace[-cfg.confirm:]]
+                        self._restart(side, float(np.median(tail)))
+                        events.append(OpeningEvent("open", name, hump[0]))
+                        events.append(OpeningEvent("close", name, hump[1], hump[2]))
+                        continue
                     again = self._rebase(side, s)
                     if again is not None:
                         events.append(OpeningEvent("open", name, again))

@@ -163,3 +163,37 @@ def test_a_shallow_rise_at_the_end_of_a_rise_too_long_is_not_dated_back():
     assert kinds == [("open", "right"), ("drop", "right"), ("open", "right")]
     drop_at = ev[0].at_s + cfg.max_open_m
     assert ev2[-1].at_s > drop_at - 0.05 > rise_at + 0.5
+
+
+def test_a_side_corridor_inside_a_rise_too_long_is_that_opening():
+    """wards-1 s1 (main c07841b): back from a look 0.31 m off-centre, the baselines learnt
+    the re-centring; the X's left read 4.2-4.6 rows for 1.4 m, then 3.0, still a rise
+    over that baseline, and the side stayed open past ``max_open_m``: dropped, the X
+    never counted. The far wall's hump (``reopen_rows`` or more, then a fall of
+    ``rise_min``) inside the stretch is the opening, dated to the hump."""
+    cfg = FollowerConfig()
+    det = OpeningDetector(cfg)
+    s, _ = _feed(det, (1.8, 3.0), 4.0, 0.0)
+    s, ev = _feed(det, (3.0, 3.0), 0.6, s)  # the re-centred level: a row over the base
+    assert [(e.kind, e.side) for e in ev] == [("open", "left")]
+    hump_on = s
+    s, ev = _feed(det, (4.5, 3.0), 1.4, s)  # the side corridor's far wall
+    hump_off = s
+    s, ev2 = _feed(det, (3.0, 3.0), 2.0, s)  # past it, open too long by now
+    kinds = [(e.kind, e.side) for e in ev + ev2]
+    assert kinds == [("drop", "left"), ("open", "left"), ("close", "left")]
+    opened, closed = ev2[1], ev2[2]
+    assert abs(opened.at_s - hump_on) < 0.05 and abs(closed.at_s - hump_off) < 0.05
+    assert closed.peak == 4.5
+    _, ev = _feed(det, (3.0, 3.0), 2.0, s)  # the level after it is the new baseline
+    assert ev == [] and not det.is_open("left")
+
+
+def test_a_high_level_that_stays_inside_a_rise_too_long_is_no_opening():
+    """The robot moving across its corridor to a side's far-wall depth and staying
+    there: no fall after the high rows, so the drop counts nothing (as before)."""
+    cfg = FollowerConfig()
+    det = OpeningDetector(cfg)
+    s, _ = _feed(det, (2.0, 2.0), 4.0, 0.0)
+    s, ev = _feed(det, (4.5, 2.0), cfg.max_open_m + 0.5, s)
+    assert [(e.kind, e.side) for e in ev] == [("open", "left"), ("drop", "left")]
