@@ -187,12 +187,17 @@ class OpeningDetector:
         and rows, or None. A side corridor's far wall reads ``reopen_rows`` or more for
         ``min_open_m``..``max_open_m`` of travel and the rows fall again past it; the
         robot moving across its corridor raises a side to a level that stays. The hump
-        is the longest run of frames at ``reopen_rows`` or more, with the stretch's
-        last ``confirm`` frames ``rise_min`` or more below its median: the fall past
-        the branch (only with ``hump_fall``). On wards-1 s1 (main c07841b) the robot
-        came back from a look 0.31 m off-centre, the baselines learnt the re-centring
-        (left 1.8 rows), the X's left read 4.2-4.6 rows for 1.4 m, then 3.0, still a
-        rise over that baseline: open 3.5 m, dropped, the X never counted."""
+        is the longest run of frames at ``reopen_rows`` or more, with the median of the
+        stretch's last ``confirm`` frames ``rise_min`` or more below its peak: the fall
+        past the branch (only with ``hump_fall``). On wards-1 s1 (main c07841b) the
+        robot came back from a look 0.31 m off-centre, the baselines learnt the
+        re-centring (left 1.8 rows), the X's left read 4.2-4.6 rows for 1.4 m, then
+        3.0, still a rise over that baseline: open 3.5 m, dropped, the X never
+        counted; so were archive's first X (both routes' seed 0: a drift rise joined
+        the X's left, 5.4 rows, then 4.0) and museum-2 s4's T after a look 0.4 m
+        off-centre (5.5 rows, then 3.9). Replayed on the lead's tenth-session rows (100
+        runs, not depot or terminal) the rule adds these four openings, all at a
+        junction's square, and no other."""
         cfg = self.cfg
         if not cfg.hump_fall or len(trace) < 2 * cfg.confirm:
             return None
@@ -211,12 +216,12 @@ class OpeningDetector:
         if best is None:
             return None
         on, off = trace[best[0]][0], trace[best[1]][0]
-        level = float(np.median([v for _, v in trace[best[0]:best[1] + 1]]))
+        peak = max(v for _, v in trace[best[0]:best[1] + 1])
         tail = [v for _, v in trace[best[1] + 1:]][-cfg.confirm:]
         if not cfg.min_open_m <= off - on <= cfg.max_open_m or len(tail) < cfg.confirm \
-                or float(np.median(tail)) > level - cfg.rise_min:
+                or float(np.median(tail)) > peak - cfg.rise_min:
             return None
-        return on, off, max(v for _, v in trace[best[0]:best[1] + 1])
+        return on, off, peak
 
     def _rebase(self, side: SideState, s: float) -> float | None:
         """A side risen for longer than ``max_open_m``: its new baseline at once (no
