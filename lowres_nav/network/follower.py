@@ -164,6 +164,15 @@ class FollowerConfig:
     #                               docs/networks.md, ninth session)
     wall_row_above_px: float = 1.0  # ... or more than this above it (the walls' own lines
     #                                 met up to 1 px above it in archive's pale hall)
+    fresh_frames: int = 30  # inside a junction: the last this many sightings on the
+    #                         horizon (fresh_row_tol_px) ...
+    fresh_min: int = 20  # ... of which at least this many within 2 x fresh_rad of each
+    fresh_rad: float = 0.025  # other and within wall_join_rad of the walls' axis correct
+    #                           it (the wheels' drift; see HeadingRules._learn_fresh; 0: off)
+    fresh_row_tol_px: float = 0.4  # ... a fresh sighting's lines meet at most this below
+    #                                the horizon (and wall_row_above_px above it)
+    fresh_drift_rad_m: float = 0.03  # ... and within wall_join_rad + this per metre
+    #                                  since the walls were last seen (the wheels' drift)
     horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
@@ -279,6 +288,10 @@ class RouteFollower(HeadingRules, ModelCues):
         #   walls' axis in odometry (heading minus the vanishing column's angle), driving
         self._wall_rival: deque = deque(maxlen=max(1, self.cfg.wall_axis_frames))  # the
         #   sightings that disagree with the walls' axis (see HeadingRules._learn_axes)
+        self._wall_fresh: deque = deque(maxlen=max(1, self.cfg.fresh_frames))  # sightings
+        #   inside a junction (see HeadingRules._learn_fresh) ...
+        self._fresh_axis = math.nan  # ... and the walls' axis they agree on (NaN: none)
+        self._walls_seen_s = 0.0  # path length of the last sighting joining the walls' axis
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._turn_on_walls = False  # the turn under way was measured from the walls' axis
@@ -758,6 +771,8 @@ class RouteFollower(HeadingRules, ModelCues):
             self._axis_long.clear()
             self._wall_axis.clear()
             self._wall_rival.clear()
+            self._wall_fresh.clear()
+            self._fresh_axis = math.nan
         self._openings.forget()
 
     #: the live loop passes the base's odometry to step()
@@ -804,6 +819,8 @@ class RouteFollower(HeadingRules, ModelCues):
             self._s < self._hold_until
         if driving and rec.mode == "centering" and not in_junction:
             self._learn_axes(rec, theta)
+        elif driving and in_junction:
+            self._learn_fresh(rec, theta)
         v, omega, mode, event = rec.v, rec.omega, rec.mode, rec.event
         stopped = rec.mode == END_OF_CORRIDOR and rec.v == 0.0  # standing at a corridor end
 

@@ -152,8 +152,11 @@ class HeadingRules:
         odometry's axis."""
         if self.cfg.wall_axis_min <= 0 or not self._axis:
             return math.nan
+        if self._fresh_axis == self._fresh_axis:  # corrected inside this junction
+            return self._fresh_axis
         if self.cfg.wall_cluster_rad > 0.0:
-            return self._wall_consensus(self._wall_axis)[0]
+            kept = self._wall_consensus(self._wall_axis)[0]
+            return self._newest_walls(kept) if kept == kept else kept
         if len(self._wall_axis) < self.cfg.wall_axis_min:
             return math.nan
         walls = _median_heading(self._wall_axis)
@@ -161,6 +164,23 @@ class HeadingRules:
                 self.cfg.wall_axis_max_rad:
             return math.nan
         return walls
+
+    def _newest_walls(self, kept: float) -> float:
+        """rad (odometry): the walls' axis as seen lately: the median of the newest
+        ``fresh_frames`` kept sightings when at least ``fresh_min`` of them lie within
+        ``2 * fresh_rad`` of each other and within ``wall_join_rad`` of ``kept`` (the
+        consensus of all of them), else ``kept``. The wheels drift under the odometry at
+        up to 0.015 rad per metre (the simulator's seeds 0, 2, 4 on archive, museum,
+        hotel: their true heading minus the odometry's, linear in path length): 60 kept
+        sightings, gathered over several metres, lag the walls by a few hundredths;
+        archive-1 s2 entered its T with the walls' axis 0.035 rad off, where its last
+        30 sightings read the true axis within 0.02."""
+        c = self.cfg
+        if c.fresh_rad <= 0.0 or len(self._wall_axis) < c.fresh_min:
+            return kept
+        newest = list(self._wall_axis)[-c.fresh_frames:]
+        axis, n = wall_cluster(newest, kept, c.fresh_rad, c.wall_join_rad)
+        return axis if n >= c.fresh_min else kept
 
     def _wall_consensus(self, axes) -> tuple[float, int]:
         """(axis, count) of :func:`wall_cluster` on ``axes`` around the odometry's axis;
@@ -188,6 +208,7 @@ class HeadingRules:
         if kept != kept or abs(math.remainder(wall - kept, 2 * math.pi)) <= \
                 self.cfg.wall_join_rad:
             self._wall_axis.append(wall)
+            self._walls_seen_s = self._s
             return
         self._wall_rival.append(wall)
         rival, n_rival = self._wall_consensus(self._wall_rival)
@@ -206,6 +227,7 @@ class HeadingRules:
         :meth:`_join_walls`)."""
         self._axis.append(theta)
         self._axis_long.append(theta)
+        self._rebase_walls()
         if rec.wall_vp_col is None:
             return
         lines = getattr(self.nav, "wall_lines", None)  # this frame's lines (None: unknown)
@@ -217,6 +239,66 @@ class HeadingRules:
             self._join_walls(wall)
         else:
             self._wall_axis.append(wall)
+
+    def _learn_fresh(self, rec: FrameRecord, theta: float) -> None:
+        """A driving frame inside a junction (the hold): its floor-wall sighting, when
+        its lines meet on the horizon within ``fresh_row_tol_px`` below and
+        ``wall_row_above_px`` above, joins the fresh sightings; when at least
+        ``fresh_min`` of the last ``fresh_frames`` lie within ``2 * fresh_rad`` of each
+        other and within ``wall_join_rad`` of the walls' axis (the fresh one once there
+        is one; else the odometry's hold axis), their median is the walls' axis for the
+        rest of the junction (:meth:`_walls_axis`: the hold, a turn made there) and
+        after it (:meth:`_rebase_walls`). The kept sightings are the walls seen before
+        the junction in odometry, and the wheels drift under the odometry: archive-1 s2
+        (main c07841b) held an axis 0.063 rad off the true one through its X, 0.05 of
+        it drift since the sightings were made, while 80 fresh sightings there read
+        the true axis within 0.03 (their lines met 16.3-17.1 px down, the horizon at
+        16.9; the wrong lines at the X's corners met 17.3-18.0 px down and 0.1-0.17
+        rad off). The kept axis, 0.06 off, then took in those wrong lines past the X
+        and the hold through the next opening drove along it into the right wall."""
+        c = self.cfg
+        if c.fresh_rad <= 0.0 or rec.wall_vp_col is None or not self._axis:
+            return
+        lines = getattr(self.nav, "wall_lines", None)
+        row = lines.vp_row if lines is not None else math.nan
+        if not (row == row and -c.wall_row_above_px <= row - self._horizon_row()
+                <= c.fresh_row_tol_px):
+            return
+        self._wall_fresh.append(theta - self._vp_angle(rec.wall_vp_col))
+        if len(self._wall_fresh) < c.fresh_min:
+            return
+        ref = self._fresh_axis
+        if ref != ref:
+            ref = self._walls_axis()
+        if ref != ref:
+            ref = self._odometry_hold_axis()
+        # the wheels drift under the odometry (up to 0.015 rad/m): the reference, seen
+        # last fresh_seen_s ago, may be off by that much more
+        tol = c.wall_join_rad + c.fresh_drift_rad_m * max(0.0, self._s - self._walls_seen_s)
+        axis, n = wall_cluster(self._wall_fresh, ref, c.fresh_rad, tol)
+        if n < c.fresh_min:
+            return
+        if self._fresh_axis != self._fresh_axis:
+            self.events.append({"s_m": round(self._s, 3), "note": "walls' axis corrected "
+                                "in the junction", "rad": round(math.remainder(
+                                    axis - ref, 2 * math.pi), 3)})
+        self._fresh_axis = axis
+        self._walls_seen_s = self._s
+
+    def _rebase_walls(self) -> None:
+        """A centring frame outside junctions after one: a walls' axis corrected inside
+        it (:meth:`_learn_fresh`) replaces the kept sightings by the fresh ones that
+        agree with it (within ``2 * fresh_rad``) and clears the rivals; the fresh
+        sightings are cleared either way."""
+        if self._fresh_axis == self._fresh_axis:
+            lim = 2.0 * self.cfg.fresh_rad
+            agree = [a for a in self._wall_fresh
+                     if abs(math.remainder(a - self._fresh_axis, 2 * math.pi)) <= lim]
+            self._wall_axis.clear()
+            self._wall_axis.extend(agree)
+            self._wall_rival.clear()
+            self._fresh_axis = math.nan
+        self._wall_fresh.clear()
 
     def _on_horizon(self, row: float) -> bool:
         """Whether floor-wall lines meeting at ``row`` (px; NaN: not known, counts) can
