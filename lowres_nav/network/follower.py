@@ -291,6 +291,8 @@ class RouteFollower(HeadingRules, ModelCues):
         self._wall_fresh: deque = deque(maxlen=max(1, self.cfg.fresh_frames))  # sightings
         #   inside a junction (see HeadingRules._learn_fresh) ...
         self._fresh_axis = math.nan  # ... and the walls' axis they agree on (NaN: none)
+        self._wall_recent: deque = deque(maxlen=max(1, self.cfg.fresh_frames))  # the newest
+        #   kept sightings on the horizon (see HeadingRules._newest_walls)
         self._walls_seen_s = 0.0  # path length of the last sighting joining the walls' axis
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
@@ -771,6 +773,7 @@ class RouteFollower(HeadingRules, ModelCues):
             self._axis_long.clear()
             self._wall_axis.clear()
             self._wall_rival.clear()
+            self._wall_recent.clear()
             self._wall_fresh.clear()
             self._fresh_axis = math.nan
         self._openings.forget()

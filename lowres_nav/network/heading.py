@@ -167,7 +167,10 @@ class HeadingRules:
 
     def _newest_walls(self, kept: float) -> float:
         """rad (odometry): the walls' axis as seen lately: the median of the newest
-        ``fresh_frames`` kept sightings when at least ``fresh_min`` of them lie within
+        ``fresh_frames`` kept sightings whose lines met on the horizon as a fresh one's
+        must (:meth:`_fresh_row`; the lines seen as an opening comes into view meet
+        lower: clinic-1 s1's X, 0.5-0.7 px, 0.02-0.09 rad off) when at least
+        ``fresh_min`` of them lie within
         ``2 * fresh_rad`` of each other and within ``wall_join_rad`` of ``kept`` (the
         consensus of all of them), else ``kept``. The wheels drift under the odometry at
         up to 0.015 rad per metre (the simulator's seeds 0, 2, 4 on archive, museum,
@@ -176,10 +179,9 @@ class HeadingRules:
         archive-1 s2 entered its T with the walls' axis 0.035 rad off, where its last
         30 sightings read the true axis within 0.02."""
         c = self.cfg
-        if c.fresh_rad <= 0.0 or len(self._wall_axis) < c.fresh_min:
+        if c.fresh_rad <= 0.0 or len(self._wall_recent) < c.fresh_min:
             return kept
-        newest = list(self._wall_axis)[-c.fresh_frames:]
-        axis, n = wall_cluster(newest, kept, c.fresh_rad, c.wall_join_rad)
+        axis, n = wall_cluster(self._wall_recent, kept, c.fresh_rad, c.wall_join_rad)
         return axis if n >= c.fresh_min else kept
 
     def _wall_consensus(self, axes) -> tuple[float, int]:
@@ -209,6 +211,8 @@ class HeadingRules:
                 self.cfg.wall_join_rad:
             self._wall_axis.append(wall)
             self._walls_seen_s = self._s
+            if self._fresh_row():
+                self._wall_recent.append(wall)
             return
         self._wall_rival.append(wall)
         rival, n_rival = self._wall_consensus(self._wall_rival)
@@ -219,6 +223,7 @@ class HeadingRules:
                                 "rad": round(math.remainder(rival - kept, 2 * math.pi), 3)})
             self._wall_axis, self._wall_rival = self._wall_rival, self._wall_axis
             self._wall_rival.clear()
+            self._wall_recent.clear()
 
     def _learn_axes(self, rec: FrameRecord, theta: float) -> None:
         """A centring frame outside junctions: its odometry heading ``theta`` (rad) joins
@@ -259,10 +264,7 @@ class HeadingRules:
         c = self.cfg
         if c.fresh_rad <= 0.0 or rec.wall_vp_col is None or not self._axis:
             return
-        lines = getattr(self.nav, "wall_lines", None)
-        row = lines.vp_row if lines is not None else math.nan
-        if not (row == row and -c.wall_row_above_px <= row - self._horizon_row()
-                <= c.fresh_row_tol_px):
+        if not self._fresh_row():
             return
         self._wall_fresh.append(theta - self._vp_angle(rec.wall_vp_col))
         if len(self._wall_fresh) < c.fresh_min:
@@ -285,6 +287,14 @@ class HeadingRules:
         self._fresh_axis = axis
         self._walls_seen_s = self._s
 
+    def _fresh_row(self) -> bool:
+        """Whether this frame's floor-wall lines meet on the horizon within
+        ``fresh_row_tol_px`` below and ``wall_row_above_px`` above it (a row known)."""
+        lines = getattr(self.nav, "wall_lines", None)
+        row = lines.vp_row if lines is not None else math.nan
+        return row == row and -self.cfg.wall_row_above_px <= row - self._horizon_row() \
+            <= self.cfg.fresh_row_tol_px
+
     def _rebase_walls(self) -> None:
         """A centring frame outside junctions after one: a walls' axis corrected inside
         it (:meth:`_learn_fresh`) replaces the kept sightings by the fresh ones that
@@ -296,6 +306,8 @@ class HeadingRules:
                      if abs(math.remainder(a - self._fresh_axis, 2 * math.pi)) <= lim]
             self._wall_axis.clear()
             self._wall_axis.extend(agree)
+            self._wall_recent.clear()
+            self._wall_recent.extend(agree)
             self._wall_rival.clear()
             self._fresh_axis = math.nan
         self._wall_fresh.clear()
