@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..modes import HOMING, WALL_STOP
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
@@ -171,8 +172,13 @@ class FollowerConfig:
     #                                 one-sided junction's centre (see _peek_end)
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
     #                             above it, without a step, counts this many (the horizon)
+    peek_face_step: float = 0.9  # ... a column stepping this much (log grey) under an upper
+    peek_face_range: float = 0.1  # half within this is a lit face's lower edge: no floor
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
     #                            "forward" (a door's recess had used one on wards-2)
+    stop_forward_m: float = 2.5  # after a "forward" used at a stop: the navigator's own
+    #                              stops and turns are driven through (along the axis)
+    #                              for this far while the floor ahead is above blocked_rows
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
@@ -291,6 +297,7 @@ class RouteFollower(HeadingRules, ModelCues):
         self._creep_from = math.nan  # path length where a creep to an end wall began
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
+        self._drive_on_until = -math.inf  # ... and to drive on to after a stop's "forward"
         # the model cue (see _model_cue): the model's recent (action, confidence), the
         # cue under way, the taught turn places already looked at or asked about
         self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
@@ -519,6 +526,10 @@ class RouteFollower(HeadingRules, ModelCues):
             self._take("forward", "end")
             self.events[-1]["floor_ahead"] = round(ahead, 2)
             self.nav.resume(img)
+            # the square's far half is still ahead: along the axis through it, whatever
+            # the navigator makes of the crossing (see _drive_on)
+            self._drive_on_until = self._s + self.cfg.stop_forward_m
+            self._hold_until = max(self._hold_until, self._drive_on_until)
             return
         if ahead > self.cfg.open_rows:
             # floor far ahead: the navigator's end was not a wall (lights of a crossing
@@ -596,6 +607,29 @@ class RouteFollower(HeadingRules, ModelCues):
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _drive_on(self, rec: FrameRecord, img: np.ndarray) -> FrameRecord:
+        """Within ``stop_forward_m`` of a "forward" used at a stop (the navigator stopped
+        inside an X): the navigator's own stop or turn there, with floor ahead above
+        ``blocked_rows``, is not a corridor end. The crossing's lights or its open sides
+        end or blank the navigator's view again, and its stop had ended the route in the
+        square (a "forward" that was the last instruction) or started its own turning
+        search there. The navigator resumes and the robot creeps on, holding the axis
+        (``_hold_until``); a wall close ahead still stops it."""
+        if not (self._s < self._drive_on_until and (
+                rec.mode in (WALL_STOP, TURNING) or
+                (rec.mode == END_OF_CORRIDOR and rec.v == 0.0))):
+            return rec
+        ahead = floor_ahead(img)
+        if not ahead > self.cfg.blocked_rows:
+            return rec
+        if not self.events or self.events[-1].get("note") != "driving on through the square":
+            self.events.append({"s_m": round(self._s, 3), "note": "driving on through the "
+                                "square", "floor_ahead": round(ahead, 2)})
+        self.nav.resume(img)
+        from dataclasses import replace
+
+        return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
 
     def _floor_sides(self, img: np.ndarray) -> tuple[float, float]:
         """(left, right) rows of floor in view in the outer strips (:func:`floor_rows`),
@@ -787,6 +821,8 @@ class RouteFollower(HeadingRules, ModelCues):
         self._prev_xy = (x, y)
         rec = self.nav.step(frame, t)
         img = self.nav.last_image
+        if self.state == "follow":
+            rec = self._drive_on(rec, img)  # through an X whose "forward" a stop used
         action, conf = "", math.nan
         if self.model is not None:
             self._model_anchor()  # a turn just taken: the model's place is the taught turn's
@@ -904,7 +940,9 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows))
+            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows,
+                                                face_step=cfg.peek_face_step,
+                                                face_range=cfg.peek_face_range))
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)

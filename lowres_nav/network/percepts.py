@@ -70,7 +70,8 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
 
 
 def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
-                far_rows: float | None = None) -> float:
+                far_rows: float | None = None, face_step: float | None = None,
+                face_range: float = 0.1) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
     :func:`floor_rows`, searched in the lower half; a column without a step of
@@ -87,6 +88,17 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     ``min_step`` (mean log grey) counts as ``far_rows`` rows of floor. Looking from a T
     along a 16 m corridor on ``school`` read 3.0-3.4 rows without it (four of the eight
     columns "wall"), under the 4 a peek needs.
+
+    ``face_step`` (log grey, None: off) tells a floor-wall boundary from the lower edge of
+    a lit face (a vending or ticket machine: a self-lit panel over its dark dispenser bay,
+    on or by a wall about a metre ahead). Both are a step from bright above to dark below
+    in the lower half, but a floor-wall step is the ratio of two surfaces under the same
+    light, while a lit face gives its own: a column whose step is ``face_step`` or more
+    *and* whose upper half is one surface (log grey within ``face_range`` from its least
+    to its most: a face filling the view, where a far corridor shows its end wall,
+    ceiling and lights there) counts no floor. Rendered looks: a lit box 0.7-1.3 m ahead
+    stepped 1.0-1.5 with an upper half within 0.08; 261 looks into real branches of seven
+    worlds stepped at most 0.71 with upper halves spanning 0.13 or more.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
@@ -95,10 +107,16 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     c0 = (w - width) // 2
     lg = np.log(a[:, c0:c0 + width] + LOG_OFFSET)
     rows, ok = _boundary_rows(lg[h // 2:], min_step)
+    face = np.zeros_like(ok)
+    if face_step is not None:  # a lit face's lower edge: no floor (nor far floor)
+        _, step = strongest_drops(lg[h // 2:])
+        upper = lg[:h // 2]
+        face = (step >= face_step) & (upper.max(axis=0) - upper.min(axis=0) < face_range)
+        ok &= ~face
     far = np.zeros_like(ok)
     if far_rows is not None:
-        far = ~ok & (lg[:h // 2].mean(axis=0) - lg[h // 2:].mean(axis=0) >= min_step)
-    if not ok.any() and not far.any():
+        far = ~ok & ~face & (lg[:h // 2].mean(axis=0) - lg[h // 2:].mean(axis=0) >= min_step)
+    if not ok.any() and not far.any() and not face.any():
         return math.nan
     # a column without a step shows wall down to the bottom row (a wall closer than the
     # bottom row's floor point): no floor. Averaging only the columns with floor read a
