@@ -631,6 +631,23 @@ class RouteFollower(HeadingRules, ModelCues):
 
         return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
 
+    def _end_stop(self, img: np.ndarray) -> None:
+        """The navigator stops after the route's last instruction, short of ``_done_at``:
+        a wall ends the route there, but with more than ``open_rows`` of floor ahead the
+        stop was no wall (the lights of a crossing just passed ended the navigator's
+        view) and the robot drives on to the route's end. clinic-1 s1 (tenth session):
+        a "forward" passed at the last X, the navigator's end 0.5 m on with the wing's end
+        wall 4.4 m away, and the route ended 0.90 m past the square, short of the 1 m
+        the scorer needs."""
+        ahead = floor_ahead(img) if img is not None else math.nan
+        if ahead > self.cfg.open_rows and self._s < self._done_at:
+            self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead "
+                                "after the last instruction: driving on",
+                                "floor_ahead": round(ahead, 2)})
+            self.nav.resume(img)
+            return
+        self.state = "done"
+
     def _floor_sides(self, img: np.ndarray) -> tuple[float, float]:
         """(left, right) rows of floor in view in the outer strips (:func:`floor_rows`),
         a side without a reading as -inf: which side sees more floor."""
@@ -847,9 +864,14 @@ class RouteFollower(HeadingRules, ModelCues):
             self._resolve_passing()
             if self.state == "follow" and stopped and not self.finished:
                 if self._done_at == self._done_at:  # route finished: a wall ends it too
-                    self.state = "done"
+                    self._end_stop(img)
                 else:
                     self._at_end(theta)
+            elif self.state == "follow" and self._done_at == self._done_at and \
+                    rec.mode in (WALL_STOP, TURNING):
+                # route finished: the navigator's own stop or turning search ends it
+                # (a turn in the last square would leave it by another branch)
+                self.state = "done"
         self._model_cue(rec, theta)  # driving by a model alone: its turn as a cue
         if self.state == "creep":
             # toward the end wall until the floor ahead ends (a wall ~1.1 m ahead: about
@@ -924,6 +946,18 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and \
                         not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
+                elif len(self._approach_sides) == 1 and not lit and \
+                        rec.mode == HOMING and not ahead > cfg.open_rows:
+                    # the navigator homing (no lights ahead to centre on) and the floor
+                    # running out within ~3 m: the corridor does not go on, a corner
+                    # whose end wall the navigator has not stopped at yet, or a T from
+                    # its stem. Looking into the seen side there had found the corner's
+                    # branch and used the turn (hotel-2 s2-s4, tenth session: 2.75-3.0
+                    # rows at the L); decided as a stop is (the side not seen first).
+                    # Of the lead's tenth-session looks from one-sided centres, the 17
+                    # T/X with 2.5-4.5 rows ahead were all centring on lights
+                    self._corner(self._pending, theta, floor_ahead=round(ahead, 2),
+                                 homing=True)
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)
                 else:

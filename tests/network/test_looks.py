@@ -134,7 +134,10 @@ def test_after_a_forward_used_at_a_stop_the_robot_drives_on_along_the_axis(instr
     assert any(e.get("note") == "driving on through the square" for e in d.f.events)
     d.nav.mode, d.nav.v = TURNING, 0.0  # a wall close ahead: the navigator's turn stands
     rec = d.step(frame(ahead=0))
-    assert rec.omega == TurningNav.omega
+    if len(instructions) > 1:
+        assert rec.omega == TurningNav.omega
+    else:  # ... unless the route is finished: then it ends the route
+        assert d.f.state == "done" and rec.omega == 0.0
 
 
 def test_far_past_a_stop_forward_the_navigator_turns_as_before():
@@ -143,3 +146,62 @@ def test_far_past_a_stop_forward_the_navigator_turns_as_before():
     d.nav.mode, d.nav.v = TURNING, 0.0
     rec = d.step(frame(ahead=5))
     assert rec.omega == TurningNav.omega
+
+
+def test_a_one_sided_centre_without_lights_ahead_and_short_floor_is_decided_as_a_stop():
+    """hotel-2 s2-s4 (tenth session): at an L reached along its corridor the centre came
+    before the navigator's stop, 2.75-3.0 rows of floor ahead (its end wall 1.8 m on) and
+    the navigator homing (no lights ahead): the look into the seen side found the
+    corner's branch and used the `right` meant for the T after it. Homing with the floor
+    short of open_rows, the centre is decided as a one-sided stop is: the side not seen
+    first (a wall: a corner, no instruction used). Centring on lights with the same floor
+    ahead (the T's of the lead's runs) the seen side is looked into as before."""
+    from lowres_nav.navigator import CENTERING, HOMING
+
+    from .test_follower_rules import _approach_with_left_opening, _run_until_handback
+
+    def look(dth):  # floor short ahead; the branch left; a wall right
+        return frame(ahead=3) if abs(dth) < 0.1 else \
+            frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
+
+    runs = {}
+    for mode in (HOMING, CENTERING):
+        d = Drive(["left", "forward"])
+        _approach_with_left_opening(d)
+        d.nav.mode = mode
+        runs[mode] = (d, _run_until_handback(d, look))
+    d, turned = runs[HOMING]
+    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert [e["peek"] for e in d.f.events if "peek" in e] == ["right", "left"]
+    assert any(e.get("junction") == "corner" for e in d.f.events)
+    d, turned = runs[CENTERING]
+    assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    assert [e["peek"] for e in d.f.events if "peek" in e] == ["left"]
+
+
+def test_after_the_last_instruction_a_stop_with_floor_far_ahead_drives_on():
+    """clinic-1 s1 (tenth session): the last `forward` passed at an X, the navigator
+    stopped 0.5 m on at the crossing's lights, the wing's end wall 4.4 m away, and the
+    route ended there 0.90 m past the square (the scorer needs 1 m). A stop with more
+    than open_rows of floor ahead is no wall: the robot drives on to the route's end; a
+    wall ahead still ends it, and so does the navigator's own turning search."""
+    d = Drive(["forward"])
+    d.drive(6.0, frame())
+    d.drive(1.2, frame(left=4, right=4))
+    d.drive(2.5, frame())
+    assert d.f.taken == ["forward"] and d.f.state == "follow"
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=6))
+    assert d.f.state == "follow" and d.nav.resumed == 1
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    d.step(frame(ahead=2))  # a wall close ahead: the route's end
+    assert d.f.state == "done" and d.nav.resumed == 1
+    turning = Drive(["forward"])
+    turning.nav = TurningNav()
+    turning.f.nav = turning.nav
+    turning.drive(6.0, frame())
+    turning.drive(1.2, frame(left=4, right=4))
+    turning.drive(2.5, frame())
+    turning.nav.mode, turning.nav.v = TURNING, 0.0
+    rec = turning.step(frame(ahead=6))
+    assert turning.f.state == "done" and rec.omega == 0.0
