@@ -631,6 +631,19 @@ class RouteFollower(HeadingRules, ModelCues):
 
         return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
 
+    def _homing_short(self, rec: FrameRecord, img: np.ndarray) -> bool:
+        """At a one-sided junction's centre: the navigator homing (no lights ahead to
+        centre on, fewer than ``corner_light_pixels`` in view) and no more than
+        ``open_rows`` of floor ahead (a wall within about 3 m): the corridor does not go
+        on. A corner whose end wall the navigator has not stopped at yet (or a T reached
+        from its stem): looking into the seen side there finds the corner's branch and
+        uses the instruction (hotel-2 s2-s4, tenth session: 2.75-3.0 rows at an L, its
+        `right` used there). Of the lead's tenth-session looks from one-sided centres
+        (the worlds not held out) the 17 with 2.5-4.5 rows ahead, 15 at T's and X's,
+        were all centring on lights; the 3 homing ones were hotel-2's L."""
+        return rec.mode == HOMING and rec.light_pixels < self.cfg.corner_light_pixels and \
+            not floor_ahead(img) > self.cfg.open_rows
+
     def _end_stop(self, img: np.ndarray) -> None:
         """The navigator stops after the route's last instruction, short of ``_done_at``:
         a wall ends the route there, but with more than ``open_rows`` of floor ahead the
@@ -914,12 +927,14 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 elif self._pending == "forward" and (corner or not floor_ahead(img) >
-                                                     cfg.blocked_rows):
+                                                     cfg.blocked_rows or
+                                                     self._homing_short(rec, img)):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
                     # the corner's branch and used the "forward" (clinic-2 seed 1). (A short
                     # opening needing open_rows here, as a turn's does below, left annex-2
-                    # s0's stub T 4 m before a corner unlooked at: 4.5 rows or less ahead)
+                    # s0's stub T 4 m before a corner unlooked at: 4.5 rows or less ahead;
+                    # with the navigator homing it is a corner's too: _homing_short)
                     self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)
@@ -946,16 +961,8 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and \
                         not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
-                elif len(self._approach_sides) == 1 and not lit and \
-                        rec.mode == HOMING and not ahead > cfg.open_rows:
-                    # the navigator homing (no lights ahead to centre on) and the floor
-                    # running out within ~3 m: the corridor does not go on, a corner
-                    # whose end wall the navigator has not stopped at yet, or a T from
-                    # its stem. Looking into the seen side there had found the corner's
-                    # branch and used the turn (hotel-2 s2-s4, tenth session: 2.75-3.0
-                    # rows at the L); decided as a stop is (the side not seen first).
-                    # Of the lead's tenth-session looks from one-sided centres, the 17
-                    # T/X with 2.5-4.5 rows ahead were all centring on lights
+                elif len(self._approach_sides) == 1 and self._homing_short(rec, img):
+                    # decided as a stop is (the side not seen first; see _homing_short)
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2),
                                  homing=True)
                 elif len(self._approach_sides) == 1:

@@ -205,3 +205,28 @@ def test_after_the_last_instruction_a_stop_with_floor_far_ahead_drives_on():
     turning.nav.mode, turning.nav.v = TURNING, 0.0
     rec = turning.step(frame(ahead=6))
     assert turning.f.state == "done" and rec.omega == 0.0
+
+
+def test_a_forward_at_a_one_sided_centre_without_lights_and_short_floor_is_not_looked_at():
+    """The same reading with `forward` next: a corner's branch looked into from its
+    square would use the `forward` (a corner uses none). Homing, the corridor's end
+    decides; centring on lights, the seen side is looked into as before."""
+    from lowres_nav.navigator import CENTERING, HOMING
+
+    from .test_follower_rules import _approach_with_left_opening
+
+    for mode in (HOMING, CENTERING):
+        d = Drive(["forward", "left"])
+        _approach_with_left_opening(d)
+        d.nav.mode = mode
+        th0, seen = d.th, False
+        for _ in range(400):
+            d.step(frame(ahead=3) if abs(d.th - th0) < 0.1 else frame(ahead=6))
+            seen |= d.f.state == "approach"
+            if seen and d.f.state != "approach":
+                break
+        assert seen
+        if mode == HOMING:
+            assert d.f.state == "follow" and d.f.taken == [] and d.f._peek is None
+        else:
+            assert d.f.state in ("turn", "peek") and d.f._peek is not None
