@@ -640,7 +640,10 @@ class RouteFollower(HeadingRules, ModelCues):
         uses the instruction (hotel-2 s2-s4, tenth session: 2.75-3.0 rows at an L, its
         `right` used there). Of the lead's tenth-session looks from one-sided centres
         (the worlds not held out) the 17 with 2.5-4.5 rows ahead, 15 at T's and X's,
-        were all centring on lights; the 3 homing ones were hotel-2's L."""
+        were all centring on lights; the 3 homing ones were hotel-2's L. Not looked at
+        there, the corridor's end decides (its stop peeks at a corner); deciding at the
+        centre as a stop does (both sides looked at) had turned back as from a dead
+        end at a false opening in a corridor going on (hotel-1 s0, s2)."""
         return rec.mode == HOMING and rec.light_pixels < self.cfg.corner_light_pixels and \
             not floor_ahead(img) > self.cfg.open_rows
 
@@ -962,9 +965,11 @@ class RouteFollower(HeadingRules, ModelCues):
                         not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
                 elif len(self._approach_sides) == 1 and self._homing_short(rec, img):
-                    # decided as a stop is (the side not seen first; see _homing_short)
-                    self._corner(self._pending, theta, floor_ahead=round(ahead, 2),
-                                 homing=True)
+                    # not looked at: the corridor's end decides (see _homing_short)
+                    self.events.append({"s_m": round(self._s, 3), "note": "one side, homing, "
+                                        "floor short ahead: not looked at",
+                                        "floor_ahead": round(ahead, 2)})
+                    self.state = "follow"
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)
                 else:

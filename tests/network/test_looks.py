@@ -153,9 +153,10 @@ def test_a_one_sided_centre_without_lights_ahead_and_short_floor_is_decided_as_a
     before the navigator's stop, 2.75-3.0 rows of floor ahead (its end wall 1.8 m on) and
     the navigator homing (no lights ahead): the look into the seen side found the
     corner's branch and used the `right` meant for the T after it. Homing with the floor
-    short of open_rows, the centre is decided as a one-sided stop is: the side not seen
-    first (a wall: a corner, no instruction used). Centring on lights with the same floor
-    ahead (the T's of the lead's runs) the seen side is looked into as before."""
+    short of open_rows, the centre is not looked at: the corridor's end decides (its stop
+    looks at the side not seen first, then the seen one: a corner, no instruction used).
+    Centring on lights with the same floor ahead (the T's of the lead's runs) the seen
+    side is looked into as before."""
     from lowres_nav.navigator import CENTERING, HOMING
 
     from .test_follower_rules import _approach_with_left_opening, _run_until_handback
@@ -164,16 +165,28 @@ def test_a_one_sided_centre_without_lights_ahead_and_short_floor_is_decided_as_a
         return frame(ahead=3) if abs(dth) < 0.1 else \
             frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
 
+    homing = Drive(["left", "forward"])
+    _approach_with_left_opening(homing)
+    homing.nav.mode = HOMING
+    seen = False
+    for _ in range(400):  # to the centre and past it: not looked at
+        homing.step(look(0.0))
+        seen |= homing.f.state == "approach"
+        if seen and homing.f.state != "approach":
+            break
+    assert seen and homing.f.state == "follow" and homing.f._peek is None
+    assert homing.f.taken == [] and homing.nav.resumed == 0
+    homing.drive(0.5, look(0.0))
+    turned = homing.stop_at_end(look, frames=900)  # its end: the stop decides, a corner
+    assert homing.f.taken == [] and abs(turned - math.pi / 2) < 0.05
+    assert [e["peek"] for e in homing.f.events if "peek" in e] == ["right", "left"]
+    assert any(e.get("junction") == "corner" for e in homing.f.events)
     runs = {}
-    for mode in (HOMING, CENTERING):
+    for mode in (CENTERING,):
         d = Drive(["left", "forward"])
         _approach_with_left_opening(d)
         d.nav.mode = mode
         runs[mode] = (d, _run_until_handback(d, look))
-    d, turned = runs[HOMING]
-    assert d.f.taken == [] and abs(turned - math.pi / 2) < 0.05
-    assert [e["peek"] for e in d.f.events if "peek" in e] == ["right", "left"]
-    assert any(e.get("junction") == "corner" for e in d.f.events)
     d, turned = runs[CENTERING]
     assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
     assert [e["peek"] for e in d.f.events if "peek" in e] == ["left"]
