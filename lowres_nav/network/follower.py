@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..modes import HOMING, WALL_STOP
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
@@ -183,8 +184,13 @@ class FollowerConfig:
     #                                 one-sided junction's centre (see _peek_end)
     peek_far_rows: float = 6.0  # ... a column floor-dark below the middle row and brighter
     #                             above it, without a step, counts this many (the horizon)
+    peek_face_step: float = 0.9  # ... a column stepping this much (log grey) under an upper
+    peek_face_range: float = 0.1  # half within this is a lit face's lower edge: no floor
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
     #                            "forward" (a door's recess had used one on wards-2)
+    stop_forward_m: float = 2.5  # after a "forward" used at a stop: the navigator's own
+    #                              stops and turns are driven through (along the axis)
+    #                              for this far while the floor ahead is above blocked_rows
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
@@ -309,6 +315,7 @@ class RouteFollower(HeadingRules, ModelCues):
         self._creep_from = math.nan  # path length where a creep to an end wall began
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
+        self._drive_on_until = -math.inf  # ... and to drive on to after a stop's "forward"
         # the model cue (see _model_cue): the model's recent (action, confidence), the
         # cue under way, the taught turn places already looked at or asked about
         self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
@@ -537,6 +544,10 @@ class RouteFollower(HeadingRules, ModelCues):
             self._take("forward", "end")
             self.events[-1]["floor_ahead"] = round(ahead, 2)
             self.nav.resume(img)
+            # the square's far half is still ahead: along the axis through it, whatever
+            # the navigator makes of the crossing (see _drive_on)
+            self._drive_on_until = self._s + self.cfg.stop_forward_m
+            self._hold_until = max(self._hold_until, self._drive_on_until)
             return
         if ahead > self.cfg.open_rows:
             # floor far ahead: the navigator's end was not a wall (lights of a crossing
@@ -614,6 +625,62 @@ class RouteFollower(HeadingRules, ModelCues):
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back"})
             self._start_turn("back", odom_theta)
+
+    def _drive_on(self, rec: FrameRecord, img: np.ndarray) -> FrameRecord:
+        """Within ``stop_forward_m`` of a "forward" used at a stop (the navigator stopped
+        inside an X): the navigator's own stop or turn there, with floor ahead above
+        ``blocked_rows``, is not a corridor end. The crossing's lights or its open sides
+        end or blank the navigator's view again, and its stop had ended the route in the
+        square (a "forward" that was the last instruction) or started its own turning
+        search there. The navigator resumes and the robot creeps on, holding the axis
+        (``_hold_until``); a wall close ahead still stops it."""
+        if not (self._s < self._drive_on_until and (
+                rec.mode in (WALL_STOP, TURNING) or
+                (rec.mode == END_OF_CORRIDOR and rec.v == 0.0))):
+            return rec
+        ahead = floor_ahead(img)
+        if not ahead > self.cfg.blocked_rows:
+            return rec
+        if not self.events or self.events[-1].get("note") != "driving on through the square":
+            self.events.append({"s_m": round(self._s, 3), "note": "driving on through the "
+                                "square", "floor_ahead": round(ahead, 2)})
+        self.nav.resume(img)
+        from dataclasses import replace
+
+        return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
+
+    def _homing_short(self, rec: FrameRecord, img: np.ndarray) -> bool:
+        """At a one-sided junction's centre: the navigator homing (no lights ahead to
+        centre on, fewer than ``corner_light_pixels`` in view) and no more than
+        ``open_rows`` of floor ahead (a wall within about 3 m): the corridor does not go
+        on. A corner whose end wall the navigator has not stopped at yet (or a T reached
+        from its stem): looking into the seen side there finds the corner's branch and
+        uses the instruction (hotel-2 s2-s4, tenth session: 2.75-3.0 rows at an L, its
+        `right` used there). Of the lead's tenth-session looks from one-sided centres
+        (the worlds not held out) the 17 with 2.5-4.5 rows ahead, 15 at T's and X's,
+        were all centring on lights; the 3 homing ones were hotel-2's L. Not looked at
+        there, the corridor's end decides (its stop peeks at a corner); deciding at the
+        centre as a stop does (both sides looked at) had turned back as from a dead
+        end at a false opening in a corridor going on (hotel-1 s0, s2)."""
+        return rec.mode == HOMING and rec.light_pixels < self.cfg.corner_light_pixels and \
+            not floor_ahead(img) > self.cfg.open_rows
+
+    def _end_stop(self, img: np.ndarray) -> None:
+        """The navigator stops after the route's last instruction, short of ``_done_at``:
+        a wall ends the route there, but with more than ``open_rows`` of floor ahead the
+        stop was no wall (the lights of a crossing just passed ended the navigator's
+        view) and the robot drives on to the route's end. clinic-1 s1 (tenth session):
+        a "forward" passed at the last X, the navigator's end 0.5 m on with the wing's end
+        wall 4.4 m away, and the route ended 0.90 m past the square, short of the 1 m
+        the scorer needs."""
+        ahead = floor_ahead(img) if img is not None else math.nan
+        if ahead > self.cfg.open_rows and self._s < self._done_at:
+            self.events.append({"s_m": round(self._s, 3), "note": "end with floor ahead "
+                                "after the last instruction: driving on",
+                                "floor_ahead": round(ahead, 2)})
+            self.nav.resume(img)
+            return
+        self.state = "done"
 
     def _floor_sides(self, img: np.ndarray) -> tuple[float, float]:
         """(left, right) rows of floor in view in the outer strips (:func:`floor_rows`),
@@ -808,6 +875,8 @@ class RouteFollower(HeadingRules, ModelCues):
         self._prev_xy = (x, y)
         rec = self.nav.step(frame, t)
         img = self.nav.last_image
+        if self.state == "follow":
+            rec = self._drive_on(rec, img)  # through an X whose "forward" a stop used
         action, conf = "", math.nan
         if self.model is not None:
             self._model_anchor()  # a turn just taken: the model's place is the taught turn's
@@ -834,9 +903,14 @@ class RouteFollower(HeadingRules, ModelCues):
             self._resolve_passing()
             if self.state == "follow" and stopped and not self.finished:
                 if self._done_at == self._done_at:  # route finished: a wall ends it too
-                    self.state = "done"
+                    self._end_stop(img)
                 else:
                     self._at_end(theta)
+            elif self.state == "follow" and self._done_at == self._done_at and \
+                    rec.mode in (WALL_STOP, TURNING):
+                # route finished: the navigator's own stop or turning search ends it
+                # (a turn in the last square would leave it by another branch)
+                self.state = "done"
         self._model_cue(rec, theta)  # driving by a model alone: its turn as a cue
         if self.state == "creep":
             # toward the end wall until the floor ahead ends (a wall ~1.1 m ahead: about
@@ -879,12 +953,14 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 elif self._pending == "forward" and (corner or not floor_ahead(img) >
-                                                     cfg.blocked_rows):
+                                                     cfg.blocked_rows or
+                                                     self._homing_short(rec, img)):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
                     # the corner's branch and used the "forward" (clinic-2 seed 1). (A short
                     # opening needing open_rows here, as a turn's does below, left annex-2
-                    # s0's stub T 4 m before a corner unlooked at: 4.5 rows or less ahead)
+                    # s0's stub T 4 m before a corner unlooked at: 4.5 rows or less ahead;
+                    # with the navigator homing it is a corner's too: _homing_short)
                     self.state = "follow"
                 else:  # at the centre: turn to the instructed side and look
                     self._peek_at_centre(theta)
@@ -911,6 +987,12 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and \
                         not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
+                elif len(self._approach_sides) == 1 and self._homing_short(rec, img):
+                    # not looked at: the corridor's end decides (see _homing_short)
+                    self.events.append({"s_m": round(self._s, 3), "note": "one side, homing, "
+                                        "floor short ahead: not looked at",
+                                        "floor_ahead": round(ahead, 2)})
+                    self.state = "follow"
                 elif len(self._approach_sides) == 1:
                     self._peek_at_centre(theta)
                 else:
@@ -927,7 +1009,9 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows))
+            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows,
+                                                face_step=cfg.peek_face_step,
+                                                face_range=cfg.peek_face_range))
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
