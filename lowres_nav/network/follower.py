@@ -173,6 +173,7 @@ class FollowerConfig:
     #                             above it, without a step, counts this many (the horizon)
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
     #                            "forward" (a door's recess had used one on wards-2)
+    peek_forward_other: bool = True  # ... and, a wall on its seen side, on the other side
     creep_v: float = 0.15  # m/s: at a corridor end, creep toward the end wall ...
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
@@ -682,9 +683,22 @@ class RouteFollower(HeadingRules, ModelCues):
             if found == BRANCH:
                 self._take("forward", "peeked")
                 self.events[-1].update(info)
-            else:
+            elif pk.stage == "other" and self.cfg.peek_forward_other:
+                # a wall on the seen side: the branch may be on the other one (a rise
+                # read on the wrong side; 5 of the 9 real T junctions such a look turned
+                # down in the lead's tenth-session runs): look there too, from the
+                # same axis, before the junction is dropped
                 self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
-                                    "seen side: not a junction", **info})
+                                    "seen side: looking at the other", **info})
+                pk.stage, pk.seen, pk.ahead = "seen", other_side(pk.other), []
+                self._peek = pk
+                self._start_turn(pk.seen, odom_theta)
+                self._pending = "peek"
+                return
+            else:
+                self.events.append({"s_m": round(self._s, 3), "note": "nothing on "
+                                    + ("the seen side" if pk.stage == "other" else
+                                       "either side") + ": not a junction", **info})
             self._start_turn("ahead", odom_theta)
             self._turn_base, self._same_corridor = math.nan, True
             return

@@ -573,6 +573,37 @@ def test_a_forward_at_a_one_sided_opening_is_looked_at_before_it_counts():
     assert door.f.taken == ["forward"]
 
 
+def test_a_forward_look_finding_a_wall_looks_at_the_other_side_too():
+    """The rise can be read on the wrong side: in the lead's tenth-session runs 5 of the
+    9 real T junctions a forward look turned down had their branch on the side not
+    looked at (annex J3 and J4, museum J2). With a wall on the seen side the follower
+    looks at the other side from the same axis: floor there uses the "forward"; a wall
+    there too uses nothing. Either way it hands back facing the corridor's axis; with
+    ``peek_forward_other`` off the first wall ends the look, as before."""
+    def branch_right(dth):  # the corridor on the right only
+        return frame(ahead=6) if abs(dth) < 0.1 or abs(dth + math.pi / 2) < 0.1 \
+            else frame(ahead=0)
+
+    d = Drive(["forward", "left"])
+    _approach_with_left_opening(d)
+    turned = _run_until_handback(d, branch_right, frames=1500)
+    assert d.f.taken == ["forward"] and abs(turned) < 0.05
+    notes = [e.get("note", "") for e in d.f.events]
+    assert "nothing on the seen side: looking at the other" in notes
+    assert any(e.get("junction") == "peeked" and e.get("peek") == "right"
+               for e in d.f.events)
+    old = Drive(["forward", "left"], FollowerConfig(peek_forward_other=False))
+    _approach_with_left_opening(old)
+    turned = _run_until_handback(old, branch_right)
+    assert old.f.taken == [] and abs(turned) < 0.05
+    walls = Drive(["forward", "left"])
+    _approach_with_left_opening(walls)
+    turned = _run_until_handback(walls, lambda dth: frame(ahead=6) if abs(dth) < 0.1
+                                 else frame(ahead=0), frames=1500)
+    assert walls.f.taken == [] and abs(turned) < 0.05
+    assert "nothing on either side: not a junction" in [e.get("note") for e in walls.f.events]
+
+
 def test_a_forward_look_is_not_made_at_a_two_sided_junction():
     """Both sides seen: "forward" is taken passing through, without a look."""
     d = Drive(["forward", "left"])
