@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 import operator
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -646,8 +646,6 @@ class RouteFollower(HeadingRules, ModelCues):
             self.events.append({"s_m": round(self._s, 3), "note": "driving on through the "
                                 "square", "floor_ahead": round(ahead, 2)})
         self.nav.resume(img)
-        from dataclasses import replace
-
         return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
 
     def _homing_short(self, rec: FrameRecord, img: np.ndarray) -> bool:
@@ -1074,8 +1072,6 @@ class RouteFollower(HeadingRules, ModelCues):
         if omega != rec.omega:  # the navigator's turn integrators count what was driven
             self.nav.executed(omega)
         if (v, omega, mode, event) != (rec.v, rec.omega, rec.mode, rec.event):
-            from dataclasses import replace
-
             rec = replace(rec, v=v, omega=omega, mode=mode, event=event)
         return RouteRecord(rec, self.state, len(self.taken), rows[0], rows[1],
                            self._openings.is_open("left"), self._openings.is_open("right"),
