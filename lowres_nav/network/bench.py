@@ -89,7 +89,8 @@ ROUTES = {
 }
 #: worlds held out at their first run (reported separately); clinic, since the ninth
 #: session hotel (turn9) and archive (hall9), since the tenth museum (junction10), then had
-#: fixes made from their runs (docs/networks.md); depot, terminal and lab are still untuned
+#: fixes made from their runs (docs/networks.md); depot and lab are still untuned, and
+#: terminal nearly so (its lit ticket machine rebuilt in a helper's scratch world, eleventh)
 HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal",
             "lab")
 SECONDS = 320.0
