@@ -320,12 +320,19 @@ def test_an_end_with_floor_far_ahead_is_driven_through():
     assert d.nav.resumed == 1 and d.f.taken == [] and d.f.state == "follow"
 
 
-def test_after_the_last_instruction_a_corridor_end_ends_the_route():
+def pass_x_forward(on_m: float) -> Drive:
+    """A route of one "forward" driven through an X (both sides seen) and ``on_m``
+    further: the instruction used, the follower still following."""
     d = Drive(["forward"])
     d.drive(6.0, frame())
     d.drive(1.2, frame(left=4, right=4))
-    d.drive(3.0, frame())
+    d.drive(on_m, frame())
     assert d.f.taken == ["forward"] and d.f.state == "follow"
+    return d
+
+
+def test_after_the_last_instruction_a_corridor_end_ends_the_route():
+    d = pass_x_forward(3.0)
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
     d.step(frame(ahead=0))
     assert d.f.state == "done" and not d.nav.resumed

@@ -16,7 +16,7 @@ from lowres_nav.network.percepts import floor_ahead
 from lowres_nav.sim.render import Renderer
 from lowres_nav.sim.world import parse_world
 
-from .test_follower_rules import Drive, ScriptedNav, frame
+from .test_follower_rules import Drive, ScriptedNav, frame, pass_x_forward
 
 # a 2 m corridor with a lit vending machine on its right wall at x = 6 and a side
 # corridor to the right at x = 12 (the box's face, 1 m from the corridor's centre line,
@@ -198,11 +198,7 @@ def test_after_the_last_instruction_a_stop_with_floor_far_ahead_drives_on():
     route ended there 0.90 m past the square (the scorer needs 1 m). A stop with more
     than open_rows of floor ahead is no wall: the robot drives on to the route's end; a
     wall ahead still ends it, and so does the navigator's own turning search."""
-    d = Drive(["forward"])
-    d.drive(6.0, frame())
-    d.drive(1.2, frame(left=4, right=4))
-    d.drive(2.5, frame())
-    assert d.f.taken == ["forward"] and d.f.state == "follow"
+    d = pass_x_forward(2.5)
     d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
     d.step(frame(ahead=6))
     assert d.f.state == "follow" and d.nav.resumed == 1
