@@ -28,6 +28,7 @@ import json
 import math
 import multiprocessing as mp
 import time
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -241,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _completion_only(args) -> int:
+    from .score import describe_diagnosis
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(v) for v in args.only_seeds.split(",") if v.strip()]
@@ -254,36 +257,12 @@ def _completion_only(args) -> int:
         print(f"{r['name']:10s} seed {r['seed']}: {'completed' if r['completed'] else 'NOT'} "
               f"taken {','.join(a[0].upper() for a in r['taken'])} collisions {r['collisions']}"
               + (f" -- {describe_diagnosis(r['diagnosis'])}" if r.get("diagnosis") else ""))
-    causes: dict[str, int] = {}
-    for r in runs:
-        if r.get("diagnosis"):
-            causes[r["diagnosis"]["cause"]] = causes.get(r["diagnosis"]["cause"], 0) + 1
+    causes = Counter(r["diagnosis"]["cause"] for r in runs if r.get("diagnosis"))
     done = sum(r["completed"] for r in runs)
     print(f"{done}/{len(runs)} completed, {sum(r['collisions'] for r in runs)} collisions"
           + ("; not completed: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items()))
              if causes else ""))
     return 0
-
-
-def describe_diagnosis(d: dict[str, Any]) -> str:
-    """One line for a :func:`~lowres_nav.network.score.diagnose_route` answer."""
-    cause = d["cause"]
-    if cause == "uncounted forward":
-        text = f"{cause} at {d.get('uncounted', '?')} (then {d['junction']} got the wrong one)"
-    elif cause == "extra count":
-        text = (f"{cause} at {d.get('at_m')} m"
-                + (f" (then {d['junction']} got the wrong one)" if d.get("junction") else
-                   " (the route ended early)"))
-    elif cause in ("missed turn", "wrong branch", "past the end"):
-        text = f"{cause} at {d['junction']}"
-        if cause != "past the end":
-            text += f" ({d['instructed']} instructed, took {d['took']})"
-    elif cause == "collision":
-        text = f"collision after {d['after_junctions']} junctions"
-    else:
-        text = cause + (f" ({d['stop_reason']})" if d.get("stop_reason") else
-                        f" ({d.get('beyond_last_m')} m past the last square)")
-    return text + (" [collided]" if d.get("collision") and cause != "collision" else "")
 
 
 def percept_profile(world_name: str, lighting: str | None = None, step_m: float = 0.04,

@@ -648,10 +648,11 @@ class RouteFollower(HeadingRules, ModelCues):
         self.nav.resume(img)
         return replace(rec, mode=HOMING, v=self.cfg.creep_v, omega=0.0, event="")
 
-    def _homing_short(self, rec: FrameRecord, img: np.ndarray) -> bool:
+    def _homing_short(self, rec: FrameRecord, ahead: float) -> bool:
         """At a one-sided junction's centre: the navigator homing (no lights ahead to
         centre on, fewer than ``corner_light_pixels`` in view) and no more than
-        ``open_rows`` of floor ahead (a wall within about 3 m): the corridor does not go
+        ``open_rows`` of floor ahead (``ahead``, rows: :func:`floor_ahead`; a wall within
+        about 3 m): the corridor does not go
         on. A corner whose end wall the navigator has not stopped at yet (or a T reached
         from its stem): looking into the seen side there finds the corner's branch and
         uses the instruction (hotel-2 s2-s4, tenth session: 2.75-3.0 rows at an L, its
@@ -662,7 +663,7 @@ class RouteFollower(HeadingRules, ModelCues):
         centre as a stop does (both sides looked at) had turned back as from a dead
         end at a false opening in a corridor going on (hotel-1 s0, s2)."""
         return rec.mode == HOMING and rec.light_pixels < self.cfg.corner_light_pixels and \
-            not floor_ahead(img) > self.cfg.open_rows
+            not ahead > self.cfg.open_rows
 
     def _end_stop(self, img: np.ndarray) -> None:
         """The navigator stops after the route's last instruction, short of ``_done_at``:
@@ -964,9 +965,9 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._at_end(theta)
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
-                elif self._pending == "forward" and (corner or not floor_ahead(img) >
-                                                     cfg.blocked_rows or
-                                                     self._homing_short(rec, img)):
+                elif self._pending == "forward" and (
+                        corner or not (ahead := floor_ahead(img)) > cfg.blocked_rows or
+                        self._homing_short(rec, ahead)):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
                     # the corner's branch and used the "forward" (clinic-2 seed 1). (A short
@@ -999,7 +1000,7 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif len(self._approach_sides) == 1 and not ahead > cfg.blocked_rows and \
                         not lit:
                     self._corner(self._pending, theta, floor_ahead=round(ahead, 2))
-                elif len(self._approach_sides) == 1 and self._homing_short(rec, img):
+                elif len(self._approach_sides) == 1 and self._homing_short(rec, ahead):
                     # not looked at: the corridor's end decides (see _homing_short)
                     self.events.append({"s_m": round(self._s, 3), "note": "one side, homing, "
                                         "floor short ahead: not looked at",

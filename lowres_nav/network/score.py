@@ -54,6 +54,15 @@ def junction_passages(world: World, poses: list[tuple[float, float, float]],
     return out
 
 
+def path_lengths(poses: list[tuple[float, float, float]]) -> list[float]:
+    """Path length (m) from the first pose to each pose."""
+    out, s = [0.0], 0.0
+    for (x0, y0, _), (x1, y1, _) in zip(poses, poses[1:]):
+        s += math.hypot(x1 - x0, y1 - y0)
+        out.append(s)
+    return out
+
+
 def score_route(world: World, poses: list[tuple[float, float, float]],
                 instructions: list[str], collided: bool, end_m: float = 1.0,
                 ) -> dict[str, Any]:
@@ -71,9 +80,8 @@ def score_route(world: World, poses: list[tuple[float, float, float]],
         correct += 1
     beyond = 0.0
     if passages and passages[-1]["frame_out"] is not None:
-        k = passages[-1]["frame_out"]
-        beyond = sum(math.hypot(poses[i + 1][0] - poses[i][0], poses[i + 1][1] - poses[i][1])
-                     for i in range(k, len(poses) - 1))
+        path = path_lengths(poses)
+        beyond = path[-1] - path[passages[-1]["frame_out"]]
     completed = (taken == list(instructions) and not collided and beyond >= end_m
                  and (not passages or passages[-1]["frame_out"] is not None))
     return {"instructions": list(instructions), "taken": taken, "correct": correct,
@@ -83,15 +91,6 @@ def score_route(world: World, poses: list[tuple[float, float, float]],
 
 #: follower events (``junction`` kinds) that used an instruction (``RouteFollower._take``)
 USED = ("passed", "peeked", "end", "turned")
-
-
-def path_lengths(poses: list[tuple[float, float, float]]) -> list[float]:
-    """Path length (m) from the first pose to each pose."""
-    out, s = [0.0], 0.0
-    for (x0, y0, _), (x1, y1, _) in zip(poses, poses[1:]):
-        s += math.hypot(x1 - x0, y1 - y0)
-        out.append(s)
-    return out
 
 
 def diagnose_route(route: dict[str, Any], events: list[dict[str, Any]], path: list[float],
@@ -179,3 +178,24 @@ def diagnose_route(route: dict[str, Any], events: list[dict[str, Any]], path: li
                 "stop_reason": stop_reason}
     return {**base, "cause": "short of the end", "beyond_last_m": route.get("beyond_last_m"),
             "needed_m": end_m}
+
+
+def describe_diagnosis(d: dict[str, Any]) -> str:
+    """One line for a :func:`~lowres_nav.network.score.diagnose_route` answer."""
+    cause = d["cause"]
+    if cause == "uncounted forward":
+        text = f"{cause} at {d.get('uncounted', '?')} (then {d['junction']} got the wrong one)"
+    elif cause == "extra count":
+        text = (f"{cause} at {d.get('at_m')} m"
+                + (f" (then {d['junction']} got the wrong one)" if d.get("junction") else
+                   " (the route ended early)"))
+    elif cause in ("missed turn", "wrong branch", "past the end"):
+        text = f"{cause} at {d['junction']}"
+        if cause != "past the end":
+            text += f" ({d['instructed']} instructed, took {d['took']})"
+    elif cause == "collision":
+        text = f"collision after {d['after_junctions']} junctions"
+    else:
+        text = cause + (f" ({d['stop_reason']})" if d.get("stop_reason") else
+                        f" ({d.get('beyond_last_m')} m past the last square)")
+    return text + (" [collided]" if d.get("collision") and cause != "collision" else "")

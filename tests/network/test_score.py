@@ -1,8 +1,7 @@
 """Diagnosing a route that was not completed (`network.score.diagnose_route`): true
 junction visits on a constructed straight path against the follower's decisions."""
 
-from lowres_nav.network.bench import describe_diagnosis
-from lowres_nav.network.score import diagnose_route, path_lengths
+from lowres_nav.network.score import describe_diagnosis, diagnose_route, path_lengths
 
 # a straight path along x, one pose per 0.1 m: frame i is at s = 0.1 i m
 POSES = [(0.1 * i, 0.0, 0.0) for i in range(400)]
