@@ -5,7 +5,7 @@ tuned on at first, then used to make the follower robust; clinic: held out at it
 run, later fixes made from its runs; school: held out, written with its routes before
 any follower run on it; library: the same, round 4; museum: the same, fifth session;
 hotel: the same, sixth; archive: the same, eighth; depot: the same, ninth; terminal: the
-same, tenth; lab: the same, eleventh; see :data:`HELD_OUT`):
+same, tenth; lab: the same, eleventh; court: the same, twelfth; see :data:`HELD_OUT`):
 
 1. instructed runs over seeds ``0..K-1`` (seed 0 also records its frames at 32x24: the
    teach sequence) -> completion, collisions, branches taken;
@@ -87,13 +87,18 @@ ROUTES = {
     # routes by the lead before any follower or navigator run on it; no tuning
     "lab-1": ("lab", "F,F,R,F,F"),  # X, T, X, corner, T, corner, X
     "lab-2": ("lab", "F,L,R,F,F,L"),  # X, T, corner, corner, T from the west, X, T, X
+    # held out (twelfth session): court (a 2.3 m hall facing west under a centred downlight
+    # row and a dim panel row, 1.9-2.1 m corridors, a glass door, a lit box), written with
+    # these routes by the lead before any follower or navigator run on it; no tuning
+    "court-1": ("court", "F,F,R,L,F,R"),  # X, T, T, T from its stem, corner, X, corner, corner, T from its stem
+    "court-2": ("court", "R,F,L,R,F"),  # X, corner, T, T, T from its stem, X
 }
 #: worlds held out at their first run (reported separately); clinic, since the ninth
 #: session hotel (turn9) and archive (hall9), since the tenth museum (junction10), then had
-#: fixes made from their runs (docs/networks.md); depot and lab are still untuned, and
-#: terminal nearly so (its lit ticket machine rebuilt in a helper's scratch world, eleventh)
+#: fixes made from their runs (docs/networks.md); depot, lab and court are still untuned,
+#: and terminal nearly so (its lit ticket machine rebuilt in a helper's scratch world, eleventh)
 HELD_OUT = ("clinic", "school", "library", "museum", "hotel", "archive", "depot", "terminal",
-            "lab")
+            "lab", "court")
 SECONDS = 320.0
 
 
