@@ -13,7 +13,8 @@ the maps' default (first axis seen on the lights and the walls: frames.csv's
 ``wall_vp_col``, see ``view_heading.run_views``; and the drift check: the corrected path falls back to the walls' first
 axis, the odometry's, then to raw, where it differs from the raw path by more than the
 odometry's drift can explain; the column says which it is), the default / raw ratios, and
-how many runs each beats raw on both.
+how many runs each beats raw on both; last, per world (errors averaged over its seeds),
+how many worlds the default beats raw on both.
 """
 
 from __future__ import annotations
@@ -59,6 +60,30 @@ def compare_run(run_dir: Path) -> dict | None:
             **{k: _errors(p, odo.truth) for k, p in paths.items()}}
 
 
+def world_and_seed(run: str) -> tuple[str, str]:
+    """A suite run folder's world and seed (``museum-s2`` -> ``("museum", "2")``); a name
+    without ``-sN`` is its own world with no seed."""
+    world, _, seed = run.rpartition("-s")
+    return (world, seed) if world and seed.isdigit() else (run, "")
+
+
+def per_world(rows: list[dict], key: str = "default") -> list[tuple[str, int, bool, float, float]]:
+    """Per world, its runs' final and mean position errors averaged over its seeds, for
+    ``key``'s path against raw: ``(world, runs, beats raw on both, final ratio, mean
+    ratio)`` in world order (the issue's "every suite world's final error and mean
+    error"). A world whose raw errors average zero has ratio inf."""
+    worlds: dict[str, list[dict]] = {}
+    for r in rows:
+        worlds.setdefault(world_and_seed(r["run"])[0], []).append(r)
+    out = []
+    for w, rs in sorted(worlds.items()):
+        rf, rm = (float(np.mean([r["raw"][i] for r in rs])) for i in (0, 1))
+        kf, km = (float(np.mean([r[key][i] for r in rs])) for i in (0, 1))
+        out.append((w, len(rs), kf < rf and km < rm, kf / rf if rf > 0 else math.inf,
+                    km / rm if rm > 0 else math.inf))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m lowres_nav.mapping.compare",
                                  description=__doc__.split("\n\n")[0])
@@ -84,9 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         star = "**" if df < rf and dm < rm else ""
         note = " (no frames)" if not r["frames"] else "" if r["seen_source"] == "seen" else \
             " (not seen)"
-        world, _, seed = r["run"].rpartition("-s")
-        if not (world and seed.isdigit()):
-            world, seed = r["run"], ""
+        world, seed = world_and_seed(r["run"])
         print(f"| {world} | {seed} | {rf:.2f} / {rm:.2f} | {of:.2f} / {om:.2f} | "
               f"{sf:.2f} / {sm:.2f}{note} | {star}{df:.2f} / {dm:.2f}{star} {r['source']} | "
               f"{df / rf:.2f} / {dm / rm:.2f} |")
@@ -102,6 +125,12 @@ def main(argv: list[str] | None = None) -> int:
               f"ratio to raw: final median {np.median(ratios[:, 0]):.2f} (worst "
               f"{ratios[:, 0].max():.2f}), mean median {np.median(ratios[:, 1]):.2f} (worst "
               f"{ratios[:, 1].max():.2f})")
+    worlds = per_world(rows)
+    lost = [f"{w} ({f:.2f} / {m:.2f})" for w, _, ok, f, m in worlds if not ok]
+    print(f"per world (errors averaged over its seeds): default beats raw on final and mean "
+          f"error in {sum(ok for _, _, ok, _, _ in worlds)} of {len(worlds)} worlds; worst "
+          f"ratio to raw: final {max(f for *_, f, _ in worlds):.2f}, mean "
+          f"{max(m for *_, m in worlds):.2f}" + (f"; not: {', '.join(lost)}" if lost else ""))
     return 0
 
 

@@ -426,6 +426,24 @@ def test_compare_prints_the_table_for_sim_run_folders(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| w | 0 |" in out and "(no frames)" in out
     assert "odometry: beats raw on final and mean error in 1 of 1 runs" in out
+    assert "default beats raw on final and mean error in 1 of 1 worlds" in out
+
+
+def test_per_world_averages_the_seeds_before_comparing_with_raw():
+    from lowres_nav.mapping.compare import per_world, world_and_seed
+
+    assert world_and_seed("museum-s2") == ("museum", "2")
+    assert world_and_seed("t-junction-s10") == ("t-junction", "10")
+    assert world_and_seed("my-run") == ("my-run", "")
+    rows = [  # (final, mean) errors in m: a world with one run worse than raw on the final
+        {"run": "a-s0", "raw": (0.31, 0.37), "default": (0.36, 0.19)},
+        {"run": "a-s1", "raw": (0.95, 0.53), "default": (0.32, 0.23)},
+        {"run": "b-s0", "raw": (1.0, 1.0), "default": (1.2, 0.5)},
+    ]
+    (wa, na, oka, fa, ma), (wb, nb, okb, fb, mb) = per_world(rows)
+    assert (wa, na, oka, wb, nb, okb) == ("a", 2, True, "b", 1, False)
+    assert fa == pytest.approx(0.34 / 0.63) and ma == pytest.approx(0.21 / 0.45)
+    assert fb == pytest.approx(1.2) and mb == pytest.approx(0.5)
 
 
 def test_true_runs_finds_every_run_of_true_entries():
