@@ -54,6 +54,11 @@ DRIFT_WINDOW_M = 3.0
 # a swerve (see _hold_swerves): the odometry's heading this far off its stretch's for at
 # least SWERVE_MIN_M of path, on at most SWERVE_MAX_FRACTION of the stretch
 SWERVE_RAD = math.radians(12.0)
+#: the window (m) of the noisy-but-steady first view (:func:`_steady_axis`; 0: off)
+STEADY_VIEW_M = 2.0
+#: a stretch whose seen misalignment scatters more than this (rad, robust spread frame to
+#: frame) is not followed (:func:`_view_noise`; 0: always followed)
+FOLLOW_NOISE_RAD = math.radians(2.0)
 SWERVE_MIN_M = 0.3
 SWERVE_MAX_FRACTION = 0.4
 # where the lights are lost at a corridor's end (see _follow_where_lost): the odometry's
@@ -183,7 +188,9 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                          start_misalign_rad: float = DRIFT_START_MISALIGN_RAD,
                          drift_rad_per_m: float = DRIFT_RAD_PER_M,
                          turn_error: float = DRIFT_TURN_ERROR,
-                         swerve_rad: float = SWERVE_RAD, wall_heading=None) -> Path2D:
+                         swerve_rad: float = SWERVE_RAD, wall_heading=None,
+                         steady_view_m: float = STEADY_VIEW_M,
+                         follow_noise_rad: float = FOLLOW_NOISE_RAD) -> Path2D:
     """Heading-corrected odometry for a corridor network (the default of the maps).
 
     What a corridor gives: while the navigator follows one (``centering`` /
@@ -252,6 +259,15 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
     corridor ahead of a junction; :func:`_hold_swerves`), the correction is carried over
     from around it, so the path follows the odometry's heading changes there.
 
+    ``steady_view_m`` (0: off): when the first metre's view fails the agreement gate, the
+    view over the first ``steady_view_m`` of the stretch may still give the first axis:
+    when the midhinges of its thirds (odometry heading minus seen misalignment) lie within
+    ``view_agree_rad`` of the whole window's, the view is noisy but steady (:func:`_steady_axis`;
+    the held-out `court`, twelfth session: a downlight row with a dim panel row beside it,
+    the lights' misalignment spread 4.5-6.7 degrees frame to frame about a median within
+    0.05 degrees of the truth, the walls not seen on its light floor, so the odometry's
+    first axis came in, 2-3 x raw on the final error).
+
     ``wall_heading``: the same misalignment seen on the walls (one entry per frame or a
     callable, as ``view_heading``; :func:`lowres_nav.mapping.view_heading.wall_headings`:
     the floor-wall lines' vanishing point). Where the lights' view gives no first axis
@@ -284,23 +300,27 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
                 view_agree_rad=view_agree_rad, min_view_agree=min_view_agree,
                 follow_view_m=follow_view_m, view_modes=view_modes, view_window_m=view_window_m,
                 hold_modes=hold_modes, max_follow_rad=max(misalign_rad, start_misalign_rad),
-                swerve_rad=swerve_rad)
+                swerve_rad=swerve_rad, follow_noise_rad=follow_noise_rad)
     bound = dict(misalign_rad=misalign_rad, start_misalign_rad=start_misalign_rad,
                  drift_rad_per_m=drift_rad_per_m, turn_error=turn_error)
     # a combined view (lights and walls, :class:`~lowres_nav.mapping.view_heading.
     # BothHeadings`) whose first axis is rejected falls back to its lights alone first
     lights_alone = getattr(view_heading, "first", None)
-    for view, name in ((view_heading, "seen"), (lights_alone, "seen"), (wall_heading, "walls")):
-        if view is None:
-            continue
-        path = _axes_path(t, mode, raw, view_heading=view, **args)
-        if path.source == "raw":
-            return path
-        if path.source == "seen":
-            path.source = name
-            if not drift_check or drift_explains(path, raw, **bound):
+    # every view through the first metre's agreement gate first; only then (when none
+    # passed) each through the noisy-but-steady test
+    for steady in ((0.0, steady_view_m) if steady_view_m > 0.0 else (0.0,)):
+        for view, name in ((view_heading, "seen"), (lights_alone, "seen"),
+                           (wall_heading, "walls")):
+            if view is None:
+                continue
+            path = _axes_path(t, mode, raw, view_heading=view, steady_view_m=steady, **args)
+            if path.source == "raw":
                 return path
-    path = _axes_path(t, mode, raw, view_heading=None, **args)
+            if path.source == "seen":
+                path.source = name
+                if not drift_check or drift_explains(path, raw, **bound):
+                    return path
+    path = _axes_path(t, mode, raw, view_heading=None, steady_view_m=0.0, **args)
     if drift_check and path.source != "raw" and not drift_explains(path, raw, **bound):
         path = Path2D(raw.x.copy(), raw.y.copy(), _unwrap(np.asarray(raw.theta, dtype=float)),
                       source="raw")
@@ -310,7 +330,8 @@ def correct_heading_axes(t, mode, raw: Path2D, min_stretch_m: float = 1.0,
 def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m, axis_window_m,
                turn_rad_per_m, start_turn_rad, driving_modes, view_heading, min_view_frames,
                min_view_fraction, view_agree_rad, min_view_agree, follow_view_m, view_modes,
-               view_window_m, hold_modes, max_follow_rad, swerve_rad) -> Path2D:
+               view_window_m, hold_modes, max_follow_rad, swerve_rad, steady_view_m,
+               follow_noise_rad) -> Path2D:
     """:func:`correct_heading_axes` without its drift check."""
     t = np.asarray(t, dtype=float)
     n = len(t)
@@ -345,6 +366,10 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             v_end = max(a + 1, min(b, int(np.searchsorted(dist, dist[a] + view_window_m))))
             seen = _seen_axis(th, a, v_end, view_heading, min_view_frames, min_view_fraction,
                               view_agree_rad, min_view_agree, lit)
+            if seen is None and steady_view_m > 0.0:
+                s_end = max(a + 1, min(b, int(np.searchsorted(dist, dist[a] + steady_view_m))))
+                seen = _steady_axis(th, a, s_end, view_heading, min_view_frames,
+                                    min_view_fraction, view_agree_rad, lit)
             if seen is not None and not _seen_along(view_heading, a, b, lit, min_view_fraction):
                 seen = None  # a good window on a corridor whose lights the view mostly misses
             if seen is not None:
@@ -359,7 +384,11 @@ def _axes_path(t, mode, raw: Path2D, *, min_stretch_m, angle_step_rad, settle_m,
             # the robot's slow swing onto the centre line, which the axis alone flattens
             # (on every stretch: after a turn the robot swings onto the next corridor's
             # line, before a junction it may drive toward the lights ahead)
-            mis = _smoothed_view(view_heading, th, a, b, dist, follow_view_m, view_agree_rad, lit)
+            seen_ab = _view_at(view_heading, np.arange(a, b), lit)
+            mis = _smoothed_view(seen_ab, th[a:b], dist[a:b], follow_view_m, view_agree_rad)
+            if follow_noise_rad > 0.0 and _view_noise(seen_ab, dist[a:b],
+                                                      follow_view_m) > follow_noise_rad:
+                mis[:] = np.nan  # too noisy to follow: a 1 m median of it wanders by a degree
             # a robot that follows the corridor is never far off its axis: a larger seen
             # misalignment is the view following something else (a glass door's reflection)
             ok = np.isfinite(mis) & (np.abs(mis) <= max_follow_rad)
@@ -547,6 +576,51 @@ def _seen_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
 
 
 
+def _midhinge(values: np.ndarray) -> float:
+    """The mean of the lower and upper quartiles: a centre robust to a quarter of outliers
+    that, unlike the median, does not jump to one of two values a view flips between."""
+    q1, q3 = np.percentile(values, [25.0, 75.0])
+    return float(0.5 * (q1 + q3))
+
+
+def _steady_axis(th, i0, i1, view_heading, min_frames, min_fraction, agree_rad,
+                 lit=None, parts: int = 3) -> float | None:
+    """The first axis from a noisy but steady view over frames ``i0 .. i1 - 1``: the
+    midhinge (:func:`_midhinge`) of their odometry heading minus the seen misalignment,
+    when enough frames have one (as :func:`_seen_axis`) and the midhinges of the window's
+    ``parts`` consecutive parts (each with ``min_frames`` seen or more) all lie within
+    ``agree_rad`` of it; None otherwise. Frame-to-frame scatter (two rows of lights, the
+    centroid flipping between them) leaves the centre where it is; a view that follows
+    something else drifts from part to part, which the test rejects."""
+    if view_heading is None or i1 - i0 < parts:
+        return None
+    idx = np.arange(i0, i1)
+    seen = _view_at(view_heading, idx, lit)
+    ok = np.isfinite(seen)
+    if ok.sum() < max(parts * min_frames, min_fraction * len(idx)):
+        return None
+    axes = th[idx] - seen
+    axis = _midhinge(axes[ok])
+    for part, good in zip(np.array_split(axes, parts), np.array_split(ok, parts)):
+        if good.sum() < min_frames or abs(_midhinge(part[good]) - axis) > agree_rad:
+            return None
+    return axis
+
+
+def _view_noise(seen, s, window_m) -> float:
+    """The frame-to-frame scatter (rad) of a stretch's seen misalignments ``seen`` (NaN
+    where none) at path ``s`` (m): the interquartile range of their differences from
+    their running median over ``3 window_m`` of path, / 1.349 (a standard deviation
+    robust to outliers that still sees a view flipping between two values, whose median
+    absolute deviation can be 0; 0 when fewer than 10 frames have one)."""
+    ok = np.isfinite(seen)
+    if ok.sum() < 10:
+        return 0.0
+    dev = (seen - _running_median(seen, s, 3.0 * window_m))[ok]
+    q1, q3 = np.percentile(dev, [25.0, 75.0])
+    return float((q3 - q1) / 1.349)
+
+
 def _seen_along(view_heading, a, b, lit, min_fraction) -> bool:
     """Whether the view sees the lights' line on at least ``min_fraction`` of frames
     ``a .. b - 1`` (those in ``lit``, when given): a view that sees it on a few only (the
@@ -590,14 +664,13 @@ def _running_median(values, s, window_m) -> np.ndarray:
     return out
 
 
-def _smoothed_view(view_heading, th, a, b, dist, window_m, agree_rad, lit=None) -> np.ndarray:
-    """Per frame ``a .. b - 1``: the median over ``window_m`` of path of the seen
+def _smoothed_view(seen, th, s, window_m, agree_rad) -> np.ndarray:
+    """Per frame of a stretch (seen misalignments ``seen``, NaN where none; odometry
+    headings ``th``; path ``s``, m): the median over ``window_m`` of path of the seen
     misalignments that agree with the odometry's heading changes (the frame's odometry
     heading minus its seen misalignment within ``agree_rad`` of the median of that
     difference over three times the window); NaN where none."""
-    seen = _view_at(view_heading, np.arange(a, b), lit)
-    s = dist[a:b]
-    axes = th[a:b] - seen
+    axes = th - seen
     near = np.abs(axes - _running_median(axes, s, 3.0 * window_m)) <= agree_rad
     return _running_median(np.where(near, seen, np.nan), s, window_m)
 

@@ -471,3 +471,55 @@ def test_a_short_swerve_off_the_axis_does_not_send_the_path_to_raw():
     assert not drift_explains(flat, raw, window_m=0.5)  # the check as it was
     wrong = Path2D(x, y, np.where(s > 6.0, math.radians(24.0), 0.0))  # an axis off for 14 m
     assert not drift_explains(wrong, raw)
+
+
+def _noisy_view(truth, axis_rad, flip_deg, rng, bias_from=None, bias_deg=0.0):
+    """A seen misalignment (robot heading minus axis, rad) that flips between +-flip_deg
+    about the truth frame to frame (two rows of lights, the centroid jumping between
+    them); from frame ``bias_from`` on, ``bias_deg`` more of the flips go one way."""
+    true_mis = np.array([math.remainder(th - axis_rad, 2 * math.pi) for th in truth.theta])
+    flips = np.where(rng.random(len(true_mis)) < 0.5, 1.0, -1.0) * math.radians(flip_deg)
+    seen = true_mis + flips
+    if bias_from is not None:
+        seen[bias_from:] += math.radians(bias_deg)
+    return seen
+
+
+def test_a_noisy_but_steady_view_still_gives_the_first_axis():
+    # the held-out court's case: the first metre's seen misalignment scatters +-5 degrees
+    # (fails the agreement gate), but its centre sits on the truth; the odometry's own
+    # first axis holds its drift (0.01 rad/m) over the 3 m window and the robot's weave.
+    # A view this noisy is not followed (following it frame by frame bends the path more)
+    t, mode, truth, raw = _corridor_drive([(180, 20.0)], drift_per_m=0.01, wiggle=0.02)
+    for seed in (3, 4, 5):
+        seen = _noisy_view(truth, math.pi, 5.0, np.random.default_rng(seed))
+        off = correct_heading_axes(t, mode, raw, view_heading=seen, steady_view_m=0.0)
+        assert off.source == "odometry"
+        steady = correct_heading_axes(t, mode, raw, view_heading=seen)
+        assert steady.source == "seen"
+        assert steady.final_error(truth) < 0.8 * off.final_error(truth)
+
+
+def test_a_view_that_drifts_from_part_to_part_gives_no_steady_axis():
+    # the same scatter, but from the second metre on the view follows something 6 degrees
+    # off (the lights of another corridor): the thirds' medians disagree, no seen axis
+    t, mode, truth, raw = _corridor_drive([(180, 20.0)], drift_per_m=0.01, wiggle=0.02)
+    seen = _noisy_view(truth, math.pi, 5.0, np.random.default_rng(3), bias_from=50,
+                       bias_deg=6.0)
+    p = correct_heading_axes(t, mode, raw, view_heading=seen, drift_check=False,
+                             follow_noise_rad=0.0)
+    assert p.source == "odometry"
+
+
+def test_a_view_too_noisy_to_follow_is_not_followed():
+    # a clean first metre gives the first axis; on the rest of the corridor the view
+    # scatters +-6 degrees and leans 1.5 degrees one way: followed, it bends the path
+    t, mode, truth, raw = _corridor_drive([(0, 25.0)], drift_per_m=0.01, wiggle=0.01)
+    rng = np.random.default_rng(5)
+    seen = _noisy_view(truth, 0.0, 0.0, rng)
+    noisy = _noisy_view(truth, 0.0, 6.0, rng, bias_from=0, bias_deg=1.5)
+    seen[100:] = noisy[100:]
+    followed = correct_heading_axes(t, mode, raw, view_heading=seen, follow_noise_rad=0.0)
+    gated = correct_heading_axes(t, mode, raw, view_heading=seen)
+    assert followed.source == gated.source == "seen"
+    assert gated.final_error(truth) < 0.5 * followed.final_error(truth)

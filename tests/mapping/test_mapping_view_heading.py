@@ -336,9 +336,10 @@ def test_a_combined_view_the_gates_reject_falls_back_to_its_lights_alone():
     corr = correct_heading_axes(t, mode, raw, view_heading=both, wall_heading=walls)
     alone = correct_heading_axes(t, mode, raw, view_heading=lights)
     assert corr.source == "seen" and np.array_equal(corr.theta, alone.theta)
-    # the mean itself is rejected (that is what the fallback is for) ...
+    # the mean itself is rejected by the first metre's gate (that is what the fallback is
+    # for; the noisy-but-steady test, off here, comes only after every view's gate) ...
     without = correct_heading_axes(t, mode, raw, view_heading=lambda i: both(i),
-                                   wall_heading=walls)
+                                   wall_heading=walls, steady_view_m=0.0)
     assert without.source in ("walls", "odometry")
     # ... and the lights' path is the better one
     assert corr.final_error(truth) < 0.5 * without.final_error(truth)
