@@ -60,7 +60,8 @@ from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
 from .model_cues import ModelCues
-from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
+from .peeks import (BRANCH, CORNER, LOOK_BOTH, LOOK_SEEN, NO_BRANCH, OTHER_CORNER, STEM_T,
+                    Peek, verdict)
 from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
@@ -186,6 +187,14 @@ class FollowerConfig:
     #                             above it, without a step, counts this many (the horizon)
     peek_face_step: float = 0.9  # ... a column stepping this much (log grey) under an upper
     peek_face_range: float = 0.1  # half within this is a lit face's lower edge: no floor
+    peek_half: bool = True  # a turn's look at a centre and a corner's seen side: the best
+    #                         half of the columns above the threshold is a corridor too
+    #                         (a look off a branch's centre line; see peeks.py)
+    peek_t_both: bool = True  # at a one-sided stop, floor on the side not seen: the seen
+    peek_both_rows: float = 2.5  # side is looked at too; above this many rows (not a wall
+    #                              ~1 m away) it is a T, else a corner the other way
+    peek_later: bool = True  # a turn's look at a centre finding nothing while a later
+    #                          opening has begun: one more look at that opening's centre
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
     #                            "forward" (a door's recess had used one on wards-2)
     peek_forward_other: bool = True  # ... and, a wall on its seen side, on the other side
@@ -317,6 +326,9 @@ class RouteFollower(HeadingRules, ModelCues):
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
         self._drive_on_until = -math.inf  # ... and to drive on to after a stop's "forward"
+        self._relook: tuple[str, str, float] | None = None  # (the instruction, the later
+        #   opening's side, its centre) looked at next
+        self._relooking = False  # approaching that look (no third one)
         # the model cue (see _model_cue): the model's recent (action, confidence), the
         # cue under way, the taught turn places already looked at or asked about
         self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
@@ -724,8 +736,14 @@ class RouteFollower(HeadingRules, ModelCues):
         """At a junction's centre: turn to the instructed side (for a "forward", to the
         one side seen) and look there before the instruction counts (:meth:`_peek_end`)."""
         side = self._pending if self._pending != "forward" else self._approach_sides[0]
+        later, later_side = math.nan, ""  # an opening begun since the junction was
+        j = self._junction  # decided (see _peek_end)
+        if j is not None and not j.decided and j.sides and not self._relooking:
+            later_side, (later, _) = min(j.sides.items(), key=lambda kv: kv[1][0])
         self._junction = None
-        self._start_peek(Peek(other=side, at_centre=True, want=self._pending), odom_theta)
+        self._relooking = False
+        self._start_peek(Peek(other=side, at_centre=True, want=self._pending,
+                              later_onset=later, later_side=later_side), odom_theta)
 
     def _start_peek(self, peek: Peek, odom_theta: float) -> None:
         """Turn 90 degrees to ``peek.other`` from the corridor's axis, then stand and look
@@ -755,8 +773,14 @@ class RouteFollower(HeadingRules, ModelCues):
         # ended two junctions early), the 62 branches looked at in the lead's eighth
         # benches 4.9-5.8
         forward_look = pk.at_centre and pk.want == "forward"
-        found = verdict(pk, self.cfg.peek_forward_rows if forward_look
-                        else self.cfg.peek_open_rows)
+        cfg = self.cfg
+        # the best half counts where a missed corridor costs the route: a turn's look at
+        # a centre, the seen side of a stop (a corner, or the T's check)
+        half = cfg.peek_half and not forward_look and (pk.at_centre or
+                                                       pk.stage in ("seen", "both"))
+        found = verdict(pk, cfg.peek_forward_rows if forward_look else cfg.peek_open_rows,
+                        half=half, both=cfg.peek_t_both and pk.want in ("left", "right"),
+                        both_rows=cfg.peek_both_rows)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
         if self._model_look_askew(pk, ahead, found, odom_theta, info):
             return
@@ -774,7 +798,7 @@ class RouteFollower(HeadingRules, ModelCues):
                 # same axis, before the junction is dropped
                 self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                     "seen side: looking at the other", **info})
-                pk.stage, pk.seen, pk.ahead = "seen", other_side(pk.other), []
+                pk.stage, pk.seen, pk.ahead, pk.halves = "seen", other_side(pk.other), [], []
                 self._peek = pk
                 self._start_turn(pk.seen, odom_theta)
                 self._pending = "peek"
@@ -795,7 +819,32 @@ class RouteFollower(HeadingRules, ModelCues):
         if found == NO_BRANCH:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                 "instructed side: not a junction", **info})
+            if cfg.peek_later and pk.later_onset == pk.later_onset:
+                # an opening had begun before the look (after the junction was decided):
+                # the junction may be just ahead, its opening not closed yet, and the
+                # baselines learnt after the look would take its rows as the corridor's
+                # (archive-1 s3, eleventh session: a door's recess decided 2 m short of
+                # an X whose right arm was rising; the look found the wall, the X went
+                # uncounted). One more look at the later opening's centre, placed as a
+                # short one's (its end not seen)
+                centre = pk.later_onset + cfg.lookahead_m + cfg.short_shift_m
+                self._relook = (pk.want, pk.later_side, centre)
+                self.events[-1]["looking again at_m"] = round(centre, 3)
             self._start_turn("ahead", odom_theta)
+            self._turn_base = math.nan
+            return
+        if found == LOOK_BOTH:  # floor on the side not seen: the seen side too?
+            self.events.append({"s_m": round(self._s, 3), "note": "floor on the side not "
+                                "seen: looking at the seen side", **info})
+            pk.stage, pk.ahead, pk.halves = "both", [], []
+            self._peek = pk
+            self._start_turn(pk.seen, odom_theta)
+            self._pending = "peek"
+            return
+        if found == OTHER_CORNER:  # a wall on the seen side: a corner the other way
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": pk.other, **info})
+            self._start_turn(pk.other, odom_theta)
             self._turn_base = math.nan
             return
         if found == STEM_T and pk.want == "forward" and self.instructions:
@@ -815,7 +864,7 @@ class RouteFollower(HeadingRules, ModelCues):
         elif found == LOOK_SEEN:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
                                 "seen", **info})
-            pk.stage, pk.ahead = "seen", []
+            pk.stage, pk.ahead, pk.halves = "seen", [], []
             self._peek = pk
             self._start_turn(pk.seen, odom_theta)
             self._pending = "peek"
@@ -833,6 +882,7 @@ class RouteFollower(HeadingRules, ModelCues):
         self._turn_base = math.nan
 
     def _finish_turn_now(self) -> None:
+        self._relooking = False
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
         if self._same_corridor:  # back on the axis after a look: the same corridor (its
@@ -844,6 +894,13 @@ class RouteFollower(HeadingRules, ModelCues):
             self._forget_openings(keep_axis=True)
             return
         self._forget_openings()
+        if self._relook is not None:  # a later opening to look at (see _peek_end)
+            want, side, centre = self._relook
+            self._relook = None
+            self.state, self._pending = "approach", want
+            self._end_seen, self._approach_sides = False, (side,)
+            self._approach_peek, self._approach_short = True, False
+            self._target_s, self._relooking = centre, True
 
     def _forget_openings(self, keep_axis: bool = False) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
@@ -1022,9 +1079,10 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows,
-                                                face_step=cfg.peek_face_step,
-                                                face_range=cfg.peek_face_range))
+            look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
+                    "face_range": cfg.peek_face_range}
+            self._peek.ahead.append(floor_ahead(img, **look))
+            self._peek.halves.append(floor_ahead(img, half=True, **look))
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)

@@ -71,7 +71,7 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
 
 def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
                 far_rows: float | None = None, face_step: float | None = None,
-                face_range: float = 0.1) -> float:
+                face_range: float = 0.1, half: bool = False) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
     :func:`floor_rows`, searched in the lower half; a column without a step of
@@ -99,6 +99,12 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     ceiling and lights there) counts no floor. Rendered looks: a lit box 0.7-1.3 m ahead
     stepped 1.0-1.5 with an upper half within 0.08; 261 looks into real branches of seven
     worlds stepped at most 0.71 with upper halves spanning 0.13 or more.
+
+    ``half`` (twelfth session): the larger of the means over the left and the right half
+    of the columns instead of the mean over all of them: a look standing off a branch's
+    centre line has the branch's near side wall across one half of its view (hotel's X,
+    looked into 0.2 m inside the south branch's west wall: five columns 5 rows, three
+    1-2, a mean of 4.0), while a wall facing the look fills both halves.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
@@ -121,4 +127,8 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     # a column without a step shows wall down to the bottom row (a wall closer than the
     # bottom row's floor point): no floor. Averaging only the columns with floor read a
     # corridor open ahead when half the view was the corner of an opening 1 m away.
-    return float(np.where(ok, rows, np.where(far, far_rows or 0.0, 0.0)).mean())
+    per_col = np.where(ok, rows, np.where(far, far_rows or 0.0, 0.0))
+    if half:
+        k = per_col.size // 2
+        return float(max(per_col[:k].mean(), per_col[k:].mean()))
+    return float(per_col.mean())

@@ -104,12 +104,13 @@ def _approach_with_left_opening(d: Drive) -> None:
 def test_one_sided_stop_peeks_and_a_corridor_there_is_a_t_from_its_stem():
     d = Drive(["right", "forward"])
     _approach_with_left_opening(d)
-    # after the peek (90 deg right) a corridor ahead; facing the wall: no floor
-    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
-                           else frame(ahead=0))
+    # after the peek (90 deg right) a corridor ahead, and (peek_t_both) on the seen
+    # left side too; facing the end wall: no floor
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
     assert d.f.taken == ["right"]              # the instruction was used at this T
-    assert abs(turned + math.pi / 2) < 0.05        # facing the peeked side already
-    assert any(e.get("peek") == "right" for e in d.f.events)
+    assert abs(turned + math.pi / 2) < 0.05        # facing the instructed side
+    assert [e.get("peek") for e in d.f.events if "peek" in e] == ["right", "left"]
 
 
 def test_one_sided_stop_peeks_and_a_wall_there_is_a_corner():
@@ -136,8 +137,8 @@ def test_one_sided_stop_with_walls_both_ways_is_a_dead_end():
 def test_one_sided_stop_with_the_instruction_on_the_seen_side_checks_the_other():
     d = Drive(["left", "forward"])
     _approach_with_left_opening(d)
-    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1
-                           else frame(ahead=0))
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
     assert d.f.taken == ["left"]               # a T from its stem: the instruction used
     assert abs(turned - math.pi / 2) < 0.05
 
@@ -250,8 +251,8 @@ def test_a_stop_with_no_opening_seen_and_a_turn_next_peeks_before_calling_it_a_d
     at first; a corridor there uses the instruction instead of turning back."""
     d = Drive(["left", "forward"])
     d.drive(7.0, frame())
-    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
-                           else frame(ahead=0))
+    turned = d.stop_at_end(lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1
+                           else frame(ahead=0), frames=900)
     assert d.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
     dead = Drive(["left", "forward"])
     dead.drive(7.0, frame())
@@ -307,8 +308,8 @@ def test_a_turn_to_the_side_not_seen_is_looked_at_from_the_centre():
                         else frame(ahead=0))
     stem.drive(0.3, frame())
     stem.nav.resumed = 0
-    turned = stem.stop_at_end(lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1
-                              else frame(ahead=0))
+    turned = stem.stop_at_end(lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1
+                              else frame(ahead=0), frames=900)
     assert stem.f.taken == ["left"] and abs(turned - math.pi / 2) < 0.05
 
 

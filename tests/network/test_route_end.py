@@ -79,7 +79,8 @@ def test_a_one_sided_stop_asks_the_model_as_a_junction_does():
 
     n = int(12.0 / (V * DT)) + 1
     odom = np.stack([np.arange(n) * V * DT, np.zeros(n), np.zeros(n)], axis=1)
-    right = lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
+    # a T from its stem: a corridor both ways (the seen side is looked at too)
+    right = lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1 else frame(ahead=0)
     left = lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
     for label, look, taken, turn, peeked in (("right", right, ["right"], -math.pi / 2, True),
                                               ("forward", left, [], math.pi / 2, False)):
