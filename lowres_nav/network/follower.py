@@ -190,9 +190,10 @@ class FollowerConfig:
     peek_half: bool = True  # a turn's look at a centre and a corner's seen side: the best
     #                         half of the columns above the threshold is a corridor too
     #                         (a look off a branch's centre line; see peeks.py)
-    peek_t_both: bool = True  # at a one-sided stop, floor on the side not seen: the seen
-    peek_both_rows: float = 2.5  # side is looked at too; above this many rows (not a wall
-    #                              ~1 m away) it is a T, else a corner the other way
+    peek_t_both: bool = True  # at a stop with a turn next, floor on the side looked at
+    #                           first: the other side is looked at too (a T needs both) ...
+    peek_both_rows: float = 2.5  # ... and each side there is a corridor above this many
+    #                              rows (no wall within ~1.7 m), not peek_open_rows
     peek_later: bool = True  # a turn's look at a centre finding nothing while a later
     #                          opening has begun: one more look at that opening's centre
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a

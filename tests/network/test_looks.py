@@ -239,3 +239,180 @@ def test_a_forward_at_a_one_sided_centre_without_lights_and_short_floor_is_not_l
             assert d.f.state == "follow" and d.f.taken == [] and d.f._peek is None
         else:
             assert d.f.state in ("turn", "peek") and d.f._peek is not None
+
+
+# twelfth session (look12): a look's best half, a T's check of the seen side, one more
+# look at a later opening
+
+# a 2 m corridor along x with a 2.2 m branch south at x = 9 to a dead end 6 m on (as
+# hotel's X's south arm)
+BRANCH_SOUTH = {
+    "name": "look-half", "seconds": 60, "goal": {"distance_m": 14.0},
+    "robot": {"start": [1.0, 0.0, 0.0]},
+    "segments": [
+        {"name": "main", "start": [0, 0], "end": [16, 0], "width": 2.0,
+         "lights": [{"first_m": 1.5, "spacing_m": 2.5}]},
+        {"name": "south", "start": [9, 0], "end": [9, -6], "width": 2.2,
+         "lights": [{"first_m": 2.0, "spacing_m": 2.5}]},
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def half_views():
+    """Working images facing the branch (-y): from its centre line, from 0.05-0.15 m
+    inside its west wall (x = 7.9) and its east wall (x = 10.1), and facing the side
+    wall 1 m away (x = 5)."""
+    r = Renderer(parse_world(BRANCH_SOUTH, "look-half.toml"), camera="webcam", seed=0)
+
+    def view(x: float) -> np.ndarray:
+        for _ in range(6):
+            f = r.render(x, 0.0, -math.pi / 2)
+        return metrics.downsample(f)
+
+    return {"centre": view(9.0), "off": [view(7.95), view(8.0), view(8.05), view(10.0)],
+            "wall": view(5.0)}
+
+
+def test_a_look_off_a_branch_centre_line_counts_its_best_half(half_views):
+    """hotel-2 s1 (eleventh session): the turn's look at the last X's south arm stood
+    0.2 m inside the arm's west wall; five of its eight columns saw 5 rows of floor, the
+    wall cut the other three: a mean of 4.0, not above 4, and the instructed `left` was
+    driven past. The best half reads the arm; a wall facing the look fills both halves."""
+    cfg = FollowerConfig()
+    look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
+            "face_range": cfg.peek_face_range}
+    thr = cfg.peek_open_rows
+    assert floor_ahead(half_views["centre"], **look) > thr
+    for img in half_views["off"]:
+        assert not floor_ahead(img, **look) > thr  # the mean misses the arm ...
+        assert floor_ahead(img, half=True, **look) > thr  # ... its best half does not
+    wall = floor_ahead(half_views["wall"], half=True, **look)
+    assert not wall > cfg.blocked_rows
+
+
+def _half_look() -> np.ndarray:
+    """The central columns: five with 5 rows of floor, three cut by a wall (mean 3.5)."""
+    from .test_follower_rules import _ahead_rows
+    return _ahead_rows([5, 5, 5, 5, 5, 1, 1, 1])
+
+
+def test_a_turns_look_at_a_centre_counts_a_branch_in_half_its_view():
+    """The follower's side of it: a `left` looked at from a one-sided centre, half the
+    view floor: the turn is taken with peek_half, driven past without it."""
+    from .test_follower_rules import _junction_right_only, _run_until_handback
+
+    img = _half_look()
+    assert not floor_ahead(img) > FollowerConfig().peek_open_rows
+    for on, taken in ((True, ["left"]), (False, [])):
+        d = Drive(["left", "forward"], FollowerConfig(peek_half=on))
+        _junction_right_only(d)
+        turned = _run_until_handback(d, lambda dth: img if abs(dth) > 0.1 else frame(ahead=6))
+        assert d.f.taken == taken
+        assert abs(turned - (math.pi / 2 if on else 0.0)) < 0.05
+
+
+def test_a_forward_look_does_not_count_half_its_view():
+    """A `forward` look (a false one costs a junction) keeps the mean over all columns."""
+    from .test_follower_rules import _approach_with_left_opening, _run_until_handback
+
+    img = _half_look()
+    d = Drive(["forward", "left"], FollowerConfig(peek_forward_other=False))
+    _approach_with_left_opening(d)
+    _run_until_handback(d, lambda dth: img if abs(dth) > 0.1 else frame(ahead=6))
+    assert d.f.taken == []
+
+
+def test_a_stop_with_floor_only_on_the_side_not_seen_is_a_corner_that_way():
+    """hotel-2 s0 (eleventh session): a false opening on the left before the upper
+    corridor's east corner, `right` next: the look at the side not seen (the corner's
+    branch) read 6.6 rows and the stop was taken for a T from its stem, the `right`
+    spent there. With peek_t_both the seen side is looked at too: a wall there is a
+    corner to the right, no instruction used; floor both ways is still the T."""
+    from .test_follower_rules import Drive as Drv, _approach_with_left_opening
+
+    right_only = lambda dth: frame(ahead=6) if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
+    both = lambda dth: frame(ahead=6) if abs(abs(dth) - math.pi / 2) < 0.1 else frame(ahead=0)
+    for on, look, taken in ((True, right_only, []), (False, right_only, ["right"]),
+                            (True, both, ["right"])):
+        d = Drv(["right", "forward"], FollowerConfig(peek_t_both=on))
+        _approach_with_left_opening(d)
+        turned = d.stop_at_end(look, frames=900)
+        assert d.f.taken == taken, (on, taken)
+        assert abs(turned + math.pi / 2) < 0.05  # facing right either way
+        corner = any(e.get("junction") == "corner" for e in d.f.events)
+        assert corner == (taken == [])
+
+
+def test_a_blind_stop_with_floor_on_the_instructed_side_alone_is_a_corner():
+    """No opening seen, `left` next: floor on the left alone is a corner (its branch
+    missed), not a T whose both openings were missed."""
+    from .test_follower_rules import Drive as Drv
+
+    left_only = lambda dth: frame(ahead=6) if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
+    for on, taken in ((True, []), (False, ["left"])):
+        d = Drv(["left", "forward"], FollowerConfig(peek_t_both=on))
+        d.drive(7.0, frame())
+        turned = d.stop_at_end(left_only, frames=900)
+        assert d.f.taken == taken and abs(turned - math.pi / 2) < 0.05
+
+
+def test_a_turns_look_finding_nothing_with_a_later_opening_looks_again_there():
+    """archive-1 s3 (eleventh session): a door's recess on the right decided as a
+    one-sided junction 2 m short of an X, `left` next; on the way to its centre the X's
+    right arm began to rise; the look left found the wall and the new baselines after
+    it learnt the X's rows: the X went uncounted. With peek_later the follower looks
+    again at the later opening's centre (its onset + lookahead_m + short_shift_m)."""
+    from .test_follower_rules import Drive as Drv
+
+    for on, taken in ((True, ["left"]), (False, [])):
+        d = Drv(["left", "forward"], FollowerConfig(peek_later=on))
+        d.drive(6.0, frame())
+        d.drive(1.2, frame(right=4))   # the recess: the right side only
+        d.drive(1.0, frame())          # closed; the junction is decided 1 m on
+        assert d.f.state == "approach"
+        looks_x = []
+        for _ in range(3000):          # the X's right arm rises from here on
+            st = d.f.state
+            if st in ("turn", "peek", "align"):
+                facing_left = abs(math.remainder(d.th - math.pi / 2, 2 * math.pi)) < 0.1
+                if st == "peek" and (not looks_x or abs(looks_x[-1] - d.x) > 0.2):
+                    looks_x.append(d.x)
+                # the X's left arm: x = 9.9-11.5 (the recess's look stands at ~8.6)
+                img = frame(ahead=6) if facing_left and 9.9 < d.x < 11.5 else \
+                    frame(ahead=0 if facing_left else 6)
+            else:  # the X's right arm: a rise of a row, short of a far wall's 4
+                img = frame(right=3) if d.x < 11.5 else frame()
+            d.step(img)
+            if d.f.taken or d.x > 14.0:
+                break
+        assert d.f.taken == taken, on
+        assert len(looks_x) == (2 if on else 1)
+
+
+def test_a_stops_looks_with_a_turn_next_ask_only_for_no_wall_close_by():
+    """archive-2 s1 and s4 (eleventh session): at the corner J1, reached from the south
+    0.5-0.6 m off the centre line, the look into the corner's branch read 3.0 and 3.88
+    rows (pale floor columns without a step), under the 4 a corridor needed; with a wall
+    the other way the corner was turned back from as a dead end, and both runs collided
+    later. With peek_t_both a stop's looks ask for more than peek_both_rows = 2.5 (the
+    side wall a metre away reads none); a wrong corridor on the first side is caught by
+    the look at the second."""
+    from .test_follower_rules import Drive as Drv, _ahead_rows, _approach_with_left_opening
+
+    weak = _ahead_rows([3, 3, 4, 4, 4, 4, 3, 3])  # 3.5 rows
+    right_weak = lambda dth: weak if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
+    left_weak = lambda dth: weak if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
+    for on in (True, False):
+        # the branch on the side not seen (s4): a corner to the right, or a dead end
+        d = Drv(["right", "forward"], FollowerConfig(peek_t_both=on))
+        _approach_with_left_opening(d)
+        turned = d.stop_at_end(right_weak, frames=900)
+        assert d.f.taken == []
+        assert abs(turned - (-math.pi / 2 if on else math.pi)) < 0.05, on
+        # the branch on the seen side (s1): a corner to the left, or a dead end
+        d = Drv(["right", "forward"], FollowerConfig(peek_t_both=on))
+        _approach_with_left_opening(d)
+        turned = d.stop_at_end(left_weak, frames=900)
+        assert d.f.taken == []
+        assert abs(abs(turned) - (math.pi / 2 if on else math.pi)) < 0.05, on
