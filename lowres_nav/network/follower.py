@@ -191,9 +191,8 @@ class FollowerConfig:
     #                         half of the columns above the threshold is a corridor too
     #                         (a look off a branch's centre line; see peeks.py)
     peek_t_both: bool = True  # at a stop with a turn next, floor on the side looked at
-    #                           first: the other side is looked at too (a T needs both) ...
-    peek_both_rows: float = 2.5  # ... and each side there is a corridor above this many
-    #                              rows (no wall within ~1.7 m), not peek_open_rows
+    #                           first: the other side is looked at too (a T needs both;
+    #                           a wall there: a corner the first way, nothing used)
     peek_later: bool = True  # a turn's look at a centre finding nothing while a later
     #                          opening has begun: one more look at that opening's centre
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
@@ -780,8 +779,7 @@ class RouteFollower(HeadingRules, ModelCues):
         half = cfg.peek_half and not forward_look and (pk.at_centre or
                                                        pk.stage in ("seen", "both"))
         found = verdict(pk, cfg.peek_forward_rows if forward_look else cfg.peek_open_rows,
-                        half=half, both=cfg.peek_t_both and pk.want in ("left", "right"),
-                        both_rows=cfg.peek_both_rows)
+                        half=half, both=cfg.peek_t_both and pk.want in ("left", "right"))
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
         if self._model_look_askew(pk, ahead, found, odom_theta, info):
             return

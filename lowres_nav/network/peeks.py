@@ -83,20 +83,18 @@ def _median(values: list[float]) -> float:
     return float(np.median(vals)) if vals else math.nan
 
 
-def verdict(peek: Peek, open_rows: float, half: bool = False,
-            both: bool = False, both_rows: float = math.nan) -> str:
+def verdict(peek: Peek, open_rows: float, half: bool = False, both: bool = False) -> str:
     """What the look found: one of ``BRANCH``, ``NO_BRANCH`` (at a junction's centre),
     ``STEM_T``, ``LOOK_SEEN``, ``CORNER``, ``DEAD_END``, ``LOOK_BOTH``, ``OTHER_CORNER``
-    (at a corridor end). ``half``: the best half of the columns above the threshold
+    (at a corridor end). ``half``: the best half of the columns above ``open_rows``
     counts a corridor too. ``both`` (a stop with a turn wanted): a T needs a corridor
     both ways, so floor on the side not seen asks for a look at the seen side
-    (``LOOK_BOTH``): floor there is the T, a wall ``OTHER_CORNER``; and a stop's looks
-    then ask only for more than ``both_rows`` (no wall within about 1.7 m: the side
-    wall a metre away reads none), not ``open_rows``: a wrong "corridor" on the first
-    side is caught by the second look, and a corner's branch looked into from off its
-    centre line had read 3.0-3.9 rows and been turned back from as a dead end."""
-    thr = both_rows if both and not peek.at_centre else open_rows
-    is_open = peek.median_ahead() > thr or (half and peek.median_half() > thr)
+    (``LOOK_BOTH``): floor there is the T, a wall ``OTHER_CORNER`` (a corner whose
+    branch the rise missed, its opening seen a false one). A lower threshold at stops
+    (2.5 rows, no wall within ~1.7 m) was tried and not kept: dead ends in the lead's
+    eleventh-session runs read up to 3.0 rows (a 2.4 m corridor's end wall looked at
+    from off its centre line), as much as a corner's branch (archive's J1: 3.0-3.9)."""
+    is_open = peek.median_ahead() > open_rows or (half and peek.median_half() > open_rows)
     if peek.at_centre:
         return BRANCH if is_open else NO_BRANCH
     if peek.stage == "both":

@@ -389,30 +389,3 @@ def test_a_turns_look_finding_nothing_with_a_later_opening_looks_again_there():
         assert d.f.taken == taken, on
         assert len(looks_x) == (2 if on else 1)
 
-
-def test_a_stops_looks_with_a_turn_next_ask_only_for_no_wall_close_by():
-    """archive-2 s1 and s4 (eleventh session): at the corner J1, reached from the south
-    0.5-0.6 m off the centre line, the look into the corner's branch read 3.0 and 3.88
-    rows (pale floor columns without a step), under the 4 a corridor needed; with a wall
-    the other way the corner was turned back from as a dead end, and both runs collided
-    later. With peek_t_both a stop's looks ask for more than peek_both_rows = 2.5 (the
-    side wall a metre away reads none); a wrong corridor on the first side is caught by
-    the look at the second."""
-    from .test_follower_rules import Drive as Drv, _ahead_rows, _approach_with_left_opening
-
-    weak = _ahead_rows([3, 3, 4, 4, 4, 4, 3, 3])  # 3.5 rows
-    right_weak = lambda dth: weak if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
-    left_weak = lambda dth: weak if abs(dth - math.pi / 2) < 0.1 else frame(ahead=0)
-    for on in (True, False):
-        # the branch on the side not seen (s4): a corner to the right, or a dead end
-        d = Drv(["right", "forward"], FollowerConfig(peek_t_both=on))
-        _approach_with_left_opening(d)
-        turned = d.stop_at_end(right_weak, frames=900)
-        assert d.f.taken == []
-        assert abs(turned - (-math.pi / 2 if on else math.pi)) < 0.05, on
-        # the branch on the seen side (s1): a corner to the left, or a dead end
-        d = Drv(["right", "forward"], FollowerConfig(peek_t_both=on))
-        _approach_with_left_opening(d)
-        turned = d.stop_at_end(left_weak, frames=900)
-        assert d.f.taken == []
-        assert abs(abs(turned) - (math.pi / 2 if on else math.pi)) < 0.05, on
