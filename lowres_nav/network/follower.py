@@ -205,6 +205,8 @@ class FollowerConfig:
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
+    creep_look: bool = True  # a creep ending with floor far ahead and a turn next: look at
+    #                          the instructed side before driving on (it crept into an X)
     align_frames: int = 6  # after a turn: standing frames whose lights' heading is read ...
     align_seen: int = 5  # ... of which at least this many consecutive must see it ...
     align_spread_rad: float = 0.04  # ... and agree within this (max - min, rad) ...
@@ -562,6 +564,22 @@ class RouteFollower(HeadingRules, ModelCues):
             self._drive_on_until = self._s + self.cfg.stop_forward_m
             self._hold_until = max(self._hold_until, self._drive_on_until)
             return
+        want = self._next()
+        if ahead > self.cfg.open_rows and crept and self.cfg.creep_look and \
+                want in ("left", "right") and self._done_at != self._done_at:
+            # crept its whole creep_max_m with floor still far ahead and a turn next: the
+            # stop was no wall, and the creep (no openings counted while it lasts) may
+            # have carried the robot into a crossing. hotel-2 s0 (look12's first runs):
+            # the navigator stopped 2.5 m short of the last X, the creep ended at its
+            # centre and the robot drove on through it, the `left` unused. Look at the
+            # instructed side first, as at a junction's centre (a wall there: back on
+            # the axis and on, nothing used)
+            self.events.append({"s_m": round(self._s, 3), "note": "crept on with floor "
+                                "ahead: looking at the instructed side",
+                                "floor_ahead": round(ahead, 2)})
+            self._pending, self._approach_sides = want, (want,)
+            self._peek_at_centre(odom_theta)
+            return
         if ahead > self.cfg.open_rows:
             # floor far ahead: the navigator's end was not a wall (lights of a crossing
             # corridor, an X); drive on
@@ -818,7 +836,8 @@ class RouteFollower(HeadingRules, ModelCues):
         if found == NO_BRANCH:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                 "instructed side: not a junction", **info})
-            if cfg.peek_later and pk.later_onset == pk.later_onset:
+            centre = pk.later_onset + cfg.lookahead_m + cfg.short_shift_m
+            if cfg.peek_later and centre > self._s + cfg.pass_m / 2:
                 # an opening had begun before the look (after the junction was decided):
                 # the junction may be just ahead, its opening not closed yet, and the
                 # baselines learnt after the look would take its rows as the corridor's
@@ -826,7 +845,6 @@ class RouteFollower(HeadingRules, ModelCues):
                 # an X whose right arm was rising; the look found the wall, the X went
                 # uncounted). One more look at the later opening's centre, placed as a
                 # short one's (its end not seen)
-                centre = pk.later_onset + cfg.lookahead_m + cfg.short_shift_m
                 self._relook = (pk.want, pk.later_side, centre)
                 self.events[-1]["looking again at_m"] = round(centre, 3)
             self._start_turn("ahead", odom_theta)

@@ -389,3 +389,34 @@ def test_a_turns_look_finding_nothing_with_a_later_opening_looks_again_there():
         assert d.f.taken == taken, on
         assert len(looks_x) == (2 if on else 1)
 
+
+
+def test_a_creep_ending_with_floor_far_ahead_and_a_turn_next_looks_at_that_side():
+    """hotel-2 s0 (look12's first runs): the navigator stopped 2.5 m short of the last X
+    with 3-4 rows ahead; the follower crept its 2 m (no openings counted while creeping)
+    into the X's centre, found floor far ahead and drove on through, the `left` unused.
+    With creep_look it looks at the instructed side first: the X's arm is turned into;
+    a wall there sends it on along the axis with nothing used."""
+    from .test_follower_rules import Drive as Drv
+
+    def run(on: bool, arm: bool) -> tuple[list, float]:
+        d = Drv(["left", "forward"], FollowerConfig(creep_look=on))
+        d.drive(6.0, frame())
+        d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+        x0, th0 = d.x, d.th
+        d.step(frame(ahead=4))          # the stop: floor short of open_rows, creep on
+        for _ in range(1500):
+            dth = math.remainder(d.th - th0, 2 * math.pi)
+            left = abs(dth - math.pi / 2) < 0.1
+            d.step(frame(ahead=6) if abs(dth) < 0.1 or (left and arm) else frame(ahead=0))
+            if d.nav.resumed:
+                break
+        assert d.nav.resumed and d.x - x0 > 1.9  # crept the whole creep_max_m
+        return d.f.taken, math.remainder(d.th - th0, 2 * math.pi)
+
+    taken, turned = run(True, True)
+    assert taken == ["left"] and abs(turned - math.pi / 2) < 0.05
+    taken, turned = run(True, False)
+    assert taken == [] and abs(turned) < 0.05
+    taken, turned = run(False, True)
+    assert taken == [] and abs(turned) < 0.05   # driven on through the X
