@@ -793,11 +793,14 @@ class RouteFollower(HeadingRules, ModelCues):
         forward_look = pk.at_centre and pk.want == "forward"
         cfg = self.cfg
         # the best half counts where a missed corridor costs the route: a turn's look at
-        # a centre, the seen side of a stop (a corner, or the T's check)
-        half = cfg.peek_half and not forward_look and (pk.at_centre or
-                                                       pk.stage in ("seen", "both"))
+        # a centre, the seen side of a stop (a corner, or the T's check), and with a T's
+        # check to follow (peek_t_both) the stop's first look too (a wrong corridor there
+        # is a corner's other side: the check finds the seen side's wall or branch)
+        both = cfg.peek_t_both and pk.want in ("left", "right")
+        half = cfg.peek_half and not forward_look and (
+            pk.at_centre or pk.stage in ("seen", "both") or both)
         found = verdict(pk, cfg.peek_forward_rows if forward_look else cfg.peek_open_rows,
-                        half=half, both=cfg.peek_t_both and pk.want in ("left", "right"))
+                        half=half, both=both)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
         if self._model_look_askew(pk, ahead, found, odom_theta, info):
             return

@@ -27,8 +27,10 @@ Two kinds:
 A look may also read the best half of its columns (``half``, :func:`floor_ahead`): a
 look standing off a branch's centre line has that branch's near wall across one half of
 its view. It is used where a missed corridor costs the route (a turn's look at a
-junction's centre, the seen side of a corner) and not where a false one does (a
-``forward``'s look, the first look at a stop).
+junction's centre, the seen side of a corner, a stop's first look when a T's check of
+the seen side follows) and not where a false one does (a ``forward``'s look; in the
+lead's eleventh-session runs a poster low on a wall beside such a look read 5 rows in
+half its columns).
 
 :func:`verdict` is the pure decision; the follower carries it out.
 """

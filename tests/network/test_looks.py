@@ -420,3 +420,20 @@ def test_a_creep_ending_with_floor_far_ahead_and_a_turn_next_looks_at_that_side(
     assert taken == [] and abs(turned) < 0.05
     taken, turned = run(False, True)
     assert taken == [] and abs(turned) < 0.05   # driven on through the X
+
+
+def test_a_stops_first_look_counts_its_best_half_when_the_seen_side_is_checked():
+    """archive-2 s4 (eleventh session): at the corner J1, reached from the south 0.5 m
+    off its centre line, the first look (the side not seen: the corner's branch) read
+    3.88 rows, five columns of floor; a wall the other way and the corner was turned
+    back from as a dead end (the run collided later). Its best half read 4.5: with the
+    seen side checked after it (peek_t_both), a corner to the right."""
+    from .test_follower_rules import Drive as Drv, _approach_with_left_opening
+
+    img = _half_look()
+    right_half = lambda dth: img if abs(dth + math.pi / 2) < 0.1 else frame(ahead=0)
+    for half, turn in ((True, -math.pi / 2), (False, math.pi)):
+        d = Drv(["right", "forward"], FollowerConfig(peek_half=half))
+        _approach_with_left_opening(d)
+        turned = d.stop_at_end(right_half, frames=900)
+        assert d.f.taken == [] and abs(abs(turned) - abs(turn)) < 0.05, half
