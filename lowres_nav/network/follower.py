@@ -884,6 +884,7 @@ class RouteFollower(HeadingRules, ModelCues):
         elif found == LOOK_SEEN:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
                                 "seen", **info})
+            pk.first_half = pk.median_half()
             pk.stage, pk.ahead, pk.halves = "seen", [], []
             self._peek = pk
             self._start_turn(pk.seen, odom_theta)
@@ -895,6 +896,18 @@ class RouteFollower(HeadingRules, ModelCues):
             self._turn_base, self._pending = math.nan, pk.looked
             self._finish_turn_now()
             return
+        elif cfg.peek_half and pk.first_half > cfg.peek_open_rows:
+            # walls both ways by the means, but the first side's best half saw a
+            # corridor: a corner's branch looked into from off its centre line, not a
+            # dead end (archive-2 s4, eleventh session: "forward" next, the corner J1's
+            # branch read 3.88 rows, five columns of floor; turned back from, the run
+            # collided later). Where a false corridor costs an instruction the first
+            # look's half already counted (see half above); here it costs a turn toward
+            # a wall instead of a turn back, so only as the last resort
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": pk.other, "note": "the first side's best half",
+                                "first_half": round(pk.first_half, 2), **info})
+            self._start_turn(pk.other, odom_theta)
         else:  # DEAD_END: the opening seen was false
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back", **info})

@@ -65,6 +65,7 @@ class Peek:
     #: (NaN: none): the junction may be ahead (see RouteFollower._peek_end)
     later_onset: float = math.nan
     later_side: str = ""  # ... and its side
+    first_half: float = math.nan  # the first look's best half (rows), once it is over
 
     @property
     def looked(self) -> str:

@@ -437,3 +437,21 @@ def test_a_stops_first_look_counts_its_best_half_when_the_seen_side_is_checked()
         _approach_with_left_opening(d)
         turned = d.stop_at_end(right_half, frames=900)
         assert d.f.taken == [] and abs(abs(turned) - abs(turn)) < 0.05, half
+
+
+def test_walls_both_ways_by_the_means_with_a_branch_in_the_first_half_is_a_corner():
+    """archive-2 s4 (eleventh session): `forward` next, a stop at the corner J1 looked
+    both ways; the first side (the corner's branch, off its centre line) read 3.88 rows,
+    the other a wall: turned back as from a dead end, and the run collided later. The
+    first look's best half above peek_open_rows makes it a corner that way; walls in
+    both halves are still a dead end."""
+    from .test_follower_rules import Drive as Drv
+
+    img = _half_look()
+    for half, look, turn in ((True, img, -math.pi / 2), (False, img, math.pi),
+                             (True, frame(ahead=0), math.pi)):
+        d = Drv(["forward", "left"], FollowerConfig(peek_half=half))
+        d.drive(7.0, frame(left=2, right=3))  # no opening; more floor in view right
+        turned = d.stop_at_end(lambda dth: look if abs(dth + math.pi / 2) < 0.1
+                               else frame(ahead=0), frames=900)
+        assert d.f.taken == [] and abs(abs(turned) - abs(turn)) < 0.05, (half, turn)
