@@ -60,7 +60,8 @@ from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
 from .model_cues import ModelCues
-from .peeks import BRANCH, CORNER, LOOK_SEEN, NO_BRANCH, STEM_T, Peek, verdict
+from .peeks import (BRANCH, CORNER, LOOK_BOTH, LOOK_SEEN, NO_BRANCH, OTHER_CORNER, STEM_T,
+                    Peek, verdict)
 from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
@@ -186,6 +187,14 @@ class FollowerConfig:
     #                             above it, without a step, counts this many (the horizon)
     peek_face_step: float = 0.9  # ... a column stepping this much (log grey) under an upper
     peek_face_range: float = 0.1  # half within this is a lit face's lower edge: no floor
+    peek_half: bool = True  # a turn's look at a centre and a corner's seen side: the best
+    #                         half of the columns above the threshold is a corridor too
+    #                         (a look off a branch's centre line; see peeks.py)
+    peek_t_both: bool = True  # at a stop with a turn next, floor on the side looked at
+    #                           first: the other side is looked at too (a T needs both;
+    #                           a wall there: a corner the first way, nothing used)
+    peek_later: bool = True  # a turn's look at a centre finding nothing while a later
+    #                          opening has begun: one more look at that opening's centre
     peek_forward: bool = True  # a one-sided junction is looked into before it uses a
     #                            "forward" (a door's recess had used one on wards-2)
     peek_forward_other: bool = True  # ... and, a wall on its seen side, on the other side
@@ -196,6 +205,8 @@ class FollowerConfig:
     creep_rows: float = 0.5  # ... while floor rows ahead are above this (wall > ~1.15 m) ...
     creep_max_m: float = 2.0  # ... for at most this far, before deciding (T, corner, dead end;
     #                           0.8 m left library's robot 2.9 m short of a corner's far wall)
+    creep_look: bool = True  # a creep ending with floor far ahead and a turn next: look at
+    #                          the instructed side before driving on (it crept into an X)
     align_frames: int = 6  # after a turn: standing frames whose lights' heading is read ...
     align_seen: int = 5  # ... of which at least this many consecutive must see it ...
     align_spread_rad: float = 0.04  # ... and agree within this (max - min, rad) ...
@@ -317,6 +328,9 @@ class RouteFollower(HeadingRules, ModelCues):
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
         self._drive_on_until = -math.inf  # ... and to drive on to after a stop's "forward"
+        self._relook: tuple[str, str, float] | None = None  # (the instruction, the later
+        #   opening's side, its centre) looked at next
+        self._relooking = False  # approaching that look (no third one)
         # the model cue (see _model_cue): the model's recent (action, confidence), the
         # cue under way, the taught turn places already looked at or asked about
         self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
@@ -550,6 +564,22 @@ class RouteFollower(HeadingRules, ModelCues):
             self._drive_on_until = self._s + self.cfg.stop_forward_m
             self._hold_until = max(self._hold_until, self._drive_on_until)
             return
+        want = self._next()
+        if ahead > self.cfg.open_rows and crept and self.cfg.creep_look and \
+                want in ("left", "right") and self._done_at != self._done_at:
+            # crept its whole creep_max_m with floor still far ahead and a turn next: the
+            # stop was no wall, and the creep (no openings counted while it lasts) may
+            # have carried the robot into a crossing. hotel-2 s0 (look12's first runs):
+            # the navigator stopped 2.5 m short of the last X, the creep ended at its
+            # centre and the robot drove on through it, the `left` unused. Look at the
+            # instructed side first, as at a junction's centre (a wall there: back on
+            # the axis and on, nothing used)
+            self.events.append({"s_m": round(self._s, 3), "note": "crept on with floor "
+                                "ahead: looking at the instructed side",
+                                "floor_ahead": round(ahead, 2)})
+            self._pending, self._approach_sides = want, (want,)
+            self._peek_at_centre(odom_theta)
+            return
         if ahead > self.cfg.open_rows:
             # floor far ahead: the navigator's end was not a wall (lights of a crossing
             # corridor, an X); drive on
@@ -724,8 +754,14 @@ class RouteFollower(HeadingRules, ModelCues):
         """At a junction's centre: turn to the instructed side (for a "forward", to the
         one side seen) and look there before the instruction counts (:meth:`_peek_end`)."""
         side = self._pending if self._pending != "forward" else self._approach_sides[0]
+        later, later_side = math.nan, ""  # an opening begun since the junction was
+        j = self._junction  # decided (see _peek_end)
+        if j is not None and not j.decided and j.sides and not self._relooking:
+            later_side, (later, _) = min(j.sides.items(), key=lambda kv: kv[1][0])
         self._junction = None
-        self._start_peek(Peek(other=side, at_centre=True, want=self._pending), odom_theta)
+        self._relooking = False
+        self._start_peek(Peek(other=side, at_centre=True, want=self._pending,
+                              later_onset=later, later_side=later_side), odom_theta)
 
     def _start_peek(self, peek: Peek, odom_theta: float) -> None:
         """Turn 90 degrees to ``peek.other`` from the corridor's axis, then stand and look
@@ -755,8 +791,16 @@ class RouteFollower(HeadingRules, ModelCues):
         # ended two junctions early), the 62 branches looked at in the lead's eighth
         # benches 4.9-5.8
         forward_look = pk.at_centre and pk.want == "forward"
-        found = verdict(pk, self.cfg.peek_forward_rows if forward_look
-                        else self.cfg.peek_open_rows)
+        cfg = self.cfg
+        # the best half counts where a missed corridor costs the route: a turn's look at
+        # a centre, the seen side of a stop (a corner, or the T's check), and with a T's
+        # check to follow (peek_t_both) the stop's first look too (a wrong corridor there
+        # is a corner's other side: the check finds the seen side's wall or branch)
+        both = cfg.peek_t_both and pk.want in ("left", "right")
+        half = cfg.peek_half and not forward_look and (
+            pk.at_centre or pk.stage in ("seen", "both") or both)
+        found = verdict(pk, cfg.peek_forward_rows if forward_look else cfg.peek_open_rows,
+                        half=half, both=both)
         info = {"peek": pk.looked, "peek_floor_ahead": round(ahead, 2)}
         if self._model_look_askew(pk, ahead, found, odom_theta, info):
             return
@@ -774,7 +818,7 @@ class RouteFollower(HeadingRules, ModelCues):
                 # same axis, before the junction is dropped
                 self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                     "seen side: looking at the other", **info})
-                pk.stage, pk.seen, pk.ahead = "seen", other_side(pk.other), []
+                pk.stage, pk.seen, pk.ahead, pk.halves = "seen", other_side(pk.other), [], []
                 self._peek = pk
                 self._start_turn(pk.seen, odom_theta)
                 self._pending = "peek"
@@ -795,7 +839,32 @@ class RouteFollower(HeadingRules, ModelCues):
         if found == NO_BRANCH:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the "
                                 "instructed side: not a junction", **info})
+            centre = pk.later_onset + cfg.lookahead_m + cfg.short_shift_m
+            if cfg.peek_later and centre > self._s + cfg.pass_m / 2:
+                # an opening had begun before the look (after the junction was decided):
+                # the junction may be just ahead, its opening not closed yet, and the
+                # baselines learnt after the look would take its rows as the corridor's
+                # (archive-1 s3, eleventh session: a door's recess decided 2 m short of
+                # an X whose right arm was rising; the look found the wall, the X went
+                # uncounted). One more look at the later opening's centre, placed as a
+                # short one's (its end not seen)
+                self._relook = (pk.want, pk.later_side, centre)
+                self.events[-1]["looking again at_m"] = round(centre, 3)
             self._start_turn("ahead", odom_theta)
+            self._turn_base = math.nan
+            return
+        if found == LOOK_BOTH:  # floor on the side not seen: the seen side too?
+            self.events.append({"s_m": round(self._s, 3), "note": "floor on the side not "
+                                "seen: looking at the seen side", **info})
+            pk.stage, pk.ahead, pk.halves = "both", [], []
+            self._peek = pk
+            self._start_turn(pk.seen, odom_theta)
+            self._pending = "peek"
+            return
+        if found == OTHER_CORNER:  # a wall on the seen side: a corner the other way
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": pk.other, **info})
+            self._start_turn(pk.other, odom_theta)
             self._turn_base = math.nan
             return
         if found == STEM_T and pk.want == "forward" and self.instructions:
@@ -815,7 +884,8 @@ class RouteFollower(HeadingRules, ModelCues):
         elif found == LOOK_SEEN:
             self.events.append({"s_m": round(self._s, 3), "note": "nothing on the side not "
                                 "seen", **info})
-            pk.stage, pk.ahead = "seen", []
+            pk.first_half = pk.median_half()
+            pk.stage, pk.ahead, pk.halves = "seen", [], []
             self._peek = pk
             self._start_turn(pk.seen, odom_theta)
             self._pending = "peek"
@@ -826,6 +896,18 @@ class RouteFollower(HeadingRules, ModelCues):
             self._turn_base, self._pending = math.nan, pk.looked
             self._finish_turn_now()
             return
+        elif cfg.peek_half and pk.first_half > cfg.peek_open_rows:
+            # walls both ways by the means, but the first side's best half saw a
+            # corridor: a corner's branch looked into from off its centre line, not a
+            # dead end (archive-2 s4, eleventh session: "forward" next, the corner J1's
+            # branch read 3.88 rows, five columns of floor; turned back from, the run
+            # collided later). Where a false corridor costs an instruction the first
+            # look's half already counted (see half above); here it costs a turn toward
+            # a wall instead of a turn back, so only as the last resort
+            self.events.append({"s_m": round(self._s, 3), "junction": "corner",
+                                "action": pk.other, "note": "the first side's best half",
+                                "first_half": round(pk.first_half, 2), **info})
+            self._start_turn(pk.other, odom_theta)
         else:  # DEAD_END: the opening seen was false
             self.events.append({"s_m": round(self._s, 3), "junction": "dead end",
                                 "action": "back", **info})
@@ -833,6 +915,7 @@ class RouteFollower(HeadingRules, ModelCues):
         self._turn_base = math.nan
 
     def _finish_turn_now(self) -> None:
+        self._relooking = False
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
         if self._same_corridor:  # back on the axis after a look: the same corridor (its
@@ -844,6 +927,13 @@ class RouteFollower(HeadingRules, ModelCues):
             self._forget_openings(keep_axis=True)
             return
         self._forget_openings()
+        if self._relook is not None:  # a later opening to look at (see _peek_end)
+            want, side, centre = self._relook
+            self._relook = None
+            self.state, self._pending = "approach", want
+            self._end_seen, self._approach_sides = False, (side,)
+            self._approach_peek, self._approach_short = True, False
+            self._target_s, self._relooking = centre, True
 
     def _forget_openings(self, keep_axis: bool = False) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
@@ -1022,9 +1112,10 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            self._peek.ahead.append(floor_ahead(img, far_rows=cfg.peek_far_rows,
-                                                face_step=cfg.peek_face_step,
-                                                face_range=cfg.peek_face_range))
+            look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
+                    "face_range": cfg.peek_face_range}
+            self._peek.ahead.append(floor_ahead(img, **look))
+            self._peek.halves.append(floor_ahead(img, half=True, **look))
             v, omega, mode = 0.0, 0.0, TURNING
             if len(self._peek.ahead) >= cfg.peek_frames:
                 self._peek_end(theta)
