@@ -57,6 +57,7 @@ import numpy as np
 from ..errors import UsageError
 from ..modes import HOMING, WALL_STOP
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from .guard import WallGuard, turned, wall_sides
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector, other_side
 from .model_cues import ModelCues
@@ -65,7 +66,7 @@ from .percepts import floor_ahead, floor_rows
 
 ACTIONS = ("left", "forward", "right")
 #: follower states (frames.csv column ``route_state``)
-STATES = ("follow", "approach", "creep", "turn", "peek", "align", "done")
+STATES = ("follow", "approach", "creep", "turn", "peek", "align", "guard", "done")
 
 
 def parse_route(text: str | list[str]) -> list[str]:
@@ -177,6 +178,13 @@ class FollowerConfig:
     #                                the horizon (and wall_row_above_px above it)
     fresh_drift_rad_m: float = 0.03  # ... and within wall_join_rad + this per metre
     #                                  since the walls were last seen (the wheels' drift)
+    turn_prior_m: float = 6.0  # after a turn measured from the walls' axis: for this far
+    #                            the axis turned to is the new corridor's prior (0: off):
+    turn_prior_rad: float = 0.12  # a walls' axis farther than this from it (plus ...
+    turn_prior_drift_rad_m: float = 0.015  # ... this per metre since the turn, the
+    #                                        wheels' drift) is not the walls', and the hold
+    #                                        without one steers to the prior (see
+    #                                        HeadingRules._turn_prior)
     horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
@@ -205,6 +213,17 @@ class FollowerConfig:
     #                              turns 0.19-0.29 rad further off)
     align_walls_max_rad: float = 0.08  # ... or this, when the turn was measured from the
     #                                    walls' axis (see _start_turn)
+    # the last-resort wall guard (network/guard.py): driving on (follow, approach), a wall
+    guard: bool = True  # close beside and ahead (see WallGuard; False: off) stops the
+    #                     robot and turns it away in place (state "guard") until ...
+    guard_cols: int = 11  # ... (trigger) this many columns from one edge show no floor
+    guard_open_rows: float = 3.0  # ... while the other half's median floor is this many rows
+    guard_frames: int = 3  # ... on this many frames in a row
+    guard_clear_cols: int = 6  # ... until fewer columns from that edge show no floor and
+    #                            the floor ahead is above blocked_rows (then: drive on, no
+    #                            hold through the junction under way) ...
+    guard_omega: float = 0.5  # rad/s, the guard's turn ...
+    guard_turn_max_rad: float = 1.2  # ... or, turned this far without it, a corridor end
     # driving by a route model alone, no opening seen: the model's turn is a junction cue
     cue_frames: int = 12  # the model's last this many frames ...
     cue_votes: int = 10  # ... of which this many say the same turn ...
@@ -307,6 +326,8 @@ class RouteFollower(HeadingRules, ModelCues):
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._turn_on_walls = False  # the turn under way was measured from the walls' axis
+        self._prior_axis = math.nan  # the axis the last such turn turned to (odometry) ...
+        self._prior_s = math.nan  # ... and the path length where it ended
         self._last_take_s = math.nan  # path length of the last instruction used ...
         self._last_take_event = -1  # ... and its event's index
         self._recount_at_stop = False  # the stop under way came just after one
@@ -317,6 +338,10 @@ class RouteFollower(HeadingRules, ModelCues):
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
         self._drive_on_until = -math.inf  # ... and to drive on to after a stop's "forward"
+        self._guard = WallGuard(self.cfg.guard_cols, self.cfg.guard_open_rows,
+                                self.cfg.guard_frames)
+        self._guard_turn: dict[str, Any] | None = None  # the guard's turn under way
+        self._hold_off_until = -math.inf  # no axis hold before this path length (a guard)
         # the model cue (see _model_cue): the model's recent (action, confidence), the
         # cue under way, the taught turn places already looked at or asked about
         self._cue_votes: deque = deque(maxlen=self.cfg.cue_frames)
@@ -832,6 +857,54 @@ class RouteFollower(HeadingRules, ModelCues):
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
+    def _start_guard(self, side: str, odom_theta: float) -> None:
+        """The wall guard fired (a wall close on ``side`` and ahead, see
+        :class:`~lowres_nav.network.guard.WallGuard`): stand and turn away from it. The
+        walls' sightings (and a turn's prior) are dropped and the axis is not held
+        through the junction under way: whatever steered the robot there (a walls'
+        axis learnt off, the hold along it) is not trusted."""
+        self.events.append({"s_m": round(self._s, 3), "note": "wall guard: a wall close "
+                            "beside and ahead", "side": side, "state": self.state})
+        self._guard_turn = {"side": side, "from": odom_theta, "back_to": self.state}
+        self.state = "guard"
+        self._hold_off_until = self._s + self.cfg.hold_max_m
+        self._wall_axis.clear()
+        self._wall_rival.clear()
+        self._wall_recent.clear()
+        self._wall_fresh.clear()
+        self._fresh_axis = math.nan
+        self._prior_axis = self._prior_s = math.nan
+
+    def _guard_step(self, img: np.ndarray, odom_theta: float) -> tuple[float, float, str]:
+        """One frame of the guard's turn: (v, omega, mode). Away from the wall until
+        fewer than ``guard_clear_cols`` columns from its edge show no floor and the floor
+        ahead is above ``blocked_rows``: then the state it interrupted drives on (the
+        navigator resumed). Turned ``guard_turn_max_rad`` without that: a wall all round
+        that side, a corridor's end (:meth:`_at_end`, as after a creep)."""
+        cfg, g = self.cfg, self._guard_turn
+        left, right, _, _ = wall_sides(img)
+        cols = left if g["side"] == "left" else right
+        ahead = floor_ahead(img, far_rows=cfg.peek_far_rows)
+        if cols < cfg.guard_clear_cols and ahead > cfg.blocked_rows:
+            self._guard_turn = None
+            self._guard.clear()
+            self.state = g["back_to"]
+            self.events.append({"s_m": round(self._s, 3), "note": "wall guard: clear",
+                                "rad": round(math.remainder(odom_theta - g["from"],
+                                                            2 * math.pi), 3)})
+            self.nav.resume(img)
+            return 0.0, 0.0, TURNING
+        if turned(g["from"], odom_theta) >= cfg.guard_turn_max_rad:
+            self._guard_turn = None
+            self._guard.clear()
+            self.state = "follow"
+            self.events.append({"s_m": round(self._s, 3), "note": "wall guard: no way on "
+                                "that side, a corridor end"})
+            self._at_end(odom_theta, crept=True)
+            return 0.0, 0.0, TURNING
+        w = -cfg.guard_omega if g["side"] == "left" else cfg.guard_omega
+        return 0.0, w, TURNING
+
     def _finish_turn_now(self) -> None:
         self.nav.resume(self.nav.last_image)
         self.state = "follow"
@@ -844,6 +917,7 @@ class RouteFollower(HeadingRules, ModelCues):
             self._forget_openings(keep_axis=True)
             return
         self._forget_openings()
+        self._set_turn_prior()
 
     def _forget_openings(self, keep_axis: bool = False) -> None:
         """After a turn: new corridor, new baselines; the junction left behind is not
@@ -1054,11 +1128,14 @@ class RouteFollower(HeadingRules, ModelCues):
                 w = min(cfg.turn_omega, max(0.15, 2.0 * abs(err)))
                 v, omega, mode = 0.0, math.copysign(w, err), TURNING
                 event = event if event else ""
+        if self.state == "guard":  # turning away from a wall close beside and ahead
+            v, omega, mode = self._guard_step(img, theta)
         if self._done_at == self._done_at and self._s >= self._done_at and \
                 self.state == "follow":
             self.state = "done"
         holding = self.state in ("follow", "approach") and in_junction and mode in (
-            "centering", "homing") and len(self._axis) >= 10
+            "centering", "homing") and len(self._axis) >= 10 and \
+            self._s >= self._hold_off_until
         if not holding:
             self._hold_from = math.nan
         elif self._hold_from != self._hold_from:
@@ -1068,6 +1145,15 @@ class RouteFollower(HeadingRules, ModelCues):
             # hold the corridor's axis (odometry) until the junction is passed or turned
             err = math.remainder(self._hold_axis() - theta, 2 * math.pi)
             omega = max(-cfg.hold_omega, min(cfg.hold_omega, cfg.k_hold * err))
+        if cfg.guard and self.state in ("follow", "approach") and v > 0.0 and \
+                mode in ("centering", "homing"):
+            # the last resort: a wall close beside and ahead, whatever put it there
+            side = self._guard.update(img, True)
+            if side is not None:
+                self._start_guard(side, theta)
+                v, omega, mode, event = 0.0, 0.0, TURNING, "route_guard"
+        elif self.state != "guard":
+            self._guard.clear()
         if self.state == "done":
             v, omega = 0.0, 0.0
         if omega != rec.omega:  # the navigator's turn integrators count what was driven

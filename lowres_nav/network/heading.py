@@ -100,6 +100,8 @@ class HeadingRules:
             axis = self._turn_base
         elif len(self._axis) >= 10:
             walls = self._walls_axis()
+            if walls != walls:  # just after a turn from them: the axis it turned to
+                walls = self._turn_prior()[0]
             self._turn_on_walls = walls == walls
             axis = walls if self._turn_on_walls else self._odometry_hold_axis()
         else:
@@ -133,11 +135,43 @@ class HeadingRules:
         walls = self._walls_axis()
         return walls if walls == walls else self._odometry_hold_axis()
 
+    def _set_turn_prior(self) -> None:
+        """A turn into a new corridor has ended: when it was measured from the walls'
+        axis, the heading it turned to (its target, after the alignment on the lights) is
+        the new corridor's axis to within a few hundredths of a rad (the odometry's error
+        over the turn), and the prior of :meth:`_turn_prior`."""
+        if self._turn_on_walls:
+            self._prior_axis, self._prior_s = self._turn_target, self._s
+        else:
+            self._prior_axis = self._prior_s = math.nan
+
+    def _turn_prior(self) -> tuple[float, float]:
+        """(axis, tolerance) in rad (odometry): within ``turn_prior_m`` of path after a
+        turn measured from the walls' axis, the axis it turned to and how far from it a
+        walls' axis may lie (``turn_prior_rad`` plus ``turn_prior_drift_rad_m`` per metre
+        since); (NaN, NaN) otherwise. After a turn the walls' axis is learnt anew, and
+        the first sightings of a new corridor can be lines on something else: archive-2
+        s1 and s4 (main bfd1b83) turned back at a dead end 0.4 m off-centre to within
+        0.03 and 0.10 rad of the true axis, then learnt a walls' axis 0.32 and 0.17 rad
+        off the heading turned to within a metre (the odometry's own axis, which had
+        bounded it at 0.2 rad, followed the navigator's centring as it swung 0.2 rad
+        toward the side wall), and the hold through the next opening steered along it
+        into the wall."""
+        c = self.cfg
+        gone = self._s - self._prior_s
+        if c.turn_prior_m <= 0.0 or not gone <= c.turn_prior_m:
+            return math.nan, math.nan
+        return self._prior_axis, c.turn_prior_rad + c.turn_prior_drift_rad_m * max(0.0, gone)
+
     def _odometry_hold_axis(self) -> float:
-        """rad (odometry): the hold's axis without the walls: the median heading of the
+        """rad (odometry): the hold's axis without the walls: the axis a turn just
+        turned to (:meth:`_turn_prior`), else the median heading of the
         last ``hold_axis_frames`` driving frames (the last ``axis_frames``, 0.8 m, take in
         the centring's swings: archive-1 s4 held a swing 0.07-0.09 rad off for 4 m past its
         X, the T after it lost in the drift)."""
+        prior = self._turn_prior()[0]
+        if prior == prior:
+            return prior
         return _median_heading(self._axis_long) if self._axis_long else self._corridor_axis()
 
     def _walls_axis(self) -> float:
@@ -185,11 +219,15 @@ class HeadingRules:
         return axis if n >= c.fresh_min else kept
 
     def _wall_consensus(self, axes) -> tuple[float, int]:
-        """(axis, count) of :func:`wall_cluster` on ``axes`` around the odometry's axis;
-        (NaN, count) when fewer than ``wall_cluster_min`` agree."""
+        """(axis, count) of :func:`wall_cluster` on ``axes`` around the odometry's axis
+        (just after a turn measured from the walls: around the axis turned to, within
+        its tolerance, :meth:`_turn_prior`); (NaN, count) when fewer than
+        ``wall_cluster_min`` agree."""
         c = self.cfg
-        axis, n = wall_cluster(axes, self._corridor_axis(), c.wall_cluster_rad,
-                               c.wall_agree_rad)
+        ref, agree = self._turn_prior()  # just after a turn: near the axis turned to
+        if ref != ref:
+            ref, agree = self._corridor_axis(), c.wall_agree_rad
+        axis, n = wall_cluster(axes, ref, c.wall_cluster_rad, agree)
         return (axis if n >= c.wall_cluster_min else math.nan), n
 
     def _join_walls(self, wall: float) -> None:

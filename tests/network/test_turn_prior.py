@@ -1,0 +1,64 @@
+"""The axis a turn turned to bounds the new corridor's walls' axis (network/heading.py,
+``turn_prior_*``). Scripted navigator and sightings of test_follower_hold: the corridor's
+axis is 0, the robot turns back (pi) on the walls' axis, then sees lines on something else."""
+
+from __future__ import annotations
+
+import math
+
+from lowres_nav.network.junctions import Junction
+
+from .test_follower_rules import frame
+from .test_heading import DEFAULTS, _sighting_drive
+
+OFF = {"turn_prior_m": 0.0}  # main bfd1b83: the new corridor's axis learnt from scratch
+
+
+def _after_turn_back(bias: float, changes=None):
+    """4 m of sightings on the axis, a turn back measured from the walls, 0.8 m of
+    sightings whose walls' axis reads ``pi - bias``: the Drive."""
+    d, sight = _sighting_drive({**DEFAULTS, **(changes or {})})
+    d.drive(4.0, frame())
+    assert abs(d.f._walls_axis()) < 1e-6
+    d.f._start_turn("back", d.th)
+    for _ in range(600):
+        d.step(frame())
+        if d.f.state == "follow":
+            break
+    assert d.f.state == "follow" and abs(math.remainder(d.th - math.pi, 2 * math.pi)) < 0.03
+    sight["bias"] = bias
+    d.drive(0.8, frame())
+    return d
+
+
+def _held(bias: float, changes=None) -> float:
+    """The heading (rad off the true axis, pi) after 2 m of the hold through an opening."""
+    d = _after_turn_back(bias, changes)
+    d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+    d.drive(2.0, frame())
+    return math.remainder(d.th - math.pi, 2 * math.pi)
+
+
+def test_a_walls_axis_far_from_the_turns_is_not_the_walls():
+    """archive-2 s4 (main bfd1b83): turned back at a dead end on the walls' axis, it learnt
+    a new walls' axis 0.17 rad off the heading it had turned to within 0.3 m (lines on
+    something else; the odometry's axis then allowed 0.2), and the hold through the next
+    opening steered along it into the wall. Within turn_prior_rad of the turn's axis
+    only: the hold keeps the axis turned to."""
+    assert abs(_held(-0.17)) < 0.03
+    assert _held(-0.17, OFF) > 0.14  # the old rule: held along the wrong lines
+
+
+def test_sightings_near_the_turns_axis_are_the_walls():
+    """Lines 0.06 rad off the heading turned to (the odometry's error over the turn, the
+    drift) are the walls: the walls' axis is theirs, as before."""
+    for changes in (None, OFF):
+        d = _after_turn_back(-0.06, changes)
+        assert abs(math.remainder(d.f._walls_axis() - (math.pi + 0.06), 2 * math.pi)) < 0.01
+
+
+def test_the_prior_lapses_after_turn_prior_m():
+    d = _after_turn_back(0.0)
+    assert abs(math.remainder(d.f._turn_prior()[0] - math.pi, 2 * math.pi)) < 0.03
+    d.drive(d.f.cfg.turn_prior_m, frame())
+    assert math.isnan(d.f._turn_prior()[0])
