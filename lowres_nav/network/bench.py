@@ -60,6 +60,10 @@ ROUTES = {
     # downlights, 1.8-2.3 m corridors), written with these routes by the lead before any
     # run on it; first measured on main a327099 (0/10) and on c72ea8c (0/10); tuned since
     # the tenth session (junction10)
+    # tuned, NOT held out (twelfth session, rise12): rise-wide, a 2.5 m hall with a lit box
+    # by the wall 2.5 m before each of its two T, a T 3.5 m after a corner, a 2.5 m upper
+    # corridor (the wide corridor's weak rise, a look at a box before a T)
+    "rise-wide-1": ("rise-wide", "F,F,F,R"),  # T, T, corner, T, corner, T (right)
     "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
     # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim

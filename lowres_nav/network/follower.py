@@ -124,6 +124,13 @@ class FollowerConfig:
     short_forward_rows: float = 4.5  # ... and with "forward" next, one that read this many
     #                                  rows or more (a far wall through a branch)
     short_shift_m: float = 0.4  # a short opening's centre is placed this much further on
+    supersede_look: bool = True  # approaching a one-sided centre to look there, a new
+    #                              opening more than group_m after it (before the centre
+    #                              is reached) replaces it: the earlier rise was a near
+    #                              object (a lit box, a door's edge), the later the branch
+    #                              (see _open_junction)
+    centre_ahead_frames: int = 5  # at a centre, the floor ahead is the median of the last
+    #                               this many approach frames' (1: that frame's alone)
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
@@ -313,6 +320,8 @@ class RouteFollower(HeadingRules, ModelCues):
         self._peek: Peek | None = None  # a peek turn under way (see _corner)
         self._approach_peek = False  # approaching a junction to look at its unseen side
         self._approach_short = False  # ... whose one side was short (see _short_kept)
+        self._approach_off = math.nan  # ... the path length where its openings closed
+        self._approach_ahead: deque = deque(maxlen=max(1, self.cfg.centre_ahead_frames))
         self._creep_from = math.nan  # path length where a creep to an end wall began
         self._same_corridor = False  # the turn under way returns to the corridor's axis
         self._hold_until = -math.inf  # path length to hold the axis to (after such a look)
@@ -407,6 +416,9 @@ class RouteFollower(HeadingRules, ModelCues):
 
     def _open_junction(self, side: str, onset: float) -> None:
         j = self._junction
+        if self._supersedes(side, onset):
+            if j is not None and j.decided and j.pass_s != j.pass_s:
+                self._junction = j = None
         if j is not None and j.decided:  # a junction we are passing; this is a new one
             if onset - j.first_s > self.cfg.group_m:
                 self._take_deferred()
@@ -419,6 +431,41 @@ class RouteFollower(HeadingRules, ModelCues):
         # a side that closed and opens again within the junction: one opening, from
         # its first onset (a turn of the robot can interrupt the rise for a few frames)
         j.sides[side] = (j.sides[side][0] if side in j.sides else onset, None)
+
+    def _supersedes(self, side: str, onset: float) -> bool:
+        """Approaching a one-sided junction's centre to look there (``_approach_peek``),
+        a new opening (``onset``, m of path) more than ``group_m`` after that junction's
+        openings closed, before its centre is reached: the junction looked for is given
+        up, no look, and the new opening starts one of its own (``supersede_look``). Two
+        rises in the 2 m before one centre are a near object and the branch beyond it: in
+        rise12's world a lit box by the wall 2.5 m before a T raised the left strip, the
+        T's branch rose while the robot drove to the box's centre, the look there found
+        the wall and the new baselines after it never saw the T (its rise was over);
+        so museum-2 s4's stub T after a false rise (main bfd1b83) and archive-1 s3's X
+        after a rise on its right. True when the approach was given up."""
+        cfg = self.cfg
+        if not cfg.supersede_look or self.state != "approach" or not self._approach_peek \
+                or not onset - self._approach_off > cfg.group_m or self._s >= self._target_s:
+            return False
+        self.events.append({"s_m": round(self._s, 3), "note": "a later opening before the "
+                            "centre looked for: that one instead", "side": side,
+                            "after_m": round(onset - self._approach_off, 2)})
+        self.state, self._pending, self._approach_peek = "follow", "", False
+        self._target_s = math.nan
+        return True
+
+    def _centre_ahead(self, img: np.ndarray) -> float:
+        """Rows of floor ahead at a centre: the median of the last ``centre_ahead_frames``
+        approach frames' :func:`floor_ahead` (this frame's included; fed by ``step``).
+        One frame's read dips: annex-2 s1 (main bfd1b83) read 1.75 rows at the T at
+        x = 14 among 2.9-4.5 on the frames around it, took it for a wall ahead of a corner
+        and dropped the junction uncounted."""
+        if not self._approach_ahead:
+            self._approach_ahead.append(floor_ahead(img))
+        if all(v != v for v in self._approach_ahead):
+            return math.nan
+        # a frame with no floor step at all (NaN: a wall within ~1 m) counts as none
+        return float(np.median([v if v == v else 0.0 for v in self._approach_ahead]))
 
     def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
@@ -434,6 +481,8 @@ class RouteFollower(HeadingRules, ModelCues):
             return
         shift = self.cfg.short_shift_m if self._approach_short else 0.0
         j.decided = True
+        self._approach_off = j.last_offset() if j.closed() else self._s
+        self._approach_ahead.clear()
         self._last_junction_s = self._s
         self._last_sides = tuple(sorted(j.sides))
         if self._done_at == self._done_at:  # route finished: nothing more to take
@@ -955,6 +1004,7 @@ class RouteFollower(HeadingRules, ModelCues):
                     self._take("forward", "passed")
                     self._junction = None
         if self.state == "approach":
+            self._approach_ahead.append(floor_ahead(img))  # (see _centre_ahead)
             # an end ahead of a one-sided opening: a corner, not a junction (no
             # instruction used); otherwise turn at the centre (or where the robot stopped)
             self._end_seen |= rec.end_of_corridor
@@ -966,7 +1016,7 @@ class RouteFollower(HeadingRules, ModelCues):
                 elif stopped:  # a corridor end: as such
                     self._corner(self._approach_sides[0], theta)
                 elif self._pending == "forward" and (
-                        corner or not (ahead := floor_ahead(img)) > cfg.blocked_rows or
+                        corner or not (ahead := self._centre_ahead(img)) > cfg.blocked_rows or
                         self._homing_short(rec, ahead)):
                     # a wall ahead of a one-sided opening: a corner, not a junction; the
                     # corridor's end decides (no instruction used). Looking there had found
@@ -982,7 +1032,7 @@ class RouteFollower(HeadingRules, ModelCues):
                 # no instruction used); one side open and the corridor going on: turn into
                 # it and look before the instruction counts (a door's edge seen off-centre
                 # had been turned into: a wall 1 m ahead); both sides: a junction
-                ahead = floor_ahead(img)
+                ahead = self._centre_ahead(img)
                 # ceiling lights in view ahead: the corridor goes on (a corner's end wall
                 # has none above it); the floor there was read short by a robot turned
                 # toward a side wall (school-2 seed 4: 2.5 rows at the T at x = 14, 11
