@@ -94,6 +94,10 @@ class FollowerConfig:
     strip: int = 5  # px: outer columns searched for the floor-wall boundary
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
+    rise_min_wide: float = 0.7  # ... in a wide corridor (the side's baseline wide_rows or
+    wide_rows: float = 3.2  # more) this rise makes an opening when the side reads
+    #                         reopen_rows or more (a far wall; 0: off; see
+    #                         OpeningDetector._needed)
     rise_release: float = 0.5  # rows: an open side closes below this rise ...
     max_open_m: float = 3.5  # open longer than this (a 2 m opening: ~1.4 m, a 1.8 m one off
     #                          a 2.4 m hall: ~2.5 m): not an opening

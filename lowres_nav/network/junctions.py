@@ -123,6 +123,7 @@ class OpeningDetector:
         self.sides = {s: SideState(deque(maxlen=cfg.baseline_frames)) for s in SIDES}
         self._fresh_from: float | None = None  # path length where this corridor's rows began
         self._fall_hits: dict[str, deque] = {}  # per side: the early fall's last hits
+        self._bases: dict[str, float] = {}  # per side: this frame's baseline (rows)
 
     def is_open(self, side: str) -> bool:
         return self.sides[side].open
@@ -151,11 +152,27 @@ class OpeningDetector:
     def rises(self, rows: tuple[float, float]) -> dict[str, float]:
         """Each side's rows over its baseline (NaN without a value or a baseline)."""
         out = {}
+        self._bases = {}
         for name, value in zip(SIDES, rows):
-            base = self._baseline(self.sides[name])
+            base = self._bases[name] = self._baseline(self.sides[name])
             out[name] = value - base if math.isfinite(value) and math.isfinite(base) \
                 else math.nan
         return out
+
+    def _needed(self, name: str, value: float) -> float:
+        """Rows of rise that make a hit on side ``name`` this frame (``rows`` read
+        ``value``): ``rise_min``, or ``rise_min_wide`` in a wide corridor (the side's
+        baseline ``wide_rows`` or more) when the side reads ``reopen_rows`` or more (a far
+        wall's level). The outer columns of a wide corridor see its wall farther off and
+        a branch's far wall raises them less: in rise12's 2.5 m hall (baseline 3.6 rows)
+        the T's branch read 4.1-4.5 rows for 0.5 m while the robot drove to a lit box's
+        centre (a rise of 0.5-0.9: never open, the T uncounted); down a 2 m corridor
+        (2.6 rows) a branch rises by 1.5-2.5."""
+        cfg = self.cfg
+        base = self._bases.get(name, math.nan)
+        if cfg.rise_min_wide > 0.0 and base >= cfg.wide_rows and value >= cfg.reopen_rows:
+            return min(cfg.rise_min, cfg.rise_min_wide)
+        return cfg.rise_min
 
     def _other_rise(self, name: str, raw: dict[str, float], s: float) -> float:
         """The other side's rise, for telling an opening from moving across the
@@ -332,7 +349,8 @@ class OpeningDetector:
                 # moving across the corridor raises one side and lowers the other by as
                 # much; an opening raises one side only: count the rise beyond the fall
                 rise += other
-            hit = bool(cfg.rise_min <= rise <= cfg.rise_max) if math.isfinite(rise) else False
+            need = self._needed(name, value)
+            hit = bool(need <= rise <= cfg.rise_max) if math.isfinite(rise) else False
             side.recent.append(hit)
             if not ok:  # a door or no contrast: no opening can be confirmed across it
                 side.recent.clear()
@@ -349,7 +367,7 @@ class OpeningDetector:
                     side.trace = [(s, value)]
                     events.append(OpeningEvent("open", name, side.onset_s))
                 elif ok and not hit and not frozen and (not math.isfinite(rise) or
-                                                        rise < cfg.rise_min):
+                                                        rise < need):
                     side.base.append(value)
             elif ok:  # while open, a NaN frame (a door beside the opening) is skipped
                 side.trace.append((s, value))
