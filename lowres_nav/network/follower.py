@@ -129,7 +129,7 @@ class FollowerConfig:
     #                                  rows or more (a far wall through a branch)
     short_shift_m: float = 0.4  # a short opening's centre is placed this much further on
     supersede_look: bool = True  # approaching a one-sided centre to look there, a new
-    #                              opening more than group_m after it (before the centre
+    #                              opening more than group_m / 2 after it (before the centre
     #                              is reached) replaces it: the earlier rise was a near
     #                              object (a lit box, a door's edge), the later the branch
     #                              (see _open_junction)
@@ -438,18 +438,23 @@ class RouteFollower(HeadingRules, ModelCues):
 
     def _supersedes(self, side: str, onset: float) -> bool:
         """Approaching a one-sided junction's centre to look there (``_approach_peek``),
-        a new opening (``onset``, m of path) more than ``group_m`` after that junction's
-        openings closed, before its centre is reached: the junction looked for is given
-        up, no look, and the new opening starts one of its own (``supersede_look``). Two
+        a new opening (``onset``, m of path) more than ``group_m`` / 2 after that
+        junction's openings closed, before its centre is reached: the junction looked for
+        is given up, no look, and the new opening starts one of its own
+        (``supersede_look``). Two
         rises in the 2 m before one centre are a near object and the branch beyond it: in
         rise12's world a lit box by the wall 2.5 m before a T raised the left strip, the
         T's branch rose while the robot drove to the box's centre, the look there found
         the wall and the new baselines after it never saw the T (its rise was over);
         so museum-2 s4's stub T after a false rise (main bfd1b83) and archive-1 s3's X
-        after a rise on its right. True when the approach was given up."""
+        after a rise on its right. (An opening after the decision, made ``group_m`` after
+        the last one closed, is backdated by ``confirm`` frames: its onset can fall 0.9 m
+        after that close; rise-wide s0's T did, 0.94 m.) True when the approach was given
+        up."""
         cfg = self.cfg
         if not cfg.supersede_look or self.state != "approach" or not self._approach_peek \
-                or not onset - self._approach_off > cfg.group_m or self._s >= self._target_s:
+                or not onset - self._approach_off > 0.5 * cfg.group_m \
+                or self._s >= self._target_s:
             return False
         self.events.append({"s_m": round(self._s, 3), "note": "a later opening before the "
                             "centre looked for: that one instead", "side": side,
