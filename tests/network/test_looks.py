@@ -362,11 +362,13 @@ def test_a_turns_look_finding_nothing_with_a_later_opening_looks_again_there():
     one-sided junction 2 m short of an X, `left` next; on the way to its centre the X's
     right arm began to rise; the look left found the wall and the new baselines after
     it learnt the X's rows: the X went uncounted. With peek_later the follower looks
-    again at the later opening's centre (its onset + lookahead_m + short_shift_m)."""
+    again at the later opening's centre (its onset + lookahead_m + short_shift_m).
+    rise12's supersede_look (off here) would take that opening instead before the first
+    look when it starts far enough after the junction closed; peek_later is for the rest."""
     from .test_follower_rules import Drive as Drv
 
     for on, taken in ((True, ["left"]), (False, [])):
-        d = Drv(["left", "forward"], FollowerConfig(peek_later=on))
+        d = Drv(["left", "forward"], FollowerConfig(peek_later=on, supersede_look=False))
         d.drive(6.0, frame())
         d.drive(1.2, frame(right=4))   # the recess: the right side only
         d.drive(1.0, frame())          # closed; the junction is decided 1 m on
