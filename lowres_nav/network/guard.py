@@ -27,7 +27,8 @@ import math
 
 import numpy as np
 
-from ..corridor_offset import LOG_OFFSET, strongest_drops
+from ..corridor_offset import LOG_OFFSET
+from .percepts import _boundary_rows
 
 __all__ = ["WallGuard", "wall_sides"]
 
@@ -40,10 +41,8 @@ def floor_profile(img: np.ndarray, min_step: float = 0.2) -> np.ndarray:
     a = np.log(np.asarray(img, dtype=np.float32) + LOG_OFFSET)
     if a.ndim != 2 or a.shape[0] < 4 or a.shape[1] < 4:
         raise ValueError(f"floor_profile needs a 2-D image, got {a.shape}")
-    lower = a[a.shape[0] // 2:]
-    k, best = strongest_drops(lower)
-    rows = (lower.shape[0] - 1 - k).astype(np.float64)
-    return np.where(best >= min_step, rows, 0.0)
+    rows, ok, _ = _boundary_rows(a[a.shape[0] // 2:], min_step)
+    return np.where(ok, rows, 0.0)
 
 
 def wall_sides(img: np.ndarray, min_step: float = 0.2) -> tuple[int, int, float, float]:

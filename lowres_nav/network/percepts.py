@@ -34,11 +34,13 @@ from ..corridor_offset import LOG_OFFSET, strongest_drops
 __all__ = ["floor_ahead", "floor_rows"]
 
 
-def _boundary_rows(a: np.ndarray, min_step: float) -> tuple[np.ndarray, np.ndarray]:
+def _boundary_rows(a: np.ndarray, min_step: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per column of ``a`` (log grey, rows top to bottom): rows below the strongest
-    bright-above/dark-below step, and whether that step is at least ``min_step``."""
+    bright-above/dark-below step, whether that step is at least ``min_step``, and the
+    step itself (log grey)."""
     k, best = strongest_drops(a)
-    return (a.shape[0] - 1 - k).astype(np.float64), best >= min_step
+    return (a.shape[0] - 1 - k).astype(np.float64), best >= min_step, best
 
 
 def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
@@ -61,7 +63,7 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
     lg = np.log(a[r0:] + LOG_OFFSET)
     out = []
     for cols in (slice(0, strip), slice(a.shape[1] - strip, a.shape[1])):
-        rows, ok = _boundary_rows(lg[:, cols], min_step)
+        rows, ok, _ = _boundary_rows(lg[:, cols], min_step)
         if ok.sum() < min(min_columns, strip) or rows[ok].max() >= door_rows:
             out.append(math.nan)
         else:
@@ -112,10 +114,9 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     h, w = a.shape
     c0 = (w - width) // 2
     lg = np.log(a[:, c0:c0 + width] + LOG_OFFSET)
-    rows, ok = _boundary_rows(lg[h // 2:], min_step)
+    rows, ok, step = _boundary_rows(lg[h // 2:], min_step)
     face = np.zeros_like(ok)
     if face_step is not None:  # a lit face's lower edge: no floor (nor far floor)
-        _, step = strongest_drops(lg[h // 2:])
         upper = lg[:h // 2]
         face = (step >= face_step) & (upper.max(axis=0) - upper.min(axis=0) < face_range)
         ok &= ~face
