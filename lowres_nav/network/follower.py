@@ -199,6 +199,9 @@ class FollowerConfig:
     #                                        wheels' drift) is not the walls', and the hold
     #                                        without one steers to the prior (see
     #                                        HeadingRules._turn_prior)
+    prior_own_turn: bool = True  # the navigator's own turn (its turning search at a wall)
+    #                              ends a turn's prior: the robot faces another corridor
+    #                              (False: the prior outlived it; see step)
     horizon_row: float = math.nan  # px from the top (NaN: the navigator's camera's, 12 deg up)
     peek_frames: int = 6  # standing frames looked at after a peek turn
     peek_open_rows: float = 4.0  # ... whose median floor rows ahead above this: a corridor
@@ -699,6 +702,13 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         driving = self.state in ("follow", "approach") and rec.mode in ("centering", "homing")
         if rec.mode == TURNING and self.state == "follow":  # the navigator's own turn
             self._forget_openings()
+            if cfg.prior_own_turn:
+                # the axis a turn of the follower's turned to is not this corridor's:
+                # annex-2 s1-s4 (main 30d5662) looked left at a corner (back to its axis,
+                # the prior), then the navigator's own turn took the corner; 2 m on, the
+                # hold through the T's opening steered to the prior, 90 degrees off, at
+                # hold_omega until the wall guard stopped it, and the T went untaken
+                self._prior_axis = self._prior_s = math.nan
         rows = self._update_openings(img, driving, theta)
         in_junction = self._junction is not None or self.state == "approach" or \
             self._s < self._hold_until

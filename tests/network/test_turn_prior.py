@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import math
 
+from lowres_nav.navigator import CENTERING, TURNING
 from lowres_nav.network.junctions import Junction
 
-from .test_follower_rules import frame
+from .test_follower_rules import V, frame
 from .test_heading import DEFAULTS, _sighting_drive
 
 OFF = {"turn_prior_m": 0.0}  # main bfd1b83: the new corridor's axis learnt from scratch
@@ -62,3 +63,30 @@ def test_the_prior_lapses_after_turn_prior_m():
     assert abs(math.remainder(d.f._turn_prior()[0] - math.pi, 2 * math.pi)) < 0.03
     d.drive(d.f.cfg.turn_prior_m, frame())
     assert math.isnan(d.f._turn_prior()[0])
+
+
+def _held_after_own_turn(changes=None) -> float:
+    """A turn back on the walls' axis (the prior: pi), 0.8 m on, then the navigator's own
+    turn (its turning search at a wall) a quarter turn left, 0.8 m of sightings on the new
+    corridor's axis (3 pi / 2), an opening and 2 m of the hold: the heading's error (rad)
+    from the new axis."""
+    d = _after_turn_back(0.0, changes)
+    d.nav.mode, d.nav.v = TURNING, 0.0
+    target = d.th + math.pi / 2
+    while d.th < target:
+        d.step(frame())
+        d.th = min(target, d.th + 0.03)  # the navigator's turn (the scripted one reports 0)
+    d.nav.mode, d.nav.v = CENTERING, V
+    d.drive(0.8, frame())
+    d.f._junction = Junction(d.f._s, {"left": (d.f._s, None)})  # an opening
+    d.drive(2.0, frame())
+    return math.remainder(d.th - 1.5 * math.pi, 2 * math.pi)
+
+
+def test_the_navigators_own_turn_ends_the_prior():
+    """annex-2 s1-s4 (main 30d5662): a look at a corner ended back on the axis (the
+    prior), the navigator's own turn then took the corner, and 2 m on the hold through
+    the T's opening steered to the prior, a quarter turn off, at hold_omega until the
+    wall guard stopped it. With prior_own_turn the new corridor's own axis is held."""
+    assert abs(_held_after_own_turn()) < 0.03
+    assert _held_after_own_turn({"prior_own_turn": False}) < -1.0  # steered toward pi
