@@ -251,6 +251,10 @@ class FollowerConfig:
     #                            hold through the junction under way) ...
     guard_omega: float = 0.5  # rad/s, the guard's turn ...
     guard_turn_max_rad: float = 1.2  # ... or, turned this far without it, a corridor end
+    guard_branch_turn: bool = True  # a wall on the next instruction's side where that side
+    #                                 opened in the junction under way, its centre within
+    guard_centre_m: float = 1.0  # this (m of path): no guard's turn, the turn is taken
+    #                              there (StopRules._guard_at_branch; False: the guard's)
     # driving by a route model alone, no opening seen: the model's turn is a junction cue
     cue_frames: int = 12  # the model's last this many frames ...
     cue_votes: int = 10  # ... of which this many say the same turn ...
@@ -884,7 +888,10 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
                 mode in ("centering", "homing"):
             # the last resort: a wall close beside and ahead, whatever put it there
             side = self._guard.update(img, True)
-            if side is not None:
+            if side is not None and self._guard_at_branch(side):
+                self._guard.clear()  # stand: the approach turns into the branch next frame
+                v, omega, mode = 0.0, 0.0, TURNING
+            elif side is not None:
                 self._start_guard(side, theta)
                 v, omega, mode, event = 0.0, 0.0, TURNING, "route_guard"
         elif self.state != "guard":

@@ -410,6 +410,42 @@ class StopRules:
             self._start_turn("back", odom_theta)
         self._turn_base = math.nan
 
+    def _guard_at_branch(self, side: str) -> bool:
+        """The wall guard fired on ``side``: is that wall the far corner of the branch the
+        next instruction turns into? True (and the turn is made at once: the junction
+        under way decided, its centre moved to here) when ``side`` is the next
+        instruction's, and the approach to that turn is under way or, undecided, the
+        junction under way has an opening on ``side`` that has closed, and its centre
+        (or the approach's) is within ``guard_centre_m`` ahead or behind. hotel-2 s4
+        (main 30d5662) came into its last X 0.25 rad off its axis toward the instructed
+        left, whose opening had closed 0.6 m before (the right one still open: the X
+        undecided); the guard turned 0.44 rad away, the right side then read open for
+        3 m more and the X was never decided: its "left" was driven past."""
+        cfg = self.cfg
+        if not cfg.guard_branch_turn or not self.instructions or self._next() != side or \
+                self._done_at == self._done_at:
+            return False
+        j = self._junction
+        if self.state == "approach" and self._pending == side:
+            centre = self._target_s
+        elif self.state == "follow" and j is not None and not j.decided and \
+                side in j.sides and j.sides[side][1] is not None:
+            on, off = j.sides[side]
+            centre = 0.5 * (on + off) + cfg.lookahead_m
+        else:
+            return False
+        if not abs(self._s - centre) <= cfg.guard_centre_m:
+            return False
+        if self.state == "follow":
+            self._decide(j)
+            if self.state != "approach" or self._pending != side:
+                return False
+        self._target_s = min(self._target_s, self._s)
+        self.events.append({"s_m": round(self._s, 3), "note": "wall guard on the instructed "
+                            "side at its junction: turning there", "side": side,
+                            "centre_m": round(centre, 3)})
+        return True
+
     def _start_guard(self, side: str, odom_theta: float) -> None:
         """The wall guard fired (a wall close on ``side`` and ahead, see
         :class:`~lowres_nav.network.guard.WallGuard`): stand and turn away from it. The

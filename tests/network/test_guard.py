@@ -132,3 +132,38 @@ def test_a_wall_all_round_is_a_corridor_end():
     assert any(e.get("note") == "wall guard: no way on that side, a corridor end"
                for e in d.f.events)
     assert math.isfinite(d.th)
+
+
+def _into_the_instructed_branch(config: FollowerConfig, first: str = "left"):
+    """``first`` next: an X whose right side opens first and stays open, whose left side
+    opens and closes; near the left one's centre a wall close on the left and ahead (the
+    left branch's far corner, the robot come in turned toward it)."""
+    d = Drive([first, "forward"], config)
+    d.drive(6.0, frame())                        # baseline
+    d.drive(0.6, frame(left=2, right=6))         # the right side opens ...
+    d.drive(1.2, frame(left=6, right=6))         # ... the left one too ...
+    d.drive(1.0, frame(left=2, right=6))         # ... and closes: the X undecided
+    j = d.f._junction
+    assert j is not None and not j.decided and j.sides["left"][1] is not None
+    assert j.sides["right"][1] is None
+    recs = [d.step(beside_wall("left", 14, 5)) for _ in range(4)]
+    return d, recs
+
+
+def test_a_wall_on_the_instructed_side_at_its_junction_is_turned_into():
+    """hotel-2 s4 (main 30d5662): the guard turned away from the instructed branch's far
+    corner, the X was never decided and its "left" driven past. With guard_branch_turn
+    the junction is decided there and the turn taken at once."""
+    d, recs = _into_the_instructed_branch(CFG)
+    assert d.f.taken == ["left"] and d.f.state == "turn"
+    assert recs[-1].v == 0.0 and recs[-1].omega > 0.0  # turning left, into the branch
+    assert any(e.get("note", "").startswith("wall guard on the instructed side")
+               for e in d.f.events)
+    d, recs = _into_the_instructed_branch(FollowerConfig(guard_branch_turn=False))
+    assert d.f.taken == [] and d.f.state == "guard" and recs[-1].omega < 0.0  # away
+
+
+def test_a_wall_on_the_other_side_is_still_the_guards():
+    """"right" next: a wall on the left there is the guard's (a scrape), as before."""
+    d, recs = _into_the_instructed_branch(CFG, first="right")
+    assert d.f.taken == [] and d.f.state == "guard" and recs[-1].omega < 0.0
