@@ -199,6 +199,9 @@ class FollowerConfig:
     #                                        wheels' drift) is not the walls', and the hold
     #                                        without one steers to the prior (see
     #                                        HeadingRules._turn_prior)
+    turn_prior_doubt: bool = True  # a turn whose lights' alignment was refused (more than
+    #                                align_walls_max_rad off the walls' turn: one of the
+    #                                two is wrong) sets no prior (see _set_turn_prior)
     prior_own_turn: bool = True  # the navigator's own turn (its turning search at a wall)
     #                              ends a turn's prior: the robot faces another corridor
     #                              (False: the prior outlived it; see step)
@@ -357,6 +360,7 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         self._hold_from = math.nan  # path length where the axis hold began (NaN: none)
         self._turn_base = math.nan  # the axis a turn is measured from (NaN: the corridor's)
         self._turn_on_walls = False  # the turn under way was measured from the walls' axis
+        self._lights_refused = False  # ... and its lights' alignment was refused (_end_align)
         self._prior_axis = math.nan  # the axis the last such turn turned to (odometry) ...
         self._prior_s = math.nan  # ... and the path length where it ended
         self._last_take_s = math.nan  # path length of the last instruction used ...

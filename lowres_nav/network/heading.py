@@ -93,6 +93,7 @@ class HeadingRules:
         homed 0.6 m off-centre into a corner it then took for a dead end; clinic-2 s1's
         last turn started 0.044 rad off (the walls: 0.008)."""
         self.state, self._pending = "turn", action
+        self._lights_refused = False
         angle = {"left": math.pi / 2, "right": -math.pi / 2, "back": math.pi,
                  "ahead": 0.0}[action]
         self._turn_dir = 1.0 if angle > 0 else -1.0
@@ -139,8 +140,15 @@ class HeadingRules:
         """A turn into a new corridor has ended: when it was measured from the walls'
         axis, the heading it turned to (its target, after the alignment on the lights) is
         the new corridor's axis to within a few hundredths of a rad (the odometry's error
-        over the turn), and the prior of :meth:`_turn_prior`."""
-        if self._turn_on_walls:
+        over the turn), and the prior of :meth:`_turn_prior`. Not when the lights'
+        alignment at its end was refused (``turn_prior_doubt``): of the 29 refused in the
+        lead's final runs of main 2f60b22 (worlds not held out), 17 read the robot's true
+        error after the turn (0.07-0.18 rad, the walls' axis it turned from was off) and
+        12 were wrong: the turn's axis is then in doubt either way. wards-1 s3 turned back
+        at a dead end 0.18 rad off (the lights: 0.13), the prior kept the true walls out
+        and the hold through the next T steered along it into the guard; the T's right
+        went untaken."""
+        if self._turn_on_walls and not (self.cfg.turn_prior_doubt and self._lights_refused):
             self._prior_axis, self._prior_s = self._turn_target, self._s
         else:
             self._prior_axis = self._prior_s = math.nan
@@ -398,6 +406,7 @@ class HeadingRules:
                                 "not trusted: the turn was on the walls' axis",
                                 "rad": round(-phi, 3), "after": self._pending})
             phi = math.nan
+            self._lights_refused = True
         self._aligned = True
         self.state = "turn"
         if math.isfinite(phi):

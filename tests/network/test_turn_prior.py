@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import math
 
-from lowres_nav.navigator import CENTERING, TURNING
+from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, TURNING
 from lowres_nav.network.junctions import Junction
 
-from .test_follower_rules import V, frame
+from .test_follower_rules import V, _Lights, _walls_drive, frame
 from .test_heading import DEFAULTS, _sighting_drive
 
 OFF = {"turn_prior_m": 0.0}  # main bfd1b83: the new corridor's axis learnt from scratch
@@ -90,3 +90,29 @@ def test_the_navigators_own_turn_ends_the_prior():
     wall guard stopped it. With prior_own_turn the new corridor's own axis is held."""
     assert abs(_held_after_own_turn()) < 0.03
     assert _held_after_own_turn({"prior_own_turn": False}) < -1.0  # steered toward pi
+
+
+def _prior_after_refused_lights(**cfg) -> float:
+    """A stop at a T's stem, "left" turned on the walls' axis, the lights reading 0.12 rad
+    off it (refused: beyond align_walls_max_rad): the prior (rad, NaN: none)."""
+    d, _ = _walls_drive(["left", "forward"], **cfg)
+    d.f.view_heading = _Lights(d, math.pi / 2 + 0.12)
+    d.drive(1.2, frame(left=4, right=4))
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    for _ in range(900):
+        d.step(frame(ahead=0))
+        if d.nav.resumed:
+            break
+    assert d.f.taken == ["left"]
+    assert any("not trusted" in e.get("note", "") for e in d.f.events)
+    return d.f._turn_prior()[0]
+
+
+def test_a_turn_whose_lights_were_refused_sets_no_prior():
+    """wards-1 s3 (main 30d5662): a turn back on a walls' axis 0.18 rad off, the lights'
+    0.13 refused; the prior then kept the true walls out and the hold steered along it.
+    With turn_prior_doubt (the default) such a turn sets no prior; without, the axis it
+    turned to."""
+    assert math.isnan(_prior_after_refused_lights())
+    prior = _prior_after_refused_lights(turn_prior_doubt=False)
+    assert abs(math.remainder(prior - math.pi / 2, 2 * math.pi)) < 0.03
