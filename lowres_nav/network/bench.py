@@ -64,6 +64,9 @@ ROUTES = {
     # by the wall 2.5 m before each of its two T, a T 3.5 m after a corner, a 2.5 m upper
     # corridor (the wide corridor's weak rise, a look at a box before a T)
     "rise-wide-1": ("rise-wide", "F,F,F,R"),  # T, T, corner, T, corner, T (right)
+    # tuned, NOT held out (thirteenth session, count13): count13-xhall, a 2.3 m hall with a
+    # light floor (a small floor-wall step), an X and two T (junctions passed forward)
+    "count13-1": ("count13-xhall", "F,F,R"),  # X, T, T (right)
     "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
     # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim

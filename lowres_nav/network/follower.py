@@ -139,6 +139,10 @@ class FollowerConfig:
     #                              (see _open_junction)
     centre_ahead_frames: int = 5  # at a centre, the floor ahead is the median of the last
     #                               this many approach frames' (1: that frame's alone)
+    centre_weak_step: float = 0.14  # ... each frame's counting a column stepping this
+    centre_weak_rows: float = 4.0  # much (log grey, under the usual 0.2) this many rows
+    #                                up or more as floor: a far wall's foot on a light
+    #                                floor (0: off; see percepts.floor_ahead, weak_step)
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far
@@ -208,6 +212,13 @@ class FollowerConfig:
     #                             above it, without a step, counts this many (the horizon)
     peek_face_step: float = 0.9  # ... a column stepping this much (log grey) under an upper
     peek_face_range: float = 0.1  # half within this is a lit face's lower edge: no floor
+    peek_weak_step: float = 0.14  # ... a column stepping this much (log grey, under 0.2)
+    #                               centre_weak_rows up or more: floor, a far wall's foot
+    #                               on a light floor (0: off; percepts.floor_ahead). Looks
+    #                               re-rendered from eleven worlds' squares: 2418 -> 2590 of
+    #                               2664 into a branch read above 4.5 rows (archive 76,
+    #                               school 18, library 6, annex 1, count13-xhall 71), 1026
+    #                               of 1026 into a wall still 4 or less
     peek_half: bool = True  # a turn's look at a centre and a corner's seen side: the best
     #                         half of the columns above the threshold is a corridor too
     #                         (a look off a branch's centre line; see peeks.py)
@@ -511,11 +522,23 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         x = 14 among 2.9-4.5 on the frames around it, took it for a wall ahead of a corner
         and dropped the junction uncounted."""
         if not self._approach_ahead:
-            self._approach_ahead.append(floor_ahead(img))
+            self._approach_ahead.append(self._floor_at_centre(img))
         if all(v != v for v in self._approach_ahead):
             return math.nan
         # a frame with no floor step at all (NaN: a wall within ~1 m) counts as none
         return float(np.median([v if v == v else 0.0 for v in self._approach_ahead]))
+
+    def _floor_at_centre(self, img: np.ndarray) -> float:
+        """One approach frame's rows of floor ahead (:func:`floor_ahead`), a far wall's
+        weak step counted (``centre_weak_step``, ``centre_weak_rows``): the corner test
+        at a one-sided centre said "a wall" to a corridor going on 4-5 m to a corner
+        when the far wall's foot stepped 0.18-0.2 in half the columns (annex-2 s0, main
+        2f60b22: 2.5 rows at the T J5, dropped, the route's third "forward" went to the
+        next T)."""
+        cfg = self.cfg
+        if cfg.centre_weak_step <= 0.0:
+            return floor_ahead(img)
+        return floor_ahead(img, weak_step=cfg.centre_weak_step, weak_rows=cfg.centre_weak_rows)
 
     def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
@@ -752,7 +775,7 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
                     self._take("forward", "passed")
                     self._junction = None
         if self.state == "approach":
-            self._approach_ahead.append(floor_ahead(img))  # (see _centre_ahead)
+            self._approach_ahead.append(self._floor_at_centre(img))  # (see _centre_ahead)
             # an end ahead of a one-sided opening: a corner, not a junction (no
             # instruction used); otherwise turn at the centre (or where the robot stopped)
             self._end_seen |= rec.end_of_corridor
@@ -822,6 +845,8 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         if self.state == "peek":  # standing after a peek turn: look ahead
             look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
                     "face_range": cfg.peek_face_range}
+            if cfg.peek_weak_step > 0.0:  # a far wall's weak step: floor (see config)
+                look.update(weak_step=cfg.peek_weak_step, weak_rows=cfg.centre_weak_rows)
             self._peek.ahead.append(floor_ahead(img, **look))
             self._peek.halves.append(floor_ahead(img, half=True, **look))
             v, omega, mode = 0.0, 0.0, TURNING

@@ -73,7 +73,8 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
 
 def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
                 far_rows: float | None = None, face_step: float | None = None,
-                face_range: float = 0.1, half: bool = False) -> float:
+                face_range: float = 0.1, half: bool = False,
+                weak_step: float | None = None, weak_rows: float = 4.0) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
     :func:`floor_rows`, searched in the lower half; a column without a step of
@@ -107,6 +108,16 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     centre line has the branch's near side wall across one half of its view (hotel's X,
     looked into 0.2 m inside the south branch's west wall: five columns 5 rows, three
     1-2, a mean of 4.0), while a wall facing the look fills both halves.
+
+    ``weak_step`` (log grey, None: off; thirteenth session) also takes a column whose
+    strongest step is under ``min_step`` but ``weak_step`` or more as floor when that
+    step lies ``weak_rows`` or more up: the foot of a far wall (3 m or more ahead), which
+    a light floor and the distance leave a small step, where a near wall's foot is low in
+    the image and steps strongly. Re-rendered at the squares of eleven worlds (each arm's
+    approach, -0.8..+0.4 m from the centre, 0 and +-0.25 m off the centre-line): with
+    0.14 and 4 rows, 31 of the 32 poses where the corridor goes on and the plain reading
+    said 2.5 rows or less (a wall: annex-2 s0's T 4 m before a corner read 2.5, dropped
+    as a corner, uncounted) read more, and none of 948 poses facing a wall changed.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
@@ -115,6 +126,8 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     c0 = (w - width) // 2
     lg = np.log(a[:, c0:c0 + width] + LOG_OFFSET)
     rows, ok, step = _boundary_rows(lg[h // 2:], min_step)
+    if weak_step is not None:  # a far wall's foot: a small step high in the column
+        ok |= (step >= weak_step) & (rows >= weak_rows)
     face = np.zeros_like(ok)
     if face_step is not None:  # a lit face's lower edge: no floor (nor far floor)
         upper = lg[:h // 2]
