@@ -65,8 +65,8 @@ ROUTES = {
     # corridor (the wide corridor's weak rise, a look at a box before a T)
     "rise-wide-1": ("rise-wide", "F,F,F,R"),  # T, T, corner, T, corner, T (right)
     # tuned, NOT held out (thirteenth session, count13): count13-xhall, a 2.3 m hall with a
-    # light floor (a small floor-wall step), an X and two T (junctions passed forward)
-    "count13-1": ("count13-xhall", "F,F,R"),  # X, T, T (right)
+    # light floor (a small floor-wall step), an X and three T (junctions passed forward)
+    "count13-1": ("count13-xhall", "F,F,F,L"),  # X, T, T, T (left)
     "museum-1": ("museum", "F,L,R,F"),  # X, T, T from its stem, corner, T
     "museum-2": ("museum", "L,F,R,F,F,L"),  # X, corner, T, corner, T, T, T, X
     # held out (sixth session): hotel (a 2.0 m room corridor with a door every 4-5 m, dim
