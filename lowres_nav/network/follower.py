@@ -139,10 +139,12 @@ class FollowerConfig:
     #                              (see _open_junction)
     centre_ahead_frames: int = 5  # at a centre, the floor ahead is the median of the last
     #                               this many approach frames' (1: that frame's alone)
-    centre_weak_step: float = 0.14  # ... each frame's counting a column stepping this
+    centre_weak_step: float = 0.10  # ... each frame's counting a column stepping this
     centre_weak_rows: float = 4.0  # much (log grey, under the usual 0.2) this many rows
     #                                up or more as floor: a far wall's foot on a light
-    #                                floor (0: off; see percepts.floor_ahead, weak_step)
+    #                                floor (0: off; see percepts.floor_ahead, weak_step).
+    #                                0.14 left count13-xhall's T J1 (a hall going on 15 m,
+    #                                its far foot stepping 0.11-0.15) read as a corner
     recount_m: float = 1.0  # a stop this soon after an instruction was used (no opening
     #                         since) is in that junction: not counted again
     quiet_m: float = 1.0  # after a turn: no openings counted for this far

@@ -114,10 +114,11 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     step lies ``weak_rows`` or more up: the foot of a far wall (3 m or more ahead), which
     a light floor and the distance leave a small step, where a near wall's foot is low in
     the image and steps strongly. Re-rendered at the squares of eleven worlds (each arm's
-    approach, -0.8..+0.4 m from the centre, 0 and +-0.25 m off the centre-line): with
-    0.14 and 4 rows, 31 of the 32 poses where the corridor goes on and the plain reading
-    said 2.5 rows or less (a wall: annex-2 s0's T 4 m before a corner read 2.5, dropped
-    as a corner, uncounted) read more, and none of 948 poses facing a wall changed.
+    approach, -1.2..+0.4 m from the centre, 0 and +-0.25 m off the centre-line; main
+    30d5662's tuned and older worlds and count13-xhall): of 1920 poses where the corridor
+    goes on, the plain reading put 1855 above 2.5 rows (annex-2 s0's T 4 m before a corner
+    read 2.5, dropped as a corner, uncounted), 1910 with 0.14 and 4 rows, 1919 with 0.10;
+    none of the 1200 poses facing a wall changed its verdict with either.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
