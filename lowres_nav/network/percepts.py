@@ -73,7 +73,8 @@ def floor_rows(img: np.ndarray, strip: int = 5, min_step: float = 0.2,
 
 def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
                 far_rows: float | None = None, face_step: float | None = None,
-                face_range: float = 0.1, half: bool = False) -> float:
+                face_range: float = 0.1, half: bool = False,
+                weak_step: float | None = None, weak_rows: float = 4.0) -> float:
     """Rows of floor seen at the bottom of the central ``width`` columns (a fraction of
     a row: the mean over the columns with a boundary), by the same log-step boundary as
     :func:`floor_rows`, searched in the lower half; a column without a step of
@@ -107,6 +108,17 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     centre line has the branch's near side wall across one half of its view (hotel's X,
     looked into 0.2 m inside the south branch's west wall: five columns 5 rows, three
     1-2, a mean of 4.0), while a wall facing the look fills both halves.
+
+    ``weak_step`` (log grey, None: off; thirteenth session) also takes a column whose
+    strongest step is under ``min_step`` but ``weak_step`` or more as floor when that
+    step lies ``weak_rows`` or more up: the foot of a far wall (3 m or more ahead), which
+    a light floor and the distance leave a small step, where a near wall's foot is low in
+    the image and steps strongly. Re-rendered at the squares of eleven worlds (each arm's
+    approach, -1.2..+0.4 m from the centre, 0 and +-0.25 m off the centre-line; main
+    30d5662's tuned and older worlds and count13-xhall): of 1920 poses where the corridor
+    goes on, the plain reading put 1855 above 2.5 rows (annex-2 s0's T 4 m before a corner
+    read 2.5, dropped as a corner, uncounted), 1910 with 0.14 and 4 rows, 1919 with 0.10;
+    none of the 1200 poses facing a wall changed its verdict with either.
     """
     a = np.asarray(img, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] < width + 2 or a.shape[0] < 4:
@@ -115,6 +127,8 @@ def floor_ahead(img: np.ndarray, width: int = 8, min_step: float = 0.2,
     c0 = (w - width) // 2
     lg = np.log(a[:, c0:c0 + width] + LOG_OFFSET)
     rows, ok, step = _boundary_rows(lg[h // 2:], min_step)
+    if weak_step is not None:  # a far wall's foot: a small step high in the column
+        ok |= (step >= weak_step) & (rows >= weak_rows)
     face = np.zeros_like(ok)
     if face_step is not None:  # a lit face's lower edge: no floor (nor far floor)
         upper = lg[:h // 2]
