@@ -718,6 +718,17 @@ def test_the_hold_through_a_junction_steers_to_the_walls_axis_not_a_swing():
     assert abs(ends[False] - swung) < 0.03  # the old hold: kept the swing
 
 
+def _stand_and_turn(d: Drive) -> None:
+    """Drive 1.2 m on between side walls, then stand at a wall ahead (a T's stem) until the
+    follower's turn there ends and the navigator resumes (at most 900 frames)."""
+    d.drive(1.2, frame(left=4, right=4))
+    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
+    for _ in range(900):
+        d.step(frame(ahead=0))
+        if d.nav.resumed:
+            break
+
+
 def _walls_drive(instructions, **cfg) -> tuple[Drive, dict]:
     """A Drive whose navigator reports the floor-wall lines' vanishing column where the
     true heading puts it (the corridor's axis at heading 0) and commands ``cmd["omega"]``
@@ -781,12 +792,7 @@ def test_a_turn_on_the_walls_axis_trusts_the_lights_only_close_to_it():
         if not walls:  # the turn from the odometry's axis of the last 0.8 m (the swing)
             d.f.cfg = replace(d.f.cfg, wall_axis_min=0, hold_axis_frames=60)
         d.f.view_heading = _Lights(d, math.pi / 2 + off + (0.0 if walls else d.th))
-        d.drive(1.2, frame(left=4, right=4))
-        d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
-        for _ in range(900):
-            d.step(frame(ahead=0))
-            if d.nav.resumed:
-                break
+        _stand_and_turn(d)
         assert d.f.taken == ["left"]
         assert _aligned(d) is aligned, (off, walls)
         if walls and not aligned:

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import math
 
-from lowres_nav.navigator import CENTERING, END_OF_CORRIDOR, TURNING
+from lowres_nav.navigator import CENTERING, TURNING
 from lowres_nav.network.junctions import Junction
 
-from .test_follower_rules import V, _Lights, _walls_drive, frame
+from .test_follower_rules import V, _Lights, _stand_and_turn, _walls_drive, frame
 from .test_heading import DEFAULTS, _sighting_drive
 
 OFF = {"turn_prior_m": 0.0}  # main bfd1b83: the new corridor's axis learnt from scratch
@@ -97,12 +97,7 @@ def _prior_after_refused_lights(**cfg) -> float:
     off it (refused: beyond align_walls_max_rad): the prior (rad, NaN: none)."""
     d, _ = _walls_drive(["left", "forward"], **cfg)
     d.f.view_heading = _Lights(d, math.pi / 2 + 0.12)
-    d.drive(1.2, frame(left=4, right=4))
-    d.nav.mode, d.nav.v = END_OF_CORRIDOR, 0.0
-    for _ in range(900):
-        d.step(frame(ahead=0))
-        if d.nav.resumed:
-            break
+    _stand_and_turn(d)
     assert d.f.taken == ["left"]
     assert any("not trusted" in e.get("note", "") for e in d.f.events)
     return d.f._turn_prior()[0]
