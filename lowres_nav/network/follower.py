@@ -281,6 +281,24 @@ class FollowerConfig:
     cue_memory_m: float = 2.5  # asked at a junction, the model's "forward" gives way to a
     #                            turn it said with confidence within this much path before
 
+    def centre_reading(self) -> dict:
+        """:func:`~lowres_nav.network.percepts.floor_ahead`'s keyword arguments for an
+        approach frame at a centre (the one-sided centre's corner test): a far wall's weak
+        step counted unless ``centre_weak_step`` is 0."""
+        if self.centre_weak_step <= 0.0:
+            return {}
+        return {"weak_step": self.centre_weak_step, "weak_rows": self.centre_weak_rows}
+
+    def look_reading(self) -> dict:
+        """:func:`~lowres_nav.network.percepts.floor_ahead`'s keyword arguments for a
+        look's standing frame (state "peek"): the far-floor and lit-face rules, and a far
+        wall's weak step unless ``peek_weak_step`` is 0."""
+        look = {"far_rows": self.peek_far_rows, "face_step": self.peek_face_step,
+                "face_range": self.peek_face_range}
+        if self.peek_weak_step > 0.0:
+            look.update(weak_step=self.peek_weak_step, weak_rows=self.centre_weak_rows)
+        return look
+
 
 @dataclass(frozen=True, slots=True)
 class RouteRecord:
@@ -548,10 +566,7 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         when the far wall's foot stepped 0.18-0.2 in half the columns (annex-2 s0, main
         2f60b22: 2.5 rows at the T J5, dropped, the route's third "forward" went to the
         next T)."""
-        cfg = self.cfg
-        if cfg.centre_weak_step <= 0.0:
-            return floor_ahead(img)
-        return floor_ahead(img, weak_step=cfg.centre_weak_step, weak_rows=cfg.centre_weak_rows)
+        return floor_ahead(img, **self.cfg.centre_reading())
 
     def _decide(self, j: Junction) -> None:
         """What to do at a junction whose openings have all closed."""
@@ -863,10 +878,7 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
                     self._take(self._pending, "turned")
                     self._start_turn(self._pending, theta)
         if self.state == "peek":  # standing after a peek turn: look ahead
-            look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
-                    "face_range": cfg.peek_face_range}
-            if cfg.peek_weak_step > 0.0:  # a far wall's weak step: floor (see config)
-                look.update(weak_step=cfg.peek_weak_step, weak_rows=cfg.centre_weak_rows)
+            look = cfg.look_reading()
             self._peek.ahead.append(floor_ahead(img, **look))
             self._peek.halves.append(floor_ahead(img, half=True, **look))
             v, omega, mode = 0.0, 0.0, TURNING

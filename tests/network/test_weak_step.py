@@ -89,11 +89,7 @@ def xhall_looks():
 
 def _look(img: np.ndarray, cfg: FollowerConfig) -> float:
     """floor_ahead as the follower's look reads it (step: state "peek")."""
-    look = {"far_rows": cfg.peek_far_rows, "face_step": cfg.peek_face_step,
-            "face_range": cfg.peek_face_range}
-    if cfg.peek_weak_step > 0.0:
-        look.update(weak_step=cfg.peek_weak_step, weak_rows=cfg.centre_weak_rows)
-    return floor_ahead(img, **look)
+    return floor_ahead(img, **cfg.look_reading())
 
 
 def test_a_look_into_a_branch_off_a_light_floor_counts_its_weak_far_step(xhall_looks):
