@@ -64,6 +64,7 @@ from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: 
 from .junctions import Junction, OpeningDetector
 from .model_cues import ModelCues
 from .peeks import Peek
+from .floor_model import learned_floor_rows
 from .percepts import floor_ahead, floor_rows
 from .stops import StopRules
 
@@ -96,6 +97,9 @@ class FollowerConfig:
     """The route follower's settings (distances in metres of wheel-odometry path)."""
 
     strip: int = 5  # px: outer columns searched for the floor-wall boundary
+    side_percept: str = "learned"  # the boundary: "learned" (floor_model, trained on the
+    #                                simulator's geometry) or "step" (floor_rows' strongest
+    #                                drop of log grey, the rules' first percept)
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_min_wide: float = 0.7  # ... in a wide corridor (the side's baseline wide_rows or
@@ -300,6 +304,10 @@ class FollowerConfig:
         return look
 
 
+#: FollowerConfig.side_percept's choices
+SIDE_PERCEPTS = ("learned", "step")
+
+
 @dataclass(frozen=True, slots=True)
 class RouteRecord:
     """A navigator :class:`FrameRecord` plus the follower's columns (frames.csv)."""
@@ -354,6 +362,9 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         self._aligned = False  # the turn under way is the alignment itself
         self.instructions = list(instructions)
         self.cfg = config if config is not None else FollowerConfig()
+        if self.cfg.side_percept not in SIDE_PERCEPTS:
+            raise UsageError(f"side_percept must be one of {', '.join(SIDE_PERCEPTS)}, "
+                             f"got {self.cfg.side_percept!r}")
         self.model = model
         #: without instructions: stop after this many junctions (None: never)
         self.max_junctions = max_junctions
@@ -478,7 +489,10 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         """The side-opening percept of this frame (heading-compensated rows), fed to the
         opening detector; its events open, close and drop the junction's sides."""
         cfg = self.cfg
-        rows = floor_rows(img, cfg.strip)
+        if cfg.side_percept == "learned":
+            rows = learned_floor_rows(img, strip=cfg.strip)
+        else:
+            rows = floor_rows(img, cfg.strip)
         if len(self._axis) >= 10:
             # turned left by d rad, the left strip sees the wall nearer (fewer floor rows)
             # and the right one farther: measured 6-8 rows/rad on campus and wards

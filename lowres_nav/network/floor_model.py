@@ -1,0 +1,345 @@
+"""A learned floor-wall boundary for the side-opening percept, trained on the simulator's geometry.
+
+:func:`lowres_nav.network.percepts.floor_rows` finds the floor-wall boundary of each outer
+column as the strongest drop of log grey down the column. On a light floor under pale walls
+the drop at the foot of the wall is small, a skirting, a door or a pool of light makes a
+stronger one elsewhere, and the boundary read is off by rows: an opening to the side does not
+rise above its baseline and the junction is not counted (the route bench's most common
+failure). Driven with the boundary taken from the true geometry instead (the same aggregation
+over the columns), 8 of 12 lost runs on the tuned worlds completed (thirteenth session's
+losses, docs/networks.md), so the boundary, not the rules on it, lost most of them.
+
+This module learns that boundary. Per outer column (the ``strip`` columns next to each image
+edge; the right side is mirrored, so one model serves both) a small two-layer perceptron reads
+the log grey of that column and its two neighbours in the lower rows, each column's median
+taken off (so the exposure does not matter), and gives a distribution over the number of floor
+rows at the bottom of the column: ``0`` (the wall reaches the bottom row: the robot is close to
+it) .. ``MAX_ROWS`` (floor up to the search's top or beyond). Trained on frames rendered along
+random drives through the simulator's worlds that the route bench does not hold out, the
+surfaces' grey levels and textures drawn at random per drive (light floors under pale walls
+included), labelled from the ray cast of each column (which rows see the floor before the
+wall). :func:`learned_floor_rows` then aggregates as :func:`floor_rows` does: the side's value
+is the mean rows over its columns that see both floor and wall, NaN with fewer than
+``min_columns`` of them or when one has ``door_rows`` or more.
+
+The model file (``floor_model.npz`` beside this module, a few KB) is made by
+``python -m lowres_nav.network.floor_model train`` (about 10 minutes on one core) and
+checked by ``python -m lowres_nav.network.floor_model eval``. Pure numpy at run time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..corridor_offset import LOG_OFFSET
+
+__all__ = ["FloorModel", "MAX_ROWS", "column_features", "default_model", "learned_floor_rows"]
+
+#: the lowest working-image row read per column (rows ROW0..23 of the 24x32 image)
+ROW0 = 8
+#: classes 0..MAX_ROWS floor rows (MAX_ROWS: the floor reaches the search's top row, 12)
+MAX_ROWS = 12
+#: the columns next to each image edge the model was trained for
+STRIP = 5
+DEFAULT_PATH = Path(__file__).with_name("floor_model.npz")
+
+
+def column_features(img: np.ndarray, strip: int = STRIP) -> np.ndarray:
+    """(2 * strip, F) features of the outer columns of a 24x32 grey image: left columns
+    0..strip-1, then the right ones strip-1..0 from the edge (mirrored), each the log grey of
+    rows ``ROW0``..23 of the column and of its two neighbours (minus each column's median)
+    and a one-hot of the column's place from the edge."""
+    a = np.log(np.asarray(img, dtype=np.float32) + np.float32(LOG_OFFSET))
+    if a.ndim != 2 or a.shape != (24, 32):
+        raise ValueError(f"column_features needs a 24x32 image, got {a.shape}")
+    lg = a[ROW0:]
+    lg = lg - np.median(lg, axis=0, keepdims=True)
+    w = lg.shape[1]
+    out = []
+    for mirrored in (False, True):
+        for k in range(strip):
+            c = w - 1 - k if mirrored else k
+            step = 1 if mirrored else -1  # towards the edge: -1 on the left, +1 mirrored
+            outer = lg[:, min(max(c + step, 0), w - 1)]
+            inner = lg[:, min(max(c - step, 0), w - 1)]
+            place = np.zeros(strip, dtype=np.float32)
+            place[k] = 1.0
+            out.append(np.concatenate([outer, lg[:, c], inner, place]))
+    return np.stack(out).astype(np.float32)
+
+
+@dataclass
+class FloorModel:
+    """A two-layer perceptron: features -> tanh hidden -> softmax over 0..MAX_ROWS rows."""
+
+    mean: np.ndarray  # (F,) feature standardisation
+    scale: np.ndarray  # (F,)
+    w1: np.ndarray  # (F, H)
+    b1: np.ndarray  # (H,)
+    w2: np.ndarray  # (H, C)
+    b2: np.ndarray  # (C,)
+
+    def probabilities(self, feats: np.ndarray) -> np.ndarray:
+        """(n, MAX_ROWS + 1): each row of ``feats``'s distribution over floor rows."""
+        z = (feats - self.mean) / self.scale
+        h = np.tanh(z @ self.w1 + self.b1)
+        logits = h @ self.w2 + self.b2
+        logits -= logits.max(axis=1, keepdims=True)
+        p = np.exp(logits)
+        return p / p.sum(axis=1, keepdims=True)
+
+    def column_rows(self, img: np.ndarray, strip: int = STRIP) -> np.ndarray:
+        """(2 * strip,) most likely floor rows of the outer columns (left, then right from
+        its edge inwards)."""
+        return np.argmax(self.probabilities(column_features(img, strip)), axis=1)
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.astype(np.float16).nbytes for a in
+                       (self.mean, self.scale, self.w1, self.b1, self.w2, self.b2)))
+
+    def save(self, path: str | Path) -> None:
+        np.savez_compressed(path, **{k: getattr(self, k).astype(np.float16) for k in
+                                     ("mean", "scale", "w1", "b1", "w2", "b2")})
+
+    @classmethod
+    def load(cls, path: str | Path) -> FloorModel:
+        with np.load(path) as z:
+            return cls(**{k: z[k].astype(np.float32) for k in
+                          ("mean", "scale", "w1", "b1", "w2", "b2")})
+
+
+@lru_cache(maxsize=1)
+def default_model() -> FloorModel:
+    """The model shipped beside this module."""
+    return FloorModel.load(DEFAULT_PATH)
+
+
+def aggregate(col_rows: np.ndarray, strip: int = STRIP, door_rows: int = 7,
+              min_columns: int = 3) -> tuple[float, float]:
+    """(left, right) from per-column floor rows as :func:`floor_rows` aggregates them:
+    the mean over the columns that see both floor and wall (1..MAX_ROWS-1 rows), NaN with
+    fewer than ``min_columns`` such columns or one of ``door_rows`` rows or more."""
+    out = []
+    for side in (col_rows[:strip], col_rows[strip:2 * strip]):
+        seen = side[(side >= 1) & (side < MAX_ROWS)]
+        if seen.size < min_columns or (seen >= door_rows).any():
+            out.append(math.nan)
+        else:
+            out.append(float(seen.mean()))
+    return out[0], out[1]
+
+
+def learned_floor_rows(img: np.ndarray, model: FloorModel | None = None, strip: int = STRIP,
+                       door_rows: int = 7, min_columns: int = 3) -> tuple[float, float]:
+    """(left, right): rows of floor at the bottom of the outer ``strip`` columns, by the
+    learned boundary (``model``, default :func:`default_model`); NaN as in :func:`aggregate`."""
+    if strip != STRIP:
+        raise ValueError(f"the floor model was trained for a strip of {STRIP} columns, not {strip}")
+    m = model if model is not None else default_model()
+    return aggregate(m.column_rows(img, strip), strip, door_rows, min_columns)
+
+
+# -- truth and training ----------------------------------------------------------------
+
+def true_column_rows(renderer, x: float, y: float, theta: float,
+                     strip: int = STRIP) -> np.ndarray:
+    """(2 * strip,) floor rows of the outer columns of the 24x32 working image at a pose, from
+    the world's geometry (the ray cast of each column): left columns, then right from its
+    edge, in :func:`column_features`'s order."""
+    cam = renderer.camera
+    W, H = 32, 24
+    f = 0.5 * W / math.tan(math.radians(cam.hfov_deg / 2))
+    cy = 0.5 * H + f * math.tan(math.radians(cam.tilt_deg))
+    cols = np.r_[np.arange(strip), W - 1 - np.arange(strip)]
+    lat = (0.5 * W - (cols + 0.5)) / f
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = c - s * lat, s + c * lat  # per unit forward distance
+    q0 = renderer._w_p0 - np.array([x, y])
+    e = renderer._w_e
+    denom = dx[:, None] * e[None, :, 1] - dy[:, None] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (q0[:, 0] * e[:, 1] - q0[:, 1] * e[:, 0])[None, :] / denom
+        u = (q0[None, :, 0] * dy[:, None] - q0[None, :, 1] * dx[:, None]) / denom
+    t = np.where((t > 1e-6) & (u >= 0) & (u <= 1), t, np.inf)
+    dist = t.min(axis=1)  # along the optical axis, m
+    slope = (cy - (np.arange(H) + 0.5)) / f
+    floor = slope[None, :] * dist[:, None] < -cam.height_m  # (cols, rows)
+    # rows of floor at the bottom of the column, up to the search's top (row 12)
+    rows = np.zeros(cols.size, dtype=np.int64)
+    for i in range(cols.size):
+        k = 0
+        while k < MAX_ROWS and floor[i, H - 1 - k]:
+            k += 1
+        rows[i] = k
+    return rows
+
+
+#: worlds the training drives through: the tuning and the suite worlds, none of the
+#: route bench's untuned ones (school, library, depot, terminal, lab, court)
+TRAIN_WORLDS = ("campus", "wards", "clinic", "annex", "museum", "hotel", "archive", "rise-wide",
+                "count13-xhall", "crossings", "straight", "t-junction", "l-turn", "loop", "office",
+                "dim", "mixed-lights", "side-lights", "unequal-rows", "offset-row", "distractor",
+                "glass-door", "textureless")
+
+
+def _random_surfaces(world, rng: np.random.Generator):
+    """The world with its floor and walls' grey levels and texture drawn at random."""
+    from ..sim.world import Surface
+
+    floor = float(rng.uniform(35.0, 190.0))
+    ratio = float(rng.choice([rng.uniform(1.05, 1.35), rng.uniform(1.3, 2.6)]))
+    wall = min(floor * ratio, 245.0)
+    fs, ws = world.floor_surface, world.wall_surface
+    return replace(world, texture_seed=int(rng.integers(1, 10_000)),
+                   floor_surface=Surface(fs.style if fs.style != "dark" else "textured", floor,
+                                         float(rng.uniform(5.0, 45.0))),
+                   wall_surface=Surface(ws.style if ws.style != "dark" else "textured", wall,
+                                        float(rng.uniform(5.0, 45.0))))
+
+
+def drive_samples(world_name: str, seed: int, step_m: float = 0.06,
+                  keep_original: bool = False):
+    """Frames along a drive down every corridor of a world (both ways), the robot wandering
+    off the centre-line and off the axis: (features (n*10, F), true rows (n*10,), the
+    hand-made boundary's rows (n*10,))"""
+    from .. import metrics
+    from ..sim.render import Renderer
+    from ..sim.world import load_world
+
+    rng = np.random.default_rng(seed)
+    world = load_world(world_name, camera="webcam")
+    if not keep_original:
+        world = _random_surfaces(world, rng)
+    r = Renderer(world, camera="webcam", seed=seed)
+    feats, labels, hand = [], [], []
+    for seg in world.segments:
+        for way in (1, -1):
+            a, b = (seg.start, seg.end) if way > 0 else (seg.end, seg.start)
+            d = (b - a) / np.linalg.norm(b - a)
+            n = np.array([-d[1], d[0]])
+            axis = math.atan2(d[1], d[0])
+            half = max(0.5 * seg.width - 0.4, 0.05)
+            lat, head = float(rng.uniform(-half, half)), 0.0
+            length = float(np.linalg.norm(b - a))
+            for s_m in np.arange(0.3, length - 0.3, step_m):
+                lat = float(np.clip(lat + rng.normal(0, 0.03), -half, half))
+                head = float(np.clip(0.9 * head + rng.normal(0, 0.04), -0.45, 0.45))
+                p = a + d * s_m + n * lat
+                if not world.inside(float(p[0]), float(p[1])):
+                    continue
+                img = metrics.downsample(r.render(float(p[0]), float(p[1]), axis + head, v=0.35))
+                feats.append(column_features(img))
+                labels.append(true_column_rows(r, float(p[0]), float(p[1]), axis + head))
+                hand.append(strongest_drop_rows(img))
+    if not feats:
+        return np.zeros((0, 0), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(feats), np.concatenate(labels), np.concatenate(hand)
+
+
+def fit(feats: np.ndarray, labels: np.ndarray, hidden: int = 32, epochs: int = 40,
+        batch: int = 512, lr: float = 3e-3, seed: int = 0, progress=None) -> FloorModel:
+    """Train the perceptron (cross-entropy, Adam) on features and true floor rows."""
+    rng = np.random.default_rng(seed)
+    mean = feats.mean(axis=0)
+    scale = feats.std(axis=0) + 1e-3
+    z = ((feats - mean) / scale).astype(np.float32)
+    n, nf = z.shape
+    nc = MAX_ROWS + 1
+    params = [rng.normal(0, 1 / math.sqrt(nf), (nf, hidden)).astype(np.float32),
+              np.zeros(hidden, np.float32),
+              rng.normal(0, 1 / math.sqrt(hidden), (hidden, nc)).astype(np.float32),
+              np.zeros(nc, np.float32)]
+    m = [np.zeros_like(p) for p in params]
+    v = [np.zeros_like(p) for p in params]
+    t = 0
+    for ep in range(epochs):
+        order = rng.permutation(n)
+        rate = lr * (0.5 * (1 + math.cos(math.pi * ep / epochs)))
+        for i in range(0, n, batch):
+            idx = order[i:i + batch]
+            x, y = z[idx], labels[idx]
+            h = np.tanh(x @ params[0] + params[1])
+            logits = h @ params[2] + params[3]
+            logits -= logits.max(axis=1, keepdims=True)
+            p = np.exp(logits)
+            p /= p.sum(axis=1, keepdims=True)
+            g = p
+            g[np.arange(idx.size), y] -= 1.0
+            g /= idx.size
+            grads = [None, None, h.T @ g, g.sum(0)]
+            gh = (g @ params[2].T) * (1 - h * h)
+            grads[0] = x.T @ gh
+            grads[1] = gh.sum(0)
+            grads[0] += 1e-4 * params[0]
+            grads[2] += 1e-4 * params[2]
+            t += 1
+            for k in range(4):
+                m[k] = 0.9 * m[k] + 0.1 * grads[k]
+                v[k] = 0.999 * v[k] + 0.001 * grads[k] ** 2
+                mh = m[k] / (1 - 0.9 ** t)
+                vh = v[k] / (1 - 0.999 ** t)
+                params[k] -= rate * mh / (np.sqrt(vh) + 1e-8)
+        if progress:
+            progress(ep)
+    return FloorModel(mean.astype(np.float32), scale.astype(np.float32), *params)
+
+
+def strongest_drop_rows(feats_img: np.ndarray) -> np.ndarray:
+    """The hand-made boundary's per-column rows for the same columns (for comparison)."""
+    from ..corridor_offset import strongest_drops
+
+    a = np.log(np.asarray(feats_img, dtype=np.float32) + np.float32(LOG_OFFSET))[12:]
+    k, best = strongest_drops(a)
+    rows = (a.shape[0] - 1 - k).astype(np.int64)
+    rows[best < 0.2] = 0
+    return np.r_[rows[:STRIP], rows[::-1][:STRIP]]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("what", choices=("train", "eval"))
+    ap.add_argument("--out", default=str(DEFAULT_PATH))
+    ap.add_argument("--drives", type=int, default=4, help="random-surface drives per world")
+    ap.add_argument("--worlds", default=",".join(TRAIN_WORLDS))
+    ap.add_argument("--model", default=str(DEFAULT_PATH))
+    args = ap.parse_args(argv)
+    worlds = [w for w in args.worlds.split(",") if w]
+    t0 = time.time()
+    feats, labels, hands = [], [], []
+    for wi, name in enumerate(worlds):
+        for k in range(args.drives):
+            seed = 1000 * wi + k + (500 if args.what == "eval" else 0)
+            f, y, h = drive_samples(name, seed, keep_original=(k == 0))
+            feats.append(f)
+            labels.append(y)
+            hands.append(h)
+        print(f"{name}: {sum(len(y) for y in labels)} columns, {time.time() - t0:.0f} s",
+              file=sys.stderr, flush=True)
+    x, y, hand = np.concatenate(feats), np.concatenate(labels), np.concatenate(hands)
+    if args.what == "train":
+        model = fit(x, y, progress=lambda ep: print(f"epoch {ep}", file=sys.stderr, flush=True))
+        model.save(args.out)
+        pred = np.argmax(model.probabilities(x), axis=1)
+        print(f"wrote {args.out}: {model.nbytes} B (float16), training accuracy "
+              f"{(pred == y).mean():.3f}, within one row {(abs(pred - y) <= 1).mean():.3f}")
+    else:
+        model = FloorModel.load(args.model)
+        pred = np.argmax(model.probabilities(x), axis=1)
+        print(f"{args.model} on {len(worlds)} worlds x {args.drives} drives ({y.size} columns): "
+              f"exact {(pred == y).mean():.3f}, within one row {(abs(pred - y) <= 1).mean():.3f}; "
+              f"the strongest drop: exact {(hand == y).mean():.3f}, within one row "
+              f"{(abs(hand - y) <= 1).mean():.3f}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
