@@ -7,7 +7,8 @@ stronger one elsewhere, and the boundary read is off by rows: an opening to the 
 rise above its baseline and the junction is not counted (the route bench's most common
 failure). Driven with the boundary taken from the true geometry instead (the same aggregation
 over the columns), 8 of 12 lost runs on the tuned worlds completed (thirteenth session's
-losses, docs/networks.md), so the boundary, not the rules on it, lost most of them.
+losses, docs/networks.md), so the boundary, not the rules on it, lost most of them; with
+this module's boundary 9 of the 12 did.
 
 This module learns that boundary. Per outer column (the ``strip`` columns next to each image
 edge; the right side is mirrored, so one model serves both) a small two-layer perceptron reads
@@ -43,37 +44,62 @@ from ..corridor_offset import LOG_OFFSET
 
 __all__ = ["FloorModel", "MAX_ROWS", "column_features", "default_model", "learned_floor_rows"]
 
-#: the lowest working-image row read per column (rows ROW0..23 of the 24x32 image)
+#: the top working-image row read per column (rows ROW0..23 of the 24x32 image)
 ROW0 = 8
 #: classes 0..MAX_ROWS floor rows (MAX_ROWS: the floor reaches the search's top row, 12)
 MAX_ROWS = 12
 #: the columns next to each image edge the model was trained for
 STRIP = 5
 DEFAULT_PATH = Path(__file__).with_name("floor_model.npz")
+#: the simulator's ``webcam`` geometry the shipped model was trained through
+TRAINED_CAMERA = (64.0, 12.0, 0.40)
+_WEIGHTS = ("mean", "scale", "w1", "b1", "w2", "b2")
+
+
+def _column_index(strip: int, width: int = 32) -> np.ndarray:
+    """(2 * strip, 3): per outer column (left ones from the edge, then the right ones from
+    the edge, mirrored) the image columns read: its outer neighbour, itself, its inner one."""
+    idx = []
+    for k in range(strip):
+        idx.append((max(k - 1, 0), k, k + 1))
+    for k in range(strip):
+        c = width - 1 - k
+        idx.append((min(c + 1, width - 1), c, c - 1))
+    return np.array(idx, dtype=np.int64)
+
+
+_LAYOUT: dict[int, tuple] = {}
+
+
+def _layout(strip: int) -> tuple:
+    """The image columns read, where each outer column's three sit among them, and the
+    place one-hots (cached per strip)."""
+    got = _LAYOUT.get(strip)
+    if got is None:
+        idx = _column_index(strip)
+        cols = np.unique(idx)
+        got = _LAYOUT[strip] = (cols, np.searchsorted(cols, idx),
+                                np.tile(np.eye(strip, dtype=np.float32), (2, 1)))
+    return got
 
 
 def column_features(img: np.ndarray, strip: int = STRIP) -> np.ndarray:
-    """(2 * strip, F) features of the outer columns of a 24x32 grey image: left columns
-    0..strip-1, then the right ones strip-1..0 from the edge (mirrored), each the log grey of
-    rows ``ROW0``..23 of the column and of its two neighbours (minus each column's median)
-    and a one-hot of the column's place from the edge."""
-    a = np.log(np.asarray(img, dtype=np.float32) + np.float32(LOG_OFFSET))
+    """(2 * strip, F) features of the outer columns of a 24x32 grey image: the left columns
+    from the edge inwards, then the right ones from the edge inwards (mirrored), each the
+    log grey of rows ``ROW0``..23 of its outer neighbour, itself and its inner neighbour
+    (each column minus its median over those rows) and a one-hot of its place from the
+    edge (F = 3 * (24 - ROW0) + strip)."""
+    a = np.asarray(img)
     if a.ndim != 2 or a.shape != (24, 32):
         raise ValueError(f"column_features needs a 24x32 image, got {a.shape}")
-    lg = a[ROW0:]
-    lg = lg - np.median(lg, axis=0, keepdims=True)
-    w = lg.shape[1]
-    out = []
-    for mirrored in (False, True):
-        for k in range(strip):
-            c = w - 1 - k if mirrored else k
-            step = 1 if mirrored else -1  # towards the edge: -1 on the left, +1 mirrored
-            outer = lg[:, min(max(c + step, 0), w - 1)]
-            inner = lg[:, min(max(c - step, 0), w - 1)]
-            place = np.zeros(strip, dtype=np.float32)
-            place[k] = 1.0
-            out.append(np.concatenate([outer, lg[:, c], inner, place]))
-    return np.stack(out).astype(np.float32)
+    cols, where, places = _layout(strip)
+    lg = np.log(a[ROW0:, cols].astype(np.float32) + np.float32(LOG_OFFSET))
+    srt = np.sort(lg, axis=0)
+    m = srt.shape[0] // 2
+    med = srt[m] if srt.shape[0] % 2 else 0.5 * (srt[m - 1] + srt[m])
+    lg -= med
+    n = 2 * strip
+    return np.concatenate([lg[:, where].transpose(1, 2, 0).reshape(n, -1), places], axis=1)
 
 
 @dataclass
@@ -86,35 +112,61 @@ class FloorModel:
     b1: np.ndarray  # (H,)
     w2: np.ndarray  # (H, C)
     b2: np.ndarray  # (C,)
+    #: the pinhole camera it was trained through: horizontal field of view (deg), pitch up
+    #: (deg), height of the optical centre above the floor (m)
+    camera: tuple[float, float, float] = TRAINED_CAMERA
+
+    def fits(self, camera) -> bool:
+        """Whether a camera (a :class:`lowres_nav.sim.camera.CameraSpec`) has the geometry
+        this model was trained for: a pinhole within 1 deg of its field of view and pitch
+        and 2 cm of its height (the rows of floor depend on all three)."""
+        hfov, tilt, height = self.camera
+        return (getattr(camera, "lens", "pinhole") == "pinhole"
+                and abs(camera.hfov_deg - hfov) <= 1.0 and abs(camera.tilt_deg - tilt) <= 1.0
+                and abs(camera.height_m - height) <= 0.02)
+
+    def logits(self, feats: np.ndarray) -> np.ndarray:
+        """(n, MAX_ROWS + 1) unnormalised log-probabilities of each row of ``feats``."""
+        h = np.tanh(((feats - self.mean) / self.scale) @ self.w1 + self.b1)
+        return h @ self.w2 + self.b2
 
     def probabilities(self, feats: np.ndarray) -> np.ndarray:
         """(n, MAX_ROWS + 1): each row of ``feats``'s distribution over floor rows."""
-        z = (feats - self.mean) / self.scale
-        h = np.tanh(z @ self.w1 + self.b1)
-        logits = h @ self.w2 + self.b2
-        logits -= logits.max(axis=1, keepdims=True)
-        p = np.exp(logits)
+        z = self.logits(feats)
+        p = np.exp(z - z.max(axis=1, keepdims=True))
         return p / p.sum(axis=1, keepdims=True)
 
     def column_rows(self, img: np.ndarray, strip: int = STRIP) -> np.ndarray:
-        """(2 * strip,) most likely floor rows of the outer columns (left, then right from
-        its edge inwards)."""
-        return np.argmax(self.probabilities(column_features(img, strip)), axis=1)
+        """(2 * strip,) most likely floor rows of the outer columns (left, then right, each
+        from its edge inwards)."""
+        return np.argmax(self.logits(column_features(img, strip)), axis=1)
 
     @property
     def nbytes(self) -> int:
-        return int(sum(a.astype(np.float16).nbytes for a in
-                       (self.mean, self.scale, self.w1, self.b1, self.w2, self.b2)))
+        """Bytes of the weights as stored (float16)."""
+        return int(sum(getattr(self, k).astype(np.float16).nbytes for k in _WEIGHTS))
 
     def save(self, path: str | Path) -> None:
-        np.savez_compressed(path, **{k: getattr(self, k).astype(np.float16) for k in
-                                     ("mean", "scale", "w1", "b1", "w2", "b2")})
+        np.savez_compressed(path, camera=np.asarray(self.camera, dtype=np.float64),
+                            **{k: getattr(self, k).astype(np.float16) for k in _WEIGHTS})
 
     @classmethod
     def load(cls, path: str | Path) -> FloorModel:
-        with np.load(path) as z:
-            return cls(**{k: z[k].astype(np.float32) for k in
-                          ("mean", "scale", "w1", "b1", "w2", "b2")})
+        """A model file written by :meth:`save`; :class:`~lowres_nav.errors.InputError`
+        (one line) for a missing, corrupt or mismatched file."""
+        from ..errors import InputError
+
+        try:
+            with np.load(path) as z:
+                arrays = {k: z[k].astype(np.float32) for k in _WEIGHTS}
+                camera = tuple(float(v) for v in z["camera"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"{path}: not a floor model ({exc})") from None
+        nf = arrays["w1"].shape[0] if arrays["w1"].ndim == 2 else -1
+        if (nf != 3 * (24 - ROW0) + STRIP or arrays["w2"].ndim != 2
+                or arrays["w2"].shape[1] != MAX_ROWS + 1 or len(camera) != 3):
+            raise InputError(f"{path}: a floor model for another input or output size")
+        return cls(**arrays, camera=camera)
 
 
 @lru_cache(maxsize=1)
@@ -161,16 +213,7 @@ def true_column_rows(renderer, x: float, y: float, theta: float,
     cy = 0.5 * H + f * math.tan(math.radians(cam.tilt_deg))
     cols = np.r_[np.arange(strip), W - 1 - np.arange(strip)]
     lat = (0.5 * W - (cols + 0.5)) / f
-    c, s = math.cos(theta), math.sin(theta)
-    dx, dy = c - s * lat, s + c * lat  # per unit forward distance
-    q0 = renderer._w_p0 - np.array([x, y])
-    e = renderer._w_e
-    denom = dx[:, None] * e[None, :, 1] - dy[:, None] * e[None, :, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (q0[:, 0] * e[:, 1] - q0[:, 1] * e[:, 0])[None, :] / denom
-        u = (q0[None, :, 0] * dy[:, None] - q0[None, :, 1] * dx[:, None]) / denom
-    t = np.where((t > 1e-6) & (u >= 0) & (u <= 1), t, np.inf)
-    dist = t.min(axis=1)  # along the optical axis, m
+    dist = renderer.wall_distances(x, y, theta, lat)  # along the optical axis, m
     slope = (cy - (np.arange(H) + 0.5)) / f
     floor = slope[None, :] * dist[:, None] < -cam.height_m  # (cols, rows)
     # rows of floor at the bottom of the column, up to the search's top (row 12)
@@ -290,7 +333,8 @@ def fit(feats: np.ndarray, labels: np.ndarray, hidden: int = 32, epochs: int = 4
                 params[k] -= rate * mh / (np.sqrt(vh) + 1e-8)
         if progress:
             progress(ep)
-    return FloorModel(mean.astype(np.float32), scale.astype(np.float32), *params)
+    return FloorModel(mean.astype(np.float32), scale.astype(np.float32), *params,
+                      camera=TRAINED_CAMERA)
 
 
 def strongest_drop_rows(feats_img: np.ndarray) -> np.ndarray:

@@ -12,10 +12,12 @@ It sits beside the reactive :class:`~lowres_nav.navigator.Navigator`, not inside
 every frame the navigator steps as usual (it keeps the robot centred and finds the
 ends of corridors), and the follower
 
-* watches the side-opening percept (:func:`lowres_nav.network.percepts.floor_rows`)
-  of the navigator's 24x32 working image, compensated for the heading off the
-  corridor's axis (``k_heading_rows``): an opening on a side is a rise of the
-  floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's lagged
+* watches the side-opening percept of the navigator's 24x32 working image (rows of
+  floor at the bottom of the outer columns: by default the learned floor-wall boundary
+  of :func:`lowres_nav.network.floor_model.learned_floor_rows`, ``side_percept``; else
+  the strongest log-grey drop of :func:`lowres_nav.network.percepts.floor_rows`),
+  compensated for the heading off the corridor's axis (``k_heading_rows``): an
+  opening on a side is a rise of the floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's lagged
   running baseline, on ``confirm`` of the last 12 frames (none NaN); a rise that
   lasts longer than ``max_open_m`` is the robot moving across its corridor, not an
   opening;

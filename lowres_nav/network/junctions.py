@@ -3,7 +3,8 @@
 Two parts, both free of the follower's state machine:
 
 * :class:`OpeningDetector` turns the side-opening percept of each frame
-  (:func:`lowres_nav.network.percepts.floor_rows`, in rows, already compensated for
+  (:func:`lowres_nav.network.floor_model.learned_floor_rows` or
+  :func:`lowres_nav.network.percepts.floor_rows`, in rows, already compensated for
   the heading off the corridor's axis) into openings: a side opens when its rows
   rise ``rise_min``..``rise_max`` over its lagged running baseline on ``confirm`` of
   the last 12 frames (none NaN), counted beyond the other side's fall; it closes

@@ -437,6 +437,18 @@ class Renderer:
             fx, fy = self._col_dir
             dx = c * fx - s * fy
             dy = s * fx + c * fy
+        dist, k, uu = self._intersect(x, y, dx, dy)
+        hit = np.isfinite(dist)
+        tex_u = np.clip((uu * self._w_len[k] * _RES_WALL).astype(np.int64), 0,
+                        self._tex_width[k] - 1)
+        atlas_col = np.where(hit, self._atlas_offset[k] + tex_u, 0)
+        dist = np.where(hit, dist, 1e6)
+        return dist.astype(np.float32), atlas_col, dx, dy
+
+    def _intersect(self, x: float, y: float, dx: np.ndarray, dy: np.ndarray):
+        """Rays from (x, y) along (dx, dy) against every wall piece: per ray the distance
+        in units of (dx, dy) to the nearest hit (inf: none), the piece hit and where along
+        it (0-1)."""
         qx = self._w_p0[:, 0] - x
         qy = self._w_p0[:, 1] - y
         ex, ey = self._w_e[:, 0], self._w_e[:, 1]
@@ -449,14 +461,17 @@ class Renderer:
         t = np.where(valid, t, np.inf)
         k = np.argmin(t, axis=1)
         cols = np.arange(t.shape[0])
-        dist = t[cols, k]
-        uu = u[cols, k]
-        hit = np.isfinite(dist)
-        tex_u = np.clip((uu * self._w_len[k] * _RES_WALL).astype(np.int64), 0,
-                        self._tex_width[k] - 1)
-        atlas_col = np.where(hit, self._atlas_offset[k] + tex_u, 0)
-        dist = np.where(hit, dist, 1e6)
-        return dist.astype(np.float32), atlas_col, dx, dy
+        return t[cols, k], k, u[cols, k]
+
+    def wall_distances(self, x: float, y: float, theta: float,
+                       lateral_slopes: np.ndarray) -> np.ndarray:
+        """Distances (m, along the heading ``theta``) from (x, y) to the wall hit by rays
+        that go ``lateral_slopes`` metres to the left per metre ahead (a pinhole's columns:
+        (cx - u) / f); inf where a ray hits nothing. The geometry's truth for percepts
+        (e.g. :func:`lowres_nav.network.floor_model.true_column_rows`)."""
+        lat = np.asarray(lateral_slopes, dtype=np.float64)
+        c, s = math.cos(theta), math.sin(theta)
+        return self._intersect(x, y, c - s * lat, s + c * lat)[0]
 
     def _sample(self, x: float, y: float, theta: float, atlas: np.ndarray, maps: np.ndarray,
                 depth: bool = False):

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -247,9 +248,15 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     nav.warm_up()  # the kernel's compile or cache load is not the first frame's step time
     follower = None
     if route is not None or route_model is not None:
-        from ..network.follower import RouteFollower
+        from ..network.floor_model import default_model
+        from ..network.follower import FollowerConfig, RouteFollower
 
-        follower = RouteFollower(nav, list(route or []), model=route_model,
+        # the learned side-opening boundary knows one camera's geometry; another camera's
+        # (the wide lens, a world's own tilt) keeps the strongest drop
+        fcfg = FollowerConfig()
+        if not default_model().fits(world.camera):
+            fcfg = replace(fcfg, side_percept="step")
+        follower = RouteFollower(nav, list(route or []), config=fcfg, model=route_model,
                                  max_junctions=route_junctions,
                                  view_heading=_view_heading(world.camera))
     true_poses: list[tuple[float, float, float]] = []

@@ -2,6 +2,7 @@
 geometry, its features, its aggregation and the shipped model on rendered corridors."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from lowres_nav import metrics
 from lowres_nav.network import floor_model as fm
 from lowres_nav.network.follower import FollowerConfig, RouteFollower
 from lowres_nav.navigator import Navigator
-from lowres_nav.errors import UsageError
+from lowres_nav.errors import InputError, UsageError
 from lowres_nav.sim.render import Renderer
 from lowres_nav.sim.world import load_world
 
@@ -94,3 +95,31 @@ def test_shipped_model_reads_rendered_corridors_near_the_truth():
 def test_follower_rejects_an_unknown_side_percept():
     with pytest.raises(UsageError, match="side_percept"):
         RouteFollower(Navigator(), ["forward"], FollowerConfig(side_percept="magic"))
+
+
+def test_model_file_round_trip_and_bad_files(tmp_path):
+    model = fm.default_model()
+    path = tmp_path / "m.npz"
+    model.save(path)
+    back = fm.FloorModel.load(path)
+    assert back.camera == model.camera
+    img = np.random.default_rng(0).integers(30, 200, (24, 32)).astype(np.uint8)
+    assert (back.column_rows(img) == model.column_rows(img)).all()
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(InputError, match="not a floor model"):
+        fm.FloorModel.load(bad)
+    other = tmp_path / "other.npz"
+    small = fm.FloorModel(model.mean[:10], model.scale[:10], model.w1[:10], model.b1,
+                          model.w2, model.b2)
+    small.save(other)
+    with pytest.raises(InputError, match="another input"):
+        fm.FloorModel.load(other)
+
+
+def test_the_model_fits_only_the_camera_it_was_trained_through():
+    model = fm.default_model()
+    assert model.fits(load_world("campus").camera)  # the webcam profile
+    assert not model.fits(load_world("campus", camera="wide").camera)  # a fisheye
+    cam = load_world("campus").camera
+    assert not model.fits(replace(cam, tilt_deg=cam.tilt_deg + 5.0))

@@ -64,9 +64,15 @@ class ScriptedNav:
 
 
 class Drive:
+    """A follower beside the scripted navigator. Its side-opening percept is the strongest
+    log-grey drop (``side_percept = "step"``): the rig's images are drawn for it (a sharp
+    floor-wall step at a chosen row on flat grey), not rendered corridors, which the learned
+    boundary was trained on; these tests are of the rules that read the percept."""
+
     def __init__(self, instructions, config: FollowerConfig | None = None):
         self.nav = ScriptedNav()
-        self.f = RouteFollower(self.nav, instructions, config or FollowerConfig())
+        self.f = RouteFollower(self.nav, instructions,
+                               replace(config or FollowerConfig(), side_percept="step"))
         self.x = self.y = self.th = 0.0
         self.t = 0.0
         self.recs = []

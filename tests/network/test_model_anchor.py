@@ -90,7 +90,7 @@ def test_the_follower_anchors_the_model_at_the_turn_it_took():
 def test_no_anchor_with_instructions():
     model = _teach_left_turn()
     d = Drive(["left"])
-    d.f = RouteFollower(d.nav, ["left"], FollowerConfig(), model=model)
+    d.f = RouteFollower(d.nav, ["left"], FollowerConfig(side_percept="step"), model=model)
     d.drive(7.0, frame())
     d.drive(1.2, frame(left=4, right=4))
     for _ in range(900):

@@ -44,7 +44,7 @@ def _drive_through(look, metres: float = 12.0):
     """Drive the taught corridor by the model alone, no opening ever seen; the frames
     show ``look(heading change)``. Returns the drive."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=_teach_left_turn())
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=_teach_left_turn())
     for _ in range(int(metres / (V * DT)) + 600):
         d.step(look(math.remainder(d.th, 2 * math.pi)))
         if d.x >= metres:
@@ -106,7 +106,7 @@ def test_a_second_look_finds_the_branch_further_on():
     """The branch begins 0.5 m past where the first look was: the second look finds it
     and the follower turns there."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=SaysLeftEarly())
     for _ in range(int(12.0 / (V * DT)) + 900):
         open_left = d.x > TURN_AT + 0.5 and abs(math.remainder(d.th - math.pi / 2,
                                                                 2 * math.pi)) < 0.1
@@ -155,7 +155,7 @@ def test_no_cue_look_with_a_wall_close_ahead():
     navigator's own wall stop and turning search, lost for good). With floor ahead the
     same cue looks (test above)."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=SaysLeftEarly())
     for _ in range(int(9.0 / (V * DT))):
         d.step(frame(ahead=6) if d.x < TURN_AT - 0.5 else frame(ahead=0))
     assert d.f.taken == [] and abs(d.th) < 1e-9 and d.x >= 8.9  # no turn, driven on
@@ -168,7 +168,7 @@ def test_an_early_model_turn_waits_for_the_taught_place():
     """The model says "left" 1.5 m before the taught turn: the follower drives on to the
     turn's place along the odometry and looks there, not where the model first said it."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=SaysLeftEarly())
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=SaysLeftEarly())
     for _ in range(int(12.0 / (V * DT)) + 600):
         d.step(frame())
         if d.x >= 12.0 or d.f.taken:
@@ -183,7 +183,7 @@ def test_no_cue_with_instructions():
     """With an instruction list the model does not decide: no cue, driven straight on."""
     model = _teach_left_turn()
     d = Drive(["forward"])
-    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(), model=model)
+    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(side_percept="step"), model=model)
     d.drive(12.0, frame())
     assert d.f.taken == [] and abs(d.th) < 1e-9
     assert not any(e.get("note") == "model cue" for e in d.f.events)
@@ -212,7 +212,7 @@ def test_a_forward_at_a_false_opening_does_not_spend_the_taught_turn():
     taught turn: no cue there, the turn missed. Only an answered turn spends it now: the
     cue at the taught place looks and turns."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=ForwardAtAFalseOpening())
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=ForwardAtAFalseOpening())
     d.drive(3.5, frame())
     d.drive(1.0, frame(left=4))  # an opening on the left only, well before TURN_AT
     for _ in range(int(8.0 / (V * DT))):
@@ -257,7 +257,7 @@ def _x_junction_by(model, approach_m: float = 6.0, settled: bool = False) -> Dri
     open for 1.2 m; its centre ~``approach_m`` + 2.6 m) until a branch is taken (with
     ``settled``: and the follower is back to following)."""
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=model)
     d.drive(approach_m, frame())
     d.drive(1.2, frame(left=4, right=4))
     for _ in range(900):

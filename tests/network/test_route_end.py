@@ -23,7 +23,7 @@ def _straight_model(metres: float):
 
 def _drive(model, metres: float) -> Drive:
     d = Drive([])
-    d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+    d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=model)
     d.drive(metres, frame())
     return d
 
@@ -47,7 +47,7 @@ def test_a_model_whose_end_is_not_known_drives_on():
     # with instructions the model's end does not end the route either
     model = _straight_model(6.0)
     d = Drive(["forward"])
-    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(), model=model)
+    d.f = RouteFollower(d.nav, ["forward"], FollowerConfig(side_percept="step"), model=model)
     d.drive(9.0, frame())
     assert not d.f.finished
 
@@ -64,7 +64,7 @@ def test_a_model_turn_to_the_side_not_seen_is_looked_at_as_an_instructed_one():
         # a model keeps its place along the route: a fresh one for each drive
         model = train(np.stack([frame()] * n), ["left"] * n, odom, prototypes=8)
         d = Drive([])
-        d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+        d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=model)
         _junction_right_only(d)
         turned = _run_until_handback(d, look)
         assert d.f.taken == taken and abs(turned - turn) < 0.05
@@ -86,7 +86,7 @@ def test_a_one_sided_stop_asks_the_model_as_a_junction_does():
                                               ("forward", left, [], math.pi / 2, False)):
         model = train(np.stack([frame()] * n), [label] * n, odom, prototypes=8)
         d = Drive([])
-        d.f = RouteFollower(d.nav, [], FollowerConfig(), model=model)
+        d.f = RouteFollower(d.nav, [], FollowerConfig(side_percept="step"), model=model)
         _approach_with_left_opening(d)
         turned = d.stop_at_end(look, frames=900)
         assert d.f.taken == taken and abs(turned - turn) < 0.05
