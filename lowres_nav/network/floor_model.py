@@ -176,13 +176,14 @@ def default_model() -> FloorModel:
 
 
 def aggregate(col_rows: np.ndarray, strip: int = STRIP, door_rows: int = 7,
-              min_columns: int = 3) -> tuple[float, float]:
+              min_columns: int = 3, bare: bool = False) -> tuple[float, float]:
     """(left, right) from per-column floor rows as :func:`floor_rows` aggregates them:
     the mean over the columns that see both floor and wall (1..MAX_ROWS-1 rows), NaN with
-    fewer than ``min_columns`` such columns or one of ``door_rows`` rows or more."""
+    fewer than ``min_columns`` such columns or one of ``door_rows`` rows or more. With
+    ``bare`` a column whose wall reaches the bottom row (0 rows) counts too, as 0."""
     out = []
     for side in (col_rows[:strip], col_rows[strip:2 * strip]):
-        seen = side[(side >= 1) & (side < MAX_ROWS)]
+        seen = side[((side >= 0) if bare else (side >= 1)) & (side < MAX_ROWS)]
         if seen.size < min_columns or (seen >= door_rows).any():
             out.append(math.nan)
         else:
@@ -191,13 +192,14 @@ def aggregate(col_rows: np.ndarray, strip: int = STRIP, door_rows: int = 7,
 
 
 def learned_floor_rows(img: np.ndarray, model: FloorModel | None = None, strip: int = STRIP,
-                       door_rows: int = 7, min_columns: int = 3) -> tuple[float, float]:
+                       door_rows: int = 7, min_columns: int = 3,
+                       bare: bool = False) -> tuple[float, float]:
     """(left, right): rows of floor at the bottom of the outer ``strip`` columns, by the
     learned boundary (``model``, default :func:`default_model`); NaN as in :func:`aggregate`."""
     if strip != STRIP:
         raise ValueError(f"the floor model was trained for a strip of {STRIP} columns, not {strip}")
     m = model if model is not None else default_model()
-    return aggregate(m.column_rows(img, strip), strip, door_rows, min_columns)
+    return aggregate(m.column_rows(img, strip), strip, door_rows, min_columns, bare)
 
 
 # -- truth and training ----------------------------------------------------------------

@@ -102,6 +102,8 @@ class FollowerConfig:
     side_percept: str = "learned"  # the boundary: "learned" (floor_model, trained on the
     #                                simulator's geometry) or "step" (floor_rows' strongest
     #                                drop of log grey, the rules' first percept)
+    side_bare_columns: bool = True  # learned: a column whose wall reaches the bottom row
+    #                                  counts as 0 rows (False: left out, as the drop does)
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_min_wide: float = 0.7  # ... in a wide corridor (the side's baseline wide_rows or
@@ -492,7 +494,7 @@ class RouteFollower(HeadingRules, StopRules, ModelCues):
         opening detector; its events open, close and drop the junction's sides."""
         cfg = self.cfg
         if cfg.side_percept == "learned":
-            rows = learned_floor_rows(img, strip=cfg.strip)
+            rows = learned_floor_rows(img, strip=cfg.strip, bare=cfg.side_bare_columns)
         else:
             rows = floor_rows(img, cfg.strip)
         if len(self._axis) >= 10:

@@ -69,6 +69,12 @@ def test_aggregate_follows_floor_rows_rules():
     assert lv == pytest.approx(2.4)
     assert math.isnan(rv)
     assert math.isnan(fm.aggregate(np.array([2, 2, 8, 2, 2] + left))[0])  # a door-high column
+    # bare: a column whose wall reaches the bottom row counts as 0 rows (close to the wall)
+    lv, rv = fm.aggregate(np.array(left + right), bare=True)
+    assert lv == pytest.approx(2.4)
+    assert rv == pytest.approx(7 / 4)  # 0, 0, 4, 3 (the column at the search's top left out)
+    assert math.isnan(fm.aggregate(np.array([0, 0, 0, 0, 12] + left), min_columns=5,
+                                   bare=True)[0])
 
 
 def test_shipped_model_reads_rendered_corridors_near_the_truth():
