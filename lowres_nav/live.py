@@ -555,6 +555,10 @@ def register(subparsers) -> None:
     nw.add_argument("--route-model", metavar="MODEL",
                     help="a per-route classifier (lowres-nav route train): its action per "
                          "frame goes into frames.csv; without --route it chooses the branches")
+    nw.add_argument("--side-percept", choices=("learned", "step"), default="learned",
+                    help="the follower's side-opening percept: the floor-wall boundary "
+                         "learned for a 64 deg camera 0.40 m up pitched 12 deg, or the "
+                         "strongest log-grey drop, for another camera (default learned)")
     tr.add_argument("--hfov", type=float, metavar="DEG",
                     help="teach: the camera's horizontal field of view (default: the sim "
                          "world's, else 64)")
@@ -618,7 +622,11 @@ def cmd_run(args) -> int:
             from .network import RouteFollower, RouteRecord, parse_route
             from .network.classifier import load_model
 
+            from .network.follower import FollowerConfig
+
+            side = getattr(args, "side_percept", None) or "learned"
             navigator = RouteFollower(navigator, parse_route(route) if route else [],
+                                      config=FollowerConfig(side_percept=side),
                                       model=load_model(route_model) if route_model else None)
             record_type = RouteRecord
         # a frame per period at most: a slow loop must not look like a lost camera

@@ -92,6 +92,10 @@ def register(subparsers) -> None:
                          "and stops where its teach run ended")
     nw.add_argument("--route-junctions", type=int, metavar="N",
                     help="with --route-model alone: the route also ends after N junctions")
+    nw.add_argument("--side-percept", choices=("learned", "step"),
+                    help="the follower's side-opening percept: the learned floor-wall "
+                         "boundary or the strongest log-grey drop (default: learned when "
+                         "the camera has the geometry it was trained for, else step)")
     p.add_argument("--frames", type=int, default=300, metavar="N",
                    help="bench: frames to render (default 300)")
     p.add_argument("--bench-world", default="straight", metavar="NAME",
@@ -294,7 +298,8 @@ def _cmd_run(args) -> int:
                 record=args.record, record_size=_size(args.record_size),
                 keep_going=args.keep_going, plot=not args.no_plot, progress=progress,
                 log_bag=args.log_bag, teach=args.teach, sensor=args.sensor, events=events,
-                route=route, route_model=model, route_junctions=args.route_junctions)
+                route=route, route_model=model, route_junctions=args.route_junctions,
+                side_percept=args.side_percept)
     progress.finish(s["frames_processed"])
     ends = ", ".join(f"{e['wall_distance_m']} m" for e in s["end_detections"]) or "none"
     lat = "-" if s["lateral_rms_m"] is None else f"{s['lateral_rms_m']:.3f} m"

@@ -183,7 +183,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
             log_bag: str | Path | None = None, camera: str | None = None,
             teach: str | Path | None = None, sensor: str = "frames",
             events: dict[str, Any] | None = None, route: list[str] | None = None,
-            route_model: Any = None, route_junctions: int | None = None) -> dict[str, Any]:
+            route_model: Any = None, route_junctions: int | None = None,
+            side_percept: str | None = None) -> dict[str, Any]:
     """Drive the Navigator through a SimBase in ``world``; returns the summary dict.
 
     ``seconds`` (simulated, default: the world's) limits the run; it stops
@@ -215,6 +216,8 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
     summary gains ``route`` (instructions, taken, completed, scored on the world's
     junction squares) and success means the route was completed without collision
     (with the model alone: ``route_junctions`` junctions passed, no collision).
+    ``side_percept`` picks the follower's side-opening percept (``learned`` or ``step``;
+    None: the learned boundary when its model fits the world's camera, else the drop).
     Every run's summary has ``drive_starts`` (each start of a forward drive after a
     stop or turn with the true distance to the wall ahead) and ``drive_start_min_wall_m``.
     """
@@ -253,9 +256,9 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
 
         # the learned side-opening boundary knows one camera's geometry; another camera's
         # (the wide lens, a world's own tilt) keeps the strongest drop
-        fcfg = FollowerConfig()
-        if not default_model().fits(world.camera):
-            fcfg = replace(fcfg, side_percept="step")
+        if side_percept is None:
+            side_percept = "learned" if default_model().fits(world.camera) else "step"
+        fcfg = replace(FollowerConfig(), side_percept=side_percept)
         follower = RouteFollower(nav, list(route or []), config=fcfg, model=route_model,
                                  max_junctions=route_junctions,
                                  view_heading=_view_heading(world.camera))
@@ -458,7 +461,7 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
                                        if d["wall_ahead_m"] is not None), default=None),
     }
     if route_table is not None:
-        extra["route"] = route_table
+        extra["route"] = {**route_table, "side_percept": follower.cfg.side_percept}
     if seq is not None:
         extra["sequence"] = {"folder": "sequence", "frames": seq.count, **seq.describe()}
     if bag_summary is not None:

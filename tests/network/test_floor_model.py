@@ -129,3 +129,22 @@ def test_the_model_fits_only_the_camera_it_was_trained_through():
     assert not model.fits(load_world("campus", camera="wide").camera)  # a fisheye
     cam = load_world("campus").camera
     assert not model.fits(replace(cam, tilt_deg=cam.tilt_deg + 5.0))
+
+
+def test_sim_cli_takes_the_side_percept_and_the_summary_says_which(tmp_path):
+    import json
+
+    from lowres_nav.cli import main
+
+    out = tmp_path / "run"
+    assert main(["sim", "--world", "campus", "--route", "F,L", "--seconds", "4",
+                 "--side-percept", "step", "--no-plot", "--out", str(out)]) in (0, 1)
+    assert json.loads((out / "summary.json").read_text())["route"]["side_percept"] == "step"
+    out = tmp_path / "wide"
+    assert main(["sim", "--world", "campus", "--route", "F,L", "--seconds", "4",
+                 "--camera", "wide", "--no-plot", "--out", str(out)]) in (0, 1)
+    assert json.loads((out / "summary.json").read_text())["route"]["side_percept"] == "step"
+    out = tmp_path / "webcam"
+    assert main(["sim", "--world", "campus", "--route", "F,L", "--seconds", "4",
+                 "--no-plot", "--out", str(out)]) in (0, 1)
+    assert json.loads((out / "summary.json").read_text())["route"]["side_percept"] == "learned"
