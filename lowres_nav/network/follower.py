@@ -102,8 +102,9 @@ class FollowerConfig:
     side_percept: str = "learned"  # the boundary: "learned" (floor_model, trained on the
     #                                simulator's geometry) or "step" (floor_rows' strongest
     #                                drop of log grey, the rules' first percept)
-    side_bare_columns: bool = True  # learned: a column whose wall reaches the bottom row
-    #                                  counts as 0 rows (False: left out, as the drop does)
+    side_bare_columns: bool = False  # learned: a column whose wall reaches the bottom row
+    #                                   counts as 0 rows (False: left out, as the drop does;
+    #                                   True won 6 and lost 7 of 92 bench runs: off)
     rise_min: float = 1.0  # rows above the baseline that make an opening
     rise_max: float = 4.0  # rows: above this it is a dark door or object, not an opening
     rise_min_wide: float = 0.7  # ... in a wide corridor (the side's baseline wide_rows or
