@@ -170,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
                          "OUT/completion-SEEDS.json")
     ap.add_argument("--percepts", metavar="WORLD[:LIGHTING]",
                     help="only print the side-opening percept along WORLD's first corridor "
-                         "(open loop), e.g. wards:lights")
+                         "(open loop; x, drop left/right, ahead, learned left/right), e.g. "
+                         "wards:lights")
     args = ap.parse_args(argv)
     if args.percepts:
         name, _, light = args.percepts.partition(":")
@@ -281,10 +282,13 @@ def percept_profile(world_name: str, lighting: str | None = None, step_m: float 
                     camera: str = "webcam") -> list[tuple[float, float, float, float]]:
     """Open loop, no follower: the side-opening percept along the first segment's
     centre-line of a world (its lighting replaced by ``lighting`` when given), from its
-    start to its end: rows of (x along the segment, floor_left, floor_right, floor_ahead)."""
+    start to its end: rows of (x along the segment, floor_left, floor_right, floor_ahead,
+    learned_left, learned_right): the strongest drop's rows, then the learned boundary's
+    (:func:`lowres_nav.network.floor_model.learned_floor_rows`)."""
     from ..navigator import Navigator
     from ..sim.render import Renderer
     from ..sim.world import load_world
+    from .floor_model import learned_floor_rows
     from .percepts import floor_ahead, floor_rows
 
     w = load_world(world_name)
@@ -301,7 +305,7 @@ def percept_profile(world_name: str, lighting: str | None = None, step_m: float 
         s_m = 1.0 + i * step_m
         nav.step(r.render(x0 + s_m * math.cos(th), y0 + s_m * math.sin(th), th, v=0.4), i / 30)
         img = nav.last_image
-        out.append((s_m, *floor_rows(img), floor_ahead(img)))
+        out.append((s_m, *floor_rows(img), floor_ahead(img), *learned_floor_rows(img)))
     return out
 
 

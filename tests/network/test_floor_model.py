@@ -148,3 +148,17 @@ def test_sim_cli_takes_the_side_percept_and_the_summary_says_which(tmp_path):
     assert main(["sim", "--world", "campus", "--route", "F,L", "--seconds", "4",
                  "--no-plot", "--out", str(out)]) in (0, 1)
     assert json.loads((out / "summary.json").read_text())["route"]["side_percept"] == "learned"
+
+
+def test_the_percept_profile_shows_the_learned_rise_at_a_side_opening():
+    """Along count13-xhall's hall (its X at 6 m: a light floor, the drop's weak case) the
+    learned left rows rise by a row or more while the X's left arm is in view, over their
+    level down the closed hall before it."""
+    from lowres_nav.network.bench import percept_profile
+
+    prof = np.array(percept_profile("count13-xhall", step_m=0.1), dtype=float)
+    assert prof.shape[1] == 6
+    x, left = prof[:, 0], prof[:, 4]
+    closed = np.nanmedian(left[(x > 1.0) & (x < 2.0)])
+    near_x = np.nanmax(left[(x > 3.0) & (x < 4.5)])  # the X's left arm, seen 2-3 m ahead
+    assert near_x - closed >= 1.0
