@@ -162,3 +162,18 @@ def test_the_percept_profile_shows_the_learned_rise_at_a_side_opening():
     closed = np.nanmedian(left[(x > 1.0) & (x < 2.0)])
     near_x = np.nanmax(left[(x > 3.0) & (x < 4.5)])  # the X's left arm, seen 2-3 m ahead
     assert near_x - closed >= 1.0
+
+
+def test_training_learns_the_boundary_from_a_short_drive():
+    """The training path of ``python -m lowres_nav.network.floor_model train`` on a small
+    scale: frames from drives down ``straight`` (random surfaces), a small perceptron fitted
+    on one drive reads a second, unseen drive (other surfaces) far better than chance and
+    than always answering the commonest row count."""
+    f1, y1, _ = fm.drive_samples("straight", seed=11, step_m=0.15)
+    f2, y2, _ = fm.drive_samples("straight", seed=12, step_m=0.3)
+    assert f1.shape[1] == 3 * (24 - fm.ROW0) + fm.STRIP and y1.size == f1.shape[0]
+    model = fm.fit(f1, y1, hidden=16, epochs=25, seed=0)
+    pred = np.argmax(model.probabilities(f2), axis=1)
+    commonest = np.bincount(y1).argmax()
+    assert (np.abs(pred - y2) <= 1).mean() > 0.9
+    assert (pred == y2).mean() > (y2 == commonest).mean() + 0.2
