@@ -619,10 +619,8 @@ def cmd_run(args) -> int:
         if route is not None or route_model is not None:
             if repeat or teach:
                 raise UsageError("--route/--route-model do not go with --teach/--repeat")
-            from .network import RouteFollower, RouteRecord, parse_route
+            from .network import FollowerConfig, RouteFollower, RouteRecord, parse_route
             from .network.classifier import load_model
-
-            from .network.follower import FollowerConfig
 
             side = getattr(args, "side_percept", None) or "learned"
             navigator = RouteFollower(navigator, parse_route(route) if route else [],

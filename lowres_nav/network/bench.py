@@ -279,7 +279,7 @@ def _completion_only(args) -> int:
 
 
 def percept_profile(world_name: str, lighting: str | None = None, step_m: float = 0.04,
-                    camera: str = "webcam") -> list[tuple[float, float, float, float]]:
+                    camera: str = "webcam") -> list[tuple[float, ...]]:
     """Open loop, no follower: the side-opening percept along the first segment's
     centre-line of a world (its lighting replaced by ``lighting`` when given), from its
     start to its end: rows of (x along the segment, floor_left, floor_right, floor_ahead,

@@ -209,23 +209,18 @@ def true_column_rows(renderer, x: float, y: float, theta: float,
     """(2 * strip,) floor rows of the outer columns of the 24x32 working image at a pose, from
     the world's geometry (the ray cast of each column): left columns, then right from its
     edge, in :func:`column_features`'s order."""
+    from ..vanishing import camera_geometry
+
     cam = renderer.camera
     W, H = 32, 24
-    f = 0.5 * W / math.tan(math.radians(cam.hfov_deg / 2))
-    cy = 0.5 * H + f * math.tan(math.radians(cam.tilt_deg))
+    f, cx, _, horizon = camera_geometry(W, H, cam.hfov_deg, cam.tilt_deg)
     cols = np.r_[np.arange(strip), W - 1 - np.arange(strip)]
-    lat = (0.5 * W - (cols + 0.5)) / f
-    dist = renderer.wall_distances(x, y, theta, lat)  # along the optical axis, m
-    slope = (cy - (np.arange(H) + 0.5)) / f
-    floor = slope[None, :] * dist[:, None] < -cam.height_m  # (cols, rows)
+    dist = renderer.wall_distances(x, y, theta, (cx - cols) / f)  # along the optical axis, m
+    slope = (horizon - np.arange(H)) / f  # per row: the ray's rise per metre ahead
+    floor = slope[None, :] * dist[:, None] < -cam.height_m  # (cols, rows): the ray meets floor
     # rows of floor at the bottom of the column, up to the search's top (row 12)
-    rows = np.zeros(cols.size, dtype=np.int64)
-    for i in range(cols.size):
-        k = 0
-        while k < MAX_ROWS and floor[i, H - 1 - k]:
-            k += 1
-        rows[i] = k
-    return rows
+    bottom = floor[:, ::-1][:, :MAX_ROWS]
+    return np.where(bottom.all(axis=1), MAX_ROWS, bottom.argmin(axis=1)).astype(np.int64)
 
 
 #: worlds the training drives through: the tuning and the suite worlds, none of the
@@ -317,15 +312,12 @@ def fit(feats: np.ndarray, labels: np.ndarray, hidden: int = 32, epochs: int = 4
             logits -= logits.max(axis=1, keepdims=True)
             p = np.exp(logits)
             p /= p.sum(axis=1, keepdims=True)
-            g = p
+            g = p  # d(loss)/d(logits): softmax minus the one-hot label, per sample
             g[np.arange(idx.size), y] -= 1.0
             g /= idx.size
-            grads = [None, None, h.T @ g, g.sum(0)]
             gh = (g @ params[2].T) * (1 - h * h)
-            grads[0] = x.T @ gh
-            grads[1] = gh.sum(0)
-            grads[0] += 1e-4 * params[0]
-            grads[2] += 1e-4 * params[2]
+            grads = [x.T @ gh + 1e-4 * params[0], gh.sum(0),  # weight decay on the weights
+                     h.T @ g + 1e-4 * params[2], g.sum(0)]
             t += 1
             for k in range(4):
                 m[k] = 0.9 * m[k] + 0.1 * grads[k]
@@ -339,14 +331,15 @@ def fit(feats: np.ndarray, labels: np.ndarray, hidden: int = 32, epochs: int = 4
                       camera=TRAINED_CAMERA)
 
 
-def strongest_drop_rows(feats_img: np.ndarray) -> np.ndarray:
-    """The hand-made boundary's per-column rows for the same columns (for comparison)."""
-    from ..corridor_offset import strongest_drops
+def strongest_drop_rows(img: np.ndarray) -> np.ndarray:
+    """The hand-made boundary's per-column rows (:func:`~lowres_nav.network.percepts.floor_rows`'
+    strongest drop in the lower half, 0 where the drop is under 0.2) for the same columns
+    in :func:`column_features`'s order, for comparison."""
+    from .percepts import _boundary_rows
 
-    a = np.log(np.asarray(feats_img, dtype=np.float32) + np.float32(LOG_OFFSET))[12:]
-    k, best = strongest_drops(a)
-    rows = (a.shape[0] - 1 - k).astype(np.int64)
-    rows[best < 0.2] = 0
+    a = np.log(np.asarray(img, dtype=np.float32) + np.float32(LOG_OFFSET))
+    rows, ok, _ = _boundary_rows(a[a.shape[0] // 2:], 0.2)
+    rows = np.where(ok, rows, 0.0).astype(np.int64)
     return np.r_[rows[:STRIP], rows[::-1][:STRIP]]
 
 

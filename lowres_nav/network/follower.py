@@ -17,10 +17,10 @@ ends of corridors), and the follower
   of :func:`lowres_nav.network.floor_model.learned_floor_rows`, ``side_percept``; else
   the strongest log-grey drop of :func:`lowres_nav.network.percepts.floor_rows`),
   compensated for the heading off the corridor's axis (``k_heading_rows``): an
-  opening on a side is a rise of the floor-wall boundary by ``rise_min``..``rise_max`` rows over that side's lagged
-  running baseline, on ``confirm`` of the last 12 frames (none NaN); a rise that
-  lasts longer than ``max_open_m`` is the robot moving across its corridor, not an
-  opening;
+  opening on a side is a rise of the floor-wall boundary by ``rise_min``..``rise_max``
+  rows over that side's lagged running baseline, on ``confirm`` of the last 12 frames
+  (none NaN); a rise that lasts longer than ``max_open_m`` is the robot moving across
+  its corridor, not an opening;
 * groups the openings of both sides that start within ``group_m`` metres into one
   junction and, when they have closed, places the junction's centre
   ``lookahead_m`` beyond the middle of each opening (the outer columns meet a wall
@@ -61,12 +61,12 @@ import numpy as np
 from ..errors import UsageError
 from ..modes import WALL_STOP
 from ..navigator import END_OF_CORRIDOR, MODES, TURNING, FrameRecord, Navigator
+from .floor_model import learned_floor_rows
 from .guard import WallGuard
 from .heading import HeadingRules, align_reading  # noqa: F401  (align_reading: re-exported)
 from .junctions import Junction, OpeningDetector
 from .model_cues import ModelCues
 from .peeks import Peek
-from .floor_model import learned_floor_rows
 from .percepts import floor_ahead, floor_rows
 from .stops import StopRules
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -258,9 +257,9 @@ def run_sim(world: World | str | Path, out_dir: str | Path, *, seed: int = 0,
         # (the wide lens, a world's own tilt) keeps the strongest drop
         if side_percept is None:
             side_percept = "learned" if default_model().fits(world.camera) else "step"
-        fcfg = replace(FollowerConfig(), side_percept=side_percept)
-        follower = RouteFollower(nav, list(route or []), config=fcfg, model=route_model,
-                                 max_junctions=route_junctions,
+        follower = RouteFollower(nav, list(route or []),
+                                 config=FollowerConfig(side_percept=side_percept),
+                                 model=route_model, max_junctions=route_junctions,
                                  view_heading=_view_heading(world.camera))
     true_poses: list[tuple[float, float, float]] = []
     drive_starts: list[dict[str, Any]] = []
